@@ -1,0 +1,30 @@
+# On a fresh machine the first target you run creates .venv and installs the
+# project into it (about a minute); later runs reuse it.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+RUN    ?= default
+ARGS   ?=
+
+.PHONY: install test cartpole-demo train-g1 train-reference sweep bench clean-venv
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e ".[test]"
+	touch $(STAMP)
+
+test: $(STAMP)
+	$(PY) -m pytest tests
+
+cartpole-demo: $(STAMP)
+	$(PY) -m ressafe_jax.cartpole_demo --run $(RUN) $(ARGS)
+
+sweep: $(STAMP)
+	$(PY) -m ressafe_jax.sweep $(ARGS)
+
+clean-venv:
+	rm -rf $(VENV)

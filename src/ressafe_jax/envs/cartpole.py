@@ -1,0 +1,115 @@
+"""Cart-pole in pure JAX: the paper's running example (Section 3, Fig. 3).
+
+State x = [p, theta, p_dot, theta_dot] (m, rad, m/s, rad/s); theta = 0 is upright.
+One input u in [-1, 1], applied as a force F = max_force * u on the cart.
+Parameters are those of the discriminating-hyperplane paper (L4DC 2024): cart
+1.0 kg, pole 0.1 kg, pole half-length 0.5 m, maximum force 30 N, dt 0.02 s.
+
+Task: reach p = 0.6 with the pole upright. Constraint: c(x) = 0.5 - p >= 0;
+info["unsafe"] flags c(x) < 0. The env itself does not stop at the constraint
+(the reference policy ignores it); safety filters end episodes on it.
+
+Initial states (documented distribution, inside the constraint set):
+p ~ U(-0.4, 0.4), theta, p_dot, theta_dot ~ U(-0.05, 0.05).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+
+from ressafe_jax.config import check
+from ressafe_jax.envs.base import Env, State
+
+
+@dataclasses.dataclass(frozen=True)
+class CartPoleConfig:
+    cart_mass: float = 1.0  # kg
+    pole_mass: float = 0.1  # kg
+    pole_half_length: float = 0.5  # m
+    max_force: float = 30.0  # N, force at |u| = 1
+    dt: float = 0.02  # s
+    gravity: float = 9.81  # m/s^2
+    target_position: float = 0.6  # m, task goal
+    constraint_position: float = 0.5  # m, c(x) = 0.5 - p
+    init_position: tuple[float, float] = (-0.4, 0.4)  # U(lo, hi) for p
+    init_noise: float = 0.05  # U(-a, a) for theta, p_dot, theta_dot
+    max_angle: float = 0.8  # rad; beyond it the pole has fallen and the episode ends
+    max_position: float = 2.4  # m; beyond it the cart left the track
+    episode_length: int = 250  # steps (5 s)
+
+    def __post_init__(self):
+        for name in ("cart_mass", "pole_mass", "pole_half_length", "max_force", "dt",
+                     "max_angle", "max_position", "episode_length"):
+            check(getattr(self, name) > 0, name, f"must be positive, got {getattr(self, name)}")
+        lo, hi = self.init_position
+        check(lo <= hi, "init_position", f"needs lo <= hi, got {self.init_position}")
+        check(hi < self.constraint_position, "init_position",
+              "initial states must lie inside the constraint set p <= constraint_position")
+
+
+def task_cost(x: jax.Array, u: jax.Array, target: float) -> jax.Array:
+    """Running cost g(x, u): distance to the goal, pole tilt and effort."""
+    p, theta, p_dot, theta_dot = x[0], x[1], x[2], x[3]
+    return (jnp.abs(p - target) + theta**2 + 0.01 * (p_dot**2 + theta_dot**2)
+            + 0.01 * jnp.sum(u**2))
+
+
+class CartPole(Env):
+    """Cart-pole with the env interface. obs entries all hold the state x."""
+
+    def __init__(self, config: CartPoleConfig = CartPoleConfig()):
+        self.config = config
+
+    @property
+    def action_size(self) -> int:
+        return 1
+
+    def dynamics(self, x: jax.Array, u: jax.Array) -> jax.Array:
+        """dx/dt of the classic (Barto et al.) cart-pole, force F = max_force * u."""
+        c = self.config
+        _, theta, p_dot, theta_dot = x
+        total = c.cart_mass + c.pole_mass
+        force = c.max_force * u[0]
+        sin, cos = jnp.sin(theta), jnp.cos(theta)
+        temp = (force + c.pole_mass * c.pole_half_length * theta_dot**2 * sin) / total
+        theta_acc = (c.gravity * sin - cos * temp) / (
+            c.pole_half_length * (4.0 / 3.0 - c.pole_mass * cos**2 / total))
+        p_acc = temp - c.pole_mass * c.pole_half_length * theta_acc * cos / total
+        return jnp.array([p_dot, theta_dot, p_acc, theta_acc])
+
+    def _obs(self, x: jax.Array) -> dict[str, jax.Array]:
+        return {"actor": x, "critic": x, "safety_actor": x, "safety_critic": x}
+
+    def _unsafe(self, x: jax.Array) -> jax.Array:
+        return x[0] > self.config.constraint_position
+
+    def reset(self, key: jax.Array) -> State:
+        c = self.config
+        k_p, k_rest = jax.random.split(key)
+        p = jax.random.uniform(k_p, (), minval=c.init_position[0], maxval=c.init_position[1])
+        rest = jax.random.uniform(k_rest, (3,), minval=-c.init_noise, maxval=c.init_noise)
+        x = jnp.concatenate([p[None], rest])
+        zero = jnp.zeros(())
+        metrics = {"task_cost": zero, "position": p, "constraint": c.constraint_position - p}
+        info = {"unsafe": self._unsafe(x)}
+        return State(data=x, obs=self._obs(x), reward=zero, done=zero, metrics=metrics, info=info)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        c = self.config
+        u = jnp.clip(action, -1.0, 1.0)
+        x = state.data
+        # Semi-implicit Euler: velocities first, positions with the new velocities.
+        acc = self.dynamics(x, u)[2:]
+        vel = x[2:] + c.dt * acc
+        pos = x[:2] + c.dt * vel
+        x_next = jnp.concatenate([pos, vel])
+        cost = task_cost(x_next, u, c.target_position)
+        fallen = (jnp.abs(x_next[1]) > c.max_angle) | (jnp.abs(x_next[0]) > c.max_position)
+        metrics = {"task_cost": cost, "position": x_next[0],
+                   "constraint": c.constraint_position - x_next[0]}
+        info = {**state.info, "unsafe": self._unsafe(x_next)}
+        return state.replace(data=x_next, obs=self._obs(x_next), reward=1.0 - cost,
+                             done=fallen.astype(jnp.float32), metrics=metrics, info=info)

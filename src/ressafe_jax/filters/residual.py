@@ -1,0 +1,43 @@
+"""ResSafe's residual safety filter (paper Section 4.1, Eq. 10).
+
+The filter's action is the correction Delta; the applied control is
+clip(a_ref + Delta) to the base env's bounds. The min-norm term penalises
+lambda * ||Delta||^2 of the residual's own output, as in Eq. (10).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from ressafe_jax.envs.base import Env
+from ressafe_jax.filters.base import SafetyFilter
+from ressafe_jax.filters.reference import ReferencePolicy
+
+
+class ResidualSafetyFilter(SafetyFilter):
+    """Residual RL filter: applied = clip(a_ref + Delta).
+
+    max_delta: bound on |Delta| per dim; by default the width of the base
+    action box, so that any applied control is reachable from any a_ref.
+    """
+
+    def __init__(self, env: Env, reference: ReferencePolicy, params: dict | None = None,
+                 max_delta: float | None = None):
+        super().__init__(env, reference, params)
+        width = self.base_high - self.base_low
+        self.max_delta = width if max_delta is None else jnp.full_like(width, max_delta)
+
+    @property
+    def action_size(self) -> int:
+        return self.env.action_size
+
+    @property
+    def action_bounds(self):
+        return -self.max_delta, self.max_delta
+
+    def filter_action(self, action: jax.Array, u: jax.Array) -> jax.Array:
+        return u + jnp.clip(action, -self.max_delta, self.max_delta)
+
+    def penalised_delta(self, action: jax.Array, delta: jax.Array) -> jax.Array:
+        return jnp.clip(action, -self.max_delta, self.max_delta)

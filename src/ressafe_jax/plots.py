@@ -1,0 +1,86 @@
+"""Figures. Imported lazily: matplotlib is only needed when plotting."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+DH_COLOR = "tab:blue"
+RES_COLOR = "tab:brown"
+REF_COLOR = "tab:gray"
+
+
+def _valid(traj: dict, i: int):
+    alive = traj["alive"][:, i] > 0
+    return alive
+
+
+def cartpole_figure(traj: dict, dh_env, dh_policy, res_env, res_policy, cfg, path: Path) -> None:
+    """Fig. 3: (a) reference p(t); (b) DH and residual p(t); (c) actions along a
+    DH-filtered trajectory, with DH's safe action set shaded green."""
+    dt = cfg.cartpole.dt
+    T = traj["reference"]["position"].shape[0]
+    t = np.arange(1, T + 1) * dt
+    n = min(cfg.plot_episodes, traj["reference"]["position"].shape[1])
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+
+    ax = axes[0]
+    for i in range(n):
+        m = _valid(traj["reference"], i)
+        ax.plot(t[m], traj["reference"]["position"][m, i], color=REF_COLOR, alpha=0.8)
+    _bounds(ax, cfg)
+    ax.set_title("(a) reference policy")
+
+    ax = axes[1]
+    for i in range(n):
+        for name, color in (("dh", DH_COLOR), ("residual", RES_COLOR)):
+            m = _valid(traj[name], i)
+            ax.plot(t[m], traj[name]["position"][m, i], color=color, alpha=0.8,
+                    label={"dh": "DH filter", "residual": "residual (ResSafe)"}[name] if i == 0 else None)
+    _bounds(ax, cfg)
+    ax.legend(loc="lower right")
+    ax.set_title("(b) safety-filtered")
+
+    # (c) along the first DH-filtered trajectory: applied actions and DH's safe set.
+    ax = axes[2]
+    i = 0
+    m = _valid(traj["dh"], i)
+    obs = jnp.asarray(traj["dh"]["obs"][m, i])
+    ab = np.asarray(jax.vmap(lambda o: jnp.clip(dh_policy({"actor": o}), -1.0, 1.0))(obs))
+    a, b = ab[:, 0], ab[:, 1]
+    u_ref = np.asarray(obs[:, -1])
+    u_dh = np.asarray(jax.vmap(lambda o: dh_env.filter_action(dh_policy({"actor": o}), o[-1:]))(obs))[:, 0]
+    u_res = np.asarray(jax.vmap(lambda o: res_env.filter_action(res_policy({"actor": o}), o[-1:]))(obs))[:, 0]
+    u_dh, u_res = np.clip(u_dh, -1, 1), np.clip(u_res, -1, 1)
+    safe = np.where(np.abs(a) > 1e-6, b / np.where(np.abs(a) > 1e-6, a, 1.0), np.nan)
+    lo = np.where(a > 0, np.clip(safe, -1, 1), -1.0)
+    hi = np.where(a > 0, 1.0, np.clip(safe, -1, 1))
+    tc = t[m]
+    ax.fill_between(tc, lo, hi, color="tab:green", alpha=0.25, step="mid",
+                    label="DH safe action set")
+    ax.plot(tc, u_ref, color=REF_COLOR, ls=":", label="$a_{ref}$")
+    ax.plot(tc, u_dh, color=DH_COLOR, label="DH filtered")
+    ax.plot(tc, u_res, color=RES_COLOR, label="residual filtered")
+    ax.set_ylim(-1.05, 1.05)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("u")
+    ax.legend(loc="lower right", fontsize=8)
+    ax.set_title("(c) filtered action along a DH trajectory")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _bounds(ax, cfg) -> None:
+    ax.axhline(cfg.cartpole.constraint_position, color="tab:red", ls="--", label="constraint p = 0.5")
+    ax.axhline(cfg.cartpole.target_position, color="k", ls=":", label="target p = 0.6")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("cart position p (m)")

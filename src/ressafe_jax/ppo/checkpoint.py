@@ -1,0 +1,115 @@
+"""Orbax checkpoints that hold everything needed to resume, written atomically.
+
+Layout: `<run_dir>/checkpoints/<step>/` with three items:
+  state   the whole `TrainState` (params, optimizer state, normaliser, env
+          state, RNG key, counters, traced hparams)
+  policy  the inference parameters only (actor, log-std, actor-obs statistics),
+          enough to use the policy as a frozen reference without its env
+  meta    JSON: the config that built the run and anything else to record
+Orbax writes each step into a temporary folder and renames it when complete,
+so a crash in the middle of a save leaves the previous checkpoint intact.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+import orbax.checkpoint as ocp
+
+
+class CheckpointError(FileNotFoundError):
+    """A checkpoint path is missing or holds no checkpoint; the message names it."""
+
+
+def _manager(directory: Path, max_to_keep: int | None = 3, create: bool = True):
+    options = ocp.CheckpointManagerOptions(
+        max_to_keep=max_to_keep, create=create, enable_async_checkpointing=False)
+    return ocp.CheckpointManager(directory.resolve(), options=options)
+
+
+def checkpoint_dir(run_dir: str | Path) -> Path:
+    return Path(run_dir) / "checkpoints"
+
+
+def save(run_dir: str | Path, step: int, state: Any, policy: Any, meta: dict,
+         max_to_keep: int | None = 3) -> Path:
+    """Saves a checkpoint at `step` atomically; returns its folder."""
+    directory = checkpoint_dir(run_dir)
+    with _manager(directory, max_to_keep) as mngr:
+        mngr.save(step, args=ocp.args.Composite(
+            state=ocp.args.StandardSave(state),
+            policy=ocp.args.StandardSave(policy),
+            meta=ocp.args.JsonSave(meta),
+        ), force=True)
+        mngr.wait_until_finished()
+    return directory / str(step)
+
+
+def _existing(run_dir: str | Path) -> Path:
+    directory = checkpoint_dir(run_dir)
+    if not Path(run_dir).exists():
+        raise CheckpointError(f"checkpoint path: {run_dir} does not exist")
+    if not directory.exists():
+        raise CheckpointError(f"checkpoint path: {run_dir} holds no checkpoints/ folder")
+    return directory
+
+
+def latest_step(run_dir: str | Path) -> int | None:
+    """The newest complete checkpoint step, or None if there is none."""
+    directory = checkpoint_dir(run_dir)
+    if not directory.exists():
+        return None
+    with _manager(directory, create=False) as mngr:
+        return mngr.latest_step()
+
+
+def all_steps(run_dir: str | Path) -> list[int]:
+    directory = _existing(run_dir)
+    with _manager(directory, create=False) as mngr:
+        return sorted(mngr.all_steps())
+
+
+def _resolve_step(mngr, run_dir, step):
+    if step is None:
+        step = mngr.latest_step()
+        if step is None:
+            raise CheckpointError(f"checkpoint path: {run_dir} holds no complete checkpoint")
+    elif step not in mngr.all_steps():
+        raise CheckpointError(f"checkpoint step: {step} not found in {run_dir} "
+                              f"(have {sorted(mngr.all_steps())})")
+    return step
+
+
+def restore_state(run_dir: str | Path, target: Any, step: int | None = None) -> tuple[Any, dict, int]:
+    """Restores (state, meta, step); `target` is a state (or abstract state) of the same
+    structure, whose shardings the restored arrays take."""
+    directory = _existing(run_dir)
+    abstract = jax.tree_util.tree_map(_abstract, target)
+    with _manager(directory, create=False) as mngr:
+        step = _resolve_step(mngr, run_dir, step)
+        out = mngr.restore(step, args=ocp.args.Composite(
+            state=ocp.args.StandardRestore(abstract), meta=ocp.args.JsonRestore()))
+    return out["state"], out["meta"], step
+
+
+def restore_policy(run_dir: str | Path, step: int | None = None) -> tuple[dict, dict, int]:
+    """Restores (policy params as numpy/jax arrays, meta, step) without the training state."""
+    directory = _existing(run_dir)
+    with _manager(directory, create=False) as mngr:
+        step = _resolve_step(mngr, run_dir, step)
+        out = mngr.restore(step, args=ocp.args.Composite(
+            policy=ocp.args.StandardRestore(), meta=ocp.args.JsonRestore()))
+    policy = jax.tree_util.tree_map(lambda x: jax.numpy.asarray(np.asarray(x)), out["policy"])
+    return policy, out["meta"], step
+
+
+def _abstract(x):
+    if isinstance(x, jax.Array):
+        return jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=x.sharding)
+    if isinstance(x, jax.ShapeDtypeStruct):
+        return x
+    x = np.asarray(x)
+    return jax.ShapeDtypeStruct(x.shape, x.dtype)

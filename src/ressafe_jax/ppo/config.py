@@ -1,0 +1,90 @@
+"""PPO configuration. Defaults are the paper's Table 6 (appendix, "Hyperparameters").
+
+Static fields shape the computation (sizes, counts). Numeric fields listed in
+`NUMERIC_FIELDS` become traced arrays (`hparams["ppo"]`), so `jax.vmap` over a
+batch of them trains a grid of configs in one compile.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from ressafe_jax.config import check
+
+NUMERIC_FIELDS = (
+    "learning_rate",
+    "gamma",
+    "gae_lambda",
+    "clip_eps",
+    "entropy_coef",
+    "value_coef",
+    "max_grad_norm",
+    "desired_kl",
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOConfig:
+    # --- sizes (static) ---
+    num_envs: int = 6144  # divisible by the 12 minibatches and by 1, 2, 4 or 8 devices
+    rollout_length: int = 36  # N_steps, Table 6
+    num_minibatches: int = 12  # Table 6
+    num_epochs: int = 5  # Table 6
+    hidden_sizes: tuple[int, ...] = (512, 256, 128)  # Table 6
+    activation: str = "elu"
+    init_std: float = 0.5  # initial policy std, Table 6
+    normalize_obs: bool = True
+    clip_value_loss: bool = True  # rsl_rl-style clipped value loss
+    lr_schedule: str = "fixed"  # "fixed" or "adaptive" (rsl_rl KL-adaptive)
+    adam_b1: float = 0.9  # Table 6
+    adam_b2: float = 0.999  # Table 6
+    # --- schedule (static) ---
+    total_env_steps: int = 100_000_000
+    updates_per_chunk: int = 10  # PPO updates compiled into one train_chunk
+    seed: int = 0
+    # --- numeric hyperparameters (traced) ---
+    learning_rate: float = 1e-3  # Table 6
+    gamma: float = 0.99  # Table 6
+    gae_lambda: float = 0.95
+    clip_eps: float = 0.2  # Table 6
+    entropy_coef: float = 0.001  # Table 6
+    value_coef: float = 1.0  # Table 6
+    max_grad_norm: float = 5.0  # Table 6
+    desired_kl: float = 0.01  # only used by lr_schedule="adaptive"
+
+    def __post_init__(self):
+        for name in ("num_envs", "rollout_length", "num_minibatches", "num_epochs",
+                     "updates_per_chunk"):
+            check(getattr(self, name) > 0, name, f"must be positive, got {getattr(self, name)}")
+        check(self.num_envs % self.num_minibatches == 0, "num_envs",
+              f"num_envs={self.num_envs} is not divisible by "
+              f"num_minibatches={self.num_minibatches}")
+        check(self.total_env_steps > 0, "total_env_steps", "must be positive")
+        check(len(self.hidden_sizes) > 0 and all(h > 0 for h in self.hidden_sizes),
+              "hidden_sizes", f"must be positive layer widths, got {self.hidden_sizes}")
+        check(self.activation in ("elu", "relu", "tanh", "swish"), "activation",
+              f"unknown activation {self.activation!r}")
+        check(self.lr_schedule in ("fixed", "adaptive"), "lr_schedule",
+              f"must be 'fixed' or 'adaptive', got {self.lr_schedule!r}")
+        check(self.init_std > 0, "init_std", f"must be positive, got {self.init_std}")
+        check(self.learning_rate > 0, "learning_rate", f"must be positive, got {self.learning_rate}")
+        check(0.0 <= self.gamma <= 1.0, "gamma", f"must be in [0, 1], got {self.gamma}")
+        check(0.0 <= self.gae_lambda <= 1.0, "gae_lambda", f"must be in [0, 1], got {self.gae_lambda}")
+        check(self.clip_eps > 0, "clip_eps", f"must be positive, got {self.clip_eps}")
+        check(self.entropy_coef >= 0, "entropy_coef", f"must be >= 0, got {self.entropy_coef}")
+        check(self.value_coef >= 0, "value_coef", f"must be >= 0, got {self.value_coef}")
+        check(self.max_grad_norm > 0, "max_grad_norm", f"must be positive, got {self.max_grad_norm}")
+
+    @property
+    def steps_per_update(self) -> int:
+        return self.num_envs * self.rollout_length
+
+    @property
+    def num_chunks(self) -> int:
+        """Chunks needed to reach at least `total_env_steps`."""
+        per_chunk = self.steps_per_update * self.updates_per_chunk
+        return max(1, math.ceil(self.total_env_steps / per_chunk))
+
+    def numeric(self) -> dict[str, float]:
+        return {k: float(getattr(self, k)) for k in NUMERIC_FIELDS}

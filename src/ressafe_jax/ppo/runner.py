@@ -1,0 +1,186 @@
+"""The thin host loop around the compiled `train_chunk`.
+
+It shards the env batch over all local devices (a 1-D `jax.sharding` mesh;
+parameters are replicated and the compiler averages gradients), shows a
+progress bar with env-steps/s, appends metrics to `metrics.jsonl`, runs an
+optional evaluation callback, and writes complete, atomic checkpoints.
+
+With `num_members=M`, M runs (a batch of seeds and hparams) train together:
+`jit(vmap(train_chunk))`, one compile for the whole grid.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
+from tqdm.auto import tqdm
+
+from ressafe_jax.config import ConfigError
+from ressafe_jax.ppo import checkpoint
+from ressafe_jax.ppo.train import PPO, TrainState
+
+
+class TrainingDiverged(RuntimeError):
+    """Raised when losses become non-finite; the last good checkpoint is kept."""
+
+
+def make_mesh() -> Mesh:
+    return Mesh(np.array(jax.devices()), ("data",))
+
+
+def state_shardings(state: TrainState, mesh: Mesh, env_axis: int = 0) -> TrainState:
+    """Env-batched leaves split over "data" along `env_axis`; the rest replicated."""
+    spec = [None] * env_axis + ["data"]
+    env_sharding = NamedSharding(mesh, P(*spec))
+    replicated = NamedSharding(mesh, P())
+    rep = lambda tree: jax.tree_util.tree_map(lambda _: replicated, tree)
+    return TrainState(
+        params=rep(state.params), opt_state=rep(state.opt_state),
+        normalizer=rep(state.normalizer),
+        env_state=jax.tree_util.tree_map(lambda _: env_sharding, state.env_state),
+        key=replicated, update_step=replicated, env_steps=replicated,
+        hparams=rep(state.hparams))
+
+
+def stack_hparams(hparams_list: list[dict]) -> dict:
+    """Stacks per-member hparams on a leading axis for `num_members` training."""
+    return jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *hparams_list)
+
+
+def _to_python(tree):
+    return jax.tree_util.tree_map(lambda x: np.asarray(x).tolist(), tree)
+
+
+class Runner:
+    """Compiles and drives one run (or a vmapped batch of runs)."""
+
+    def __init__(self, ppo: PPO, num_members: int | None = None):
+        self.ppo = ppo
+        self.num_members = num_members
+        self.mesh = make_mesh()
+        cfg = ppo.config
+        ndev = len(jax.devices())
+        if cfg.num_envs % ndev:
+            raise ConfigError(f"num_envs: {cfg.num_envs} is not divisible by the "
+                              f"{ndev} local devices")
+        init, chunk = ppo.init, ppo.train_chunk
+        if num_members is not None:
+            init, chunk = jax.vmap(init), jax.vmap(chunk)
+        self._init = init
+        self._chunk = chunk
+        self._compiled_chunk = None
+        self.env_axis = 0 if num_members is None else 1
+
+    @property
+    def steps_per_chunk(self) -> int:
+        cfg = self.ppo.config
+        return cfg.steps_per_update * cfg.updates_per_chunk * (self.num_members or 1)
+
+    def init(self, key: jax.Array, hparams: dict) -> TrainState:
+        """Initial state, placed on the mesh."""
+        abstract = jax.eval_shape(self._init, key, hparams)
+        shardings = state_shardings(abstract, self.mesh, self.env_axis)
+        return jax.jit(self._init, out_shardings=shardings)(key, hparams)
+
+    def chunk(self, state: TrainState) -> tuple[TrainState, dict]:
+        if self._compiled_chunk is None:
+            shardings = state_shardings(state, self.mesh, self.env_axis)
+            self._compiled_chunk = jax.jit(
+                self._chunk, in_shardings=(shardings,),
+                out_shardings=(shardings, NamedSharding(self.mesh, P())), donate_argnums=0)
+        return self._compiled_chunk(state)
+
+    def train(self, key: jax.Array, hparams: dict, run_dir: str | Path | None = None, *,
+              num_chunks: int | None = None, resume: bool = False, meta: dict | None = None,
+              checkpoint_every: int = 10, eval_every: int = 0,
+              eval_fn: Callable[[TrainState], dict] | None = None, desc: str = "train",
+              progress: bool = True) -> tuple[TrainState, list[dict]]:
+        """Trains until `num_chunks` chunks are done (default: `config.num_chunks`).
+
+        run_dir: where checkpoints and metrics.jsonl go (None: keep nothing).
+        resume:  continue from the latest checkpoint in run_dir. Without it, a
+                 run_dir that already holds checkpoints is an error, never overwritten.
+        """
+        cfg = self.ppo.config
+        num_chunks = cfg.num_chunks if num_chunks is None else num_chunks
+        meta = dict(meta or {})
+        run_dir = Path(run_dir) if run_dir is not None else None
+        state = self.init(key, hparams)
+        start = 0
+        if run_dir is not None:
+            have = checkpoint.latest_step(run_dir)
+            if resume:
+                if have is None:
+                    raise checkpoint.CheckpointError(
+                        f"checkpoint path: {run_dir} holds no checkpoint to resume from")
+                state, _, start = checkpoint.restore_state(run_dir, state)
+            elif have is not None:
+                raise FileExistsError(
+                    f"run_dir: {run_dir} already holds checkpoints (step {have}); pass "
+                    "resume=True (--resume) to continue it or choose a new run name")
+            run_dir.mkdir(parents=True, exist_ok=True)
+
+        history: list[dict] = []
+        log = (run_dir / "metrics.jsonl").open("a") if run_dir is not None else None
+        bar = tqdm(total=num_chunks, initial=start, desc=desc, disable=not progress,
+                   unit="chunk", dynamic_ncols=True)
+        t_start = time.perf_counter()
+        steps_done = 0
+        try:
+            for i in range(start, num_chunks):
+                t0 = time.perf_counter()
+                state, metrics = self.chunk(state)
+                metrics = jax.device_get(metrics)
+                dt = time.perf_counter() - t0
+                steps_done += self.steps_per_chunk
+                row = {"chunk": i + 1, "env_steps": float(np.mean(state.env_steps)),
+                       "chunk_seconds": dt, "steps_per_second": self.steps_per_chunk / dt,
+                       **_to_python(metrics)}
+                if not np.all(np.isfinite(np.asarray(metrics["loss/value"]))):
+                    raise TrainingDiverged(
+                        f"non-finite loss at chunk {i + 1}; last checkpoint kept in {run_dir}")
+                if eval_fn is not None and eval_every and ((i + 1) % eval_every == 0
+                                                            or i + 1 == num_chunks):
+                    row["eval"] = _to_python(eval_fn(state))
+                history.append(row)
+                if log is not None:
+                    log.write(json.dumps(row) + "\n")
+                    log.flush()
+                ret = np.mean(metrics["episode/return"])
+                bar.set_postfix({"steps/s": f"{row['steps_per_second']:,.0f}",
+                                 "return": f"{ret:.2f}"}, refresh=False)
+                bar.update(1)
+                last = i + 1 == num_chunks
+                if run_dir is not None and (last or (checkpoint_every and
+                                                     (i + 1) % checkpoint_every == 0)):
+                    checkpoint.save(run_dir, i + 1, state, self.policy_params(state), meta)
+        finally:
+            bar.close()
+            if log is not None:
+                log.close()
+        self.wall_seconds = time.perf_counter() - t_start
+        self.env_steps_run = steps_done
+        return state, history
+
+    def policy_params(self, state: TrainState) -> dict:
+        fn = self.ppo.policy_params
+        if self.num_members is not None:
+            fn = jax.vmap(fn)
+        return fn(state)
+
+
+def steps_per_second(history: list[dict], skip_first: bool = True) -> float:
+    """Mean env-steps/s over chunks (the first, which compiles, skipped when possible)."""
+    rows = history[1:] if skip_first and len(history) > 1 else history
+    if not rows:
+        return math.nan
+    total_steps = sum(r["steps_per_second"] * r["chunk_seconds"] for r in rows)
+    return total_steps / sum(r["chunk_seconds"] for r in rows)

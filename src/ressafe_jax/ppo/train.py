@@ -1,0 +1,224 @@
+"""Pure-functional PPO: `init(key, hparams) -> TrainState`, `train_chunk(state)`.
+
+`make_ppo` reads the static config and returns pure functions. One
+`train_chunk` scans `updates_per_chunk` PPO updates; each update is a rollout
+scan, GAE, and `num_epochs x num_minibatches` Adam steps. Everything numeric
+that one may want to sweep lives in `state.hparams` as arrays:
+
+  hparams = {"ppo": {learning_rate, gamma, ...}, "env": {reward weights ...}}
+
+The env is rebuilt from `hparams["env"]` inside the trace (`env_fn`), so
+`jax.vmap(train_chunk)` over a batch of hparams trains a grid in one compile.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+from brax.training.acme import running_statistics
+from flax import struct
+
+from ressafe_jax.envs.base import Env
+from ressafe_jax.envs.wrappers import wrap_for_training
+from ressafe_jax.ppo.config import PPOConfig
+from ressafe_jax.ppo.losses import Transition, compute_gae, ppo_loss
+from ressafe_jax.ppo.networks import ActorCritic, make_inference_fn, policy_obs
+
+EnvFn = Callable[[dict[str, jax.Array]], Env]
+
+
+@struct.dataclass
+class TrainState:
+    params: dict  # {"actor", "log_std", "critic"}
+    opt_state: Any
+    normalizer: running_statistics.RunningStatisticsState
+    env_state: Any  # batched env State, leading dim num_envs
+    key: jax.Array  # the trainer's RNG key (raw uint32[2])
+    update_step: jax.Array  # PPO updates done, int32
+    env_steps: jax.Array  # env steps done, float32 (exact up to 2^24 * steps_per_update)
+    hparams: dict  # traced hyperparameters, see module docstring
+
+
+class PPO(NamedTuple):
+    """The pure functions built by `make_ppo`, plus their static setup."""
+
+    init: Callable[[jax.Array, dict], TrainState]
+    train_chunk: Callable[[TrainState], tuple[TrainState, dict]]
+    policy: Callable  # (policy_params, obs, key|None) -> action (clipped)
+    policy_params: Callable[[TrainState], dict]
+    net: ActorCritic
+    env_fn: EnvFn
+    config: PPOConfig
+    action_bounds: tuple[jax.Array, jax.Array]
+
+
+def _make_optimizer(cfg: PPOConfig, lr, max_grad_norm):
+    return optax.chain(
+        optax.inject_hyperparams(optax.clip_by_global_norm)(max_norm=max_grad_norm),
+        optax.inject_hyperparams(optax.adam)(learning_rate=lr, b1=cfg.adam_b1, b2=cfg.adam_b2),
+    )
+
+
+def _get_lr(opt_state):
+    return opt_state[1].hyperparams["learning_rate"]
+
+
+def _set_lr(opt_state, lr):
+    adam = opt_state[1]
+    hyper = {**adam.hyperparams, "learning_rate": jnp.asarray(lr, jnp.float32)}
+    return (opt_state[0], adam._replace(hyperparams=hyper))
+
+
+def default_hparams(cfg: PPOConfig, env_params: dict[str, float]) -> dict:
+    """The hparams pytree for one run, as float32 arrays."""
+    as_arr = lambda d: {k: jnp.asarray(v, jnp.float32) for k, v in d.items()}
+    return {"ppo": as_arr(cfg.numeric()), "env": as_arr(env_params)}
+
+
+def make_ppo(env_fn: EnvFn, cfg: PPOConfig, env_params: dict[str, float],
+             episode_length: int) -> PPO:
+    """Builds the pure PPO functions for the env made by `env_fn(hparams["env"])`."""
+    probe = env_fn({k: jnp.asarray(v, jnp.float32) for k, v in env_params.items()})
+    obs_size = probe.observation_size
+    net = ActorCritic(obs_size, probe.action_size, cfg.hidden_sizes, cfg.activation, cfg.init_std)
+    low, high = probe.action_bounds
+    low, high = jnp.asarray(low, jnp.float32), jnp.asarray(high, jnp.float32)
+    batch_size = cfg.num_envs * cfg.rollout_length
+    minibatch_size = batch_size // cfg.num_minibatches
+
+    def training_env(hparams) -> Env:
+        return wrap_for_training(env_fn(hparams["env"]), episode_length)
+
+    def init(key: jax.Array, hparams: dict) -> TrainState:
+        key_net, key_env, key_train = jax.random.split(key, 3)
+        params = net.init(key_net)
+        hp = hparams["ppo"]
+        opt_state = _make_optimizer(cfg, hp["learning_rate"], hp["max_grad_norm"]).init(params)
+        env_state = training_env(hparams).reset(jax.random.split(key_env, cfg.num_envs))
+        return TrainState(
+            params=params,
+            opt_state=opt_state,
+            normalizer=net.init_normalizer(),
+            env_state=env_state,
+            key=key_train,
+            update_step=jnp.zeros((), jnp.int32),
+            env_steps=jnp.zeros((), jnp.float32),
+            hparams=hparams,
+        )
+
+    def act(params, normalizer, obs, key):
+        """Samples an action; returns (clipped action, transition fields)."""
+        nobs = net.normalize(normalizer, obs, cfg.normalize_obs)
+        mean, std = net.mean_std(params, nobs["actor"])
+        raw = mean + std * jax.random.normal(key, mean.shape)
+        return jnp.clip(raw, low, high), raw, mean, std, net.value(params, nobs["critic"])
+
+    def rollout(state: TrainState, env: Env):
+        def step(carry, _):
+            env_state, key = carry
+            key, key_act = jax.random.split(key)
+            obs = policy_obs(env_state.obs)
+            action, raw, mean, std, value = act(state.params, state.normalizer, obs, key_act)
+            nxt = env.step(env_state, action)
+            tr = Transition(
+                obs=obs, action=raw, log_prob=net.log_prob(mean, std, raw), mean=mean, std=std,
+                value=value, reward=nxt.reward, done=nxt.done,
+                truncation=nxt.info["truncation"],
+            )
+            done = nxt.done
+            episode = {
+                "episodes": done.sum(),
+                "episode_return": (done * nxt.metrics["episode_return"]).sum(),
+                "episode_length": (done * nxt.metrics["episode_length"]).sum(),
+            }
+            step_metrics = {k: v.mean() for k, v in nxt.metrics.items()
+                            if k not in ("episode_return", "episode_length")}
+            return (nxt, key), (tr, episode, step_metrics)
+
+        key, key_roll = jax.random.split(state.key)
+        (env_state, _), (traj, episodes, step_metrics) = jax.lax.scan(
+            step, (state.env_state, key_roll), None, length=cfg.rollout_length)
+        return env_state, key, traj, episodes, step_metrics
+
+    def update(state: TrainState, _):
+        hp = state.hparams["ppo"]
+        env = training_env(state.hparams)
+        env_state, key, traj, episodes, step_metrics = rollout(state, env)
+
+        normalizer = state.normalizer
+        if cfg.normalize_obs:
+            normalizer = running_statistics.update(normalizer, traj.obs)
+        last_obs = net.normalize(normalizer, policy_obs(env_state.obs), cfg.normalize_obs)
+        bootstrap = net.value(state.params, last_obs["critic"])
+        advantages, targets = compute_gae(
+            traj.reward, traj.value, bootstrap, traj.done, traj.truncation,
+            hp["gamma"], hp["gae_lambda"])
+
+        tx = _make_optimizer(cfg, hp["learning_rate"], hp["max_grad_norm"])
+        grad_fn = jax.value_and_grad(ppo_loss, has_aux=True)
+        flat = lambda x: x.reshape((batch_size,) + x.shape[2:])
+        data = jax.tree_util.tree_map(flat, (traj, advantages, targets))
+
+        def minibatch_step(carry, mb):
+            params, opt_state = carry
+            batch, adv, tgt = mb
+            (_, metrics), grads = grad_fn(params, normalizer, batch, adv, tgt, hp, net,
+                                          cfg.normalize_obs, cfg.clip_value_loss)
+            if cfg.lr_schedule == "adaptive":
+                # rsl_rl's rule: shrink the step when the policy moved too far.
+                lr, kl, target = _get_lr(opt_state), metrics["loss/approx_kl"], hp["desired_kl"]
+                lr = jnp.where(kl > 2.0 * target, jnp.maximum(1e-5, lr / 1.5), lr)
+                lr = jnp.where((kl < 0.5 * target) & (kl > 0.0), jnp.minimum(1e-2, lr * 1.5), lr)
+                opt_state = _set_lr(opt_state, lr)
+            updates, opt_state = tx.update(grads, opt_state, params)
+            params = optax.apply_updates(params, updates)
+            metrics["optim/grad_norm"] = jnp.sqrt(
+                sum(jnp.sum(jnp.square(g)) for g in jax.tree_util.tree_leaves(grads)))
+            return (params, opt_state), metrics
+
+        def epoch(carry, key_perm):
+            perm = jax.random.permutation(key_perm, batch_size)
+            shuffled = jax.tree_util.tree_map(
+                lambda x: x[perm].reshape((cfg.num_minibatches, minibatch_size) + x.shape[1:]),
+                data)
+            return jax.lax.scan(minibatch_step, carry, shuffled)
+
+        key, key_epochs = jax.random.split(key)
+        (params, opt_state), loss_metrics = jax.lax.scan(
+            epoch, (state.params, state.opt_state), jax.random.split(key_epochs, cfg.num_epochs))
+
+        metrics = {k: v.mean() for k, v in loss_metrics.items()}
+        metrics.update({f"env/{k}": v.mean() for k, v in step_metrics.items()})
+        metrics["optim/learning_rate"] = _get_lr(opt_state)
+        metrics["reward/mean"] = traj.reward.mean()
+        metrics.update({f"sum/{k}": v.sum() for k, v in episodes.items()})
+        new_state = state.replace(
+            params=params, opt_state=opt_state, normalizer=normalizer, env_state=env_state,
+            key=key, update_step=state.update_step + 1,
+            env_steps=state.env_steps + batch_size)
+        return new_state, metrics
+
+    def train_chunk(state: TrainState) -> tuple[TrainState, dict]:
+        """`updates_per_chunk` PPO updates; metrics averaged over them."""
+        state, metrics = jax.lax.scan(update, state, None, length=cfg.updates_per_chunk)
+        out = {k: v.mean() for k, v in metrics.items() if not k.startswith("sum/")}
+        episodes = metrics["sum/episodes"].sum()
+        denom = jnp.maximum(episodes, 1.0)
+        out["episode/count"] = episodes
+        out["episode/return"] = metrics["sum/episode_return"].sum() / denom
+        out["episode/length"] = metrics["sum/episode_length"].sum() / denom
+        return state, out
+
+    def policy_params(state: TrainState) -> dict:
+        """What inference needs: the actor, its log-std and the normaliser."""
+        norm = state.normalizer
+        return {"actor": state.params["actor"], "log_std": state.params["log_std"],
+                "normalizer": {"mean": norm.mean["actor"], "std": norm.std["actor"]}}
+
+    policy = make_inference_fn(net, cfg.normalize_obs, low, high)
+
+    return PPO(init=init, train_chunk=train_chunk, policy=policy, policy_params=policy_params,
+               net=net, env_fn=env_fn, config=cfg, action_bounds=(low, high))

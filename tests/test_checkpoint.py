@@ -1,0 +1,108 @@
+import multiprocessing as mp
+import os
+import signal
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from ressafe_jax.envs.cartpole import CartPole
+from ressafe_jax.filters import ResidualSafetyFilter, constant_policy
+from ressafe_jax.ppo import checkpoint
+from ressafe_jax.ppo.config import PPOConfig
+from ressafe_jax.ppo.runner import Runner
+from ressafe_jax.ppo.train import default_hparams, make_ppo
+
+CFG = PPOConfig(num_envs=16, rollout_length=8, num_minibatches=2, num_epochs=2,
+                hidden_sizes=(16, 16), updates_per_chunk=2, total_env_steps=16 * 8 * 2 * 4,
+                lr_schedule="adaptive")
+PARAMS = {"alive_bonus": 1.0, "min_norm_weight": 0.2}
+
+
+def _ppo():
+    env_fn = lambda p: ResidualSafetyFilter(CartPole(), constant_policy(jnp.array([0.7])), p)
+    return make_ppo(env_fn, CFG, PARAMS, episode_length=50)
+
+
+def _leaves_equal(a, b):
+    la, lb = jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)
+    assert len(la) == len(lb)
+    for x, y in zip(la, lb):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_resume_continues_exactly(tmp_path):
+    key, hp = jax.random.PRNGKey(3), default_hparams(CFG, PARAMS)
+    full, full_hist = Runner(_ppo()).train(key, hp, tmp_path / "full", progress=False,
+                                           checkpoint_every=0)
+    part_dir = tmp_path / "part"
+    Runner(_ppo()).train(key, hp, part_dir, num_chunks=2, progress=False)
+    assert checkpoint.latest_step(part_dir) == 2
+    with pytest.raises(FileExistsError, match="run_dir"):
+        Runner(_ppo()).train(key, hp, part_dir, progress=False)  # never overwritten silently
+    resumed, hist = Runner(_ppo()).train(key, hp, part_dir, resume=True, progress=False)
+    assert checkpoint.latest_step(part_dir) == CFG.num_chunks == 4
+    _leaves_equal(full, resumed)
+    assert hist[-1]["episode/return"] == full_hist[-1]["episode/return"]
+    # The optimizer state (incl. the adaptive learning rate) and RNG were restored too.
+    _leaves_equal(full.opt_state, resumed.opt_state)
+
+
+def test_round_trip_and_policy_only_restore(tmp_path):
+    ppo = _ppo()
+    runner = Runner(ppo)
+    state = runner.init(jax.random.PRNGKey(0), default_hparams(CFG, PARAMS))
+    state, _ = runner.chunk(state)
+    checkpoint.save(tmp_path, 7, state, ppo.policy_params(state), {"note": "x"})
+    restored, meta, step = checkpoint.restore_state(tmp_path, state)
+    assert step == 7 and meta == {"note": "x"}
+    _leaves_equal(state, restored)
+    policy, _, _ = checkpoint.restore_policy(tmp_path)
+    _leaves_equal(ppo.policy_params(state), policy)
+
+
+def test_missing_checkpoint_path_is_named(tmp_path):
+    missing = tmp_path / "no_such_run"
+    with pytest.raises(checkpoint.CheckpointError, match="no_such_run"):
+        checkpoint.restore_policy(missing)
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(checkpoint.CheckpointError, match="empty"):
+        checkpoint.restore_policy(tmp_path / "empty")
+    with pytest.raises(checkpoint.CheckpointError, match="resume"):
+        Runner(_ppo()).train(jax.random.PRNGKey(0), default_hparams(CFG, PARAMS),
+                             tmp_path / "fresh", resume=True, progress=False)
+
+
+def _slow_save(run_dir, started):
+    """Child process: saves a large checkpoint at step 2; the parent kills it mid-write."""
+    big = {"w": jnp.ones((64, 1024, 1024), jnp.float32)}  # 256 MB: takes a while
+    started.set()
+    checkpoint.save(run_dir, 2, big, {"w": jnp.zeros(1)}, {"step": 2})
+
+
+def test_crash_during_save_keeps_previous_checkpoint(tmp_path):
+    small = {"w": jnp.arange(4.0)}
+    checkpoint.save(tmp_path, 1, small, {"w": jnp.zeros(1)}, {"step": 1})
+    ctx = mp.get_context("spawn")
+    started = ctx.Event()
+    proc = ctx.Process(target=_slow_save, args=(tmp_path, started))
+    proc.start()
+    assert started.wait(120)
+    deadline = time.time() + 60
+    # Kill as soon as orbax has begun writing step 2 (its temporary folder appears).
+    while time.time() < deadline:
+        names = [p.name for p in (tmp_path / "checkpoints").iterdir()]
+        if any(n != "1" for n in names):
+            break
+        time.sleep(0.005)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.join()
+    step = checkpoint.latest_step(tmp_path)
+    assert step in (1, 2)
+    if step == 1:  # the usual case: the half-written step 2 is not taken as complete
+        restored, meta, _ = checkpoint.restore_state(tmp_path, small)
+        np.testing.assert_array_equal(restored["w"], np.arange(4.0))
+        assert meta == {"step": 1}

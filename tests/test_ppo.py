@@ -1,0 +1,36 @@
+import jax
+import numpy as np
+import pytest
+
+from ressafe_jax.config import ConfigError, override
+from ressafe_jax.envs.cartpole import CartPole, CartPoleConfig
+from ressafe_jax.ppo.config import PPOConfig
+from ressafe_jax.ppo.runner import Runner
+from ressafe_jax.ppo.train import default_hparams, make_ppo
+
+
+def test_ppo_learns_cartpole_balance():
+    """Balance only (target p = 0): a random policy drops the pole in ~30 steps."""
+    env = CartPole(CartPoleConfig(target_position=0.0, init_noise=0.1))
+    cfg = PPOConfig(num_envs=128, rollout_length=32, num_minibatches=4, num_epochs=5,
+                    hidden_sizes=(32, 32), updates_per_chunk=10, total_env_steps=410_000)
+    ppo = make_ppo(lambda p: env, cfg, {}, episode_length=200)
+    _, history = Runner(ppo).train(jax.random.PRNGKey(0), default_hparams(cfg, {}),
+                                   progress=False)
+    first, last = history[0], history[-1]
+    assert first["episode/length"] < 80
+    assert last["episode/length"] > 180, last["episode/length"]
+    assert last["episode/return"] > 120, last["episode/return"]
+
+
+def test_config_errors_name_the_field():
+    with pytest.raises(ConfigError, match="num_envs"):
+        PPOConfig(num_envs=10, num_minibatches=4)
+    with pytest.raises(ConfigError, match="bogus"):
+        override(PPOConfig(), ["bogus=1"])
+    with pytest.raises(ConfigError, match="learning_rate"):
+        override(PPOConfig(), ["learning_rate=-1"])
+    with pytest.raises(ConfigError, match="learning_rate"):
+        override(PPOConfig(), ["learning_rate=fast"])
+    cfg = override(PPOConfig(), ["hidden_sizes=64,32", "num_envs=24"])
+    assert cfg.hidden_sizes == (64, 32) and cfg.num_envs == 24
