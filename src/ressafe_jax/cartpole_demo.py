@@ -39,9 +39,18 @@ class CartPoleDemoConfig:
     cartpole: CartPoleConfig = CartPoleConfig()
     reference: PPOConfig = PPOConfig(**_SMALL, total_env_steps=2_000_000, seed=0)
     dh: PPOConfig = PPOConfig(**_SMALL, total_env_steps=1_500_000, seed=1)
-    residual: PPOConfig = PPOConfig(**_SMALL, total_env_steps=1_500_000, seed=2)
-    min_norm_weight: float = 0.1  # lambda in Eq. (10)
+    # A smaller initial std than the G1's 0.5: the cart-pole's whole input is one
+    # 30 N force, and noise of +-15 N near the boundary teaches a large margin.
+    residual: PPOConfig = PPOConfig(**_SMALL, total_env_steps=2_500_000, seed=2, init_std=0.1)
+    # lambda in Eq. (10). Relative to the alive bonus it must be large enough that
+    # holding the cart far from the boundary (|Delta| ~ 0.5) costs visibly more
+    # than holding it at the boundary (|Delta| ~ 0.15); see experiments/RESULTS.md.
+    min_norm_weight: float = 5.0
     alive_bonus: float = 1.0
+    # Paid once at a violation (the paper's G1 reward has -60). It keeps the
+    # episode's reward sum below that of surviving although lambda*||Delta||^2
+    # can exceed the alive bonus during hard braking.
+    termination_penalty: float = 50.0
     dh_input_mode: str = "reference"  # or "random" (RL-DH)
     eval_episodes: int = 1000
     eval_seed: int = 123
@@ -50,6 +59,8 @@ class CartPoleDemoConfig:
     def __post_init__(self):
         check(self.min_norm_weight >= 0, "min_norm_weight",
               f"must be >= 0, got {self.min_norm_weight}")
+        check(self.termination_penalty >= 0, "termination_penalty",
+              f"must be >= 0, got {self.termination_penalty}")
         check(self.eval_episodes > 0, "eval_episodes", "must be positive")
         check(self.dh_input_mode in ("reference", "random"), "dh_input_mode",
               f"must be 'reference' or 'random', got {self.dh_input_mode!r}")
@@ -109,10 +120,11 @@ def main(argv=None) -> dict:
                       meta, progress=progress)
     reference = reference_from_stage(ref)
 
-    dh_params = {"alive_bonus": cfg.alive_bonus}
+    dh_params = {"alive_bonus": cfg.alive_bonus, "termination_penalty": cfg.termination_penalty}
     dh = train_stage("dh", lambda p: HyperplaneSafetyFilter(base, reference, p, cfg.dh_input_mode),
                      cfg.dh, dh_params, T, run_dir, args.resume, meta, progress=progress)
-    res_params = {"alive_bonus": cfg.alive_bonus, "min_norm_weight": cfg.min_norm_weight}
+    res_params = {"alive_bonus": cfg.alive_bonus, "min_norm_weight": cfg.min_norm_weight,
+                  "termination_penalty": cfg.termination_penalty}
     res = train_stage("residual", lambda p: ResidualSafetyFilter(base, reference, p),
                       cfg.residual, res_params, T, run_dir, args.resume, meta, progress=progress)
 

@@ -84,3 +84,28 @@ def _bounds(ax, cfg) -> None:
     ax.axhline(cfg.cartpole.target_position, color="k", ls=":", label="target p = 0.6")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("cart position p (m)")
+
+
+def sweep_figure(rows: list[dict], grid: dict, path: Path) -> None:
+    """Safety rate and final position against the first grid axis, one line per seed
+    (and per value of the other axes)."""
+    axis = next(iter(grid))
+    others = [k for k in rows[0] if k in grid and k != axis] + ["seed"]
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault(tuple(r[k] for k in others), []).append(r)
+    metrics = [k for k in ("safety_rate", "final_position_mean", "task_cost_mean") if k in rows[0]]
+    fig, axes = plt.subplots(1, len(metrics), figsize=(4.5 * len(metrics), 3.6), squeeze=False)
+    for ax, metric in zip(axes[0], metrics):
+        for key, rs in groups.items():
+            rs = sorted(rs, key=lambda r: r[axis])
+            label = ", ".join(f"{k}={v:g}" for k, v in zip(others, key))
+            ax.plot([r[axis] for r in rs], [r[metric] for r in rs], "o-", label=label)
+        ax.set_xlabel(axis)
+        ax.set_ylabel(metric)
+        if min(r[axis] for r in rows) > 0 and max(r[axis] for r in rows) / min(r[axis] for r in rows) > 20:
+            ax.set_xscale("log")
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

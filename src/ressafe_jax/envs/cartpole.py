@@ -39,6 +39,7 @@ class CartPoleConfig:
     max_angle: float = 0.8  # rad; beyond it the pole has fallen and the episode ends
     max_position: float = 2.4  # m; beyond it the cart left the track
     episode_length: int = 250  # steps (5 s)
+    velocity_cost: float = 0.01  # weight of p_dot^2 + theta_dot^2 in the task cost
 
     def __post_init__(self):
         for name in ("cart_mass", "pole_mass", "pole_half_length", "max_force", "dt",
@@ -50,10 +51,10 @@ class CartPoleConfig:
               "initial states must lie inside the constraint set p <= constraint_position")
 
 
-def task_cost(x: jax.Array, u: jax.Array, target: float) -> jax.Array:
-    """Running cost g(x, u): distance to the goal, pole tilt and effort."""
+def task_cost(x: jax.Array, u: jax.Array, target: float, velocity_cost: float = 0.01) -> jax.Array:
+    """Running cost g(x, u): distance to the goal, pole tilt, speed and effort."""
     p, theta, p_dot, theta_dot = x[0], x[1], x[2], x[3]
-    return (jnp.abs(p - target) + theta**2 + 0.01 * (p_dot**2 + theta_dot**2)
+    return (jnp.abs(p - target) + theta**2 + velocity_cost * (p_dot**2 + theta_dot**2)
             + 0.01 * jnp.sum(u**2))
 
 
@@ -106,7 +107,7 @@ class CartPole(Env):
         vel = x[2:] + c.dt * acc
         pos = x[:2] + c.dt * vel
         x_next = jnp.concatenate([pos, vel])
-        cost = task_cost(x_next, u, c.target_position)
+        cost = task_cost(x_next, u, c.target_position, c.velocity_cost)
         fallen = (jnp.abs(x_next[1]) > c.max_angle) | (jnp.abs(x_next[0]) > c.max_position)
         metrics = {"task_cost": cost, "position": x_next[0],
                    "constraint": c.constraint_position - x_next[0]}

@@ -1,0 +1,178 @@
+"""Benchmarks. `python -m ressafe_jax.bench g1-env [--envs 4096,8192,16384] [--steps N] [--out F]`
+
+g1-env: env-steps/s of the G1 tracking env (policy steps at 50 Hz = 4 MJX steps
+each) with random actions and all randomisation on (payloads, dynamics, pushes
+with v_max 0.5 m/s), under the trainer's stack (`wrap_for_training`: vmap,
+auto-reset, time limit). Per batch size it reports the compile time (trace +
+XLA compile of the whole rollout), the warm throughput (median of --repeats
+timed rollouts of --steps steps, `lax.scan` inside one jit, warm-up excluded),
+and the same for raw physics: `mjx.step` of the nominal model, 4 per env step,
+driven by the same random actions (ctrl = default + scale * a) in the same
+scan/vmap shape. `ratio` = env step time / time of 4 raw mjx.step, i.e. the
+env's cost over the physics it must do (1.0 = a free env). Raw robots fall and
+stay down (no reset); env robots are reset, so contact states differ a little.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+
+def _motions(kind: str, home_qpos):
+    from ressafe_jax.motions.dataset import standing_motions
+    if kind in ("auto", "default"):
+        try:
+            from ressafe_jax.motions import load_default  # shipped set, when present
+            return load_default(), "default"
+        except (ImportError, AttributeError, FileNotFoundError):
+            if kind == "default":
+                raise
+    return standing_motions(home_qpos, num_motions=32, num_frames=500), "standing"
+
+
+def _time(fn, *args, repeats: int) -> list[float]:
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        times.append(time.perf_counter() - t)
+    return times
+
+
+def bench_g1_env(num_envs: int, steps: int, repeats: int, overrides: list[str],
+                 motions_kind: str = "auto", raw: bool = True, seed: int = 0) -> dict:
+    """One batch size: compile time and warm throughput of env and raw physics."""
+    from mujoco import mjx
+
+    from ressafe_jax.config import override
+    from ressafe_jax.envs.g1 import G1EnvConfig, G1TrackingEnv
+    from ressafe_jax.envs.g1.system import load_system
+    from ressafe_jax.envs.wrappers import wrap_for_training
+
+    cfg = override(G1EnvConfig(), overrides) if overrides else G1EnvConfig()
+    system = load_system(cfg.scene_xml)
+    motions, motions_name = _motions(motions_kind, system.home_qpos)
+    env = G1TrackingEnv(motions, cfg, params={"push_vmax": 0.5, "payload_max_mass": 3.0})
+    train_env = wrap_for_training(env, episode_length=1000)
+    low, high = env.action_bounds
+    # Random actions: uniform in [-1, 1] per joint, clipped to the box.
+    a_lo, a_hi = jnp.maximum(low, -1.0), jnp.minimum(high, 1.0)
+
+    def rollout(state, key):
+        def body(carry, _):
+            state, key = carry
+            key, k_act = jax.random.split(key)
+            action = jax.random.uniform(k_act, (num_envs, env.action_size), minval=a_lo,
+                                        maxval=a_hi)
+            state = train_env.step(state, action)
+            return (state, key), state.done.mean()
+        (state, _), dones = jax.lax.scan(body, (state, key), None, length=steps)
+        return state, dones.mean()
+
+    key_reset, key_run = jax.random.split(jax.random.PRNGKey(seed))
+    keys = jax.random.split(key_reset, num_envs)
+    t = time.perf_counter()
+    reset = jax.jit(train_env.reset).lower(keys).compile()
+    reset_compile = time.perf_counter() - t
+    state = jax.block_until_ready(reset(keys))
+
+    t = time.perf_counter()
+    run = jax.jit(rollout).lower(state, key_run).compile()
+    compile_s = time.perf_counter() - t
+    state, done_rate = jax.block_until_ready(run(state, key_run))  # warm-up
+    times = _time(lambda s: run(s, key_run)[0], state, repeats=repeats)
+    env_time = statistics.median(times)
+    out = {"num_envs": num_envs, "steps": steps, "motions": motions_name,
+           "compile_s": compile_s, "reset_compile_s": reset_compile,
+           "env_steps_per_s": num_envs * steps / env_time, "rollout_s": times,
+           "done_rate": float(done_rate)}
+
+    if raw:
+        model = system.model
+        data = system.data.replace(qpos=jnp.asarray(system.home_qpos),
+                                   ctrl=jnp.asarray(system.mj_model.key("home").ctrl, jnp.float32))
+        batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (num_envs,) + x.shape), data)
+
+        def physics(d, key):
+            # The same random actions as the env rollout, as ctrl targets, 4 steps each.
+            def body(carry, _):
+                d, key = carry
+                key, k_act = jax.random.split(key)
+                action = jax.random.uniform(k_act, (num_envs, env.action_size), minval=a_lo,
+                                            maxval=a_hi)
+                d = d.replace(ctrl=env.default_pose + env.action_scale * action)
+                d = jax.lax.scan(lambda x, _: (jax.vmap(lambda y: mjx.step(model, y))(x), None),
+                                 d, None, length=cfg.substeps)[0]
+                return (d, key), None
+            return jax.lax.scan(body, (d, key), None, length=steps)[0][0]
+
+        t = time.perf_counter()
+        phys = jax.jit(physics).lower(batch, key_run).compile()
+        out["raw_compile_s"] = time.perf_counter() - t
+        jax.block_until_ready(phys(batch, key_run))
+        raw_times = _time(phys, batch, key_run, repeats=repeats)
+        raw_time = statistics.median(raw_times)
+        out["raw_physics_steps_per_s"] = num_envs * cfg.substeps * steps / raw_time
+        out["ratio"] = env_time / raw_time
+    return out
+
+
+def _print_table(rows: list[dict]) -> None:
+    head = f"{'envs':>7} {'env-steps/s':>12} {'compile s':>10} {'raw phys/s':>12} {'ratio':>6} {'done':>6}"
+    print(head)
+    for r in rows:
+        raw = f"{r['raw_physics_steps_per_s']:12.0f}" if "raw_physics_steps_per_s" in r else f"{'-':>12}"
+        ratio = f"{r['ratio']:6.2f}" if "ratio" in r else f"{'-':>6}"
+        print(f"{r['num_envs']:7d} {r['env_steps_per_s']:12.0f} {r['compile_s']:10.1f} {raw} "
+              f"{ratio} {r['done_rate']:6.3f}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m ressafe_jax.bench", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="bench", required=True)
+    g1 = sub.add_parser("g1-env", help="G1 tracking env throughput")
+    g1.add_argument("--envs", default="4096,8192,16384", help="comma-separated batch sizes")
+    g1.add_argument("--steps", type=int, default=100, help="env steps per timed rollout")
+    g1.add_argument("--repeats", type=int, default=3, help="timed rollouts (median)")
+    g1.add_argument("--motions", default="auto", choices=("auto", "default", "standing"))
+    g1.add_argument("--no-raw", action="store_true", help="skip the raw mjx.step baseline")
+    g1.add_argument("--out", type=Path, default=None, help="JSON file to write")
+    g1.add_argument("overrides", nargs="*", help="G1EnvConfig overrides key=value")
+    args = parser.parse_args(argv)
+
+    sizes = [int(x) for x in args.envs.split(",") if x.strip()]
+    device = jax.devices()[0]
+    print(f"[bench] g1-env on {device.platform}:{device.device_kind}, jax {jax.__version__}",
+          flush=True)
+    rows = []
+    for n in sizes:
+        row = bench_g1_env(n, args.steps, args.repeats, args.overrides, args.motions,
+                           raw=not args.no_raw)
+        rows.append(row)
+        print(f"[bench] {n} envs: {row['env_steps_per_s']:.0f} env-steps/s, "
+              f"compile {row['compile_s']:.1f} s", flush=True)
+    _print_table(rows)
+    best = max(rows, key=lambda r: r["env_steps_per_s"])
+    result = {"bench": "g1-env", "device": f"{device.platform}:{device.device_kind}",
+              "jax": jax.__version__, "overrides": args.overrides, "rows": rows,
+              "best": {"num_envs": best["num_envs"], "env_steps_per_s": best["env_steps_per_s"],
+                       "compile_s": best["compile_s"]}}
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(result, indent=2))
+        print(f"[bench] wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

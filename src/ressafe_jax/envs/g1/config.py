@@ -1,0 +1,231 @@
+"""Configuration of the G1 tracking env: frozen dataclasses with the defaults in one place.
+
+Numbers a trainer may want to trace (sweep with `jax.vmap`, or update from a
+curriculum) are not read from here at run time but from the env's `params`
+dict; `default_params(config)` gives their initial values:
+
+  params["push_vmax"]         m/s, upper end of the push speed U(0, v_max) (curriculum)
+  params["payload_max_mass"]  kg, upper end of the added mass U(0, m_max) per payload link
+
+Where a value comes from:
+  - paper (ResSafe, Table "Domain-randomization settings"): push interval 4 s,
+    v_max 0 -> 0.5 m/s in steps of 0.01 (episode length > 300 up, < 250 down),
+    payload U(0, 3) kg on L/R wrist, elbow, shoulder; residual reward sigmas
+    sigma_lin = 0.3 m/s, sigma_ang = 1.2 rad/s.
+  - HuB-style dynamics randomisation: the paper uses HuB's without listing its
+    ranges; the ranges below are the usual ones of G1 sim-to-real tracking work
+    (friction 0.4-1.2, +-10 % masses and gains, 2 cm CoM, 0.01 rad joint offsets).
+  - action scale 0.25 * effort / kp: BeyondMimic's rule for these (10 Hz) gains.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from ressafe_jax.config import check
+from ressafe_jax.envs.g1 import constants as C
+
+
+def _check_range(rng: tuple[float, float], name: str, low: float | None = None) -> None:
+    check(len(rng) == 2, name, f"needs (lo, hi), got {rng}")
+    check(rng[0] <= rng[1], name, f"needs lo <= hi, got {rng}")
+    if low is not None:
+        check(rng[0] >= low, name, f"needs lo >= {low}, got {rng}")
+
+
+@dataclasses.dataclass(frozen=True)
+class RandomizationConfig:
+    """Per-episode model randomisation (resampled at every reset).
+
+    dynamics: HuB-style terms, each off when its range is the identity
+      (scale (1, 1), offset 0):
+      friction_range        sliding friction of the 8 sole-floor pairs, U(lo, hi) (absolute)
+      mass_scale_range      every link's mass and inertia x U(lo, hi), per link
+      com_offset            m, CoM (body_ipos) shift U(-a, a) per axis of `com_bodies`
+      kp_scale_range        actuator stiffness kp x U(lo, hi), per joint
+      kv_scale_range        actuator damping kv x U(lo, hi), per joint (g1_mjcf/README.md:
+                            keep hi below ~1.6 with the Euler integrator)
+      strength_scale_range  actuator force limit x U(lo, hi), per joint (motor strength)
+      joint_offset          rad, PD set-point offset U(-a, a) per joint (calibration error)
+    payload: added point masses U(0, params["payload_max_mass"]) kg, one per
+      `payload_bodies` link, at the link's payload site (g1_mjcf: its CoM); body
+      mass, CoM and inertia are updated consistently. Off = the paper's Baseline,
+      on = Baseline*.
+    """
+
+    dynamics: bool = True
+    friction_range: tuple[float, float] = (0.4, 1.2)
+    mass_scale_range: tuple[float, float] = (0.9, 1.1)
+    com_offset: float = 0.02
+    com_bodies: tuple[str, ...] = (C.ROOT_BODY, C.TORSO_BODY)
+    kp_scale_range: tuple[float, float] = (0.9, 1.1)
+    kv_scale_range: tuple[float, float] = (0.9, 1.1)
+    strength_scale_range: tuple[float, float] = (0.9, 1.1)
+    joint_offset: float = 0.01
+    payload: bool = True
+    payload_max_mass: float = 3.0  # kg (paper); initial params["payload_max_mass"]
+    payload_bodies: tuple[str, ...] = C.PAYLOAD_BODIES
+
+    def __post_init__(self):
+        _check_range(self.friction_range, "randomization.friction_range", 0.0)
+        _check_range(self.mass_scale_range, "randomization.mass_scale_range", 1e-3)
+        _check_range(self.kp_scale_range, "randomization.kp_scale_range", 1e-3)
+        _check_range(self.kv_scale_range, "randomization.kv_scale_range", 0.0)
+        _check_range(self.strength_scale_range, "randomization.strength_scale_range", 1e-3)
+        check(self.com_offset >= 0, "randomization.com_offset", f"must be >= 0, got {self.com_offset}")
+        check(self.joint_offset >= 0, "randomization.joint_offset",
+              f"must be >= 0, got {self.joint_offset}")
+        check(self.payload_max_mass >= 0, "randomization.payload_max_mass",
+              f"must be >= 0, got {self.payload_max_mass}")
+        for name in self.com_bodies:
+            check(name in C.BODIES, "randomization.com_bodies", f"unknown body {name!r}")
+        for name in self.payload_bodies:
+            check(name in C.BODIES, "randomization.payload_bodies", f"unknown body {name!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class PushConfig:
+    """Random pushes: every `interval` seconds of an episode the base's horizontal
+    velocity gets a kick of speed U(0, params["push_vmax"]) in a random direction
+    (added to qvel[0:2]). v_max follows the paper's curriculum
+    (`update_push_curriculum`): + vmax_step when the mean episode length is above
+    `length_up` steps, - vmax_step below `length_down`, within [0, vmax_limit].
+    """
+
+    enabled: bool = True
+    interval: float = 4.0  # s
+    vmax_init: float = 0.0  # m/s, initial params["push_vmax"]
+    vmax_limit: float = 0.5  # m/s
+    vmax_step: float = 0.01  # m/s
+    length_up: float = 300.0  # steps (6 s at 50 Hz)
+    length_down: float = 250.0  # steps
+
+    def __post_init__(self):
+        check(self.interval > 0, "push.interval", f"must be positive, got {self.interval}")
+        check(0 <= self.vmax_init <= self.vmax_limit, "push.vmax_init",
+              f"must lie in [0, vmax_limit={self.vmax_limit}], got {self.vmax_init}")
+        check(self.vmax_step >= 0, "push.vmax_step", f"must be >= 0, got {self.vmax_step}")
+        check(self.length_down <= self.length_up, "push.length_down",
+              f"must be <= length_up={self.length_up}, got {self.length_down}")
+
+
+@dataclasses.dataclass(frozen=True)
+class TerminationConfig:
+    """What counts as a fall (info["unsafe"]); each test can be switched off.
+
+    height:  pelvis z < min_height (0.3 m; standing 0.79 m) or more than
+             max_height_drop (0.25 m) below the reference pelvis.
+    tilt:    angle between the robot's and the reference's `tilt_body` up axes
+             > max_tilt (1.0 rad). Relative to the reference, so that motions
+             that lean far (balance poses) are not cut short.
+    anchor:  pelvis position error to the reference (world frame) > max_anchor_error (0.5 m).
+    contact: any fall-detector geom (constants.FALL_GEOMS: pelvis, torso, head,
+             hands, knees) reaching the floor, i.e. its lowest point below
+             contact_margin (0 m).
+    """
+
+    height: bool = True
+    min_height: float = 0.3  # m
+    max_height_drop: float = 0.25  # m
+    tilt: bool = True
+    tilt_body: str = C.TORSO_BODY
+    max_tilt: float = 1.0  # rad
+    anchor: bool = True
+    max_anchor_error: float = 0.5  # m
+    contact: bool = True
+    contact_margin: float = 0.0  # m
+
+    def __post_init__(self):
+        for name in ("max_height_drop", "max_tilt", "max_anchor_error"):
+            check(getattr(self, name) > 0, f"termination.{name}",
+                  f"must be positive, got {getattr(self, name)}")
+        check(self.tilt_body in C.BODIES, "termination.tilt_body", f"unknown body {self.tilt_body!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class ObservationConfig:
+    """Observation options (layout and dims: `envs/g1/observations.py`).
+
+    command_frames: K, reference frames t+1..t+K whose joint positions the actor sees.
+    body_frame:     frame of the critic's rigid-body features: "heading" (the
+                    root's yaw-only frame, so the root's own rotation and
+                    velocity carry its tilt) or "root" (the full root frame).
+    """
+
+    command_frames: int = 2
+    body_frame: str = "heading"
+
+    def __post_init__(self):
+        check(self.command_frames >= 1, "obs.command_frames",
+              f"must be >= 1, got {self.command_frames}")
+        check(self.body_frame in ("heading", "root"), "obs.body_frame",
+              f"must be 'heading' or 'root', got {self.body_frame!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class RewardConfig:
+    """Default tracking reward (`rewards.tracking_reward`), meant to be replaced:
+
+      r = alive + body_weight * exp(-E_pos-l / body_sigma)
+                + joint_weight * exp(-E_joint / joint_sigma)
+
+    E_pos-l in m (root-relative body positions in the root frame, mean over
+    bodies), E_joint in rad (mean |q - q_ref|). Also the unweighted safety terms
+    of the paper's residual reward, exposed in info["safety_terms"]:
+    exp(-|v_xy|^2 / lin_vel_sigma^2), exp(-|omega|^2 / ang_vel_sigma^2) (base frame).
+    """
+
+    alive: float = 1.0
+    body_weight: float = 1.0
+    body_sigma: float = 0.05  # m
+    joint_weight: float = 0.5
+    joint_sigma: float = 0.2  # rad
+    lin_vel_sigma: float = 0.3  # m/s (paper)
+    ang_vel_sigma: float = 1.2  # rad/s (paper)
+
+    def __post_init__(self):
+        for name in ("body_sigma", "joint_sigma", "lin_vel_sigma", "ang_vel_sigma"):
+            check(getattr(self, name) > 0, f"reward.{name}",
+                  f"must be positive, got {getattr(self, name)}")
+
+
+@dataclasses.dataclass(frozen=True)
+class G1EnvConfig:
+    """The G1 motion-tracking env.
+
+    substeps:      physics steps of the model's dt (0.005 s) per policy step; 4 -> 50 Hz.
+    action_scale:  target = default_pose + scale_j * action, with
+                   scale_j = action_scale * effort_j / kp_j when
+                   action_scale_mode = "effort" (BeyondMimic's rule; 0.08-0.55 rad
+                   per unit here), or scale_j = action_scale rad when "constant".
+    action bounds: per joint, so that the reachable targets are exactly the joint
+                   (= ctrl) range: low_j = (range_lo - default_j) / scale_j, high_j alike.
+    random_start:  start each episode at a uniform frame of the motion (else frame 0).
+    scene_xml:     the MJCF to load ("" = constants.SCENE_XML).
+    """
+
+    substeps: int = 4
+    action_scale: float = 0.25
+    action_scale_mode: str = "effort"
+    random_start: bool = True
+    scene_xml: str = ""
+    randomization: RandomizationConfig = RandomizationConfig()
+    push: PushConfig = PushConfig()
+    termination: TerminationConfig = TerminationConfig()
+    obs: ObservationConfig = ObservationConfig()
+    reward: RewardConfig = RewardConfig()
+
+    def __post_init__(self):
+        check(self.substeps >= 1, "substeps", f"must be >= 1, got {self.substeps}")
+        check(self.action_scale > 0, "action_scale", f"must be positive, got {self.action_scale}")
+        check(self.action_scale_mode in ("effort", "constant"), "action_scale_mode",
+              f"must be 'effort' or 'constant', got {self.action_scale_mode!r}")
+
+
+PARAM_NAMES = ("push_vmax", "payload_max_mass")
+
+
+def default_params(config: G1EnvConfig) -> dict[str, float]:
+    """Initial values of the env's traced parameters (see module docstring)."""
+    return {"push_vmax": float(config.push.vmax_init),
+            "payload_max_mass": float(config.randomization.payload_max_mass)}

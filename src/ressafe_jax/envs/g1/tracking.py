@@ -1,0 +1,256 @@
+"""G1 motion tracking in MJX: the env the reference (tracking) policy and the
+safety filters are trained on.
+
+Control: 4 MJX steps of 5 ms per policy step (50 Hz). Actions are joint
+position targets as scaled offsets from the nominal pose (home.qpos[7:]):
+target_j = default_j + joint_offset_j + scale_j * a_j, with scale_j =
+0.25 * effort_j / kp_j (G1EnvConfig), sent as ctrl to MuJoCo's position
+actuators (the PD). The action box is per joint, so that the reachable targets
+are exactly the joint range.
+
+Episodes: reset samples a motion uniformly and a start frame uniformly in
+[0, length - 2], puts the robot in that frame (qpos from the motion, qvel by
+finite differences) and computes its kinematics (kinematics.body_state). After k steps the robot tracks
+frame start + k; the episode ends (done, info["time_out"] = 1) at the motion's
+last valid frame, or on a fall (done, info["unsafe"]), or when the physics
+produced NaN/inf (done, unsafe, metrics["nan"] = 1; the state is replaced by
+the reference frame on a clean template, so nothing non-finite leaves `step`).
+
+Observations: observations.py (dims in its docstring). Reward: the default
+`rewards.tracking_reward`; info["safety_terms"] holds the paper's residual
+reward terms for the filters.
+
+info (identical structure at reset and step):
+  rng, motion, frame, step        env key; motion id; tracked frame; steps since reset
+  last_action [29], proprio_prev [93]
+  randomization                   {"model": per-env model fields, "joint_offset", "payload_mass"}
+  unsafe (bool), time_out, safety_terms
+  tracking                        robot and reference kinematics for tracking rewards:
+      body_pos/quat/linvel/angvel [30, .] world frame (linvel at the body origin),
+      ref_body_pos/quat/linvel/angvel, ref_qpos [36], ref_qvel [35],
+      com / ref_com [3] (robot with its randomised masses; reference nominal),
+      foot_contact [2] (left, right; a sole sphere within 5 mm of the floor)
+state.data: the mjx.Data after the substeps, with the body poses (xpos, xquat,
+xmat, xipos) set to match qpos; the other derived fields (geom/site poses,
+cvel, forces, contacts) are those MJX computed in the last substep, i.e. one
+substep old (at reset: not computed; mjx.step recomputes all of them from
+qpos/qvel, so reset skips mjx.forward). Read current kinematics from info["tracking"].
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from mujoco import mjx
+
+from ressafe_jax.config import ConfigError, check
+from ressafe_jax.envs.base import Env, State
+from ressafe_jax.envs.g1 import observations as O
+from ressafe_jax.envs.g1 import randomize as R
+from ressafe_jax.envs.g1 import rewards
+from ressafe_jax.envs.g1.config import PARAM_NAMES, G1EnvConfig, default_params
+from ressafe_jax.envs.g1.kinematics import (BodyState, body_state, center_of_mass, motion_state,
+                                            quat_to_mat)
+from ressafe_jax.envs.g1.system import load_system
+from ressafe_jax.motions.dataset import MotionSet
+
+FOOT_CONTACT_HEIGHT = 0.005  # m: a sole sphere this close to the floor counts as contact
+MAX_QVEL = 1e4  # |qvel| above this (m/s, rad/s) counts as a blow-up, like NaN
+
+
+def _tree_where(mask, x, y):
+    return jax.tree_util.tree_map(lambda a, b: jnp.where(mask, a, b), x, y)
+
+
+class G1TrackingEnv(Env):
+    """Tracks the motions of a `MotionSet` (fps = 1 / control dt = 50).
+
+    params: traced parameters (config.PARAM_NAMES); missing ones take
+    `default_params(config)`.
+    """
+
+    def __init__(self, motions: MotionSet, config: G1EnvConfig = G1EnvConfig(),
+                 params: dict[str, jax.Array] | None = None):
+        self.config = config
+        r = config.randomization
+        self.system = sys_ = load_system(config.scene_xml, r.payload_bodies, r.com_bodies,
+                                         config.termination.tilt_body)
+        self.control_dt = sys_.dt * config.substeps
+        check(abs(motions.fps * self.control_dt - 1.0) < 1e-6, "motions",
+              f"fps {motions.fps} must be 1 / control dt = {1.0 / self.control_dt:g}")
+        unknown = sorted(set(params or {}) - set(PARAM_NAMES))
+        if unknown:
+            raise ConfigError(f"{unknown[0]}: unknown G1 env param (known: {', '.join(PARAM_NAMES)})")
+        self.params = {k: jnp.asarray(v, jnp.float32)
+                       for k, v in {**default_params(config), **(params or {})}.items()}
+
+        self.motion_qpos = jnp.asarray(motions.qpos, jnp.float32)
+        self.motion_length = jnp.asarray(motions.length, jnp.int32)
+        self.fps = float(motions.fps)
+        check(self.motion_qpos.ndim == 3 and self.motion_qpos.shape[-1] == 36, "motions",
+              f"qpos must be [M, F, 36], got {self.motion_qpos.shape}")
+
+        if config.action_scale_mode == "effort":
+            scale = config.action_scale * sys_.effort / sys_.kp
+        else:
+            scale = np.full_like(sys_.kp, config.action_scale)
+        self.action_scale = jnp.asarray(scale, jnp.float32)
+        self.default_pose = jnp.asarray(sys_.default_pose)
+        self._low = jnp.asarray((sys_.joint_range[:, 0] - sys_.default_pose) / scale, jnp.float32)
+        self._high = jnp.asarray((sys_.joint_range[:, 1] - sys_.default_pose) / scale, jnp.float32)
+        self.push_interval = max(int(round(config.push.interval / self.control_dt)), 1)
+        self._num_draws = R.num_draws(sys_, config.randomization)
+
+    # --- interface ---------------------------------------------------------------------
+    @property
+    def action_size(self) -> int:
+        return 29
+
+    @property
+    def action_bounds(self) -> tuple[jax.Array, jax.Array]:
+        return self._low, self._high
+
+    def reset(self, key: jax.Array) -> State:
+        cfg = self.config
+        k_next, k_draw = jax.random.split(key)
+        # One RNG call for everything reset draws (motion, frame, randomisation).
+        u = jax.random.uniform(k_draw, (2 + self._num_draws,))
+        num_motions = self.motion_qpos.shape[0]
+        motion = jnp.minimum((u[0] * num_motions).astype(jnp.int32), num_motions - 1)
+        last = self.motion_length[motion] - 1
+        if cfg.random_start:  # uniform in [0, last - 1] (at least one step to go)
+            span = jnp.maximum(last, 1)
+            frame = jnp.minimum((u[1] * span).astype(jnp.int32), span - 1)
+        else:
+            frame = jnp.zeros((), jnp.int32)
+        qpos, qvel = motion_state(self.motion_qpos, self.motion_length, self.fps, motion, frame)
+        randomization = R.sample(None, self.system, cfg.randomization, self.params,
+                                 uniforms=u[2:])
+
+        # The robot starts exactly on the reference: one kinematics pass serves both.
+        bodies = body_state(self.system, qpos, qvel)
+        data = self._with_bodies(self.system.data.replace(
+            qpos=qpos, qvel=qvel, ctrl=self.default_pose + randomization["joint_offset"]),
+            bodies, randomization)
+        zeros = jnp.zeros((29,), jnp.float32)
+        proprio = O.proprio(data.qpos, data.qvel, zeros, self.default_pose)
+        info = {"rng": k_next, "motion": motion, "frame": frame,
+                "step": jnp.zeros((), jnp.int32), "randomization": randomization}
+        return self._finish(data, info, bodies, bodies, qpos, qvel, zeros, proprio,
+                            ok=jnp.ones((), bool))
+
+    def step(self, state: State, action: jax.Array) -> State:
+        cfg, sys_, info = self.config, self.system, state.info
+        action = jnp.clip(action, self._low, self._high)
+        rand = info["randomization"]
+        target = self.default_pose + rand["joint_offset"] + self.action_scale * action
+        k_push, k_next = jax.random.split(info["rng"])
+        step = info["step"] + 1
+        frame = info["frame"] + 1
+        ref_qpos, ref_qvel = motion_state(self.motion_qpos, self.motion_length, self.fps,
+                                          info["motion"], frame)
+
+        data = state.data.replace(ctrl=target)
+        if cfg.push.enabled:
+            kick = R.push_velocity(jax.random.uniform(k_push, (2,)), self.params["push_vmax"])
+            kick = jnp.where(step % self.push_interval == 0, kick, 0.0)
+            data = data.replace(qvel=data.qvel.at[:2].add(kick))
+
+        model = R.apply_fields(sys_.model, rand["model"])
+        data, _ = jax.lax.scan(lambda d, _: (mjx.step(model, d), None), data, None,
+                               length=cfg.substeps)
+
+        # Blow-up guard: a non-finite or absurd state is replaced by the reference
+        # frame on the clean template data, so no NaN reaches obs, info or the batch.
+        ok = (jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
+              & jnp.all(jnp.abs(data.qvel) < MAX_QVEL))
+        safe = sys_.data.replace(qpos=ref_qpos, qvel=ref_qvel, ctrl=self.default_pose)
+        data = _tree_where(ok, data, safe)
+        action = jnp.where(ok, action, 0.0)
+
+        # Robot and reference kinematics in one batched pass.
+        bodies = jax.vmap(lambda q, v: body_state(sys_, q, v))(
+            jnp.stack([data.qpos, ref_qpos]), jnp.stack([data.qvel, ref_qvel]))
+        robot = jax.tree_util.tree_map(lambda x: x[0], bodies)
+        ref = jax.tree_util.tree_map(lambda x: x[1], bodies)
+        data = self._with_bodies(data, robot, rand)
+
+        proprio = O.proprio(data.qpos, data.qvel, action, self.default_pose)
+        new_info = {"rng": k_next, "motion": info["motion"], "frame": frame, "step": step,
+                    "randomization": rand}
+        return self._finish(data, new_info, robot, ref, ref_qpos, ref_qvel, action,
+                            info["proprio_prev"], ok=ok, proprio=proprio)
+
+    # --- shared by reset and step ------------------------------------------------------
+    def _with_bodies(self, data, bodies: BodyState, randomization):
+        """data with its body poses (xpos, xquat, xmat, xipos) set to `bodies`."""
+        ids = jnp.asarray(self.system.body_ids)
+        ipos = randomization["model"]["body_ipos"][ids]
+        xipos = bodies.pos + jnp.einsum("bij,bj->bi", bodies.mat, ipos)
+        return data.replace(xpos=data.xpos.at[ids].set(bodies.pos),
+                            xquat=data.xquat.at[ids].set(bodies.quat),
+                            xmat=data.xmat.at[ids].set(bodies.mat),
+                            xipos=data.xipos.at[ids].set(xipos))
+
+    def _finish(self, data, info, robot: BodyState, ref: BodyState, ref_qpos, ref_qvel,
+                last_action, proprio_prev, ok, proprio=None) -> State:
+        cfg, sys_ = self.config, self.system
+        if proprio is None:  # reset: the history starts filled with the first frame
+            proprio = proprio_prev
+        motion, frame = info["motion"], info["frame"]
+        last = self.motion_length[motion] - 1
+
+        errors = rewards.tracking_errors(robot, ref, data.qpos[7:], ref_qpos[7:])
+        tests = rewards.fall_tests(robot, ref, cfg.termination, sys_.tilt_body)
+        nan = ~ok
+        fall = rewards.is_fall(tests) & ok
+        time_out = frame >= last
+        done = fall | nan | time_out
+        reward, _ = rewards.tracking_reward(errors, cfg.reward)
+        reward = jnp.where(ok, reward, 0.0)
+
+        # Command: reference joints at t+1..t+K and the reference root at t+1.
+        k = jnp.arange(1, cfg.obs.command_frames + 1, dtype=jnp.int32)
+        future = self.motion_qpos[motion, jnp.clip(frame + k, 0, last)]  # [K, 36]
+        root_mat = robot.mat[0]
+        ref_root_mat = quat_to_mat(future[0, 3:7])
+        command = O.command(future[:, 7:], future[0, :3], ref_root_mat, root_mat,
+                            self.default_pose)
+        ref_root_local = (future[0, :3] - robot.pos[0]) @ root_mat
+        bodies = O.body_features(robot, cfg.obs.body_frame)
+        history = jnp.concatenate([proprio, proprio_prev])
+        obs = {"actor": jnp.concatenate([proprio, command]),
+               "critic": jnp.concatenate([bodies, history, command, ref_root_local]),
+               "safety_actor": proprio,
+               "safety_critic": jnp.concatenate([bodies, last_action, history])}
+        obs = {k_: O.finite(v) for k_, v in obs.items()}
+
+        rand = info["randomization"]
+        ids = jnp.asarray(sys_.body_ids)
+        nominal_mass = jnp.asarray(sys_.mj_model.body_mass, jnp.float32)
+        nominal_ipos = jnp.asarray(sys_.mj_model.body_ipos, jnp.float32)
+        tracking = {
+            "body_pos": robot.pos, "body_quat": robot.quat,
+            "body_linvel": robot.linvel, "body_angvel": robot.angvel,
+            "ref_body_pos": ref.pos, "ref_body_quat": ref.quat,
+            "ref_body_linvel": ref.linvel, "ref_body_angvel": ref.angvel,
+            "ref_qpos": ref_qpos, "ref_qvel": ref_qvel,
+            "com": center_of_mass(robot, rand["model"]["body_mass"],
+                                  rand["model"]["body_ipos"], ids),
+            "ref_com": center_of_mass(ref, nominal_mass, nominal_ipos, ids),
+            "foot_contact": (robot.feet.min(-1) < FOOT_CONTACT_HEIGHT).astype(jnp.float32),
+        }
+        f32 = lambda x: jnp.asarray(x, jnp.float32)
+        metrics = {"e_pos_l_mm": 1e3 * errors["e_pos_l"], "e_pos_g_mm": 1e3 * errors["e_pos_g"],
+                   "e_joint_rad": errors["e_joint"], "fall": f32(fall), "nan": f32(nan),
+                   "time_out": f32(time_out), "payload_mass": rand["payload_mass"].sum()}
+        metrics.update({f"fall_{k_}": f32(v & ok) for k_, v in tests.items()})
+        metrics = {k_: jnp.where(ok, v, 0.0) if k_ not in ("nan", "fall") else v
+                   for k_, v in metrics.items()}
+        info = {**info, "last_action": last_action, "proprio_prev": proprio,
+                "unsafe": fall | nan, "time_out": f32(time_out),
+                "safety_terms": rewards.safety_terms(data.qpos, data.qvel, cfg.reward),
+                "tracking": tracking}
+        return State(data=data, obs=obs, reward=f32(reward), done=f32(done),
+                     metrics=metrics, info=info)

@@ -1,0 +1,210 @@
+"""Batched balance-motion generation: sample -> IK -> frames -> checks, one jit per
+(config shapes, batch size), driven by a thin host loop with oversampling.
+
+Determinism: candidate i of seed s uses key fold_in(key(s), i); candidates are
+accepted in index order and the first `num` accepted form the set, so the same
+seed, config and batch size give the same motions (and, through dataset.save's
+fixed zip timestamps, the same file bytes).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ressafe_jax.motions import dataset
+from ressafe_jax.motions.checks import REASONS, clip_report, frame_metrics
+from ressafe_jax.motions.config import GeneratorConfig, traced_params
+from ressafe_jax.motions.costs import frame_angles, knot_term_mask
+from ressafe_jax.motions.robot import Robot, load_robot
+from ressafe_jax.motions.sampling import sample_task
+from ressafe_jax.motions.solver import solve
+from ressafe_jax.motions.timeline import make_timeline
+
+DEFAULT_BATCH = 1024
+# Frames of the approach evaluated per vectorised step of the frame pass (memory bound on
+# GPU: batch x this many kinematics at once).
+FRAMES_PER_STEP = 8
+
+
+class Generator:
+    """Static setup (robot, timeline, cost masks) and the pure batch function."""
+
+    def __init__(self, config: GeneratorConfig = GeneratorConfig(), robot: Robot | None = None):
+        self.config = config
+        self.robot = load_robot() if robot is None else robot
+        self.timeline = make_timeline(config.timing)
+        self.mask = knot_term_mask(self.timeline)
+        self._jitted = {}
+
+    def params(self, config: GeneratorConfig | None = None) -> dict:
+        """Traced numeric parameters (weights, ranges, thresholds, learning rates)."""
+        return jax.tree.map(lambda v: jnp.asarray(v, jnp.float32),
+                            traced_params(self.config if config is None else config))
+
+    # -- pure functions ------------------------------------------------------------------
+
+    def solve_batch(self, keys: jax.Array, p: dict):
+        """Sample and solve a batch: tasks, trajectories, cost traces, cost breakdowns."""
+        robot, tl, mask = self.robot, self.timeline, jnp.asarray(self.mask)
+        iters = self.config.solver.iterations
+
+        def one(key):
+            task = sample_task(robot, key, p["sampling"])
+            x, trace, parts = solve(robot, tl, task, p, mask, iters, impl=self.config.kinematics)
+            return task, x, trace, parts
+        return jax.vmap(one)(keys)
+
+    def frames_batch(self, tasks, xs, p: dict):
+        """Approach frames of a solved batch: qpos [B, nA+1, 36], metrics, checks, descriptors."""
+        robot, tl = self.robot, self.timeline
+        q0 = jnp.asarray(robot.q_home, jnp.float32)
+        q = jax.vmap(lambda x: frame_angles(tl, q0, x))(xs)  # [B, nA+1, 29]
+        q = jnp.clip(q, jnp.asarray(robot.q_lo, jnp.float32), jnp.asarray(robot.q_hi, jnp.float32))
+        box = p["support_box"]
+
+        def per_frame(qf):  # qf: [B, 29], one frame of every motion
+            def one(qj, task):
+                f = robot.kinematics(qj, task.support, self.config.kinematics)
+                met = frame_metrics(robot, f, qj, task.support, task.target, task.pelvis_height, box)
+                return robot.qpos(f, qj), met
+            return jax.vmap(one)(qf, tasks)
+
+        qpos, met = jax.lax.map(per_frame, jnp.swapaxes(q, 0, 1), batch_size=FRAMES_PER_STEP)
+        qpos = jnp.swapaxes(qpos, 0, 1)
+        met = jax.tree.map(lambda a: jnp.swapaxes(a, 0, 1), met)
+        k = np.arange(tl.n_approach + 1)
+        shift, single, hold = k <= tl.n_shift, k >= tl.n_shift, k == tl.n_approach
+        ok, reasons, desc = jax.vmap(
+            lambda m, qq, t: clip_report(m, qq, tl.fps, shift, single, hold, t.pelvis_height,
+                                         p["reject"]))(met, q, tasks)
+        return qpos, ok, reasons, desc
+
+    def batch_fn(self, batch: int):
+        """jit(seed_key, start, params) -> dict of device arrays for candidates
+        start .. start + batch - 1. Compiled once per batch size."""
+        if batch in self._jitted:
+            return self._jitted[batch]
+
+        def run(seed_key, start, p):
+            idx = start + jnp.arange(batch, dtype=jnp.int32)
+            keys = jax.vmap(lambda i: jax.random.fold_in(seed_key, i))(idx)
+            tasks, xs, trace, parts = self.solve_batch(keys, p)
+            qpos, ok, reasons, desc = self.frames_batch(tasks, xs, p)
+            out = {"qpos_approach": qpos, "ok": ok, "reasons": reasons, "index": idx,
+                   "support_foot": tasks.support, "target": tasks.target,
+                   "pelvis_height_target": tasks.pelvis_height,
+                   "pelvis_height_sampled": tasks.pelvis_height_sampled,
+                   "upper_body_target": tasks.upper_body,
+                   "cost_initial": trace[:, 0], "cost_final": trace[:, -1], "cost_parts": parts}
+            out.update(desc)
+            return out
+
+        fn = jax.jit(run)
+        self._jitted[batch] = fn
+        return fn
+
+    # -- host side -----------------------------------------------------------------------
+
+    def compile(self, batch: int, seed: int = 0) -> float:
+        """AOT-compiles the batch function; returns the seconds it took."""
+        t0 = time.perf_counter()
+        fn = self.batch_fn(batch)
+        compiled = fn.lower(jax.random.key(seed), jnp.int32(0), self.params()).compile()
+        self._jitted[batch] = compiled
+        return time.perf_counter() - t0
+
+    def run_batch(self, seed: int, start: int, batch: int) -> dict:
+        return self.batch_fn(batch)(jax.random.key(seed), jnp.int32(start), self.params())
+
+    def to_clips(self, qpos_approach: np.ndarray) -> np.ndarray:
+        """[B, nA+1, 36] approach frames -> [B, F, 36] full clips."""
+        return qpos_approach[:, self.timeline.clip_index]
+
+
+META_FIELDS = ("support_foot", "target", "pelvis_height_target", "pelvis_height_sampled",
+               "upper_body_target", "com_margin", "com_margin_single", "float_height",
+               "pelvis_height", "peak_joint_speed", "target_error", "com_outside",
+               "support_drift", "feet_down_error", "min_height", "min_clearance", "float_lift",
+               "cost_initial", "cost_final")
+
+
+@functools.lru_cache(maxsize=8)
+def get_generator(config: GeneratorConfig) -> Generator:
+    """One Generator (and its compiled functions) per config."""
+    return Generator(config)
+
+
+def generate(num: int, seed: int = 0, config: GeneratorConfig = GeneratorConfig(),
+             batch: int = DEFAULT_BATCH, progress: bool = True, stats: dict | None = None
+             ) -> dataset.MotionSet:
+    """Generate `num` accepted balance motions (oversampling until enough pass the checks).
+
+    Deterministic in (seed, config, batch). If `stats` is a dict, it is filled with
+    candidates, accepted, acceptance, rejections per reason, compile_s, run_s.
+    """
+    if isinstance(num, bool) or not isinstance(num, (int, np.integer)) or num < 1:
+        raise ValueError(f"num: must be a positive integer, got {num!r}")
+    if isinstance(batch, bool) or not isinstance(batch, (int, np.integer)) or batch < 1:
+        raise ValueError(f"batch: must be a positive integer, got {batch!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2 ** 32:
+        raise ValueError(f"seed: must be an integer in [0, 2^32), got {seed!r}")
+    gen = get_generator(config)
+    max_candidates = int(math.ceil(config.max_candidates_factor * num)) + batch
+    t0 = time.perf_counter()
+    compile_s = gen.compile(batch, seed) if batch not in gen._jitted else 0.0
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=num, unit="motion", desc="balance motions", smoothing=0.1)
+    kept = {k: [] for k in META_FIELDS + ("qpos_approach", "index")}
+    n_acc, n_cand = 0, 0
+    rejected = np.zeros(len(REASONS), np.int64)
+    t_run = time.perf_counter()
+    pending, start = gen.run_batch(seed, 0, batch), batch
+    while pending is not None:
+        out, pending = pending, None
+        if n_acc + batch < num and n_cand + batch < max_candidates:
+            # even if every candidate of `out` passes we need more: dispatch the next batch
+            # now so that it runs while this one is copied and filtered
+            pending, start = gen.run_batch(seed, start, batch), start + batch
+        host = jax.device_get(out)
+        n_cand += batch
+        take = np.flatnonzero(host["ok"])[: num - n_acc]
+        reasons = np.asarray(host["reasons"])
+        for i in range(len(REASONS)):
+            rejected[i] += int(((reasons >> i) & 1).sum())
+        for k in kept:
+            kept[k].append(np.asarray(host[k])[take])
+        n_acc += len(take)
+        if bar is not None:
+            bar.update(len(take))
+            bar.set_postfix(candidates=n_cand, accept=f"{n_acc / n_cand:.0%}")
+        if pending is None and n_acc < num and n_cand < max_candidates:
+            pending, start = gen.run_batch(seed, start, batch), start + batch
+    if bar is not None:
+        bar.close()
+    run_s = time.perf_counter() - t_run
+    if n_acc < num:
+        raise RuntimeError(f"motions: only {n_acc} of {num} motions passed the checks after "
+                           f"{n_cand} candidates (max_candidates_factor="
+                           f"{config.max_candidates_factor}); loosen config.reject")
+    cat = {k: np.concatenate(v, 0) for k, v in kept.items()}
+    qpos = gen.to_clips(cat.pop("qpos_approach")).astype(np.float32)
+    tl = gen.timeline
+    meta = {k: cat[k] for k in META_FIELDS}
+    meta["support_foot"] = meta["support_foot"].astype(np.int32)
+    meta["index"] = cat["index"].astype(np.int64)
+    meta["seed"] = np.full(num, seed, np.int64)
+    meta["phase_start"] = np.tile(tl.phase_start.astype(np.int32), (num, 1))
+    if stats is not None:
+        stats.update(candidates=n_cand, accepted=n_acc, acceptance=n_acc / n_cand,
+                     rejected={n: int(c) for n, c in zip(REASONS, rejected)},
+                     compile_s=compile_s, run_s=run_s, total_s=time.perf_counter() - t0)
+    return dataset.MotionSet(qpos=qpos, length=np.full(num, qpos.shape[1], np.int32), meta=meta,
+                             fps=tl.fps)

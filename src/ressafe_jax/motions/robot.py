@@ -1,0 +1,464 @@
+"""The G1 as the motion generator sees it: MJX kinematics with the root pose
+solved from the support foot, CoM, geom lowest points and capsule proxies.
+
+Support-foot anchoring: the IK variables are the 29 joint angles only. For given
+angles, `mjx.kinematics` runs with the root at the origin (identity quaternion),
+which gives every body, geom and site in the pelvis frame. The root pose is then
+the one that puts the support-foot site exactly at its pose in the `home`
+keyframe:
+
+    R_root = R_home_site @ R_site^T,   p_root = p_home_site - R_root @ p_site
+
+so the support foot never slides or tilts (the issue's "support foot stays fixed
+and flat" holds exactly for every frame, also between IK knots), and the root
+quaternion is unit by construction. World = pelvis-frame quantities mapped by
+(R_root, p_root). Frame 0 of every clip is therefore the `home` keyframe itself.
+
+All ids are looked up by name from the compiled model (envs.g1.constants).
+"""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from ressafe_jax.envs.g1 import constants as C
+
+SIDES = ("left", "right")  # support_foot index: 0 left, 1 right
+
+# Self-collision proxies: capsules (body, p0, p1 in the body frame, radius in m), fitted
+# by hand around the visual geoms of g1_mjcf/g1.xml (the model itself has no robot-robot
+# contacts). Only links that can plausibly meet in a balance pose get a proxy.
+#   thigh   ~ hip_yaw_link capsule (-0.005,0,-0.02)-(-0.07,0,-0.165), r 0.052
+#   shin    ~ knee_link capsule (0.008,0,-0.04)-(0,0,-0.26) r 0.04 + knee sphere r 0.05
+#   foot    ~ ankle_roll_link box at (0.04,0,-0.024), half (0.095,0.036,0.013)
+#   pelvis  ~ pelvis box at (0,0,-0.075), half (0.055,0.095,0.045)
+#   torso   = torso_collision capsule z 0.09..0.25, r 0.09
+#   forearm ~ elbow_link capsule (0.01,0,-0.005)-(0.095,0,-0.01), r 0.03
+#   hand    ~ wrist_yaw_link hand capsule x 0.0..0.13, r 0.035
+_LIMB_PROXIES = {
+    "thigh": ("{s}_hip_yaw_link", (-0.005, 0.0, -0.02), (-0.07, 0.0, -0.165), 0.052),
+    "shin": ("{s}_knee_link", (0.012, 0.0, -0.01), (0.0, 0.0, -0.26), 0.042),
+    "foot": ("{s}_ankle_roll_link", (-0.03, 0.0, -0.022), (0.11, 0.0, -0.022), 0.03),
+    "forearm": ("{s}_elbow_link", (0.01, 0.0, -0.005), (0.095, 0.0, -0.01), 0.03),
+    "hand": ("{s}_wrist_yaw_link", (0.0, 0.0, 0.0), (0.13, 0.0, 0.0), 0.035),
+}
+_BODY_PROXIES = {
+    "pelvis": ("pelvis", (0.0, -0.05, -0.07), (0.0, 0.05, -0.07), 0.06),
+    "torso": ("torso_link", (0.0, 0.0, 0.09), (0.0, 0.0, 0.25), 0.09),
+}
+
+
+def _proxy_pairs() -> tuple[tuple[str, str], ...]:
+    """Pairs checked, with F = floating side, S = support side, L/R = both arms.
+    Adjacent links (which touch at their joint) are never paired."""
+    pairs = [
+        # floating leg vs support leg (the floating leg moves, the support leg carries the body)
+        ("F_foot", "S_foot"), ("F_foot", "S_shin"), ("F_foot", "S_thigh"),
+        ("F_shin", "S_foot"), ("F_shin", "S_shin"), ("F_shin", "S_thigh"), ("F_thigh", "S_thigh"),
+        # floating leg vs torso (high front kicks)
+        ("F_foot", "torso"), ("F_shin", "torso"),
+        ("L_hand", "R_hand"), ("L_hand", "R_forearm"), ("L_forearm", "R_hand"),
+        ("L_forearm", "R_forearm"),
+    ]
+    for a in ("L", "R"):
+        for part in ("hand", "forearm"):
+            pairs += [(f"{a}_{part}", "torso"), (f"{a}_{part}", "pelvis"),
+                      (f"{a}_{part}", "L_thigh"), (f"{a}_{part}", "R_thigh"),
+                      (f"{a}_{part}", "L_shin"), (f"{a}_{part}", "R_shin"),
+                      (f"{a}_{part}", "F_foot")]
+    # A forearm and the torso meet at the shoulder only through the upper arm; keep the pair
+    # (elbows driven into the ribs are a real failure), the margin is 0.05 m at home.
+    return tuple(pairs)
+
+
+PROXY_PAIRS = _proxy_pairs()
+
+
+class Frame(NamedTuple):
+    """World-frame kinematics of one pose (support foot anchored at home)."""
+    root_pos: jax.Array  # [3]
+    root_rot: jax.Array  # [3, 3]
+    com: jax.Array  # [3] whole-body centre of mass
+    xpos: jax.Array  # [nbody, 3] body frames
+    xmat: jax.Array  # [nbody, 3, 3]
+    geom_pos: jax.Array  # [ngeom, 3]
+    geom_rot: jax.Array  # [ngeom, 3, 3]
+    site_pos: jax.Array  # [nsite, 3]
+    site_rot: jax.Array  # [nsite, 3, 3]
+
+
+class Robot:
+    """Static description of the G1 for the generator. Arrays are numpy (static
+    data baked into the jitted functions); ids are looked up by name."""
+
+    def __init__(self, xml_path: str | Path = C.SCENE_XML):
+        m = mujoco.MjModel.from_xml_path(str(xml_path))
+        self.mj_model = m
+        self.mx = mjx.put_model(m)
+        self._data0 = None
+        self.tree = TreeKinematics(m)
+        name2id = lambda obj, n: _checked_id(m, obj, n)  # noqa: E731
+        key = name2id(mujoco.mjtObj.mjOBJ_KEY, "home")
+        self.qpos_home = m.key_qpos[key].astype(np.float64)
+        jnt = [name2id(mujoco.mjtObj.mjOBJ_JOINT, j) for j in C.JOINTS]
+        self.qadr = np.array([m.jnt_qposadr[j] for j in jnt])
+        if not np.array_equal(self.qadr, 7 + np.arange(C.NUM_JOINTS)):
+            raise ValueError("motions: expected qpos = [root 7, joints in constants.JOINTS order]")
+        self.q_home = self.qpos_home[7:].copy()
+        self.q_lo = m.jnt_range[jnt, 0].copy()
+        self.q_hi = m.jnt_range[jnt, 1].copy()
+        self.upper_idx = np.array([C.JOINTS.index(j) for j in C.UPPER_BODY_JOINTS])
+        self.body_mass = m.body_mass.copy()
+        self.total_mass = float(m.body_mass.sum())
+        self.pelvis = name2id(mujoco.mjtObj.mjOBJ_BODY, C.ROOT_BODY)
+        self.torso = name2id(mujoco.mjtObj.mjOBJ_BODY, C.TORSO_BODY)
+        self.foot_site = np.array([name2id(mujoco.mjtObj.mjOBJ_SITE, C.FOOT_SITES[s]) for s in SIDES])
+        self.foot_body = np.array([name2id(mujoco.mjtObj.mjOBJ_BODY, C.FEET[s]) for s in SIDES])
+        self.sole_geoms = np.array([[name2id(mujoco.mjtObj.mjOBJ_GEOM, g) for g in C.FOOT_GEOMS[s]]
+                                    for s in SIDES])
+        floor = name2id(mujoco.mjtObj.mjOBJ_GEOM, C.FLOOR_GEOM)
+        self.floor_z = 0.0  # the floor plane of scene.xml passes through the origin
+        if m.geom_bodyid[floor] != 0 or np.any(m.geom_pos[floor] != 0):
+            raise ValueError("motions: expected the floor plane at the world origin")
+
+        # Home keyframe, CPU MuJoCo: foot poses, CoM.
+        d = mujoco.MjData(m)
+        d.qpos[:] = self.qpos_home
+        mujoco.mj_kinematics(m, d)
+        self.foot_home_pos = d.site_xpos[self.foot_site].copy()  # [2, 3]
+        self.foot_home_rot = d.site_xmat[self.foot_site].reshape(2, 3, 3).copy()
+        self.com_home = (m.body_mass[:, None] * d.xipos).sum(0) / self.total_mass
+
+        # Support polygon of one foot, in its site frame: the rectangle spanned by the sole
+        # spheres' contact points (sphere centres projected on the sole plane).
+        sphere_local = []
+        for s in range(2):
+            R, p = self.foot_home_rot[s], self.foot_home_pos[s]
+            sphere_local.append((d.geom_xpos[self.sole_geoms[s]] - p) @ R)
+        sphere_local = np.stack(sphere_local)  # [2, 4, 3]
+        self.sole_rect = np.stack([sphere_local[..., 0].min(1), sphere_local[..., 0].max(1),
+                                   sphere_local[..., 1].min(1), sphere_local[..., 1].max(1)], 1)
+
+        # Robot geoms for the floor check: everything but the floor; lowest point by type.
+        self.geom_ids = np.array([g for g in range(m.ngeom) if g != floor])
+        gtype = m.geom_type[self.geom_ids]
+        known = {int(mujoco.mjtGeom.mjGEOM_SPHERE), int(mujoco.mjtGeom.mjGEOM_CAPSULE),
+                 int(mujoco.mjtGeom.mjGEOM_BOX), int(mujoco.mjtGeom.mjGEOM_CYLINDER),
+                 int(mujoco.mjtGeom.mjGEOM_ELLIPSOID)}
+        bad = sorted(set(gtype.tolist()) - known)
+        if bad:
+            raise ValueError(f"motions: geom types {bad} have no lowest-point rule")
+        self.geom_type = gtype
+        self.geom_size = m.geom_size[self.geom_ids].copy()
+        self.geom_body = m.geom_bodyid[self.geom_ids].copy()
+        # floating-foot geoms (per support side: the other foot's body geoms)
+        self.float_geom_mask = np.stack([self.geom_body == self.foot_body[1 - s] for s in range(2)])
+
+        # Proxies and the pair table per support side.
+        names, bodies, p0, p1, rad = [], [], [], [], []
+        for part, (body, a, b, r) in _LIMB_PROXIES.items():
+            for s in SIDES:
+                names.append(f"{s[0].upper()}_{part}")
+                bodies.append(name2id(mujoco.mjtObj.mjOBJ_BODY, body.format(s=s)))
+                p0.append(a), p1.append(b), rad.append(r)
+        for part, (body, a, b, r) in _BODY_PROXIES.items():
+            names.append(part)
+            bodies.append(name2id(mujoco.mjtObj.mjOBJ_BODY, body))
+            p0.append(a), p1.append(b), rad.append(r)
+        self.proxy_names = tuple(names)
+        self.proxy_body = np.array(bodies)
+        self.proxy_p0 = np.array(p0, np.float64)
+        self.proxy_p1 = np.array(p1, np.float64)
+        # Limb proxies of the right side are the mirror images (y -> -y) of the left ones.
+        for i, n in enumerate(names):
+            if n.startswith("R_"):
+                self.proxy_p0[i, 1] *= -1
+                self.proxy_p1[i, 1] *= -1
+        self.proxy_radius = np.array(rad, np.float64)
+        pair_idx = []
+        for s in range(2):
+            sub = {"F": "LR"[1 - s], "S": "LR"[s]}
+            rows = []
+            for a, b in PROXY_PAIRS:
+                ra = sub.get(a[0], a[0]) + a[1:] if a[1:2] == "_" else a
+                rb = sub.get(b[0], b[0]) + b[1:] if b[1:2] == "_" else b
+                rows.append((names.index(ra), names.index(rb)))
+            pair_idx.append(rows)
+        self.pair_idx = np.array(pair_idx)  # [2, npairs, 2]
+
+        # Highest reachable pelvis: both legs straight (knee at its lower limit 0 is near
+        # enough), feet flat at home.
+        q = self.q_home.copy()
+        q[:12] = 0.0
+        self.pelvis_height_max = float(_pelvis_height_np(m, self, q))
+
+    # -- kinematics ----------------------------------------------------------------------
+
+    @property
+    def data0(self) -> mjx.Data:
+        if self._data0 is None:
+            self._data0 = mjx.make_data(self.mx)
+        return self._data0
+
+    def local_kinematics(self, q: jax.Array, impl: str = "lean") -> dict:
+        """Bodies, geoms and sites in the pelvis frame (root at the origin, identity
+        orientation) for joint angles q [29]. impl: "lean" (TreeKinematics, the default of
+        the generator: same numbers as MJX, about 10x faster to compile) or "mjx"
+        (mjx.kinematics itself)."""
+        if impl == "mjx":
+            root = jnp.array([0, 0, 0, 1, 0, 0, 0], q.dtype)
+            d = mjx.kinematics(self.mx, self.data0.replace(qpos=jnp.concatenate([root, q])))
+            return {k: getattr(d, k) for k in ("xpos", "xmat", "xipos", "geom_xpos", "geom_xmat",
+                                               "site_xpos", "site_xmat")}
+        if impl == "lean":
+            return self.tree(jnp.zeros(3, q.dtype), jnp.eye(3, dtype=q.dtype), q)
+        raise ValueError(f"kinematics: unknown impl '{impl}' (lean, mjx)")
+
+    def kinematics(self, q: jax.Array, support: jax.Array, impl: str = "lean") -> Frame:
+        """World kinematics of joint angles q [29] with the `support` foot (0 left,
+        1 right, traced) at its home pose. Differentiable in q."""
+        dtype = q.dtype
+        d = self.local_kinematics(q, impl)
+        site = jnp.asarray(self.foot_site)[support]
+        R_s, p_s = d["site_xmat"][site], d["site_xpos"][site]
+        R_t = jnp.asarray(self.foot_home_rot, dtype)[support]
+        p_t = jnp.asarray(self.foot_home_pos, dtype)[support]
+        R = R_t @ R_s.T
+        p = p_t - R @ p_s
+        pt = lambda x: x @ R.T + p  # noqa: E731
+        rot = lambda M: jnp.einsum("ij,...jk->...ik", R, M)  # noqa: E731
+        mass = jnp.asarray(self.body_mass, dtype)
+        com_local = (mass[:, None] * d["xipos"]).sum(0) / self.total_mass
+        return Frame(root_pos=p, root_rot=R, com=pt(com_local), xpos=pt(d["xpos"]),
+                     xmat=rot(d["xmat"]), geom_pos=pt(d["geom_xpos"]), geom_rot=rot(d["geom_xmat"]),
+                     site_pos=pt(d["site_xpos"]), site_rot=rot(d["site_xmat"]))
+
+    def qpos(self, frame: Frame, q: jax.Array) -> jax.Array:
+        """[36] qpos (root position, unit quaternion wxyz, joints) of a frame."""
+        return jnp.concatenate([frame.root_pos, mat_to_quat(frame.root_rot), q])
+
+    # -- geometry on a Frame -------------------------------------------------------------
+
+    def geom_lowest(self, f: Frame) -> jax.Array:
+        """[ngeom_robot] lowest world z of every robot geom."""
+        pos, rot = f.geom_pos[self.geom_ids], f.geom_rot[self.geom_ids]
+        size = jnp.asarray(self.geom_size, pos.dtype)
+        rz = jnp.abs(rot[:, 2, :])  # |z component of each local axis|
+        t = self.geom_type
+        sphere = size[:, 0]
+        capsule = rz[:, 2] * size[:, 1] + size[:, 0]
+        box = (rz * size).sum(-1)
+        cylinder = rz[:, 2] * size[:, 1] + size[:, 0] * jnp.sqrt(jnp.clip(1 - rz[:, 2] ** 2, 1e-12))
+        ellipsoid = size.max(-1)  # conservative
+        ext = jnp.select([t == mujoco.mjtGeom.mjGEOM_SPHERE, t == mujoco.mjtGeom.mjGEOM_CAPSULE,
+                          t == mujoco.mjtGeom.mjGEOM_BOX, t == mujoco.mjtGeom.mjGEOM_CYLINDER],
+                         [sphere, capsule, box, cylinder], ellipsoid)
+        return pos[:, 2] - ext
+
+    def proxy_clearance(self, f: Frame, support: jax.Array) -> jax.Array:
+        """[npairs] surface distance between the proxy capsules of each checked pair
+        (negative = overlap)."""
+        R = f.xmat[self.proxy_body]
+        x = f.xpos[self.proxy_body]
+        a = x + jnp.einsum("pij,pj->pi", R, jnp.asarray(self.proxy_p0, x.dtype))
+        b = x + jnp.einsum("pij,pj->pi", R, jnp.asarray(self.proxy_p1, x.dtype))
+        idx = jnp.asarray(self.pair_idx)[support]
+        i, j = idx[:, 0], idx[:, 1]
+        dist = segment_distance(a[i], b[i], a[j], b[j])
+        r = jnp.asarray(self.proxy_radius, x.dtype)
+        return dist - r[i] - r[j]
+
+
+class TreeKinematics:
+    """Forward kinematics of a tree of hinge joints under one free root, from the model's
+    own arrays (body_pos, body_quat, jnt_axis, jnt_pos, body_ipos, geom/site pos and quat).
+
+    It computes the same xpos, xmat, xipos, geom and site poses as `mjx.kinematics`
+    (tests compare them to 1e-6) with a much smaller program: the bodies of one tree
+    depth are processed together, each depth with a single batched 3x4 matrix product
+    [R | x] = R_parent @ [R_body(q) | pos]; the hinge rotation enters elementwise
+    (R_body(q) = Rb + sin(a) Rb K + (1 - cos(a)) Rb K^2, K = skew(axis)). On a 2-core CPU
+    the generator compiles ~10x faster than with mjx.kinematics' generic tree scan
+    (which XLA compiles into hundreds of small matrix products), and on GPU it is fewer
+    kernels per IK iteration.
+    """
+
+    def __init__(self, m: mujoco.MjModel):
+        nb = m.nbody
+        self.nbody = nb
+        parent = m.body_parentid.copy()
+        joint = np.full(nb, -1)
+        for b in range(1, nb):
+            (jids,) = np.nonzero(m.jnt_bodyid == b)
+            if len(jids) > 1:
+                raise ValueError(f"TreeKinematics: body {b} has {len(jids)} joints (max 1)")
+            if len(jids):
+                joint[b] = int(jids[0])
+        free, hinge = int(mujoco.mjtJoint.mjJNT_FREE), int(mujoco.mjtJoint.mjJNT_HINGE)
+        if nb < 2 or joint[1] < 0 or m.jnt_type[joint[1]] != free or parent[1] != 0:
+            raise ValueError("TreeKinematics: expected body 1 to be the free-floating root")
+        for b in range(2, nb):
+            if parent[b] == 0:
+                raise ValueError("TreeKinematics: only the root may attach to the world")
+            if joint[b] >= 0 and m.jnt_type[joint[b]] != hinge:
+                raise ValueError(f"TreeKinematics: joint {joint[b]} is not a hinge")
+        if m.nq != 7 + int(np.sum(joint[2:] >= 0)):
+            raise ValueError("TreeKinematics: qpos must be [root 7, one angle per hinge]")
+        depth = np.zeros(nb, int)
+        for b in range(2, nb):
+            depth[b] = depth[parent[b]] + 1
+        body_rot = _quats_to_mats(m.body_quat)
+        axis = m.jnt_axis / np.maximum(np.linalg.norm(m.jnt_axis, axis=1, keepdims=True), 1e-12)
+        self.levels = []  # per depth >= 1: bodies, parent rows in the previous level, constants
+        prev = np.array([1])
+        order = [1]
+        for dpt in range(1, depth.max() + 1):
+            bodies = np.array([b for b in range(2, nb) if depth[b] == dpt])
+            prow = np.array([int(np.nonzero(prev == parent[b])[0][0]) for b in bodies])
+            Rb = body_rot[bodies]
+            K = np.zeros((len(bodies), 3, 3))
+            qidx = np.zeros(len(bodies), int)
+            has = np.zeros(len(bodies))
+            jpos = np.zeros((len(bodies), 3))
+            for i, b in enumerate(bodies):
+                j = joint[b]
+                if j >= 0:
+                    a = axis[j]
+                    K[i] = [[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]]
+                    qidx[i] = m.jnt_qposadr[j] - 7
+                    has[i] = 1.0
+                    jpos[i] = m.jnt_pos[j]
+            self.levels.append(dict(
+                bodies=bodies, prow=prow, qidx=qidx, has=has,
+                Rb=Rb, RbK=Rb @ K, RbK2=Rb @ K @ K, pos=m.body_pos[bodies],
+                qpos0=m.qpos0[7 + qidx] * has, jpos=jpos, any_jpos=bool(np.any(jpos != 0))))
+            order.extend(bodies.tolist())
+            prev = bodies
+        # stacked level rows -> body order (world body 0 at row -1, see __call__)
+        rows = np.empty(nb, int)
+        rows[np.array(order)] = np.arange(len(order))
+        rows[0] = len(order)
+        self.rows = rows
+        self.ipos = m.body_ipos.copy()
+        self.geom_body, self.geom_pos = m.geom_bodyid.copy(), m.geom_pos.copy()
+        self.geom_rot = _quats_to_mats(m.geom_quat)
+        self.site_body, self.site_pos = m.site_bodyid.copy(), m.site_pos.copy()
+        self.site_rot = _quats_to_mats(m.site_quat)
+
+    def bodies(self, root_pos: jax.Array, root_rot: jax.Array, q: jax.Array):
+        """xpos [nbody, 3], xmat [nbody, 3, 3] (world body at the origin)."""
+        dt = q.dtype
+        c = lambda a: jnp.asarray(a, dt)  # noqa: E731
+        xs, Rs = [root_pos[None]], [root_rot[None]]
+        for lv in self.levels:
+            angle = (q[lv["qidx"]] - c(lv["qpos0"])) * c(lv["has"])
+            sn, cs = jnp.sin(angle)[:, None, None], (1.0 - jnp.cos(angle))[:, None, None]
+            M = c(lv["Rb"]) + sn * c(lv["RbK"]) + cs * c(lv["RbK2"])  # local rotation
+            if lv["any_jpos"]:  # hinge off the body origin: x = anchor - R jpos
+                t = c(lv["pos"]) + jnp.einsum("nij,nj->ni", c(lv["Rb"]) - M, c(lv["jpos"]))
+            else:
+                t = c(lv["pos"])
+            Rp, xp = Rs[-1][lv["prow"]], xs[-1][lv["prow"]]
+            out = jnp.einsum("nij,njk->nik", Rp, jnp.concatenate([M, t[:, :, None]], -1))
+            Rs.append(out[..., :3])
+            xs.append(xp + out[..., 3])
+        xs.append(jnp.zeros((1, 3), dt))
+        Rs.append(jnp.eye(3, dtype=dt)[None])
+        xpos, xmat = jnp.concatenate(xs)[self.rows], jnp.concatenate(Rs)[self.rows]
+        return xpos, xmat
+
+    def __call__(self, root_pos: jax.Array, root_rot: jax.Array, q: jax.Array) -> dict:
+        """Root pose (world) and hinge angles q [nq - 7] -> dict like mjx.Data's fields."""
+        dt = q.dtype
+        c = lambda a: jnp.asarray(a, dt)  # noqa: E731
+        xpos, xmat = self.bodies(root_pos, root_rot, q)
+        # all attached points with one product, all attached frames with another
+        pbody = np.concatenate([np.arange(self.nbody), self.geom_body, self.site_body])
+        plocal = np.concatenate([self.ipos, self.geom_pos, self.site_pos])
+        pts = xpos[pbody] + jnp.einsum("nij,nj->ni", xmat[pbody], c(plocal))
+        fbody = np.concatenate([self.geom_body, self.site_body])
+        flocal = np.concatenate([self.geom_rot, self.site_rot])
+        frames = jnp.einsum("nij,njk->nik", xmat[fbody], c(flocal))
+        nb, ng = self.nbody, len(self.geom_body)
+        return {"xpos": xpos, "xmat": xmat, "xipos": pts[:nb], "geom_xpos": pts[nb:nb + ng],
+                "geom_xmat": frames[:ng], "site_xpos": pts[nb + ng:], "site_xmat": frames[ng:]}
+
+
+def _quats_to_mats(quat: np.ndarray) -> np.ndarray:
+    out = np.zeros((len(quat), 9))
+    for i, qv in enumerate(quat):
+        mujoco.mju_quat2Mat(out[i], qv / np.linalg.norm(qv))
+    return out.reshape(-1, 3, 3)
+
+
+def _checked_id(m, obj, name: str) -> int:
+    i = mujoco.mj_name2id(m, obj, name)
+    if i < 0:
+        raise ValueError(f"motions: {obj.name} '{name}' not found in the G1 model")
+    return i
+
+
+def _pelvis_height_np(m, robot: Robot, q: np.ndarray) -> float:
+    """Pelvis height with the left foot at its home pose (CPU MuJoCo)."""
+    d = mujoco.MjData(m)
+    d.qpos[:] = 0
+    d.qpos[3] = 1
+    d.qpos[7:] = q
+    mujoco.mj_kinematics(m, d)
+    s = robot.foot_site[0]
+    R = robot.foot_home_rot[0] @ d.site_xmat[s].reshape(3, 3).T
+    p = robot.foot_home_pos[0] - R @ d.site_xpos[s]
+    return (R @ d.xpos[robot.pelvis] + p)[2]
+
+
+@functools.lru_cache(maxsize=4)
+def load_robot(xml_path: str | None = None) -> Robot:
+    """The generator's robot (cached per path)."""
+    return Robot(C.SCENE_XML if xml_path is None else xml_path)
+
+
+# -- small geometry helpers (pure jnp) ----------------------------------------------------
+
+def mat_to_quat(R: jax.Array) -> jax.Array:
+    """Unit quaternion (w, x, y, z), w >= 0, of a rotation matrix [3, 3]. Branches on the
+    largest diagonal term (numerically stable everywhere)."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    cands = jnp.stack([
+        jnp.stack([1 + tr, R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]),
+        jnp.stack([R[2, 1] - R[1, 2], 1 + R[0, 0] - R[1, 1] - R[2, 2], R[0, 1] + R[1, 0],
+                   R[0, 2] + R[2, 0]]),
+        jnp.stack([R[0, 2] - R[2, 0], R[0, 1] + R[1, 0], 1 - R[0, 0] + R[1, 1] - R[2, 2],
+                   R[1, 2] + R[2, 1]]),
+        jnp.stack([R[1, 0] - R[0, 1], R[0, 2] + R[2, 0], R[1, 2] + R[2, 1],
+                   1 - R[0, 0] - R[1, 1] + R[2, 2]]),
+    ])
+    k = jnp.argmax(jnp.stack([tr, R[0, 0], R[1, 1], R[2, 2]]))
+    qv = cands[k]
+    qv = qv / jnp.linalg.norm(qv)
+    return jnp.where(qv[0] < 0, -qv, qv)
+
+
+def segment_distance(p1, q1, p2, q2, eps: float = 1e-9):
+    """Distance between segments p1-q1 and p2-q2 ([..., 3] each), closed form:
+    minimise |p1 + s d1 - p2 - t d2| over s, t in [0, 1] (clamp s, solve t, re-clamp s)."""
+    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+    a = jnp.maximum((d1 * d1).sum(-1), eps)
+    e = jnp.maximum((d2 * d2).sum(-1), eps)
+    b = (d1 * d2).sum(-1)
+    c = (d1 * r).sum(-1)
+    f = (d2 * r).sum(-1)
+    denom = a * e - b * b
+    s = jnp.where(denom > eps * a * e, jnp.clip((b * f - c * e) / jnp.maximum(denom, eps), 0, 1), 0.0)
+    t = (b * s + f) / e
+    s = jnp.where(t < 0, jnp.clip(-c / a, 0, 1), jnp.where(t > 1, jnp.clip((b - c) / a, 0, 1), s))
+    t = jnp.clip(t, 0, 1)
+    diff = p1 + s[..., None] * d1 - p2 - t[..., None] * d2
+    return jnp.sqrt((diff * diff).sum(-1) + 1e-12)

@@ -1,0 +1,42 @@
+"""Per-motion task sampling (issue 3 section 2 / AMS): support foot, floating-foot
+target, pelvis height, upper-body offsets. Pure function of a key; vmap it."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from ressafe_jax.motions.robot import Robot
+
+
+class Task(NamedTuple):
+    """One motion's targets (world frame; the support foot at its home pose)."""
+    support: jax.Array  # [] int32, 0 left, 1 right
+    target: jax.Array  # [3] floating-foot site target, world
+    pelvis_height: jax.Array  # [] pelvis-origin height target (clamped to reachable)
+    pelvis_height_sampled: jax.Array  # [] before the clamp
+    upper_body: jax.Array  # [17] waist + arm joint targets (rad), constants.UPPER_BODY_JOINTS
+
+
+def sample_task(robot: Robot, key: jax.Array, p: dict) -> Task:
+    """p: traced_params(config)['sampling']. Target offsets are measured from the support
+    foot's home site; y points away from the support side (outward for the floating foot)."""
+    k_side, k_x, k_y, k_z, k_h, k_ub = jax.random.split(key, 6)
+    u = lambda k, r: jax.random.uniform(k, (), minval=r[0], maxval=r[1])  # noqa: E731
+    support = (jax.random.uniform(k_side) >= p["p_left_support"]).astype(jnp.int32)
+    away = jnp.where(support == 0, -1.0, 1.0)  # floating foot right of a left support, ...
+    base = jnp.asarray(robot.foot_home_pos, jnp.float32)[support]
+    target = jnp.stack([base[0] + u(k_x, p["float_x"]),
+                        base[1] + away * u(k_y, p["float_y"]),
+                        robot.floor_z + u(k_z, p["float_z"])])
+    h = u(k_h, p["pelvis_height"])
+    h_clamped = jnp.clip(h, p["pelvis_height"][0], robot.pelvis_height_max - p["pelvis_height_margin"])
+    lo = jnp.asarray(robot.q_lo[robot.upper_idx], jnp.float32)
+    hi = jnp.asarray(robot.q_hi[robot.upper_idx], jnp.float32)
+    home = jnp.asarray(robot.q_home[robot.upper_idx], jnp.float32)
+    off = jax.random.uniform(k_ub, home.shape, minval=-1.0, maxval=1.0)
+    ub = jnp.clip(home + off * p["upper_body_fraction"] * 0.5 * (hi - lo), lo, hi)
+    return Task(support=support, target=target, pelvis_height=h_clamped,
+                pelvis_height_sampled=h, upper_body=ub)
