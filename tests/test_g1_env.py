@@ -34,6 +34,12 @@ def system():
 
 
 @pytest.fixture(scope="module")
+def fk(system):
+    """Jitted kinematics of one configuration: (qpos [36], qvel [35]) -> BodyState."""
+    return jax.jit(lambda q, v: K.body_state(system, q, v))
+
+
+@pytest.fixture(scope="module")
 def motions(system):
     return standing_motions(system.home_qpos, num_motions=2, num_frames=FRAMES)
 
@@ -60,7 +66,7 @@ def first(stack):
 
 # --- dims and structure ------------------------------------------------------------------
 
-def test_obs_dims(env):
+def test_obs_dims(env, motions):
     sizes = env.observation_size
     assert sizes == {"actor": (158,), "critic": (701,), "safety_actor": (93,),
                      "safety_critic": (662,)}
@@ -68,6 +74,9 @@ def test_obs_dims(env):
     # The paper's residual: actor 93 + a_ref 29 = 122, critic 505 + 93 x 2 = 691.
     assert sizes["safety_actor"][0] + 29 == 122
     assert sizes["safety_critic"][0] + 29 == 691 == 505 + 93 * 2
+    root = G1TrackingEnv(motions, replace(G1EnvConfig(), **{"obs.body_frame": "root",
+                                                            "obs.command_frames": 3}))
+    assert root.observation_size["actor"] == (158 + 29,)
 
 
 def test_filter_obs_dims(env):
@@ -101,7 +110,7 @@ def test_action_bounds_span_joint_range(env, system):
 
 # --- kinematics --------------------------------------------------------------------------
 
-def test_kinematics_matches_mujoco(system):
+def test_kinematics_matches_mujoco(system, fk):
     m = system.mj_model
     d = mujoco.MjData(m)
     rng = np.random.default_rng(1)
@@ -112,8 +121,7 @@ def test_kinematics_matches_mujoco(system):
     d.qpos[7:] += rng.normal(size=29) * 0.4
     d.qvel[:] = rng.normal(size=35)
     mujoco.mj_forward(m, d)
-    bodies = jax.jit(lambda q, v: K.body_state(system, q, v))(
-        jnp.asarray(d.qpos, jnp.float32), jnp.asarray(d.qvel, jnp.float32))
+    bodies = fk(jnp.asarray(d.qpos, jnp.float32), jnp.asarray(d.qvel, jnp.float32))
     np.testing.assert_allclose(bodies.pos, d.xpos[system.body_ids], atol=1e-5)
     np.testing.assert_allclose(bodies.mat, d.xmat[system.body_ids].reshape(-1, 3, 3), atol=1e-5)
     for k, b in enumerate(system.body_ids):
@@ -198,13 +206,13 @@ def test_nan_is_contained(stack, first):
     assert (np.asarray(again.metrics["nan"]) == 0).all()
 
 
-def test_lying_robot_is_a_fall(stack, first, system):
+def test_lying_robot_is_a_fall(stack, first, system, fk):
     _, _, step = stack
     # Lay the robot on its back, 1 cm above the floor at its lowest point.
     qpos = np.array(system.home_qpos)
     qpos[3:7] = [np.cos(np.pi / 4), 0, -np.sin(np.pi / 4), 0]  # -90 deg about y
     qpos[2] = 1.0
-    bodies = K.body_state(system, jnp.asarray(qpos), jnp.zeros(35))
+    bodies = fk(jnp.asarray(qpos, jnp.float32), jnp.zeros(35))
     qpos[2] -= min(float(bodies.fall.min()), float(bodies.feet.min())) - 0.01
     batch = first.data.qpos.at[0].set(jnp.asarray(qpos, jnp.float32))
     state = first.replace(data=first.data.replace(qpos=batch, qvel=first.data.qvel.at[0].set(0)))
@@ -216,8 +224,8 @@ def test_lying_robot_is_a_fall(stack, first, system):
     assert (np.asarray(nxt.metrics["fall"])[1:] == 0).all()
 
 
-def test_fall_tests(system):
-    home = K.body_state(system, jnp.asarray(system.home_qpos), jnp.zeros(35))
+def test_fall_tests(system, fk):
+    home = fk(jnp.asarray(system.home_qpos), jnp.zeros(35))
     cfg = TerminationConfig()
     tests = rewards.fall_tests(home, home, cfg, system.tilt_body)
     assert not any(bool(v) for v in tests.values())
@@ -300,7 +308,7 @@ def test_dynamics_randomisation_ranges(system):
     assert mass.min() >= 0.9 - 1e-6 and mass.max() <= 1.1 + 1e-6
     assert np.abs(np.asarray(out["joint_offset"])).max() <= 0.01
     # The fall detectors' friction stays nominal.
-    fall_pairs = np.setdiff1d(np.arange(fric.shape[0] + 7), system.foot_pair_ids)
+    fall_pairs = np.setdiff1d(np.arange(system.mj_model.npair), system.foot_pair_ids)
     np.testing.assert_array_equal(np.asarray(out["model"]["pair_friction"])[:, fall_pairs],
                                   np.broadcast_to(nominal["pair_friction"][fall_pairs],
                                                   (32, len(fall_pairs), 5)))

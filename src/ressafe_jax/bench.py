@@ -127,13 +127,26 @@ def bench_g1_env(num_envs: int, steps: int, repeats: int, overrides: list[str],
 
 
 def _print_table(rows: list[dict]) -> None:
-    head = f"{'envs':>7} {'env-steps/s':>12} {'compile s':>10} {'raw phys/s':>12} {'ratio':>6} {'done':>6}"
-    print(head)
+    print(f"{'envs':>7} {'env-steps/s':>12} {'compile s':>10} {'raw phys/s':>12} {'ratio':>6} "
+          f"{'done':>6}")
     for r in rows:
-        raw = f"{r['raw_physics_steps_per_s']:12.0f}" if "raw_physics_steps_per_s" in r else f"{'-':>12}"
+        raw = (f"{r['raw_physics_steps_per_s']:12.0f}" if "raw_physics_steps_per_s" in r
+               else f"{'-':>12}")
         ratio = f"{r['ratio']:6.2f}" if "ratio" in r else f"{'-':>6}"
         print(f"{r['num_envs']:7d} {r['env_steps_per_s']:12.0f} {r['compile_s']:10.1f} {raw} "
               f"{ratio} {r['done_rate']:6.3f}")
+
+
+def _write(path: Path, device, overrides: list[str], rows: list[dict]) -> None:
+    best = max(rows, key=lambda r: r["env_steps_per_s"])
+    result = {"bench": "g1-env", "device": f"{device.platform}:{device.device_kind}",
+              "jax": jax.__version__, "overrides": overrides, "rows": rows,
+              "best": {"num_envs": best["num_envs"], "env_steps_per_s": best["env_steps_per_s"],
+                       "compile_s": best["compile_s"]}}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(result, indent=2))
+    tmp.replace(path)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -160,16 +173,13 @@ def main(argv: list[str] | None = None) -> int:
                            raw=not args.no_raw)
         rows.append(row)
         print(f"[bench] {n} envs: {row['env_steps_per_s']:.0f} env-steps/s, "
-              f"compile {row['compile_s']:.1f} s", flush=True)
+              f"compile {row['compile_s']:.1f} s"
+              + (f", raw {row['raw_physics_steps_per_s']:.0f} physics steps/s, "
+                 f"ratio {row['ratio']:.2f}" if "ratio" in row else ""), flush=True)
+        if args.out is not None:  # after every size, so a cut-off run keeps its rows
+            _write(args.out, device, args.overrides, rows)
     _print_table(rows)
-    best = max(rows, key=lambda r: r["env_steps_per_s"])
-    result = {"bench": "g1-env", "device": f"{device.platform}:{device.device_kind}",
-              "jax": jax.__version__, "overrides": args.overrides, "rows": rows,
-              "best": {"num_envs": best["num_envs"], "env_steps_per_s": best["env_steps_per_s"],
-                       "compile_s": best["compile_s"]}}
     if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(result, indent=2))
         print(f"[bench] wrote {args.out}")
     return 0
 

@@ -23,7 +23,8 @@ class EpisodeWrapper(Wrapper):
     """Ends episodes after `episode_length` steps and tracks episode statistics.
 
     info["steps"]       steps taken in the current episode
-    info["truncation"]  1.0 when the episode ended by the time limit only
+    info["truncation"]  1.0 when the episode ended by a time limit only (this
+                        wrapper's, or the env's own, flagged by info["time_out"])
     metrics["episode_return"/"episode_length"]  running totals, inclusive of
         this step; at a done step they hold the finished episode's values.
     """
@@ -45,8 +46,11 @@ class EpisodeWrapper(Wrapper):
         steps = state.info["steps"] + 1.0
         inner = self.env.step(state, action)
         ret = state.info["return"] + inner.reward
-        timeout = steps >= self.episode_length
-        terminated = inner.done > 0
+        # An env may end an episode by a time limit of its own (e.g. the end of a
+        # motion clip) and say so in info["time_out"]: that is a truncation too.
+        env_timeout = inner.info.get("time_out", jnp.zeros(())) > 0
+        timeout = (steps >= self.episode_length) | (env_timeout & (inner.done > 0))
+        terminated = (inner.done > 0) & ~env_timeout
         truncation = jnp.where(timeout & ~terminated, 1.0, 0.0)
         done = jnp.where(timeout | terminated, 1.0, 0.0)
         info = {**inner.info, "steps": steps, "truncation": truncation, "return": ret}

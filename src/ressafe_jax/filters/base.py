@@ -9,7 +9,8 @@ the applied control; the filter ends the episode on a constraint violation
   reward = alive_bonus
            - min_norm_weight     * ||Delta||^2                   (lambda)
            - smoothness_weight   * ||a_t - a_{t-1}||^2            (applied)
-           - termination_penalty * terminated
+           - termination_penalty * failed   (a violation or base-env failure,
+                                              not the base env's own time limit)
            + sum_k params["term/<k>"] * info["safety_terms"][k]  (env-specific)
 
 Observations (the actor sees the deployable state and the input u):
@@ -102,7 +103,11 @@ class SafetyFilter(Wrapper, abc.ABC):
         delta = applied - u
         nxt = self.env.step(state, applied)
         unsafe = nxt.info["unsafe"]
-        terminated = jnp.maximum(nxt.done, unsafe.astype(jnp.float32))
+        # The base env may end the episode at its own time limit (info["time_out"]):
+        # the episode is over, but that is no failure and earns no penalty.
+        time_out = nxt.info.get("time_out", jnp.zeros(()))
+        failed = jnp.maximum(nxt.done * (1.0 - time_out), unsafe.astype(jnp.float32))
+        terminated = jnp.maximum(nxt.done, failed)
 
         key_u, key_filter = jax.random.split(info["filter_key"])
         a_ref, u_next = self._next_input(nxt.info, nxt.obs, key_u)
@@ -111,7 +116,7 @@ class SafetyFilter(Wrapper, abc.ABC):
         delta_sq = jnp.sum(jnp.square(self.penalised_delta(action, delta)))
         smooth_sq = jnp.sum(jnp.square(applied - info["last_applied"]))
         reward = (p["alive_bonus"] - p["min_norm_weight"] * delta_sq
-                  - p["smoothness_weight"] * smooth_sq - p["termination_penalty"] * terminated)
+                  - p["smoothness_weight"] * smooth_sq - p["termination_penalty"] * failed)
         terms = nxt.info.get("safety_terms", {})
         for name, value in terms.items():
             if f"term/{name}" in p:
@@ -119,7 +124,7 @@ class SafetyFilter(Wrapper, abc.ABC):
 
         metrics = {**nxt.metrics, "filter/delta_sq": delta_sq,
                    "filter/intervened": (delta_sq > 1e-6).astype(jnp.float32),
-                   "filter/unsafe": unsafe.astype(jnp.float32), "filter/alive": 1.0 - terminated}
+                   "filter/unsafe": unsafe.astype(jnp.float32), "filter/alive": 1.0 - failed}
         new_info = {**nxt.info, "a_ref": a_ref, "u": u_next, "last_applied": applied,
                     "filter_key": key_filter}
         return nxt.replace(obs=self._obs(nxt.obs, u_next), reward=reward, done=terminated,

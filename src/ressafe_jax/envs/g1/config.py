@@ -72,7 +72,8 @@ class RandomizationConfig:
         _check_range(self.kp_scale_range, "randomization.kp_scale_range", 1e-3)
         _check_range(self.kv_scale_range, "randomization.kv_scale_range", 0.0)
         _check_range(self.strength_scale_range, "randomization.strength_scale_range", 1e-3)
-        check(self.com_offset >= 0, "randomization.com_offset", f"must be >= 0, got {self.com_offset}")
+        check(self.com_offset >= 0, "randomization.com_offset",
+              f"must be >= 0, got {self.com_offset}")
         check(self.joint_offset >= 0, "randomization.joint_offset",
               f"must be >= 0, got {self.joint_offset}")
         check(self.payload_max_mass >= 0, "randomization.payload_max_mass",
@@ -139,7 +140,8 @@ class TerminationConfig:
         for name in ("max_height_drop", "max_tilt", "max_anchor_error"):
             check(getattr(self, name) > 0, f"termination.{name}",
                   f"must be positive, got {getattr(self, name)}")
-        check(self.tilt_body in C.BODIES, "termination.tilt_body", f"unknown body {self.tilt_body!r}")
+        check(self.tilt_body in C.BODIES, "termination.tilt_body",
+              f"unknown body {self.tilt_body!r}")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -47,7 +47,7 @@ class G1System:
     kv: np.ndarray                 # [29] N m s/rad
     effort: np.ndarray             # [29] N m, actuator force limit
     body_ids: np.ndarray           # [30] model ids of constants.BODIES
-    ancestors: np.ndarray          # [30, 29] 1 where hinge j moves body b (j on b's path to the root)
+    ancestors: np.ndarray          # [30, 29] 1 where hinge j moves body b (on b's root path)
     levels: tuple                  # ((bodies [n], parents [n]), ...) by depth, indices into BODIES
     body_pos: np.ndarray           # [30, 3] body frame offsets in the parent frame
     body_quat: np.ndarray          # [30, 4]
@@ -88,7 +88,8 @@ def _load(path: str, payload_bodies: tuple[str, ...], com_bodies: tuple[str, ...
             raise ValueError(f"g1 model {path}: joint/actuator {j} is not {name}")
     if not ((m.actuator_gaintype == mujoco.mjtGain.mjGAIN_FIXED).all()
             and (m.actuator_biastype == mujoco.mjtBias.mjBIAS_AFFINE).all()):
-        raise ValueError(f"g1 model {path}: expected <position> actuators (fixed gain, affine bias)")
+        raise ValueError(f"g1 model {path}: expected <position> actuators "
+                         "(fixed gain, affine bias)")
 
     body_ids = np.array([_id(m, B, b) for b in C.BODIES])
     index = {int(b): k for k, b in enumerate(body_ids)}  # model id -> index into BODIES

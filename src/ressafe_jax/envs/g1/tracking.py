@@ -10,15 +10,25 @@ are exactly the joint range.
 
 Episodes: reset samples a motion uniformly and a start frame uniformly in
 [0, length - 2], puts the robot in that frame (qpos from the motion, qvel by
-finite differences) and computes its kinematics (kinematics.body_state). After k steps the robot tracks
-frame start + k; the episode ends (done, info["time_out"] = 1) at the motion's
+finite differences), samples the episode's randomisation and computes the
+kinematics (kinematics.body_state). After k steps the robot tracks frame
+start + k; the episode ends (done, info["time_out"] = 1) at the motion's
 last valid frame, or on a fall (done, info["unsafe"]), or when the physics
 produced NaN/inf (done, unsafe, metrics["nan"] = 1; the state is replaced by
 the reference frame on a clean template, so nothing non-finite leaves `step`).
 
+A time-out is not a failure: info["time_out"] says so, for a wrapper or
+trainer that bootstraps at time limits (the EpisodeWrapper counts any env
+`done` as a termination).
+
+Per step: the push kick (if due), 4 x mjx.step (lax.scan) with this env's
+randomised model, the NaN guard, then one batched kinematics pass for robot
+and reference (the reference once per control step, never per substep).
+
 Observations: observations.py (dims in its docstring). Reward: the default
 `rewards.tracking_reward`; info["safety_terms"] holds the paper's residual
-reward terms for the filters.
+reward terms for the filters. Metrics: e_pos_l_mm (E_pos-l), e_pos_g_mm,
+e_joint_rad, fall (and fall_<test>), nan, time_out, payload_mass (kg, total).
 
 info (identical structure at reset and step):
   rng, motion, frame, step        env key; motion id; tracked frame; steps since reset
@@ -68,6 +78,11 @@ class G1TrackingEnv(Env):
 
     params: traced parameters (config.PARAM_NAMES); missing ones take
     `default_params(config)`.
+
+    The motion arrays are closed over by reset/step. JAX embeds closed-over
+    arrays in the compiled program unless `jax_use_simplified_jaxpr_constants`
+    is on (then they are passed as arguments): for large motion sets (the
+    paper's 10,000) turn it on, or compiles grow with the data.
     """
 
     def __init__(self, motions: MotionSet, config: G1EnvConfig = G1EnvConfig(),
@@ -81,7 +96,8 @@ class G1TrackingEnv(Env):
               f"fps {motions.fps} must be 1 / control dt = {1.0 / self.control_dt:g}")
         unknown = sorted(set(params or {}) - set(PARAM_NAMES))
         if unknown:
-            raise ConfigError(f"{unknown[0]}: unknown G1 env param (known: {', '.join(PARAM_NAMES)})")
+            raise ConfigError(f"{unknown[0]}: unknown G1 env param "
+                              f"(known: {', '.join(PARAM_NAMES)})")
         self.params = {k: jnp.asarray(v, jnp.float32)
                        for k, v in {**default_params(config), **(params or {})}.items()}
 
@@ -137,8 +153,8 @@ class G1TrackingEnv(Env):
         proprio = O.proprio(data.qpos, data.qvel, zeros, self.default_pose)
         info = {"rng": k_next, "motion": motion, "frame": frame,
                 "step": jnp.zeros((), jnp.int32), "randomization": randomization}
-        return self._finish(data, info, bodies, bodies, qpos, qvel, zeros, proprio,
-                            ok=jnp.ones((), bool))
+        return self._finish(data, info, bodies, bodies, qpos, qvel, last_action=zeros,
+                            proprio=proprio, proprio_prev=proprio, ok=jnp.ones((), bool))
 
     def step(self, state: State, action: jax.Array) -> State:
         cfg, sys_, info = self.config, self.system, state.info
@@ -179,8 +195,8 @@ class G1TrackingEnv(Env):
         proprio = O.proprio(data.qpos, data.qvel, action, self.default_pose)
         new_info = {"rng": k_next, "motion": info["motion"], "frame": frame, "step": step,
                     "randomization": rand}
-        return self._finish(data, new_info, robot, ref, ref_qpos, ref_qvel, action,
-                            info["proprio_prev"], ok=ok, proprio=proprio)
+        return self._finish(data, new_info, robot, ref, ref_qpos, ref_qvel, last_action=action,
+                            proprio=proprio, proprio_prev=info["proprio_prev"], ok=ok)
 
     # --- shared by reset and step ------------------------------------------------------
     def _with_bodies(self, data, bodies: BodyState, randomization):
@@ -194,10 +210,10 @@ class G1TrackingEnv(Env):
                             xipos=data.xipos.at[ids].set(xipos))
 
     def _finish(self, data, info, robot: BodyState, ref: BodyState, ref_qpos, ref_qvel,
-                last_action, proprio_prev, ok, proprio=None) -> State:
+                last_action, proprio, proprio_prev, ok) -> State:
+        """Errors, falls, reward, obs, metrics and info of the state at `info["frame"]`
+        (at reset the history holds the first frame twice)."""
         cfg, sys_ = self.config, self.system
-        if proprio is None:  # reset: the history starts filled with the first frame
-            proprio = proprio_prev
         motion, frame = info["motion"], info["frame"]
         last = self.motion_length[motion] - 1
 
@@ -205,7 +221,8 @@ class G1TrackingEnv(Env):
         tests = rewards.fall_tests(robot, ref, cfg.termination, sys_.tilt_body)
         nan = ~ok
         fall = rewards.is_fall(tests) & ok
-        time_out = frame >= last
+        # The end of the clip is a time limit, not a failure (unless it also fell).
+        time_out = (frame >= last) & ~fall & ~nan
         done = fall | nan | time_out
         reward, _ = rewards.tracking_reward(errors, cfg.reward)
         reward = jnp.where(ok, reward, 0.0)
