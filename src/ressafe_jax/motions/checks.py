@@ -19,10 +19,12 @@ dropped when any check fails; `reasons` is a bit mask over REASONS:
   no_lift         floating foot's lowest point < min_lift above the floor at the hold
   target_error    floating-foot site farther than max_target_error from the target at the hold
   pelvis_error    pelvis height off its target by > max_pelvis_error at the hold
+  torso_tilt      torso z axis more than max_torso_tilt from vertical in any frame
 """
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -30,16 +32,19 @@ import jax.numpy as jnp
 import numpy as np
 from mujoco import mjx
 
-from ressafe_jax.motions.robot import Frame, Robot
+from ressafe_jax.motions.robot import Frame, Robot, full_precision
 
-REASONS = ("nonfinite", "joint_limit", "penetration", "self_collision", "support_moved",
-           "com_outside", "feet_down", "no_lift", "target_error", "pelvis_error")
+REASONS = ("nonfinite", "joint_limit", "penetration", "body_low", "self_collision",
+           "support_moved", "com_outside", "feet_down", "no_lift", "target_error", "pelvis_error",
+           "torso_tilt")
 
 
 class FrameMetrics(NamedTuple):
     """Scalars of one frame (m, rad)."""
     limit_violation: jax.Array  # max over joints of the excursion beyond the range (>= 0)
     min_height: jax.Array  # lowest point of any robot geom, relative to the floor
+    body_height: jax.Array  # lowest point of the fall-detector geoms (constants.FALL_GEOMS)
+    torso_tilt: jax.Array  # angle of the torso z axis from vertical (rad)
     min_clearance: jax.Array  # smallest proxy-pair clearance
     support_drift: jax.Array  # support site vs home, position
     support_tilt: jax.Array  # ... rotation angle
@@ -50,6 +55,8 @@ class FrameMetrics(NamedTuple):
     foot_lowest: jax.Array  # lowest point of the floating foot's geoms
     target_error: jax.Array  # floating site vs target
     pelvis_height: jax.Array  # pelvis origin height
+    com_foot: jax.Array  # [3] CoM in the support foot's home site frame
+    torque_ratio: jax.Array  # max over joints of |static holding torque| / peak torque
     finite: jax.Array  # bool
 
 
@@ -89,6 +96,8 @@ def frame_metrics(robot: Robot, f: Frame, q: jax.Array, support, target, pelvis_
     return FrameMetrics(
         limit_violation=jnp.max(jnp.maximum(jnp.maximum(lo - q, q - hi), 0.0)),
         min_height=low.min(),
+        body_height=jnp.min(jnp.where(jnp.asarray(robot.fall_geom_mask), low, jnp.inf)),
+        torso_tilt=jnp.arccos(jnp.clip(f.xmat[robot.torso][2, 2], -1.0, 1.0)),
         min_clearance=robot.proxy_clearance(f, s).min(),
         support_drift=jnp.linalg.norm(sup_pos - home_pos[s]),
         support_tilt=_angle(sup_rot, home_rot[s]),
@@ -99,6 +108,9 @@ def frame_metrics(robot: Robot, f: Frame, q: jax.Array, support, target, pelvis_
         foot_lowest=jnp.min(jnp.where(fl_mask, low, jnp.inf)),
         target_error=jnp.linalg.norm(fl_pos - target),
         pelvis_height=f.xpos[robot.pelvis, 2] - robot.floor_z,
+        com_foot=com_foot,
+        torque_ratio=jnp.max(jnp.abs(robot.static_torques(f, s))
+                             / jnp.asarray(robot.peak_torque, dt)),
         finite=jnp.all(jnp.isfinite(q)) & jnp.all(jnp.isfinite(f.xpos)),
     )
 
@@ -109,15 +121,16 @@ def world_frame(robot: Robot, qpos: jax.Array) -> Frame:
     mass = jnp.asarray(robot.body_mass, qpos.dtype)
     com = (mass[:, None] * d.xipos).sum(0) / robot.total_mass
     return Frame(root_pos=d.qpos[:3], root_rot=d.xmat[robot.pelvis], com=com, xpos=d.xpos,
-                 xmat=d.xmat, geom_pos=d.geom_xpos, geom_rot=d.geom_xmat, site_pos=d.site_xpos,
-                 site_rot=d.site_xmat)
+                 xmat=d.xmat, xipos=d.xipos, geom_pos=d.geom_xpos, geom_rot=d.geom_xmat,
+                 site_pos=d.site_xpos, site_rot=d.site_xmat)
 
 
 def clip_report(m: FrameMetrics, q: jax.Array, fps: float, shift_mask, single_mask, hold_mask,
-                target_pelvis, r: dict):
+                target_pelvis, rect, r: dict):
     """Checks and descriptors of one clip from its per-frame metrics ([n] each).
 
-    q: [n, 29] joint angles of the same frames, consecutive in time (for speeds).
+    q: [n, 29] joint angles of the same frames, consecutive in time (for speeds and the
+    CoM acceleration). rect: [4] support polygon (robot.sole_rect of the support foot).
     Masks [n] bool: frames of the weight shifts (both feet down), of single support
     (CoM in the box) and of the hold. r: traced_params(config)['reject'].
     Returns ok [] bool, reasons [] int32 bit mask, descriptors dict of [] arrays.
@@ -133,6 +146,7 @@ def clip_report(m: FrameMetrics, q: jax.Array, fps: float, shift_mask, single_ma
         "nonfinite": ~jnp.all(m.finite),
         "joint_limit": m.limit_violation.max() > r["joint_limit_tol"],
         "penetration": m.min_height.min() < -r["max_penetration"],
+        "body_low": m.body_height.min() < r["min_body_clearance"],
         "self_collision": m.min_clearance.min() < r["min_clearance"],
         "support_moved": (m.support_drift.max() > r["max_support_drift"])
         | (m.support_tilt.max() > r["max_support_tilt"]),
@@ -142,21 +156,37 @@ def clip_report(m: FrameMetrics, q: jax.Array, fps: float, shift_mask, single_ma
         "target_error": mx(m.target_error, hold_mask) > r["max_target_error"],
         "pelvis_error": mx(jnp.abs(m.pelvis_height - target_pelvis), hold_mask)
         > r["max_pelvis_error"],
+        "torso_tilt": m.torso_tilt.max() > r["max_torso_tilt"],
     }
     bits = jnp.stack([fails[k] for k in REASONS])
     reasons = jnp.sum(bits.astype(jnp.int32) << jnp.arange(len(REASONS), dtype=jnp.int32))
     speed = jnp.abs(jnp.diff(q, axis=0)).max() * fps if q.shape[0] > 1 else jnp.zeros(())
+    # Linear-inverted-pendulum ZMP from the CoM's finite-difference acceleration (rest at both
+    # ends of the frames given); the centroidal angular momentum of the swinging leg and arms
+    # is not included, so this is an estimate of the dynamic margin, not a guarantee.
+    c = m.com_foot
+    if c.shape[0] > 2:
+        acc = jnp.concatenate([jnp.zeros((1, 3), c.dtype), c[2:] - 2 * c[1:-1] + c[:-2],
+                               jnp.zeros((1, 3), c.dtype)]) * fps ** 2
+    else:
+        acc = jnp.zeros_like(c)
+    zmp = c[:, :2] - c[:, 2:3] / 9.81 * acc[:, :2]
+    zmp_margin = jax.vmap(polygon_margin, in_axes=(0, None))(zmp, rect)
     desc = {
         "com_margin": mn(m.com_margin, hold_mask),  # min over the hold, signed (m)
         "com_margin_single": mn(m.com_margin, single_mask),  # min over single support
         "float_height": mn(m.foot_height, hold_mask),  # floating sole-centre height (m)
         "pelvis_height": mn(m.pelvis_height, hold_mask),
         "peak_joint_speed": speed,  # rad/s
+        "zmp_margin": mn(zmp_margin, single_mask),  # LIPM ZMP to the polygon edge, signed (m)
+        "static_torque_ratio": mx(m.torque_ratio, single_mask),  # holding torque / peak
         "target_error": mx(m.target_error, hold_mask),
         "com_outside": mx(m.com_outside, single_mask),
         "support_drift": mx(m.support_drift, every),
         "feet_down_error": mx(m.foot_home_error, shift_mask),
         "min_height": mn(m.min_height, every),
+        "body_height": mn(m.body_height, every),
+        "torso_tilt": mx(m.torso_tilt, hold_mask),
         "min_clearance": mn(m.min_clearance, every),
         "float_lift": mn(m.foot_lowest, hold_mask),
     }
@@ -176,3 +206,90 @@ def phase_masks(phase_start: np.ndarray, num_frames: int):
 
 def reason_names(bits: int) -> list[str]:
     return [n for i, n in enumerate(REASONS) if (int(bits) >> i) & 1]
+
+
+def check_motions(motions, config=None, robot: Robot | None = None, impl: str = "mjx",
+                  frames_per_step: int = 16) -> dict:
+    """Replays stored clips (qpos as given, root included) through `mjx.kinematics` (impl
+    "mjx", independent of how the generator built the root) or the generator's lean tree
+    kinematics (impl "lean") and runs every check on every frame.
+
+    motions: a dataset.MotionSet whose meta has support_foot, target, pelvis_height_target
+    and phase_start (as written by the generator). Returns numpy arrays: ok [M], reasons [M]
+    and the descriptors [M] of clip_report.
+    """
+    from ressafe_jax.motions.config import GeneratorConfig, traced_params
+    from ressafe_jax.motions.robot import load_robot
+
+    config = GeneratorConfig() if config is None else config
+    robot = load_robot() if robot is None else robot
+    p = jax.tree.map(lambda v: jnp.asarray(v, jnp.float32), traced_params(config))
+    meta = motions.meta
+    for k in ("support_foot", "target", "pelvis_height_target", "phase_start"):
+        if k not in meta:
+            raise ValueError(f"check_motions: meta has no '{k}'")
+    qpos = jnp.asarray(motions.qpos, jnp.float32)
+    M, F = qpos.shape[:2]
+    support = jnp.asarray(meta["support_foot"], jnp.int32)
+    target = jnp.asarray(meta["target"], jnp.float32)
+    pelvis = jnp.asarray(meta["pelvis_height_target"], jnp.float32)
+    phase = np.asarray(meta["phase_start"])
+    if not (phase == phase[:1]).all():
+        raise ValueError("check_motions: clips with different phase layouts")
+    shift, single, hold = phase_masks(phase[0], F)
+    return _check_jit(robot, impl, frames_per_step, float(motions.fps))(
+        qpos, support, target, pelvis, jnp.asarray(shift), jnp.asarray(single),
+        jnp.asarray(hold), jnp.asarray(motions.length, jnp.int32), p)
+
+
+@functools.lru_cache(maxsize=4)
+def _check_jit(robot: Robot, impl: str, frames_per_step: int, fps: float):
+    if impl == "mjx":
+        robot.data0  # make the mjx model and data outside the trace
+    def kin(qpos):
+        if impl == "mjx":
+            return world_frame(robot, qpos)
+        d = robot.tree(qpos[:3], quat_to_mat(qpos[3:7]), qpos[7:])
+        mass = jnp.asarray(robot.body_mass, qpos.dtype)
+        com = (mass[:, None] * d["xipos"]).sum(0) / robot.total_mass
+        return Frame(root_pos=qpos[:3], root_rot=d["xmat"][robot.pelvis], com=com,
+                     xpos=d["xpos"], xmat=d["xmat"], xipos=d["xipos"], geom_pos=d["geom_xpos"],
+                     geom_rot=d["geom_xmat"], site_pos=d["site_xpos"], site_rot=d["site_xmat"])
+
+    def run(*args):
+        with full_precision():  # no TF32 on GPU (robot.full_precision)
+            return run_body(*args)
+
+    def run_body(qpos, support, target, pelvis, shift, single, hold, length, p):
+        M, F = qpos.shape[:2]
+
+        def per_frame(qf):  # [M, 36]
+            return jax.vmap(lambda q, s, t, h: frame_metrics(
+                robot, kin(q), q[7:], s, t, h, p["support_box"]))(qf, support, target, pelvis)
+
+        chunk = min(frames_per_step, F)
+        pad = -F % chunk
+        qf = jnp.concatenate([qpos, jnp.repeat(qpos[:, -1:], pad, 1)], 1) if pad else qpos
+        qf = jnp.swapaxes(qf, 0, 1).reshape(-1, chunk, M, 36)
+        met = jax.lax.map(jax.vmap(per_frame), qf)
+        met = jax.tree.map(lambda a: jnp.swapaxes(a.reshape(-1, *a.shape[2:])[:F], 0, 1), met)
+        valid = jnp.arange(F)[None] < length[:, None]  # frames past length repeat the last
+        rect = jnp.asarray(robot.sole_rect, jnp.float32)[support]
+        ok, reasons, desc = jax.vmap(
+            lambda m, q, h, v, rc: clip_report(m, q, fps, shift & v, single & v, hold & v, h, rc,
+                                               p["reject"]))(met, qpos[..., 7:], pelvis, valid,
+                                                             rect)
+        return {"ok": ok, "reasons": reasons, **desc}
+
+    fn = jax.jit(run)
+    return lambda *a: jax.device_get(fn(*a))
+
+
+def quat_to_mat(q: jax.Array) -> jax.Array:
+    """Rotation matrix of a quaternion (w, x, y, z), normalised first."""
+    q = q / jnp.linalg.norm(q)
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    return jnp.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])

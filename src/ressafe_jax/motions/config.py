@@ -1,9 +1,10 @@
 """Configuration of the balance-motion generator (issue 3 section 2, after AMS).
 
-AMS = Pan et al. 2025, "AMS: Agility Meets Stability", whose balance-motion
-synthesis this generator follows: sample a support foot, a floating-foot
-target, a pelvis height and upper-body offsets, then solve whole-body IK with
-the support foot fixed and the centre of mass (CoM) over the support foot.
+AMS = Pan et al. 2025 (cite key pan2025agility in the paper), whose balance-motion
+synthesis this generator follows as the issue describes it: sample a support foot,
+a floating-foot target, a pelvis height and upper-body offsets, then solve
+whole-body IK with the support foot fixed and the centre of mass (CoM) over the
+support foot.
 
 All numbers below are defaults; where one comes from the issue text it says
 "(issue)", from the G1 model "(model)", otherwise it is this module's own
@@ -38,6 +39,15 @@ class SamplingConfig:
     # h_max = pelvis height with the support leg straight (model, about 0.79 m): above it the
     # target is unreachable by construction.
     pelvis_height_margin: float = 0.02
+    # Reach clamp of the target (clamp rather than reject what the leg cannot reach): targets
+    # farther than max_reach from the floating hip are pulled onto that sphere. Hip estimate:
+    # pelvis over the support foot at the sampled height, hip_offset to the floating side
+    # (model: hip pitch joint at y 0.064 + roll 0.052), hip_drop below the pelvis origin
+    # (model: 0.103 + 0.030). Leg length hip -> sole centre is 0.69 m (model); 0.62 leaves room
+    # for the knee and the foot's level orientation.
+    hip_offset: float = 0.116
+    hip_drop: float = 0.133
+    max_reach: float = 0.62
     # Upper-body (waist + arms) offsets from `home`: uniform in +-fraction * half the joint
     # range (issue: "random within a fraction of the joint ranges"); 0.25 keeps the arms in
     # front of / beside the body most of the time, the collision terms handle the rest.
@@ -56,9 +66,11 @@ class TimingConfig:
     reach: float = 1.5  # floating foot from the ground to the target
     hold: float = 1.0  # issue: hold about 1 s
     # Interior collocation knots where the whole-body costs are also enforced (besides the
-    # keyframes); corrections are splined between them. 2 + 3 per phase: see README numbers.
-    knots_shift: int = 2
-    knots_reach: int = 3
+    # keyframes); corrections are splined between them. With 3 reach knots the foot's sole
+    # box dipped up to 5 mm into the floor just after lift-off (between K1 and the first
+    # knot); 4 puts a knot at 20 % of the reach.
+    knots_shift: int = 3
+    knots_reach: int = 7
 
 
 @dataclass(frozen=True)
@@ -71,22 +83,41 @@ class CostWeights:
     orientation) are used for the floating foot while both feet must stay down.
     """
 
-    feet_down_pos: float = 60.0  # floating foot at its home position during the shift (issue: 60)
-    feet_down_rot: float = 30.0  # ... and orientation, squared Frobenius norm (issue: 30)
+    # Floating foot at its home pose while both feet must stay down (the shift). The issue's
+    # 60 / 30 left 3-8 mm of slide at the knots (measured, 16 motions); this is a constraint,
+    # so 1000 / 100 (slide < 1.5 mm).
+    feet_down_pos: float = 1000.0
+    feet_down_rot: float = 100.0  # squared Frobenius norm of R - R_home
     target_pos: float = 10.0  # floating foot to its target (issue: 10)
     target_tilt: float = 2.0  # floating foot level: |z_foot - z_world|^2 (issue: 2)
     # CoM ground projection inside the support box, hinge-squared (issue: "heavy, 100+").
-    # 1000 so that the leftover of an unreachable target (|e| ~ 0.3 m at weight 10) pushes
-    # the CoM at most a few mm out of the box.
-    com_box: float = 1000.0
+    # 1e4 so that the leftover of an unreachable target (|e| ~ 0.3 m at weight 10) pushes
+    # the CoM < 1 mm out of the box; the solver ramps it in (SolverConfig.com_ramp_*).
+    com_box: float = 10000.0
     com_center: float = 10.0  # mild pull to the box centre at the keyframes (margin, own choice)
-    pelvis_height: float = 20.0  # pelvis height target (issue; weight own choice)
-    upper_body: float = 2.0  # waist + arm joints to their sampled offsets (issue)
-    upright: float = 1.0  # torso z axis towards world z, mild (own choice: no contortions)
+    # Pelvis height target (issue; weight own choice). At 20 the pelvis stayed >= 0.44 m for
+    # targets down to 0.30; 50 reaches 0.35 m in pistol-squat poses (measured).
+    pelvis_height: float = 50.0
+    upper_body: float = 0.5  # waist + arm joints to their sampled offsets (issue); the arms may
+    # still move to help balance
+    # torso z axis towards world z (own choice). Deep single-leg squats and leg raises need a
+    # torso lean: at 1.0 acceptance was 64 % with a median hold tilt of 0.32 rad, at 0.1 75 %
+    # but with half the torsos at the tilt cap; 0.5: 72 %, median 0.62 rad (64 motions each,
+    # measured). Without tilt_limit the torso pitched past horizontal for high targets.
+    upright: float = 0.5
+    tilt_limit: float = 1000.0  # hinge on cos(tilt) beyond SolverConfig.max_torso_tilt
     joint_limit: float = 100.0  # hinge on a soft band inside the limits (issue)
     ground: float = 1000.0  # hinge on any geom going below the floor (rejection otherwise)
     collision: float = 300.0  # hinge on the capsule-proxy clearance (rejection otherwise)
-    keyframe_smooth: float = 0.1  # |K1 - K0|^2 + |K2 - K1|^2 over all joints (issue: smoothness)
+    # |K1 - K0|^2 + |K2 - K1|^2 over all joints (issue: smoothness). 0.1 outweighed the
+    # pelvis-height and target terms (measured); 0.01 only breaks ties.
+    keyframe_smooth: float = 0.01
+    # CoM at the interior knots on the keyframes' min-jerk blend of their CoMs (costs.py says
+    # why); 1 cm off costs 0.1
+    com_path: float = 1000.0
+    # floating-foot geoms above solver.lift_clearance at the reach knots (and min_lift + 1 cm
+    # at K2), hinge: keeps the splined frames between knots off the floor (own choice)
+    lift: float = 1000.0
     knot_deviation: float = 1.0  # |delta_j|^2: knot corrections stay small
     knot_smooth: float = 5.0  # |delta_j - delta_{j-1}|^2: corrections vary smoothly in time
 
@@ -96,13 +127,25 @@ class SolverConfig:
     """Adam on the joint angles (issue: gradient-based IK with optax, fixed iterations)."""
 
     iterations: int = 400  # static: length of the lax.scan
-    lr: float = 0.05  # rad per step at the start (Adam steps are about lr per coordinate)
+    # rad per step at the start (Adam steps are about lr per coordinate). 0.1 rather than
+    # 0.05: the same 400 iterations end at ~40 % lower cost, acceptance 45 % -> 72 % (measured)
+    lr: float = 0.1
     lr_end: float = 0.002  # cosine decay to this, for a precise final solution
+    adam_b2: float = 0.99  # faster second-moment adaptation than 0.999: the CoM weight ramps
+    adam_eps: float = 1e-8  # optax default
+    com_ramp_start: float = 0.01  # CoM-box weight starts at this fraction (solver.py says why)
+    com_ramp_fraction: float = 0.6  # ... and reaches its full value after this fraction
     limit_margin: float = 0.01  # projection onto [lo + m, hi - m] after every step (rad)
     soft_limit_band: float = 0.05  # the joint_limit hinge acts inside this band (rad)
     collision_margin: float = 0.02  # proxies are pushed apart up to this clearance (m)
-    ground_slack: float = 0.001  # geoms may sink this much before the ground term acts (m);
+    lift_clearance: float = 0.03  # floating foot above the floor at the reach knots (m)
+    max_torso_tilt: float = 1.0  # rad (57 deg) from vertical, torso z axis (tilt_limit hinge)
+    ground_slack: float = 0.001  # foot geoms may sink this much before the ground term acts (m);
     # home has the soles 0.6 mm into the floor (g1_mjcf/README.md)
+    # the fall-detector geoms (constants.FALL_GEOMS) stay this high above the floor (m): the
+    # envs count their floor contact as a fall, and a weak upright term let the head reach the
+    # floor in deep forward leans (measured)
+    body_clearance: float = 0.08
 
 
 @dataclass(frozen=True)
@@ -110,7 +153,9 @@ class RejectConfig:
     """A generated motion is dropped if any check fails (checked on every frame)."""
 
     max_penetration: float = 0.005  # m below the floor for any geom (issue: ~5 mm)
-    min_clearance: float = 0.0  # m between self-collision proxies (see robot.PROXIES)
+    min_body_clearance: float = 0.05  # m above the floor for the fall-detector geoms
+    max_torso_tilt: float = 1.1  # rad, torso z axis from vertical, any frame
+    min_clearance: float = 0.0  # m between self-collision proxies (see robot.PROXY_PAIRS)
     joint_limit_tol: float = 1e-3  # rad beyond the model's joint range
     max_support_drift: float = 1e-3  # m, support-foot site vs home (exact by construction)
     max_support_tilt: float = 1e-2  # rad
@@ -135,7 +180,8 @@ class GeneratorConfig:
     # outside the support polygon.
     support_box: Range = (0.06, 0.02)
     # Kinematics inside the generator: "lean" (robot.TreeKinematics on the model's arrays,
-    # equal to mjx.kinematics to 1e-6, ~10x faster to compile) or "mjx" (mjx.kinematics).
+    # equal to mjx.kinematics to 1e-6; the generator compiles in 14 s on a 2-core CPU) or
+    # "mjx" (mjx.kinematics itself; 48 s, and 1.6x slower per IK iteration on that CPU).
     kinematics: str = "lean"
     # Candidates per motion asked for before giving up (oversampling guard).
     max_candidates_factor: float = 20.0

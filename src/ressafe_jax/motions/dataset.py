@@ -45,7 +45,8 @@ class MotionSet:
 
 
 def save(path: str | Path, motions: MotionSet) -> Path:
-    """Writes a motion set atomically (temp file + rename)."""
+    """Writes a motion set atomically (temp file + rename); the bytes depend only on the
+    contents (fixed zip timestamps)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     arrays = {"qpos": np.asarray(motions.qpos, np.float32),
@@ -53,9 +54,23 @@ def save(path: str | Path, motions: MotionSet) -> Path:
               "fps": np.asarray(motions.fps, np.float32)}
     arrays.update({f"meta/{k}": np.asarray(v) for k, v in motions.meta.items()})
     tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez_compressed(tmp, **arrays)
+    _savez_deterministic(tmp, arrays)
     tmp.replace(path)
     return path
+
+
+def _savez_deterministic(path: Path, arrays: dict) -> None:
+    """Like np.savez_compressed (same format, read by np.load), but with fixed zip entry
+    timestamps, so that equal motion sets give byte-identical files."""
+    import zipfile
+
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED, allowZip64=True) as zf:
+        for name, arr in arrays.items():
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            with zf.open(info, "w", force_zip64=True) as f:
+                np.lib.format.write_array(f, np.asanyarray(arr), allow_pickle=False)
 
 
 def load(path: str | Path, as_jax: bool = True) -> MotionSet:

@@ -21,7 +21,7 @@ from ressafe_jax.motions import dataset
 from ressafe_jax.motions.checks import REASONS, clip_report, frame_metrics
 from ressafe_jax.motions.config import GeneratorConfig, traced_params
 from ressafe_jax.motions.costs import frame_angles, knot_term_mask
-from ressafe_jax.motions.robot import Robot, load_robot
+from ressafe_jax.motions.robot import Robot, full_precision, load_robot
 from ressafe_jax.motions.sampling import sample_task
 from ressafe_jax.motions.solver import solve
 from ressafe_jax.motions.timeline import make_timeline
@@ -30,6 +30,13 @@ DEFAULT_BATCH = 1024
 # Frames of the approach evaluated per vectorised step of the frame pass (memory bound on
 # GPU: batch x this many kinematics at once).
 FRAMES_PER_STEP = 8
+
+
+def default_batch(num: int, oversample: float = 2.0) -> int:
+    """Candidates per batch for `num` motions: `oversample` x num (acceptance is ~75 %, so
+    usually one batch), a multiple of 8, at most DEFAULT_BATCH (on a GPU pass 4096+)."""
+    b = int(math.ceil(oversample * num / 8.0)) * 8
+    return max(8, min(DEFAULT_BATCH, b))
 
 
 class Generator:
@@ -41,6 +48,8 @@ class Generator:
         self.timeline = make_timeline(config.timing)
         self.mask = knot_term_mask(self.timeline)
         self._jitted = {}
+        if config.kinematics == "mjx":  # make the mjx model before tracing (AOT needs it)
+            self.robot.data0
 
     def params(self, config: GeneratorConfig | None = None) -> dict:
         """Traced numeric parameters (weights, ranges, thresholds, learning rates)."""
@@ -71,18 +80,28 @@ class Generator:
         def per_frame(qf):  # qf: [B, 29], one frame of every motion
             def one(qj, task):
                 f = robot.kinematics(qj, task.support, self.config.kinematics)
-                met = frame_metrics(robot, f, qj, task.support, task.target, task.pelvis_height, box)
+                met = frame_metrics(robot, f, qj, task.support, task.target, task.pelvis_height,
+                                    box)
                 return robot.qpos(f, qj), met
             return jax.vmap(one)(qf, tasks)
 
-        qpos, met = jax.lax.map(per_frame, jnp.swapaxes(q, 0, 1), batch_size=FRAMES_PER_STEP)
-        qpos = jnp.swapaxes(qpos, 0, 1)
-        met = jax.tree.map(lambda a: jnp.swapaxes(a, 0, 1), met)
+        # frames in chunks of FRAMES_PER_STEP (padded with the last frame: lax.map would
+        # otherwise compile the body a second time for the remainder)
+        n = q.shape[1]
+        chunk = min(FRAMES_PER_STEP, n)
+        pad = -n % chunk
+        qf = jnp.concatenate([q, jnp.repeat(q[:, -1:], pad, axis=1)], 1) if pad else q
+        qf = jnp.swapaxes(qf, 0, 1).reshape(-1, chunk, *qf.shape[::2])
+        qpos, met = jax.lax.map(jax.vmap(per_frame), qf)
+        unchunk = lambda a: jnp.swapaxes(a.reshape(-1, *a.shape[2:])[:n], 0, 1)  # noqa: E731
+        qpos = unchunk(qpos)
+        met = jax.tree.map(unchunk, met)
         k = np.arange(tl.n_approach + 1)
         shift, single, hold = k <= tl.n_shift, k >= tl.n_shift, k == tl.n_approach
+        rect = jnp.asarray(robot.sole_rect, jnp.float32)[tasks.support]
         ok, reasons, desc = jax.vmap(
-            lambda m, qq, t: clip_report(m, qq, tl.fps, shift, single, hold, t.pelvis_height,
-                                         p["reject"]))(met, q, tasks)
+            lambda m, qq, t, rc: clip_report(m, qq, tl.fps, shift, single, hold, t.pelvis_height,
+                                             rc, p["reject"]))(met, q, tasks, rect)
         return qpos, ok, reasons, desc
 
     def batch_fn(self, batch: int):
@@ -92,16 +111,22 @@ class Generator:
             return self._jitted[batch]
 
         def run(seed_key, start, p):
+            with full_precision():  # no TF32 on GPU (robot.full_precision)
+                return run_body(seed_key, start, p)
+
+        def run_body(seed_key, start, p):
             idx = start + jnp.arange(batch, dtype=jnp.int32)
             keys = jax.vmap(lambda i: jax.random.fold_in(seed_key, i))(idx)
             tasks, xs, trace, parts = self.solve_batch(keys, p)
             qpos, ok, reasons, desc = self.frames_batch(tasks, xs, p)
             out = {"qpos_approach": qpos, "ok": ok, "reasons": reasons, "index": idx,
                    "support_foot": tasks.support, "target": tasks.target,
+                   "target_sampled": tasks.target_sampled,
                    "pelvis_height_target": tasks.pelvis_height,
                    "pelvis_height_sampled": tasks.pelvis_height_sampled,
                    "upper_body_target": tasks.upper_body,
-                   "cost_initial": trace[:, 0], "cost_final": trace[:, -1], "cost_parts": parts}
+                   "cost_initial": trace[:, 0], "cost_final": trace[:, -1], "cost_parts": parts,
+                   "cost_trace": trace}
             out.update(desc)
             return out
 
@@ -127,11 +152,15 @@ class Generator:
         return qpos_approach[:, self.timeline.clip_index]
 
 
-META_FIELDS = ("support_foot", "target", "pelvis_height_target", "pelvis_height_sampled",
-               "upper_body_target", "com_margin", "com_margin_single", "float_height",
-               "pelvis_height", "peak_joint_speed", "target_error", "com_outside",
-               "support_drift", "feet_down_error", "min_height", "min_clearance", "float_lift",
-               "cost_initial", "cost_final")
+# meta of a generated set (besides seed, index, phase_start): the task, the difficulty
+# descriptors (checks.clip_report) and residuals
+META_FIELDS = (
+    "support_foot", "target", "target_sampled", "pelvis_height_target", "pelvis_height_sampled",
+    "upper_body_target",
+    "com_margin", "com_margin_single", "float_height", "pelvis_height", "peak_joint_speed",
+    "zmp_margin", "static_torque_ratio", "torso_tilt",
+    "target_error", "com_outside", "support_drift", "feet_down_error", "min_height",
+    "body_height", "min_clearance", "float_lift", "cost_initial", "cost_final")
 
 
 @functools.lru_cache(maxsize=8)
@@ -141,15 +170,20 @@ def get_generator(config: GeneratorConfig) -> Generator:
 
 
 def generate(num: int, seed: int = 0, config: GeneratorConfig = GeneratorConfig(),
-             batch: int = DEFAULT_BATCH, progress: bool = True, stats: dict | None = None
+             batch: int | None = None, progress: bool = True, stats: dict | None = None
              ) -> dataset.MotionSet:
     """Generate `num` accepted balance motions (oversampling until enough pass the checks).
 
-    Deterministic in (seed, config, batch). If `stats` is a dict, it is filled with
-    candidates, accepted, acceptance, rejections per reason, compile_s, run_s.
+    batch: candidates per compiled batch (default `default_batch(num)`); every batch is full
+    (no ragged last batch), so one compile serves the whole run. Deterministic in (seed,
+    config, batch). Arrays of the result are numpy (host memory; 10,000 clips are 0.5 GB).
+    If `stats` is a dict, it is filled with candidates, passed (all that passed the checks),
+    accepted (delivered), acceptance (passed / candidates), rejections per reason (a candidate
+    can fail several), compile_s, run_s, total_s.
     """
     if isinstance(num, bool) or not isinstance(num, (int, np.integer)) or num < 1:
         raise ValueError(f"num: must be a positive integer, got {num!r}")
+    batch = default_batch(num) if batch is None else batch
     if isinstance(batch, bool) or not isinstance(batch, (int, np.integer)) or batch < 1:
         raise ValueError(f"batch: must be a positive integer, got {batch!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2 ** 32:
@@ -163,7 +197,7 @@ def generate(num: int, seed: int = 0, config: GeneratorConfig = GeneratorConfig(
         from tqdm.auto import tqdm
         bar = tqdm(total=num, unit="motion", desc="balance motions", smoothing=0.1)
     kept = {k: [] for k in META_FIELDS + ("qpos_approach", "index")}
-    n_acc, n_cand = 0, 0
+    n_acc, n_cand, n_pass = 0, 0, 0
     rejected = np.zeros(len(REASONS), np.int64)
     t_run = time.perf_counter()
     pending, start = gen.run_batch(seed, 0, batch), batch
@@ -175,7 +209,9 @@ def generate(num: int, seed: int = 0, config: GeneratorConfig = GeneratorConfig(
             pending, start = gen.run_batch(seed, start, batch), start + batch
         host = jax.device_get(out)
         n_cand += batch
-        take = np.flatnonzero(host["ok"])[: num - n_acc]
+        passed = np.flatnonzero(host["ok"])
+        n_pass += len(passed)
+        take = passed[: num - n_acc]
         reasons = np.asarray(host["reasons"])
         for i in range(len(REASONS)):
             rejected[i] += int(((reasons >> i) & 1).sum())
@@ -184,16 +220,18 @@ def generate(num: int, seed: int = 0, config: GeneratorConfig = GeneratorConfig(
         n_acc += len(take)
         if bar is not None:
             bar.update(len(take))
-            bar.set_postfix(candidates=n_cand, accept=f"{n_acc / n_cand:.0%}")
+            bar.set_postfix(candidates=n_cand, accept=f"{n_pass / n_cand:.0%}")
         if pending is None and n_acc < num and n_cand < max_candidates:
             pending, start = gen.run_batch(seed, start, batch), start + batch
     if bar is not None:
         bar.close()
     run_s = time.perf_counter() - t_run
     if n_acc < num:
+        why = ", ".join(f"{n} {int(c)}" for n, c in zip(REASONS, rejected) if c)
         raise RuntimeError(f"motions: only {n_acc} of {num} motions passed the checks after "
                            f"{n_cand} candidates (max_candidates_factor="
-                           f"{config.max_candidates_factor}); loosen config.reject")
+                           f"{config.max_candidates_factor}); rejected: {why}; loosen "
+                           f"config.reject or raise solver.iterations")
     cat = {k: np.concatenate(v, 0) for k, v in kept.items()}
     qpos = gen.to_clips(cat.pop("qpos_approach")).astype(np.float32)
     tl = gen.timeline
@@ -203,7 +241,7 @@ def generate(num: int, seed: int = 0, config: GeneratorConfig = GeneratorConfig(
     meta["seed"] = np.full(num, seed, np.int64)
     meta["phase_start"] = np.tile(tl.phase_start.astype(np.int32), (num, 1))
     if stats is not None:
-        stats.update(candidates=n_cand, accepted=n_acc, acceptance=n_acc / n_cand,
+        stats.update(candidates=n_cand, accepted=n_acc, passed=n_pass, acceptance=n_pass / n_cand,
                      rejected={n: int(c) for n, c in zip(REASONS, rejected)},
                      compile_s=compile_s, run_s=run_s, total_s=time.perf_counter() - t0)
     return dataset.MotionSet(qpos=qpos, length=np.full(num, qpos.shape[1], np.int32), meta=meta,

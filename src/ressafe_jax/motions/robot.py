@@ -1,8 +1,9 @@
-"""The G1 as the motion generator sees it: MJX kinematics with the root pose
-solved from the support foot, CoM, geom lowest points and capsule proxies.
+"""The G1 as the motion generator sees it: kinematics with the root pose solved from
+the support foot, CoM, geom lowest points, capsule proxies, static holding torques.
 
 Support-foot anchoring: the IK variables are the 29 joint angles only. For given
-angles, `mjx.kinematics` runs with the root at the origin (identity quaternion),
+angles, forward kinematics (`TreeKinematics` on the model's arrays, or
+`mjx.kinematics` itself) runs with the root at the origin (identity orientation),
 which gives every body, geom and site in the pelvis frame. The root pose is then
 the one that puts the support-foot site exactly at its pose in the `home`
 keyframe:
@@ -19,6 +20,7 @@ All ids are looked up by name from the compiled model (envs.g1.constants).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 from pathlib import Path
 from typing import NamedTuple
@@ -89,6 +91,7 @@ class Frame(NamedTuple):
     com: jax.Array  # [3] whole-body centre of mass
     xpos: jax.Array  # [nbody, 3] body frames
     xmat: jax.Array  # [nbody, 3, 3]
+    xipos: jax.Array  # [nbody, 3] body centres of mass
     geom_pos: jax.Array  # [ngeom, 3]
     geom_rot: jax.Array  # [ngeom, 3, 3]
     site_pos: jax.Array  # [nsite, 3]
@@ -102,7 +105,7 @@ class Robot:
     def __init__(self, xml_path: str | Path = C.SCENE_XML):
         m = mujoco.MjModel.from_xml_path(str(xml_path))
         self.mj_model = m
-        self.mx = mjx.put_model(m)
+        self._mx = None
         self._data0 = None
         self.tree = TreeKinematics(m)
         name2id = lambda obj, n: _checked_id(m, obj, n)  # noqa: E731
@@ -120,7 +123,8 @@ class Robot:
         self.total_mass = float(m.body_mass.sum())
         self.pelvis = name2id(mujoco.mjtObj.mjOBJ_BODY, C.ROOT_BODY)
         self.torso = name2id(mujoco.mjtObj.mjOBJ_BODY, C.TORSO_BODY)
-        self.foot_site = np.array([name2id(mujoco.mjtObj.mjOBJ_SITE, C.FOOT_SITES[s]) for s in SIDES])
+        self.foot_site = np.array([name2id(mujoco.mjtObj.mjOBJ_SITE, C.FOOT_SITES[s])
+                                   for s in SIDES])
         self.foot_body = np.array([name2id(mujoco.mjtObj.mjOBJ_BODY, C.FEET[s]) for s in SIDES])
         self.sole_geoms = np.array([[name2id(mujoco.mjtObj.mjOBJ_GEOM, g) for g in C.FOOT_GEOMS[s]]
                                     for s in SIDES])
@@ -136,6 +140,9 @@ class Robot:
         self.foot_home_pos = d.site_xpos[self.foot_site].copy()  # [2, 3]
         self.foot_home_rot = d.site_xmat[self.foot_site].reshape(2, 3, 3).copy()
         self.com_home = (m.body_mass[:, None] * d.xipos).sum(0) / self.total_mass
+        # home CoM ground projection in each foot's site frame [2 sides, 2]
+        self.com_home_foot = np.stack([((self.com_home - self.foot_home_pos[s])
+                                        @ self.foot_home_rot[s])[:2] for s in range(2)])
 
         # Support polygon of one foot, in its site frame: the rectangle spanned by the sole
         # spheres' contact points (sphere centres projected on the sole plane).
@@ -159,8 +166,11 @@ class Robot:
         self.geom_type = gtype
         self.geom_size = m.geom_size[self.geom_ids].copy()
         self.geom_body = m.geom_bodyid[self.geom_ids].copy()
-        # floating-foot geoms (per support side: the other foot's body geoms)
+        # floating-foot geoms (per support side: the other foot's body geoms); all foot geoms
         self.float_geom_mask = np.stack([self.geom_body == self.foot_body[1 - s] for s in range(2)])
+        # fall detectors (pelvis, torso, head, hands, knees): their floor contact is a fall
+        fall = [name2id(mujoco.mjtObj.mjOBJ_GEOM, g) for g in C.FALL_GEOMS]
+        self.fall_geom_mask = np.isin(self.geom_ids, fall)
 
         # Proxies and the pair table per support side.
         names, bodies, p0, p1, rad = [], [], [], [], []
@@ -194,8 +204,32 @@ class Robot:
             pair_idx.append(rows)
         self.pair_idx = np.array(pair_idx)  # [2, npairs, 2]
 
-        # Highest reachable pelvis: both legs straight (knee at its lower limit 0 is near
-        # enough), feet flat at home.
+        # Static holding torques (robot.static_torques): per hinge its body, axis, peak torque
+        # and, per support side, which bodies' weight it carries.
+        self.jnt_body = np.array([m.jnt_bodyid[j] for j in jnt])
+        self.jnt_axis_local = m.jnt_axis[jnt].copy()
+        self.jnt_pos_local = m.jnt_pos[jnt].copy()
+        act_of_joint = {int(m.actuator_trnid[a, 0]): a for a in range(m.nu)}
+        self.peak_torque = np.array([m.actuator_forcerange[act_of_joint[j], 1]
+                                     if j in act_of_joint else np.inf for j in jnt])
+        subtree = np.zeros((len(jnt), m.nbody), bool)
+        for i, b in enumerate(self.jnt_body):
+            for c in range(m.nbody):
+                a = c
+                while a > 0 and a != b:
+                    a = m.body_parentid[a]
+                subtree[i, c] = a == b
+        carried = []
+        for s_ in range(2):
+            on_path = subtree[:, self.foot_body[s_]]  # joint between the pelvis and this foot
+            # joints on the support path carry everything but their distal part (the support
+            # foot is the base); all others carry their subtree
+            carried.append(np.where(on_path[:, None], ~subtree, subtree))
+        carried = np.stack(carried)
+        carried[..., 0] = False  # world body
+        self.torque_mask = carried  # [2, 29, nbody]
+
+        # Highest reachable pelvis: both legs straight (all leg joints 0), feet flat at home.
         q = self.q_home.copy()
         q[:12] = 0.0
         self.pelvis_height_max = float(_pelvis_height_np(m, self, q))
@@ -203,15 +237,27 @@ class Robot:
     # -- kinematics ----------------------------------------------------------------------
 
     @property
+    def mx(self) -> mjx.Model:
+        """The mjx.Model (JAX implementation), made on first use: the generator's default
+        kinematics ("lean") reads the MjModel's arrays and does not need it."""
+        if self._mx is None:
+            with jax.ensure_compile_time_eval():  # concrete arrays even when asked in a trace
+                self._mx = mjx.put_model(self.mj_model, impl="jax")
+        return self._mx
+
+    @property
     def data0(self) -> mjx.Data:
+        """An mjx.Data to fill with qpos (made on first use, like `mx`)."""
         if self._data0 is None:
-            self._data0 = mjx.make_data(self.mx)
+            mx = self.mx
+            with jax.ensure_compile_time_eval():
+                self._data0 = mjx.make_data(mx)
         return self._data0
 
     def local_kinematics(self, q: jax.Array, impl: str = "lean") -> dict:
         """Bodies, geoms and sites in the pelvis frame (root at the origin, identity
         orientation) for joint angles q [29]. impl: "lean" (TreeKinematics, the default of
-        the generator: same numbers as MJX, about 10x faster to compile) or "mjx"
+        the generator: same numbers as MJX, 3x faster to compile) or "mjx"
         (mjx.kinematics itself)."""
         if impl == "mjx":
             root = jnp.array([0, 0, 0, 1, 0, 0, 0], q.dtype)
@@ -238,8 +284,22 @@ class Robot:
         mass = jnp.asarray(self.body_mass, dtype)
         com_local = (mass[:, None] * d["xipos"]).sum(0) / self.total_mass
         return Frame(root_pos=p, root_rot=R, com=pt(com_local), xpos=pt(d["xpos"]),
-                     xmat=rot(d["xmat"]), geom_pos=pt(d["geom_xpos"]), geom_rot=rot(d["geom_xmat"]),
+                     xmat=rot(d["xmat"]), xipos=pt(d["xipos"]), geom_pos=pt(d["geom_xpos"]),
+                     geom_rot=rot(d["geom_xmat"]),
                      site_pos=pt(d["site_xpos"]), site_rot=rot(d["site_xmat"]))
+
+    def static_torques(self, f: Frame, support) -> jax.Array:
+        """[29] joint torques (N m) that hold the pose still against gravity with the support
+        foot as the base (quasi-static single support, no contact at the other foot)."""
+        dt = f.xpos.dtype
+        axis = jnp.einsum("jik,jk->ji", f.xmat[self.jnt_body], jnp.asarray(self.jnt_axis_local, dt))
+        anchor = f.xpos[self.jnt_body] + jnp.einsum("jik,jk->ji", f.xmat[self.jnt_body],
+                                                    jnp.asarray(self.jnt_pos_local, dt))
+        w = jnp.asarray(self.body_mass, dt)[:, None] * jnp.array([0.0, 0.0, -9.81], dt)  # [nb, 3]
+        arm = f.xipos[None] - anchor[:, None]  # [29, nb, 3]
+        mom = jnp.cross(arm, w[None])  # moment of each body's weight about each joint
+        mask = jnp.asarray(self.torque_mask)[support]
+        return jnp.einsum("jbk,jk->j", mom * mask[..., None], axis)
 
     def qpos(self, frame: Frame, q: jax.Array) -> jax.Array:
         """[36] qpos (root position, unit quaternion wxyz, joints) of a frame."""
@@ -282,13 +342,14 @@ class TreeKinematics:
     own arrays (body_pos, body_quat, jnt_axis, jnt_pos, body_ipos, geom/site pos and quat).
 
     It computes the same xpos, xmat, xipos, geom and site poses as `mjx.kinematics`
-    (tests compare them to 1e-6) with a much smaller program: the bodies of one tree
-    depth are processed together, each depth with a single batched 3x4 matrix product
-    [R | x] = R_parent @ [R_body(q) | pos]; the hinge rotation enters elementwise
-    (R_body(q) = Rb + sin(a) Rb K + (1 - cos(a)) Rb K^2, K = skew(axis)). On a 2-core CPU
-    the generator compiles ~10x faster than with mjx.kinematics' generic tree scan
-    (which XLA compiles into hundreds of small matrix products), and on GPU it is fewer
-    kernels per IK iteration.
+    (float32 differences ~4e-7; tests compare them) with a much smaller program: the
+    bodies of one tree depth are processed together, each depth with a single batched 3x4
+    matrix product [R | x] = R_parent @ [R_body(q) | pos]; the hinge rotation enters
+    elementwise (R_body(q) = Rb + sin(a) Rb K + (1 - cos(a)) Rb K^2, K = skew(axis)).
+    On a 2-core CPU the generator compiles in 14 s instead of 48 s with mjx.kinematics'
+    generic tree scan (which XLA compiles into many small matrix products), and a pose's
+    kinematics + gradient takes 50 instead of 80 us; on GPU it is fewer kernels per IK
+    iteration.
     """
 
     def __init__(self, m: mujoco.MjModel):
@@ -425,6 +486,13 @@ def load_robot(xml_path: str | None = None) -> Robot:
     return Robot(C.SCENE_XML if xml_path is None else xml_path)
 
 
+def full_precision():
+    """Context for tracing: float32 matrix products at full precision (GPUs default to TF32,
+    which leaves mm errors in the kinematics; the matrices are 3x3, so this costs nothing)."""
+    ctx = getattr(jax, "default_matmul_precision", None)
+    return ctx("highest") if ctx is not None else contextlib.nullcontext()
+
+
 # -- small geometry helpers (pure jnp) ----------------------------------------------------
 
 def mat_to_quat(R: jax.Array) -> jax.Array:
@@ -456,7 +524,8 @@ def segment_distance(p1, q1, p2, q2, eps: float = 1e-9):
     c = (d1 * r).sum(-1)
     f = (d2 * r).sum(-1)
     denom = a * e - b * b
-    s = jnp.where(denom > eps * a * e, jnp.clip((b * f - c * e) / jnp.maximum(denom, eps), 0, 1), 0.0)
+    s = jnp.where(denom > eps * a * e,
+                  jnp.clip((b * f - c * e) / jnp.maximum(denom, eps), 0, 1), 0.0)
     t = (b * s + f) / e
     s = jnp.where(t < 0, jnp.clip(-c / a, 0, 1), jnp.where(t > 1, jnp.clip((b - c) / a, 0, 1), s))
     t = jnp.clip(t, 0, 1)

@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from ressafe_jax.motions.costs import Trajectory, knot_angles, trajectory_cost
+from ressafe_jax.motions.costs import TERMS, Trajectory, knot_angles, trajectory_cost
 from ressafe_jax.motions.robot import Robot
 from ressafe_jax.motions.sampling import Task
 from ressafe_jax.motions.timeline import Timeline
@@ -43,20 +43,30 @@ def initial_trajectory(robot: Robot, tl: Timeline) -> Trajectory:
 
 def solve(robot: Robot, tl: Timeline, task: Task, p: dict, mask: jax.Array, iterations: int,
           x0: Trajectory | None = None, impl: str = "lean"):
-    """Returns (trajectory, cost trace [iterations], cost breakdown [n_terms + 3] at the
-    last iteration (before its update: no extra kinematics trace))."""
+    """Returns (trajectory, cost trace [iterations], cost breakdown (costs.TERMS +
+    costs.TRAJECTORY_TERMS) at the last iteration (before its update: no extra kinematics
+    trace))."""
     sv = p["solver"]
-    opt = optax.adam(cosine_lr(sv, iterations))
+    opt = optax.adam(cosine_lr(sv, iterations), b2=sv["adam_b2"], eps=sv["adam_eps"])
     x = initial_trajectory(robot, tl) if x0 is None else x0
     state = opt.init(x)
-    grad_fn = jax.value_and_grad(lambda x: trajectory_cost(robot, tl, x, task, p, mask, impl), has_aux=True)
+    grad_fn = jax.value_and_grad(
+        lambda x, scale: trajectory_cost(robot, tl, x, task, p, mask, impl, scale), has_aux=True)
+    com = jnp.asarray([t == "com_box" for t in TERMS])
 
-    def step(carry, _):
+    def step(carry, it):
         x, state = carry
-        (cost, parts), g = grad_fn(x)
+        # Continuation on the CoM-box weight: from com_ramp_start x its value up to its full
+        # value over the first com_ramp_fraction of the iterations (geometric). Starting at
+        # full weight froze the pelvis high: the CoM constraint, met first, then blocked the
+        # coordinated moves that lower the pelvis (measured: pelvis never below 0.71 m).
+        u = jnp.minimum(it / jnp.maximum(sv["com_ramp_fraction"] * iterations, 1.0), 1.0)
+        scale = jnp.where(com, sv["com_ramp_start"] ** (1.0 - u), 1.0)
+        (cost, parts), g = grad_fn(x, scale)
         updates, state = opt.update(g, state, x)
         x = project(robot, tl, optax.apply_updates(x, updates), sv["limit_margin"])
         return (x, state), (cost, parts)
 
-    (x, _), (trace, parts) = jax.lax.scan(step, (x, state), None, length=iterations)
+    (x, _), (trace, parts) = jax.lax.scan(step, (x, state),
+                                          jnp.arange(iterations, dtype=jnp.float32))
     return x, trace, parts[-1]

@@ -16,10 +16,10 @@ so the return mirrors the approach in time and every frame of the clip is a fram
 of A. Between keyframes the joints follow a minimum-jerk blend
 s(u) = 10u^3 - 15u^4 + 6u^5 (zero velocity and acceleration at every keyframe), plus
 a correction delta(t) that is a cubic Hermite spline through collocation knots
-(delta = 0 at K0, K1, K2; Catmull-Rom tangents inside, zero tangents at K0 and K2
-so the clip starts and enters the hold at rest). The IK optimises K1, K2 and the
-interior knot values of delta together; the whole-body costs are evaluated at the
-knots, and `checks.py` verifies every frame.
+(delta = 0 at K0, K1, K2; Catmull-Rom tangents inside, zero tangents at the keyframes,
+so the body is at rest at each keyframe and the two transitions are independent).
+The IK optimises K1, K2 and the interior knot values of delta together; the whole-body
+costs are evaluated at the knots, and `checks.py` verifies every frame.
 """
 
 from __future__ import annotations
@@ -38,9 +38,10 @@ def min_jerk(u: np.ndarray) -> np.ndarray:
     return u ** 3 * (10 - 15 * u + 6 * u ** 2)
 
 
-def hermite_matrix(knot_t: np.ndarray, t: np.ndarray) -> np.ndarray:
+def hermite_matrix(knot_t: np.ndarray, t: np.ndarray, stops=()) -> np.ndarray:
     """[len(t), len(knot_t)] linear operator: values at the knots -> cubic Hermite
-    spline at times t, Catmull-Rom tangents at interior knots, zero at both ends."""
+    spline at times t, Catmull-Rom tangents at interior knots, zero tangents at both ends
+    and at the knots listed in `stops`."""
     n = len(knot_t)
     out = np.zeros((len(t), n))
     for j in range(n):
@@ -48,7 +49,8 @@ def hermite_matrix(knot_t: np.ndarray, t: np.ndarray) -> np.ndarray:
         v[j] = 1.0
         m = np.zeros(n)
         for i in range(1, n - 1):
-            m[i] = (v[i + 1] - v[i - 1]) / (knot_t[i + 1] - knot_t[i - 1])
+            if i not in stops:
+                m[i] = (v[i + 1] - v[i - 1]) / (knot_t[i + 1] - knot_t[i - 1])
         seg = np.clip(np.searchsorted(knot_t, t, side="right") - 1, 0, n - 2)
         t0, t1 = knot_t[seg], knot_t[seg + 1]
         h = t1 - t0
@@ -115,7 +117,8 @@ def make_timeline(cfg: TimingConfig) -> Timeline:
         raise ValueError("timing: more knots than frames in a transition")
     nA = n_shift + n_reach
     knots = [0]
-    knots += [int(round(n_shift * i / (cfg.knots_shift + 1))) for i in range(1, cfg.knots_shift + 1)]
+    knots += [int(round(n_shift * i / (cfg.knots_shift + 1)))
+              for i in range(1, cfg.knots_shift + 1)]
     knots += [n_shift]
     knots += [n_shift + int(round(n_reach * i / (cfg.knots_reach + 1)))
               for i in range(1, cfg.knots_reach + 1)]
@@ -131,7 +134,10 @@ def make_timeline(cfg: TimingConfig) -> Timeline:
     base[: n_shift + 1, 0], base[: n_shift + 1, 1] = 1 - s, s
     s = min_jerk((k[n_shift + 1:] - n_shift) / n_reach)
     base[n_shift + 1:, 1], base[n_shift + 1:, 2] = 1 - s, s
-    correction = hermite_matrix(knots.astype(float), k.astype(float))
+    # zero tangent at K1 too: the body stops there (min-jerk base) and the two transitions'
+    # corrections stay independent (a Catmull-Rom tangent at K1 let the reach knots lift the
+    # floating foot ~4 mm before the end of the weight shift, measured)
+    correction = hermite_matrix(knots.astype(float), k.astype(float), stops=key_knots)
 
     A = list(range(nA + 1))
     clip = [0] * n_stand + A + [nA] * (n_hold - 1) + A[::-1] + [0] * n_stand

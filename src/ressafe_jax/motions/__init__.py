@@ -1,0 +1,47 @@
+"""Balance motions: storage (dataset.py), the AMS-style generator (generator.py) and the
+default set shipped with the package.
+
+    from ressafe_jax.motions import load_default, generate, GeneratorConfig
+    motions = load_default()                      # 32 motions, seed 0
+    motions = generate(100, seed=1)               # MotionSet (numpy arrays)
+
+The generator and its dependencies (mujoco) are imported on first use, so that
+`ressafe_jax.motions.dataset` stays cheap to import.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ressafe_jax.motions.config import GeneratorConfig
+from ressafe_jax.motions.dataset import MotionSet, load, save
+
+# Package data (pyproject: [tool.setuptools.package-data] ressafe_jax = ["data/*"]).
+DEFAULT_PATH = Path(__file__).resolve().parents[1] / "data" / "motions_default.npz"
+DEFAULT_NUM, DEFAULT_SEED = 32, 0  # how DEFAULT_PATH was made (see make_default)
+
+
+def load_default(as_jax: bool = True) -> MotionSet:
+    """The default motion set: 32 balance motions, seed 0, default GeneratorConfig."""
+    return load(DEFAULT_PATH, as_jax=as_jax)
+
+
+def make_default(path: str | Path = DEFAULT_PATH, progress: bool = True) -> Path:
+    """Regenerates the default set (python -c 'from ressafe_jax.motions import make_default;
+    make_default()'); equals `generate --num 32 --seed 0` with the default batch."""
+    from ressafe_jax.motions.generator import generate
+    return save(path, generate(DEFAULT_NUM, seed=DEFAULT_SEED, progress=progress))
+
+
+def __getattr__(name):  # lazy: generate, Generator, check_motions
+    if name in ("generate", "Generator", "default_batch"):
+        from ressafe_jax.motions import generator
+        return getattr(generator, name)
+    if name == "check_motions":
+        from ressafe_jax.motions.checks import check_motions
+        return check_motions
+    raise AttributeError(f"module 'ressafe_jax.motions' has no attribute '{name}'")
+
+
+__all__ = ["MotionSet", "load", "save", "GeneratorConfig", "DEFAULT_PATH", "load_default",
+           "make_default", "generate", "Generator", "check_motions", "default_batch"]
