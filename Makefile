@@ -28,3 +28,6 @@ sweep: $(STAMP)
 
 clean-venv:
 	rm -rf $(VENV)
+
+bench: $(STAMP)
+	$(PY) -m ressafe_jax.bench g1-env $(ARGS)

@@ -36,13 +36,15 @@ def _leaves_equal(a, b):
 
 def test_resume_continues_exactly(tmp_path):
     key, hp = jax.random.PRNGKey(3), default_hparams(CFG, PARAMS)
-    full, full_hist = Runner(_ppo()).train(key, hp, tmp_path / "full", progress=False,
-                                           checkpoint_every=0)
+    runner = Runner(_ppo())  # one compile for the uninterrupted and the interrupted run
+    full, full_hist = runner.train(key, hp, tmp_path / "full", progress=False,
+                                   checkpoint_every=0)
     part_dir = tmp_path / "part"
-    Runner(_ppo()).train(key, hp, part_dir, num_chunks=2, progress=False)
+    runner.train(key, hp, part_dir, num_chunks=2, progress=False)
     assert checkpoint.latest_step(part_dir) == 2
     with pytest.raises(FileExistsError, match="run_dir"):
-        Runner(_ppo()).train(key, hp, part_dir, progress=False)  # never overwritten silently
+        runner.train(key, hp, part_dir, progress=False)  # never overwritten silently
+    # A fresh runner (as after a restart) resumes from the checkpoint alone.
     resumed, hist = Runner(_ppo()).train(key, hp, part_dir, resume=True, progress=False)
     assert checkpoint.latest_step(part_dir) == CFG.num_chunks == 4
     _leaves_equal(full, resumed)

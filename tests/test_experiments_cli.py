@@ -6,6 +6,7 @@ import pytest
 
 from ressafe_jax import cartpole_demo, sweep
 from ressafe_jax.config import ConfigError
+from ressafe_jax.experiment import choose_run_dir
 
 TINY = ["reference.total_env_steps=8192", "dh.total_env_steps=8192",
         "residual.total_env_steps=8192", "eval_episodes=32", "cartpole.episode_length=40"]
@@ -24,13 +25,22 @@ def test_cartpole_demo_writes_metrics_figure_and_checkpoints(tmp_path):
     assert "residual_vs_dh_abs_action_gap" in saved
     assert (run / "figure.png").stat().st_size > 10_000
     assert metrics["reference"]["episodes"] == 32
-    # A second run with the same name never overwrites the first.
-    cartpole_demo.main(["--root", str(tmp_path), "--run", "tiny", "--no-progress", *TINY])
-    assert (tmp_path / "tiny-1" / "metrics.json").exists()
     # Resuming a finished run reuses its stages.
     again = cartpole_demo.main(["--root", str(tmp_path), "--run", "tiny", "--resume",
                                 "--no-progress", *TINY])
     assert again["residual"] == saved["residual"]
+
+
+def test_existing_runs_are_never_overwritten(tmp_path):
+    (tmp_path / "tiny").mkdir()
+    (tmp_path / "tiny" / "metrics.json").write_text("{}")
+    assert choose_run_dir(tmp_path, "tiny", resume=False, overwrite=False) == tmp_path / "tiny-1"
+    assert (tmp_path / "tiny" / "metrics.json").read_text() == "{}"
+    assert choose_run_dir(tmp_path, "tiny", resume=True, overwrite=False) == tmp_path / "tiny"
+    with pytest.raises(FileNotFoundError, match="other"):
+        choose_run_dir(tmp_path, "other", resume=True, overwrite=False)
+    assert choose_run_dir(tmp_path, "tiny", resume=False, overwrite=True) == tmp_path / "tiny"
+    assert not (tmp_path / "tiny").exists()  # --overwrite replaced it, on request only
 
 
 def test_demo_rejects_bad_config(tmp_path):

@@ -21,7 +21,8 @@ def test_vmapped_lambdas_match_separate_runs():
     lambdas = [0.05, 2.0]
     hps = [default_hparams(CFG, {"min_norm_weight": lam}) for lam in lambdas]
     keys = [jax.random.PRNGKey(11), jax.random.PRNGKey(12)]
-    separate = [Runner(_ppo()).train(k, hp, progress=False) for k, hp in zip(keys, hps)]
+    single = Runner(_ppo())
+    separate = [single.train(k, hp, progress=False) for k, hp in zip(keys, hps)]
     runner = Runner(_ppo(), num_members=2)
     joint, history = runner.train(jnp.stack(keys), stack_hparams(hps), progress=False)
     for m, (state, hist) in enumerate(separate):

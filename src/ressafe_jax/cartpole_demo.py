@@ -37,7 +37,9 @@ _SMALL = dict(num_envs=256, rollout_length=32, num_minibatches=4, num_epochs=5,
 @dataclasses.dataclass(frozen=True)
 class CartPoleDemoConfig:
     cartpole: CartPoleConfig = CartPoleConfig()
-    reference: PPOConfig = PPOConfig(**_SMALL, total_env_steps=2_000_000, seed=0)
+    # No entropy bonus for the reference: it must settle precisely at p = 0.6.
+    reference: PPOConfig = PPOConfig(**_SMALL, total_env_steps=3_000_000, seed=0,
+                                     entropy_coef=0.0)
     dh: PPOConfig = PPOConfig(**_SMALL, total_env_steps=1_500_000, seed=1)
     # A smaller initial std than the G1's 0.5: the cart-pole's whole input is one
     # 30 N force, and noise of +-15 N near the boundary teaches a large margin.
