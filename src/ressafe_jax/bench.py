@@ -67,12 +67,16 @@ def bench_g1_env(num_envs: int, steps: int, repeats: int, overrides: list[str],
     # Random actions: uniform in [-1, 1] per joint, clipped to the box.
     a_lo, a_hi = jnp.maximum(low, -1.0), jnp.minimum(high, 1.0)
 
+    def random_actions(key):
+        """One step's actions for the batch, and the next key (shared by both rollouts)."""
+        key, k_act = jax.random.split(key)
+        return jax.random.uniform(k_act, (num_envs, env.action_size), minval=a_lo,
+                                  maxval=a_hi), key
+
     def rollout(state, key):
         def body(carry, _):
             state, key = carry
-            key, k_act = jax.random.split(key)
-            action = jax.random.uniform(k_act, (num_envs, env.action_size), minval=a_lo,
-                                        maxval=a_hi)
+            action, key = random_actions(key)
             state = train_env.step(state, action)
             return (state, key), state.done.mean()
         (state, _), dones = jax.lax.scan(body, (state, key), None, length=steps)
@@ -106,9 +110,7 @@ def bench_g1_env(num_envs: int, steps: int, repeats: int, overrides: list[str],
             # The same random actions as the env rollout, as ctrl targets, 4 steps each.
             def body(carry, _):
                 d, key = carry
-                key, k_act = jax.random.split(key)
-                action = jax.random.uniform(k_act, (num_envs, env.action_size), minval=a_lo,
-                                            maxval=a_hi)
+                action, key = random_actions(key)
                 d = d.replace(ctrl=env.default_pose + env.action_scale * action)
                 d = jax.lax.scan(lambda x, _: (jax.vmap(lambda y: mjx.step(model, y))(x), None),
                                  d, None, length=cfg.substeps)[0]

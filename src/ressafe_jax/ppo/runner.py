@@ -132,15 +132,12 @@ class Runner:
         log = (run_dir / "metrics.jsonl").open("a") if run_dir is not None else None
         bar = tqdm(total=num_chunks, initial=start, desc=desc, disable=not progress,
                    unit="chunk", dynamic_ncols=True)
-        t_start = time.perf_counter()
-        steps_done = 0
         try:
             for i in range(start, num_chunks):
                 t0 = time.perf_counter()
                 state, metrics = self.chunk(state)
                 metrics = jax.device_get(metrics)
                 dt = time.perf_counter() - t0
-                steps_done += self.steps_per_chunk
                 row = {"chunk": i + 1, "env_steps": float(np.mean(state.env_steps)),
                        "chunk_seconds": dt, "steps_per_second": self.steps_per_chunk / dt,
                        **_to_python(metrics)}
@@ -166,8 +163,6 @@ class Runner:
             bar.close()
             if log is not None:
                 log.close()
-        self.wall_seconds = time.perf_counter() - t_start
-        self.env_steps_run = steps_done
         return state, history
 
     def policy_params(self, state: TrainState) -> dict:
