@@ -23,6 +23,11 @@ test: $(STAMP)
 cartpole-demo: $(STAMP)
 	$(PY) -m ressafe_jax.cartpole_demo --run $(RUN) $(ARGS)
 
+# One tracking-policy variant end to end (data, train, evaluate, save); small on a
+# CPU, full on a GPU. E.g. ARGS="--variants all --family both".
+train-reference: $(STAMP)
+	$(PY) -m ressafe_jax.train_reference --run $(RUN) $(ARGS)
+
 sweep: $(STAMP)
 	$(PY) -m ressafe_jax.sweep $(ARGS)
 

@@ -16,11 +16,14 @@ from ressafe_jax.envs.base import Env, State
 
 
 def rollout(env: Env, policy: Callable[[dict], jax.Array], key: jax.Array, num_episodes: int,
-            episode_length: int, record: Callable[[State], dict] | None = None) -> dict:
+            episode_length: int, record: Callable[[State], dict] | None = None,
+            reset: Callable[[jax.Array], State] | None = None) -> dict:
     """Runs `num_episodes` episodes of at most `episode_length` steps.
 
     policy: obs -> action for one env (vmapped here).
     record: State -> dict of per-step arrays to keep (default: reward, metrics).
+    reset:  keys [N] -> batched initial states (default: `vmap(env.reset)`), e.g. to
+            pin each episode's motion and start frame.
     Returns a dict of `[T, N, ...]` arrays plus "alive" `[T, N]` (1.0 while the
     episode was running at that step, the ending step included) and
     "ended" `[N]` (1.0 if the episode terminated before the time limit).
@@ -28,7 +31,7 @@ def rollout(env: Env, policy: Callable[[dict], jax.Array], key: jax.Array, num_e
     if record is None:
         record = lambda s: {"reward": s.reward, **s.metrics}
     keys = jax.random.split(key, num_episodes)
-    state0 = jax.vmap(env.reset)(keys)
+    state0 = (reset or jax.vmap(env.reset))(keys)
 
     def step(carry, _):
         state, running = carry

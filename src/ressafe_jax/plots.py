@@ -109,3 +109,31 @@ def sweep_figure(rows: list[dict], grid: dict, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def reference_training_figure(history: list[dict], labels: list[str], path: Path) -> None:
+    """Training curves of vmapped tracking policies: return, E_pos-l, fall
+    (termination) rate and the push curriculum's v_max against env steps."""
+    if not history:
+        return
+    steps = np.array([r["env_steps"] for r in history]) / 1e6
+    panels = [("episode/return", "episode return"), ("env/e_pos_l_mm", "E_pos-l (mm)"),
+              ("episode/termination_rate", "fall rate of finished episodes"),
+              ("env_param/push_vmax", "push v_max (m/s)")]
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4))
+    for ax, (key, title) in zip(axes, panels):
+        if key not in history[0]:
+            ax.set_visible(False)
+            continue
+        values = np.array([np.atleast_1d(r[key]) for r in history])  # [chunks, members]
+        for m in range(values.shape[1]):
+            ax.plot(steps, values[:, m], label=labels[m] if m < len(labels) else str(m))
+        ax.set_title(title)
+        ax.set_xlabel("env steps per member (M)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

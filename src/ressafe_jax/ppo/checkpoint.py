@@ -34,16 +34,49 @@ def checkpoint_dir(run_dir: str | Path) -> Path:
     return Path(run_dir) / "checkpoints"
 
 
+def _pack(tree: Any) -> dict:
+    """The tree's non-empty leaves as {"00000": leaf, ...} in flatten order. Orbax
+    refuses zero-size arrays (e.g. MJX's `act` of a model without activations);
+    `_unpack` takes them back from the restore target."""
+    leaves = jax.tree_util.tree_leaves(tree)
+    return {f"{i:05d}": x for i, x in enumerate(leaves) if _size(x) > 0}
+
+
+def _size(x) -> int:
+    return int(np.prod(x.shape)) if hasattr(x, "shape") else int(np.size(x))
+
+
+def _unpack(packed: dict, target: Any) -> Any:
+    """Inverse of `_pack`: target's structure, empty leaves as zeros of their shape."""
+    leaves, treedef = jax.tree_util.tree_flatten(target)
+    out = [packed[f"{i:05d}"] if f"{i:05d}" in packed
+           else jax.numpy.zeros(np.shape(x) if not hasattr(x, "shape") else x.shape, x.dtype)
+           for i, x in enumerate(leaves)]
+    return jax.tree_util.tree_unflatten(treedef, out)
+
+
 def save(run_dir: str | Path, step: int, state: Any, policy: Any, meta: dict,
          max_to_keep: int | None = 3) -> Path:
     """Saves a checkpoint at `step` atomically; returns its folder."""
     directory = checkpoint_dir(run_dir)
     with _manager(directory, max_to_keep) as mngr:
         mngr.save(step, args=ocp.args.Composite(
-            state=ocp.args.StandardSave(state),
+            state=ocp.args.StandardSave(_pack(state)),
             policy=ocp.args.StandardSave(policy),
             meta=ocp.args.JsonSave(meta),
         ), force=True)
+        mngr.wait_until_finished()
+    return directory / str(step)
+
+
+def save_policy(run_dir: str | Path, step: int, policy: Any, meta: dict) -> Path:
+    """Saves an inference-only checkpoint (policy + meta, no training state) at `step`,
+    atomically, keeping every step: small enough to commit, and what
+    `restore_policy` (and so a frozen reference) reads."""
+    directory = checkpoint_dir(run_dir)
+    with _manager(directory, max_to_keep=None) as mngr:
+        mngr.save(step, args=ocp.args.Composite(
+            policy=ocp.args.StandardSave(policy), meta=ocp.args.JsonSave(meta)), force=True)
         mngr.wait_until_finished()
     return directory / str(step)
 
@@ -87,12 +120,12 @@ def restore_state(run_dir: str | Path, target: Any, step: int | None = None) -> 
     """Restores (state, meta, step); `target` is a state (or abstract state) of the same
     structure, whose shardings the restored arrays take."""
     directory = _existing(run_dir)
-    abstract = jax.tree_util.tree_map(_abstract, target)
+    abstract = _pack(jax.tree_util.tree_map(_abstract, target))
     with _manager(directory, create=False) as mngr:
         step = _resolve_step(mngr, run_dir, step)
         out = mngr.restore(step, args=ocp.args.Composite(
             state=ocp.args.StandardRestore(abstract), meta=ocp.args.JsonRestore()))
-    return out["state"], out["meta"], step
+    return _unpack(out["state"], target), out["meta"], step
 
 
 def restore_policy(run_dir: str | Path, step: int | None = None) -> tuple[dict, dict, int]:

@@ -62,8 +62,23 @@ def _to_python(tree):
 class Runner:
     """Compiles and drives one run (or a vmapped batch of runs)."""
 
-    def __init__(self, ppo: PPO, num_members: int | None = None):
+    def __init__(self, ppo: PPO, num_members: int | None = None, donate: bool = False,
+                 member_mode: str = "auto"):
+        """num_members: train M runs at once (leading member axis on state and hparams).
+        member_mode: how the members share the one compiled program: "vmap" (batched,
+          the fast way on an accelerator), "map" (`lax.map`: one member after the
+          other inside the same program), or "auto": "map" on the CPU backend, where
+          (XLA CPU, jax 0.10) a vmapped G1 training chunk hangs, else "vmap".
+          Both give the same numbers up to float reassociation.
+        donate: let the compiled chunk reuse the input state's buffers (off: the
+          state is small next to accelerator memory)."""
+        if member_mode not in ("auto", "vmap", "map"):
+            raise ConfigError(f"member_mode: must be 'auto', 'vmap' or 'map', got {member_mode!r}")
+        if member_mode == "auto":
+            member_mode = "map" if jax.default_backend() == "cpu" else "vmap"
+        self.member_mode = member_mode
         self.ppo = ppo
+        self.donate = donate
         self.num_members = num_members
         self.mesh = make_mesh()
         cfg = ppo.config
@@ -72,8 +87,11 @@ class Runner:
             raise ConfigError(f"num_envs: {cfg.num_envs} is not divisible by the "
                               f"{ndev} local devices")
         init, chunk = ppo.init, ppo.train_chunk
-        if num_members is not None:
+        if num_members is not None and member_mode == "vmap":
             init, chunk = jax.vmap(init), jax.vmap(chunk)
+        elif num_members is not None:
+            init = lambda key, hp, _f=init: jax.lax.map(lambda a: _f(*a), (key, hp))
+            chunk = lambda state, _f=chunk: jax.lax.map(_f, state)
         self._init = init
         self._chunk = chunk
         self._compiled_chunk = None
@@ -86,28 +104,38 @@ class Runner:
 
     def init(self, key: jax.Array, hparams: dict) -> TrainState:
         """Initial state, placed on the mesh."""
+        if self.mesh.size == 1:  # one device: nothing to place
+            return jax.jit(self._init)(key, hparams)
         abstract = jax.eval_shape(self._init, key, hparams)
         shardings = state_shardings(abstract, self.mesh, self.env_axis)
         return jax.jit(self._init, out_shardings=shardings)(key, hparams)
 
     def chunk(self, state: TrainState) -> tuple[TrainState, dict]:
+        if self._compiled_chunk is None and self.mesh.size == 1:
+            self._compiled_chunk = jax.jit(self._chunk,
+                                           donate_argnums=0 if self.donate else ())
         if self._compiled_chunk is None:
             shardings = state_shardings(state, self.mesh, self.env_axis)
             self._compiled_chunk = jax.jit(
                 self._chunk, in_shardings=(shardings,),
-                out_shardings=(shardings, NamedSharding(self.mesh, P())), donate_argnums=0)
+                out_shardings=(shardings, NamedSharding(self.mesh, P())),
+                donate_argnums=0 if self.donate else ())
         return self._compiled_chunk(state)
 
     def train(self, key: jax.Array, hparams: dict, run_dir: str | Path | None = None, *,
               num_chunks: int | None = None, resume: bool = False, meta: dict | None = None,
               checkpoint_every: int = 10, eval_every: int = 0,
               eval_fn: Callable[[TrainState], dict] | None = None, desc: str = "train",
-              progress: bool = True) -> tuple[TrainState, list[dict]]:
+              progress: bool = True,
+              on_chunk: Callable[[int, TrainState], None] | None = None,
+              ) -> tuple[TrainState, list[dict]]:
         """Trains until `num_chunks` chunks are done (default: `config.num_chunks`).
 
         run_dir: where checkpoints and metrics.jsonl go (None: keep nothing).
         resume:  continue from the latest checkpoint in run_dir. Without it, a
                  run_dir that already holds checkpoints is an error, never overwritten.
+        on_chunk: called as on_chunk(chunks_done, state) after every chunk (e.g. to
+                 export policies at chosen training stages).
         """
         cfg = self.ppo.config
         num_chunks = cfg.num_chunks if num_chunks is None else num_chunks
@@ -159,6 +187,8 @@ class Runner:
                 if run_dir is not None and (last or (checkpoint_every and
                                                      (i + 1) % checkpoint_every == 0)):
                     checkpoint.save(run_dir, i + 1, state, self.policy_params(state), meta)
+                if on_chunk is not None:
+                    on_chunk(i + 1, state)
         finally:
             bar.close()
             if log is not None:
@@ -168,7 +198,7 @@ class Runner:
     def policy_params(self, state: TrainState) -> dict:
         fn = self.ppo.policy_params
         if self.num_members is not None:
-            fn = jax.vmap(fn)
+            fn = jax.vmap(fn)  # slicing only: safe in either member_mode
         return fn(state)
 
 

@@ -9,6 +9,14 @@ that one may want to sweep lives in `state.hparams` as arrays:
 
 The env is rebuilt from `hparams["env"]` inside the trace (`env_fn`), so
 `jax.vmap(train_chunk)` over a batch of hparams trains a grid in one compile.
+
+A curriculum is a pure function of the env hparams and one update's episode
+statistics, applied in the trace after every update:
+
+  env_curriculum(hparams["env"], {"episodes", "episode_length", "terminations"})
+      -> new hparams["env"]    (e.g. the push curriculum raising v_max)
+
+so each member of a vmapped batch follows its own curriculum.
 """
 
 from __future__ import annotations
@@ -28,6 +36,7 @@ from ressafe_jax.ppo.losses import Transition, compute_gae, ppo_loss
 from ressafe_jax.ppo.networks import ActorCritic, make_inference_fn, policy_obs
 
 EnvFn = Callable[[dict[str, jax.Array]], Env]
+Curriculum = Callable[[dict[str, jax.Array], dict[str, jax.Array]], dict[str, jax.Array]]
 
 
 @struct.dataclass
@@ -79,8 +88,9 @@ def default_hparams(cfg: PPOConfig, env_params: dict[str, float]) -> dict:
 
 
 def make_ppo(env_fn: EnvFn, cfg: PPOConfig, env_params: dict[str, float],
-             episode_length: int) -> PPO:
-    """Builds the pure PPO functions for the env made by `env_fn(hparams["env"])`."""
+             episode_length: int, env_curriculum: Curriculum | None = None) -> PPO:
+    """Builds the pure PPO functions for the env made by `env_fn(hparams["env"])`
+    (`env_curriculum`: see the module docstring)."""
     probe = env_fn({k: jnp.asarray(v, jnp.float32) for k, v in env_params.items()})
     obs_size = probe.observation_size
     net = ActorCritic(obs_size, probe.action_size, cfg.hidden_sizes, cfg.activation, cfg.init_std)
@@ -131,6 +141,7 @@ def make_ppo(env_fn: EnvFn, cfg: PPOConfig, env_params: dict[str, float],
             done = nxt.done
             episode = {
                 "episodes": done.sum(),
+                "terminations": (done * (1.0 - nxt.info["truncation"])).sum(),
                 "episode_return": (done * nxt.metrics["episode_return"]).sum(),
                 "episode_length": (done * nxt.metrics["episode_length"]).sum(),
             }
@@ -195,10 +206,17 @@ def make_ppo(env_fn: EnvFn, cfg: PPOConfig, env_params: dict[str, float],
         metrics["optim/learning_rate"] = _get_lr(opt_state)
         metrics["reward/mean"] = traj.reward.mean()
         metrics.update({f"sum/{k}": v.sum() for k, v in episodes.items()})
+        hparams = state.hparams
+        if env_curriculum is not None:
+            count = episodes["episodes"].sum()
+            stats = {"episodes": count, "terminations": episodes["terminations"].sum(),
+                     "episode_length": episodes["episode_length"].sum() / jnp.maximum(count, 1.0)}
+            hparams = {**hparams, "env": env_curriculum(hparams["env"], stats)}
+        metrics.update({f"env_param/{k}": v for k, v in hparams["env"].items()})
         new_state = state.replace(
             params=params, opt_state=opt_state, normalizer=normalizer, env_state=env_state,
             key=key, update_step=state.update_step + 1,
-            env_steps=state.env_steps + batch_size)
+            env_steps=state.env_steps + batch_size, hparams=hparams)
         return new_state, metrics
 
     def train_chunk(state: TrainState) -> tuple[TrainState, dict]:
@@ -210,6 +228,8 @@ def make_ppo(env_fn: EnvFn, cfg: PPOConfig, env_params: dict[str, float],
         out["episode/count"] = episodes
         out["episode/return"] = metrics["sum/episode_return"].sum() / denom
         out["episode/length"] = metrics["sum/episode_length"].sum() / denom
+        out["episode/termination_rate"] = metrics["sum/terminations"].sum() / denom
+        out.update({k: v[-1] for k, v in metrics.items() if k.startswith("env_param/")})
         return state, out
 
     def policy_params(state: TrainState) -> dict:

@@ -6,6 +6,9 @@ dict; `default_params(config)` gives their initial values:
 
   params["push_vmax"]         m/s, upper end of the push speed U(0, v_max) (curriculum)
   params["payload_max_mass"]  kg, upper end of the added mass U(0, m_max) per payload link
+  params["safety_weight"]     w of the reward's safety cost (RewardConfig; 0 = none)
+  params["motion_id"]         >= 0: every episode plays this motion (single-motion
+                              training); < 0: motions are drawn uniformly (default)
 
 Where a value comes from:
   - paper (ResSafe, Table "Domain-randomization settings"): push interval 4 s,
@@ -91,6 +94,13 @@ class PushConfig:
     (added to qvel[0:2]). v_max follows the paper's curriculum
     (`update_push_curriculum`): + vmax_step when the mean episode length is above
     `length_up` steps, - vmax_step below `length_down`, within [0, vmax_limit].
+
+    curriculum: the measure a trainer's curriculum hook (`randomize.push_curriculum`)
+      follows: "episode_length" (the paper's rule above, for the safety filters,
+      whose episodes are long), "fall_rate" (+ step when fewer than
+      `fall_rate_up` of the finished episodes fell, - step above `fall_rate_down`;
+      for tracking policies, whose episodes end with their motion clip, so that
+      episode length says little), or "off" (v_max stays at its value).
     """
 
     enabled: bool = True
@@ -100,8 +110,16 @@ class PushConfig:
     vmax_step: float = 0.01  # m/s
     length_up: float = 300.0  # steps (6 s at 50 Hz)
     length_down: float = 250.0  # steps
+    curriculum: str = "episode_length"
+    fall_rate_up: float = 0.05
+    fall_rate_down: float = 0.15
 
     def __post_init__(self):
+        check(self.curriculum in ("episode_length", "fall_rate", "off"), "push.curriculum",
+              f"must be 'episode_length', 'fall_rate' or 'off', got {self.curriculum!r}")
+        check(0 <= self.fall_rate_up <= self.fall_rate_down <= 1, "push.fall_rate_up",
+              f"needs 0 <= fall_rate_up <= fall_rate_down <= 1, got "
+              f"{self.fall_rate_up}, {self.fall_rate_down}")
         check(self.interval > 0, "push.interval", f"must be positive, got {self.interval}")
         check(0 <= self.vmax_init <= self.vmax_limit, "push.vmax_init",
               f"must lie in [0, vmax_limit={self.vmax_limit}], got {self.vmax_init}")
@@ -166,29 +184,97 @@ class ObservationConfig:
 
 @dataclasses.dataclass(frozen=True)
 class RewardConfig:
-    """Default tracking reward (`rewards.tracking_reward`), meant to be replaced:
+    """The tracking reward (`rewards.tracking_reward`): named terms, each logged as
+    metrics["rew_<term>"]; r = sum of the terms. A term is off when its weight is 0.
 
-      r = alive + body_weight * exp(-E_pos-l / body_sigma)
-                + joint_weight * exp(-E_joint / joint_sigma)
+    Tracking, exp kernels w * exp(-e^2 / sigma^2) (BeyondMimic/HuB style):
+      body_pos      e^2 = mean over bodies of |local_b - local_b^ref|^2, root-relative
+                    positions in each one's root frame (the E_pos-l positions), m
+      body_rot      e^2 = mean over bodies of the angle(R_b^T R_b^ref)^2, each body's
+                    orientation relative to its root (robot vs reference), rad
+      body_lin_vel  e^2 = mean over bodies of |v_b - v_b^ref|^2 (world), m/s
+      body_ang_vel  e^2 = mean over bodies of |w_b - w_b^ref|^2 (world), rad/s
+      anchor_pos    e^2 = |p_root - p_root^ref|^2 (world), m
+      anchor_rot    e^2 = angle(R_root^T R_root^ref)^2, rad
+      joint_pos     e^2 = mean over joints of (q - q_ref)^2, rad
+    HuB balance shaping:
+      com           w * exp(-|c_xy - c_xy^ref|^2 / sigma^2): the robot's CoM (its
+                    randomised masses) near the reference's
+      support       w * d: d (m) = how far the CoM's ground projection lies outside
+                    the support polygon (convex hull of the sole spheres in contact);
+                    a penalty (w < 0)
+      foot_contact  w * fraction of feet whose contact (sole within 5 mm of the
+                    floor) matches the reference's (reference sole within
+                    ref_contact_height)
+      stance_slip   w * sum over the reference's stance feet of |v_foot,xy|^2; a
+                    penalty: the stance foot stays put
+    Regularisers (penalties, w < 0):
+      action_rate   w * |a_t - a_{t-1}|^2 (env action units)
+      joint_limit   w * sum_j of the excursion (rad) beyond the soft limits, the
+                    middle soft_limit fraction of each joint range
+      torque        w * |tau|^2, actuator forces (N m)
+    Other:
+      alive         w per step (0 by default: the positive tracking terms already
+                    make surviving worth it)
+    Safety cost (the paper's "Baseline* + Safety(w)"): with w = params["safety_weight"]
+    (traced, default 0), the reward also gets
 
-    E_pos-l in m (root-relative body positions in the root frame, mean over
-    bodies), E_joint in rad (mean |q - q_ref|). Also the unweighted safety terms
-    of the paper's residual reward, exposed in info["safety_terms"]:
-    exp(-|v_xy|^2 / lin_vel_sigma^2), exp(-|omega|^2 / ang_vel_sigma^2) (base frame).
+      - w * safety_scale * (termination * fall + lin_vel * (1 - s_lin) + ang_vel * (1 - s_ang))
+
+    with the residual's safety terms (Table "Reward components"): the termination
+    penalty (60) and the base linear/angular velocity stabilisation kernels
+    s_lin = exp(-|v_xy|^2 / 0.3^2), s_ang = exp(-|w|^2 / 1.2^2) with their weights
+    2.5 and 4, written as costs (0 for a still, standing robot). safety_scale = 1/100,
+    so Safety(100) adds the residual's own safety terms at full weight.
     """
 
-    alive: float = 1.0
-    body_weight: float = 1.0
-    body_sigma: float = 0.05  # m
-    joint_weight: float = 0.5
-    joint_sigma: float = 0.2  # rad
+    alive: float = 0.0
+    body_pos: float = 1.0
+    body_pos_sigma: float = 0.1  # m
+    body_rot: float = 0.5
+    body_rot_sigma: float = 0.4  # rad
+    body_lin_vel: float = 0.5
+    body_lin_vel_sigma: float = 1.0  # m/s
+    body_ang_vel: float = 0.5
+    body_ang_vel_sigma: float = 3.14  # rad/s
+    anchor_pos: float = 0.5
+    anchor_pos_sigma: float = 0.3  # m
+    anchor_rot: float = 0.5
+    anchor_rot_sigma: float = 0.4  # rad
+    joint_pos: float = 1.0
+    joint_pos_sigma: float = 0.3  # rad
+    com: float = 0.5
+    com_sigma: float = 0.05  # m
+    support: float = -10.0  # per m outside the support polygon
+    foot_contact: float = 0.5
+    ref_contact_height: float = 0.02  # m
+    stance_slip: float = -1.0
+    action_rate: float = -0.05
+    joint_limit: float = -10.0
+    soft_limit: float = 0.98  # the generated motions stay inside 98 % of every range
+    torque: float = -1e-5
+    # safety cost (scaled by params["safety_weight"] * safety_scale)
+    safety_scale: float = 0.01
+    safety_termination: float = 60.0  # paper: termination -60
+    safety_lin_vel: float = 2.5  # paper: base linear velocity stabilisation 2.5
+    safety_ang_vel: float = 4.0  # paper: base angular velocity stabilisation 4
     lin_vel_sigma: float = 0.3  # m/s (paper)
     ang_vel_sigma: float = 1.2  # rad/s (paper)
 
     def __post_init__(self):
-        for name in ("body_sigma", "joint_sigma", "lin_vel_sigma", "ang_vel_sigma"):
+        for name in ("body_pos_sigma", "body_rot_sigma", "body_lin_vel_sigma",
+                     "body_ang_vel_sigma", "anchor_pos_sigma", "anchor_rot_sigma",
+                     "joint_pos_sigma", "com_sigma", "lin_vel_sigma", "ang_vel_sigma",
+                     "ref_contact_height"):
             check(getattr(self, name) > 0, f"reward.{name}",
                   f"must be positive, got {getattr(self, name)}")
+        check(0.0 < self.soft_limit <= 1.0, "reward.soft_limit",
+              f"must be in (0, 1], got {self.soft_limit}")
+        for name in ("support", "stance_slip", "action_rate", "joint_limit", "torque"):
+            check(getattr(self, name) <= 0, f"reward.{name}",
+                  f"is a penalty weight and must be <= 0, got {getattr(self, name)}")
+        check(self.safety_scale >= 0, "reward.safety_scale",
+              f"must be >= 0, got {self.safety_scale}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -202,6 +288,13 @@ class G1EnvConfig:
                    per unit here), or scale_j = action_scale rad when "constant".
     action bounds: per joint, so that the reachable targets are exactly the joint
                    (= ctrl) range: low_j = (range_lo - default_j) / scale_j, high_j alike.
+    action_offset: what the scaled action is added to: "default" (the nominal pose,
+                   as above; HuB/BeyondMimic) or "reference" (the reference motion's
+                   joint angles at the tracked frame: target = q_ref + scale * a,
+                   clipped to the joint range; the action box is then
+                   +-(range width) / scale). "reference" makes a = 0 a PD tracker of
+                   the motion, so a policy learns the corrections only: far fewer
+                   samples for the same tracking (what the reference policies use).
     random_start:  start each episode at a uniform frame of the motion (else frame 0).
     scene_xml:     the MJCF to load ("" = constants.SCENE_XML).
     """
@@ -209,6 +302,7 @@ class G1EnvConfig:
     substeps: int = 4
     action_scale: float = 0.25
     action_scale_mode: str = "effort"
+    action_offset: str = "default"
     random_start: bool = True
     scene_xml: str = ""
     randomization: RandomizationConfig = RandomizationConfig()
@@ -220,14 +314,17 @@ class G1EnvConfig:
     def __post_init__(self):
         check(self.substeps >= 1, "substeps", f"must be >= 1, got {self.substeps}")
         check(self.action_scale > 0, "action_scale", f"must be positive, got {self.action_scale}")
+        check(self.action_offset in ("default", "reference"), "action_offset",
+              f"must be 'default' or 'reference', got {self.action_offset!r}")
         check(self.action_scale_mode in ("effort", "constant"), "action_scale_mode",
               f"must be 'effort' or 'constant', got {self.action_scale_mode!r}")
 
 
-PARAM_NAMES = ("push_vmax", "payload_max_mass")
+PARAM_NAMES = ("push_vmax", "payload_max_mass", "safety_weight", "motion_id")
 
 
 def default_params(config: G1EnvConfig) -> dict[str, float]:
     """Initial values of the env's traced parameters (see module docstring)."""
     return {"push_vmax": float(config.push.vmax_init),
-            "payload_max_mass": float(config.randomization.payload_max_mass)}
+            "payload_max_mass": float(config.randomization.payload_max_mass),
+            "safety_weight": 0.0, "motion_id": -1.0}

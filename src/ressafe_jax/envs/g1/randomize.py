@@ -196,3 +196,23 @@ def update_push_curriculum(v_max: jax.Array, mean_episode_length: jax.Array,
     down = jnp.maximum(v_max - cfg.vmax_step, 0.0)
     return jnp.where(mean_episode_length > cfg.length_up, up,
                      jnp.where(mean_episode_length < cfg.length_down, down, v_max))
+
+
+def push_curriculum(v_max: jax.Array, stats: dict[str, jax.Array],
+                    cfg: PushConfig = PushConfig()) -> jax.Array:
+    """One curriculum step of v_max from a PPO update's episode statistics
+    (`stats`: "episodes", "episode_length" (mean), "terminations": episodes that
+    ended by a fall rather than a time limit; see PushConfig.curriculum).
+    With no finished episode in the update, v_max stays."""
+    v_max = jnp.asarray(v_max, jnp.float32)
+    if not cfg.enabled or cfg.curriculum == "off":
+        return v_max
+    if cfg.curriculum == "episode_length":
+        new = update_push_curriculum(v_max, stats["episode_length"], cfg)
+    else:
+        rate = stats["terminations"] / jnp.maximum(stats["episodes"], 1.0)
+        up = jnp.minimum(v_max + cfg.vmax_step, cfg.vmax_limit)
+        down = jnp.maximum(v_max - cfg.vmax_step, 0.0)
+        new = jnp.where(rate < cfg.fall_rate_up, up,
+                        jnp.where(rate > cfg.fall_rate_down, down, v_max))
+    return jnp.where(stats["episodes"] > 0, new, v_max)

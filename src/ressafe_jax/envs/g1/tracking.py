@@ -56,12 +56,13 @@ from mujoco import mjx
 
 from ressafe_jax.config import ConfigError, check
 from ressafe_jax.envs.base import Env, State
+from ressafe_jax.envs.g1 import constants as C
 from ressafe_jax.envs.g1 import observations as O
 from ressafe_jax.envs.g1 import randomize as R
 from ressafe_jax.envs.g1 import rewards
 from ressafe_jax.envs.g1.config import PARAM_NAMES, G1EnvConfig, default_params
 from ressafe_jax.envs.g1.kinematics import (BodyState, body_state, center_of_mass, motion_state,
-                                            quat_to_mat)
+                                            quat_to_mat, rotate)
 from ressafe_jax.envs.g1.system import load_system
 from ressafe_jax.motions.dataset import MotionSet
 
@@ -113,8 +114,18 @@ class G1TrackingEnv(Env):
             scale = np.full_like(sys_.kp, config.action_scale)
         self.action_scale = jnp.asarray(scale, jnp.float32)
         self.default_pose = jnp.asarray(sys_.default_pose)
-        self._low = jnp.asarray((sys_.joint_range[:, 0] - sys_.default_pose) / scale, jnp.float32)
-        self._high = jnp.asarray((sys_.joint_range[:, 1] - sys_.default_pose) / scale, jnp.float32)
+        self._range = jnp.asarray(sys_.joint_range, jnp.float32)
+        if config.action_offset == "reference":  # any target in range from any q_ref
+            width = (sys_.joint_range[:, 1] - sys_.joint_range[:, 0]) / scale
+            self._low, self._high = (jnp.asarray(-width, jnp.float32),
+                                     jnp.asarray(width, jnp.float32))
+        else:
+            self._low = jnp.asarray((sys_.joint_range[:, 0] - sys_.default_pose) / scale,
+                                    jnp.float32)
+            self._high = jnp.asarray((sys_.joint_range[:, 1] - sys_.default_pose) / scale,
+                                     jnp.float32)
+        feet = [C.BODIES.index(C.FEET[side]) for side in ("left", "right")]
+        self._feet = jnp.asarray(feet, jnp.int32)
         self.push_interval = max(int(round(config.push.interval / self.control_dt)), 1)
         self._num_draws = R.num_draws(sys_, config.randomization)
 
@@ -128,14 +139,26 @@ class G1TrackingEnv(Env):
         return self._low, self._high
 
     def reset(self, key: jax.Array) -> State:
+        return self.reset_to(key)
+
+    def reset_to(self, key: jax.Array, motion: jax.Array | None = None,
+                 frame: jax.Array | None = None) -> State:
+        """`reset` with the motion and/or start frame given (evaluation); None draws
+        them as `reset` does (params["motion_id"] >= 0 pins the motion)."""
         cfg = self.config
         k_next, k_draw = jax.random.split(key)
         # One RNG call for everything reset draws (motion, frame, randomisation).
         u = jax.random.uniform(k_draw, (2 + self._num_draws,))
         num_motions = self.motion_qpos.shape[0]
-        motion = jnp.minimum((u[0] * num_motions).astype(jnp.int32), num_motions - 1)
+        if motion is None:
+            drawn = jnp.minimum((u[0] * num_motions).astype(jnp.int32), num_motions - 1)
+            pinned = jnp.clip(self.params["motion_id"], 0, num_motions - 1).astype(jnp.int32)
+            motion = jnp.where(self.params["motion_id"] >= 0, pinned, drawn)
+        motion = jnp.asarray(motion, jnp.int32)
         last = self.motion_length[motion] - 1
-        if cfg.random_start:  # uniform in [0, last - 1] (at least one step to go)
+        if frame is not None:
+            frame = jnp.clip(jnp.asarray(frame, jnp.int32), 0, jnp.maximum(last - 1, 0))
+        elif cfg.random_start:  # uniform in [0, last - 1] (at least one step to go)
             span = jnp.maximum(last, 1)
             frame = jnp.minimum((u[1] * span).astype(jnp.int32), span - 1)
         else:
@@ -153,19 +176,22 @@ class G1TrackingEnv(Env):
         proprio = O.proprio(data.qpos, data.qvel, zeros, self.default_pose)
         info = {"rng": k_next, "motion": motion, "frame": frame,
                 "step": jnp.zeros((), jnp.int32), "randomization": randomization}
-        return self._finish(data, info, bodies, bodies, qpos, qvel, last_action=zeros,
-                            proprio=proprio, proprio_prev=proprio, ok=jnp.ones((), bool))
+        return self._finish(data, info, bodies, bodies, qpos, qvel, action=zeros,
+                            last_action=zeros, proprio=proprio, proprio_prev=proprio,
+                            ok=jnp.ones((), bool))
 
     def step(self, state: State, action: jax.Array) -> State:
         cfg, sys_, info = self.config, self.system, state.info
         action = jnp.clip(action, self._low, self._high)
         rand = info["randomization"]
-        target = self.default_pose + rand["joint_offset"] + self.action_scale * action
         k_push, k_next = jax.random.split(info["rng"])
         step = info["step"] + 1
         frame = info["frame"] + 1
         ref_qpos, ref_qvel = motion_state(self.motion_qpos, self.motion_length, self.fps,
                                           info["motion"], frame)
+        base = ref_qpos[7:] if cfg.action_offset == "reference" else self.default_pose
+        target = jnp.clip(base + rand["joint_offset"] + self.action_scale * action,
+                          self._range[:, 0], self._range[:, 1])
 
         data = state.data.replace(ctrl=target)
         if cfg.push.enabled:
@@ -195,8 +221,9 @@ class G1TrackingEnv(Env):
         proprio = O.proprio(data.qpos, data.qvel, action, self.default_pose)
         new_info = {"rng": k_next, "motion": info["motion"], "frame": frame, "step": step,
                     "randomization": rand}
-        return self._finish(data, new_info, robot, ref, ref_qpos, ref_qvel, last_action=action,
-                            proprio=proprio, proprio_prev=info["proprio_prev"], ok=ok)
+        return self._finish(data, new_info, robot, ref, ref_qpos, ref_qvel, action=action,
+                            last_action=info["last_action"], proprio=proprio,
+                            proprio_prev=info["proprio_prev"], ok=ok)
 
     # --- shared by reset and step ------------------------------------------------------
     def _with_bodies(self, data, bodies: BodyState, randomization):
@@ -210,9 +237,10 @@ class G1TrackingEnv(Env):
                             xipos=data.xipos.at[ids].set(xipos))
 
     def _finish(self, data, info, robot: BodyState, ref: BodyState, ref_qpos, ref_qvel,
-                last_action, proprio, proprio_prev, ok) -> State:
+                action, last_action, proprio, proprio_prev, ok) -> State:
         """Errors, falls, reward, obs, metrics and info of the state at `info["frame"]`
-        (at reset the history holds the first frame twice)."""
+        (at reset the history holds the first frame twice). `action` is the one just
+        applied, `last_action` the one before it."""
         cfg, sys_ = self.config, self.system
         motion, frame = info["motion"], info["frame"]
         last = self.motion_length[motion] - 1
@@ -224,8 +252,6 @@ class G1TrackingEnv(Env):
         # The end of the clip is a time limit, not a failure (unless it also fell).
         time_out = (frame >= last) & ~fall & ~nan
         done = fall | nan | time_out
-        reward, _ = rewards.tracking_reward(errors, cfg.reward)
-        reward = jnp.where(ok, reward, 0.0)
 
         # Command: reference joints at t+1..t+K and the reference root at t+1.
         k = jnp.arange(1, cfg.obs.command_frames + 1, dtype=jnp.int32)
@@ -240,7 +266,7 @@ class G1TrackingEnv(Env):
         obs = {"actor": jnp.concatenate([proprio, command]),
                "critic": jnp.concatenate([bodies, history, command, ref_root_local]),
                "safety_actor": proprio,
-               "safety_critic": jnp.concatenate([bodies, last_action, history])}
+               "safety_critic": jnp.concatenate([bodies, action, history])}
         obs = {k_: O.finite(v) for k_, v in obs.items()}
 
         rand = info["randomization"]
@@ -259,15 +285,27 @@ class G1TrackingEnv(Env):
             "foot_contact": (robot.feet.min(-1) < FOOT_CONTACT_HEIGHT).astype(jnp.float32),
         }
         f32 = lambda x: jnp.asarray(x, jnp.float32)
+        safety = rewards.safety_terms(data.qpos, data.qvel, cfg.reward)
+        fb = jnp.asarray(sys_.foot_geom_body)
+        soles = robot.pos[fb] + rotate(robot.quat[fb], jnp.asarray(sys_.foot_geom_pos))
+        reward, terms = rewards.tracking_reward({
+            "robot": robot, "ref": ref, "q": data.qpos[7:], "q_ref": ref_qpos[7:],
+            "joint_range": self._range, "com": tracking["com"], "ref_com": tracking["ref_com"],
+            "foot_contact": tracking["foot_contact"],
+            "ref_foot_contact": f32(ref.feet.min(-1) < cfg.reward.ref_contact_height),
+            "sole_xy": soles[..., :2], "foot_linvel": robot.linvel[self._feet],
+            "action": action, "last_action": last_action, "torque": data.actuator_force,
+            "fall": fall, "safety": safety}, cfg.reward, self.params["safety_weight"])
+        reward = jnp.where(ok, reward, 0.0)
         metrics = {"e_pos_l_mm": 1e3 * errors["e_pos_l"], "e_pos_g_mm": 1e3 * errors["e_pos_g"],
                    "e_joint_rad": errors["e_joint"], "fall": f32(fall), "nan": f32(nan),
                    "time_out": f32(time_out), "payload_mass": rand["payload_mass"].sum()}
         metrics.update({f"fall_{k_}": f32(v & ok) for k_, v in tests.items()})
+        metrics.update({f"rew_{k_}": f32(v) for k_, v in terms.items()})
         metrics = {k_: jnp.where(ok, v, 0.0) if k_ not in ("nan", "fall") else v
                    for k_, v in metrics.items()}
-        info = {**info, "last_action": last_action, "proprio_prev": proprio,
-                "unsafe": fall | nan, "time_out": f32(time_out),
-                "safety_terms": rewards.safety_terms(data.qpos, data.qvel, cfg.reward),
+        info = {**info, "last_action": action, "proprio_prev": proprio,
+                "unsafe": fall | nan, "time_out": f32(time_out), "safety_terms": safety,
                 "tracking": tracking}
         return State(data=data, obs=obs, reward=f32(reward), done=f32(done),
                      metrics=metrics, info=info)

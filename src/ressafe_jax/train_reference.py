@@ -1,0 +1,327 @@
+"""`python -m ressafe_jax.train_reference`: the G1 tracking (reference) policies.
+
+Trains the paper's pi_ref and its baselines with the project's PPO, all
+variants x seeds as one vmapped program (one compile), then evaluates them
+(`ressafe_jax.evaluate`) and exports inference checkpoints:
+
+  baseline       no payload randomisation                 (params: payload_max_mass 0)
+  baseline_star  payloads U(0, 3) kg on the six arm links (payload_max_mass 3)
+  safety50       baseline_star + the safety cost, w = 50  (safety_weight 50)
+  safety100      baseline_star + the safety cost, w = 100 (safety_weight 100)
+
+(the safety cost: envs.g1.config.RewardConfig). Families:
+
+  single   trained and evaluated on one motion (--motion K of the dataset; the
+           paper's Tables 1-2); the export keeps that clip as motion.npz
+  general  trained on the whole dataset (the generalisation and hardware parts)
+  both     single and general members in the same program
+
+    python -m ressafe_jax.train_reference                      # small CPU default
+    python -m ressafe_jax.train_reference --preset gpu --family both \\
+        --variants all --seeds 0 --general-seeds 0,1,2,3 --stages 2 \\
+        --dataset experiments/data/motions_1024.npz --generate 1024
+
+Writes experiments/reference/<run>/: policies/<label>/checkpoints/<env step
+chunk>/ (inference-only, a few MB, one per --stages), train/ (full resumable
+training state and metrics.jsonl), results.json and results.md (evaluation),
+training.png, config.json. Labels: single-m<K>-<variant>-s<seed>,
+general-<variant>-s<seed>. Overrides: env.<G1EnvConfig field>=v, ppo.<PPOConfig field>=v.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ressafe_jax.config import ConfigError, override, to_dict
+from ressafe_jax.envs.g1 import G1EnvConfig, G1TrackingEnv, PushConfig, default_params
+from ressafe_jax.envs.g1 import randomize as R
+from ressafe_jax.experiment import choose_run_dir, write_json
+from ressafe_jax.ppo import checkpoint
+from ressafe_jax.ppo.config import PPOConfig
+from ressafe_jax.ppo.runner import Runner, stack_hparams, steps_per_second
+from ressafe_jax.ppo.train import default_hparams, make_ppo
+
+VARIANTS = {
+    "baseline": {"payload_max_mass": 0.0, "safety_weight": 0.0},
+    "baseline_star": {"payload_max_mass": 3.0, "safety_weight": 0.0},
+    "safety50": {"payload_max_mass": 3.0, "safety_weight": 50.0},
+    "safety100": {"payload_max_mass": 3.0, "safety_weight": 100.0},
+}
+
+# The env of the reference policies: actions offset from the reference motion and
+# the push curriculum on the fall rate (their episodes end with the clip).
+REFERENCE_ENV = G1EnvConfig(action_offset="reference",
+                            push=PushConfig(curriculum="fall_rate"))
+
+# Sizes per preset; the PPO hyperparameters are rsl_rl/BeyondMimic's for tracking
+# (the paper's Table 6 is the residual's).
+_PPO = dict(rollout_length=24, num_minibatches=4, num_epochs=5, learning_rate=1e-3,
+            lr_schedule="adaptive", desired_kl=0.01, entropy_coef=0.005, init_std=0.3,
+            max_grad_norm=1.0, gamma=0.99, gae_lambda=0.95)
+PRESETS = {
+    # members x num_envs envs in all; total_env_steps is per member
+    "cpu": {"num_envs": 32, "total_env_steps": 30_720, "updates_per_chunk": 5,
+            "eval_episodes": 32, "stages": 2},
+    "gpu": {"num_envs": 4096, "total_env_steps": 20_000_000, "updates_per_chunk": 10,
+            "eval_episodes": 1000, "stages": 2},
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Member:
+    family: str  # "single" or "general"
+    variant: str
+    seed: int
+    motion_id: int  # -1 for general
+
+    @property
+    def label(self) -> str:
+        head = f"single-m{self.motion_id}" if self.family == "single" else "general"
+        return f"{head}-{self.variant}-s{self.seed}"
+
+
+def _ints(text: str, name: str) -> list[int]:
+    try:
+        return [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ConfigError(f"{name}: expected comma-separated integers, got {text!r}") from None
+
+
+def _variants(text: str, name: str) -> list[str]:
+    names = list(VARIANTS) if text == "all" else [v.strip() for v in text.split(",") if v.strip()]
+    for v in names:
+        if v not in VARIANTS:
+            raise ConfigError(f"{name}: unknown variant {v!r} (known: {', '.join(VARIANTS)}, all)")
+    return names
+
+
+def build_members(args) -> list[Member]:
+    members = []
+    if args.family in ("single", "both"):
+        for v in _variants(args.variants, "--variants"):
+            for s in _ints(args.seeds, "--seeds"):
+                members.append(Member("single", v, s, args.motion))
+    if args.family in ("general", "both"):
+        variants = args.general_variants or args.variants
+        seeds = args.general_seeds or args.seeds
+        for v in _variants(variants, "--general-variants"):
+            for s in _ints(seeds, "--general-seeds"):
+                members.append(Member("general", v, s, -1))
+    if not members:
+        raise ConfigError("--family: no members to train")
+    if len({m.label for m in members}) != len(members):
+        raise ConfigError("--seeds: repeated member (same family, variant and seed)")
+    return members
+
+
+def load_dataset(spec: str, generate_num: int | None, seed: int):
+    """('default' | path) -> (MotionSet, dataset meta); generates a missing path when
+    --generate N is given."""
+    from ressafe_jax import motions as motions_lib
+
+    if spec == "default":
+        return motions_lib.load_default(), {"path": "default", "generate": None}
+    path = Path(spec)
+    recipe = {"num": generate_num, "seed": seed} if generate_num else None
+    if not path.exists():
+        if not generate_num:
+            raise FileNotFoundError(f"--dataset: {path} does not exist (pass --generate N "
+                                    "to generate it)")
+        print(f"[train_reference] generating {generate_num} motions (seed {seed}) -> {path}",
+              flush=True)
+        motions_lib.save(path, motions_lib.generate(generate_num, seed=seed))
+    return motions_lib.load(path), {"path": str(path), "generate": recipe}
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(prog="python -m ressafe_jax.train_reference",
+                                     description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--family", default="single", choices=("single", "general", "both"))
+    parser.add_argument("--variants", default="baseline",
+                        help="comma-separated (baseline, baseline_star, safety50, safety100) or all")
+    parser.add_argument("--seeds", default="0")
+    parser.add_argument("--general-variants", default=None, help="default: --variants")
+    parser.add_argument("--general-seeds", default=None, help="default: --seeds")
+    parser.add_argument("--motion", type=int, default=0, help="single family: motion index")
+    parser.add_argument("--dataset", default="default", help="'default' or a .npz path")
+    parser.add_argument("--generate", type=int, default=None,
+                        help="generate N motions into --dataset if it is missing")
+    parser.add_argument("--dataset-seed", type=int, default=0)
+    parser.add_argument("--preset", default="auto", choices=("auto", "cpu", "gpu"),
+                        help="sizes; auto: gpu when JAX sees an accelerator")
+    parser.add_argument("--envs", type=int, default=None, help="envs per member")
+    parser.add_argument("--steps", type=int, default=None, help="env steps per member")
+    parser.add_argument("--stages", type=int, default=None,
+                        help="policy checkpoints exported per member, evenly spaced")
+    parser.add_argument("--eval-episodes", type=int, default=None,
+                        help="episodes per condition (0: skip the evaluation)")
+    parser.add_argument("--eval-push-vmax", type=float, default=0.0,
+                        help="evaluation pushes U(0, v) m/s every 4 s (default 0: none)")
+    parser.add_argument("--checkpoint-every", type=int, default=0,
+                        help="full training-state checkpoint every N chunks (0: at the end)")
+    parser.add_argument("--member-mode", default="auto", choices=("auto", "vmap", "map"),
+                        help="members batched (vmap) or in sequence (map) in one program; "
+                        "auto: map on the CPU, vmap on an accelerator")
+    parser.add_argument("--run", default="default")
+    parser.add_argument("--root", type=Path, default=Path("experiments/reference"))
+    parser.add_argument("--resume", action="store_true")
+    parser.add_argument("--overwrite", action="store_true")
+    parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("overrides", nargs="*", help="env.<field>=v or ppo.<field>=v")
+    args = parser.parse_args(argv)
+
+    preset_name = args.preset
+    if preset_name == "auto":
+        preset_name = "cpu" if jax.default_backend() == "cpu" else "gpu"
+    preset = PRESETS[preset_name]
+    env_over = [o[4:] for o in args.overrides if o.startswith("env.")]
+    ppo_over = [o[4:] for o in args.overrides if o.startswith("ppo.")]
+    bad = [o for o in args.overrides if not o.startswith(("env.", "ppo."))]
+    if bad:
+        raise ConfigError(f"{bad[0]}: overrides must start with env. or ppo.")
+    env_cfg = override(REFERENCE_ENV, env_over)
+    ppo_cfg = PPOConfig(**_PPO, num_envs=args.envs or preset["num_envs"],
+                        total_env_steps=args.steps or preset["total_env_steps"],
+                        updates_per_chunk=preset["updates_per_chunk"])
+    ppo_cfg = override(ppo_cfg, ppo_over)
+    stages = args.stages if args.stages is not None else preset["stages"]
+    eval_episodes = (args.eval_episodes if args.eval_episodes is not None
+                     else preset["eval_episodes"])
+    if stages < 1:
+        raise ConfigError(f"--stages: must be >= 1, got {stages}")
+    if eval_episodes < 0:
+        raise ConfigError(f"--eval-episodes: must be >= 0, got {eval_episodes}")
+    members = build_members(args)
+    motions, dataset_meta = load_dataset(args.dataset, args.generate, args.dataset_seed)
+    if not 0 <= args.motion < motions.num_motions:
+        raise ConfigError(f"--motion: {args.motion} not in [0, {motions.num_motions})")
+
+    run_dir = choose_run_dir(args.root, args.run, args.resume, args.overwrite)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    num_chunks = ppo_cfg.num_chunks
+    stage_chunks = sorted({max(1, round(num_chunks * (i + 1) / stages)) for i in range(stages)})
+    device = jax.devices()[0]
+    config = {"members": [dataclasses.asdict(m) | {"label": m.label} for m in members],
+              "env": to_dict(env_cfg), "ppo": to_dict(ppo_cfg), "preset": preset_name,
+              "dataset": dataset_meta, "num_motions": motions.num_motions,
+              "stage_chunks": stage_chunks, "eval_episodes": eval_episodes,
+              "device": f"{device.platform}:{device.device_kind}", "argv": sys.argv[1:]}
+    write_json(run_dir / "config.json", config)
+    print(f"[train_reference] {len(members)} members x {ppo_cfg.num_envs} envs, "
+          f"{ppo_cfg.total_env_steps:,} env steps each ({num_chunks} chunks), "
+          f"{motions.num_motions} motions, on {config['device']} -> {run_dir}", flush=True)
+
+    def env_fn(p):
+        return G1TrackingEnv(motions, env_cfg, p)
+
+    def curriculum(hp, stats):
+        return {**hp, "push_vmax": R.push_curriculum(hp["push_vmax"], stats, env_cfg.push)}
+
+    base_params = default_params(env_cfg)
+    member_params = [{**base_params, **VARIANTS[m.variant], "motion_id": float(m.motion_id)}
+                     for m in members]
+    ppo = make_ppo(env_fn, ppo_cfg, base_params, episode_length=10_000,
+                   env_curriculum=curriculum)
+    runner = Runner(ppo, num_members=len(members), member_mode=args.member_mode)
+    keys = jnp.stack([jax.random.PRNGKey(m.seed) for m in members])
+    hparams = stack_hparams([default_hparams(ppo_cfg, p) for p in member_params])
+    clip_dir = run_dir / "clips"
+    if any(m.family == "single" for m in members):
+        from ressafe_jax import motions as motions_lib
+        motions_lib.save(clip_dir / f"motion_{args.motion}.npz",
+                         jax.device_get(motions.select([args.motion])))
+
+    base_meta = {"kind": "g1-reference", "env_config": to_dict(env_cfg), "ppo": to_dict(ppo_cfg),
+                 "dataset": dataset_meta, "obs_size": {k: list(v) for k, v in
+                                                       ppo.net.obs_size.items()},
+                 "action_size": ppo.net.action_size,
+                 "action_low": np.asarray(ppo.action_bounds[0]).tolist(),
+                 "action_high": np.asarray(ppo.action_bounds[1]).tolist()}
+
+    def export(chunk: int, state) -> None:
+        if chunk not in stage_chunks:
+            return
+        policies = jax.device_get(runner.policy_params(state))
+        env_params = jax.device_get(state.hparams["env"])
+        for i, m in enumerate(members):
+            out = run_dir / "policies" / m.label
+            meta = {**base_meta, "label": m.label, "family": m.family, "variant": m.variant,
+                    "seed": m.seed, "motion_id": m.motion_id, "chunk": chunk,
+                    "env_steps": float(np.asarray(state.env_steps)[i]),
+                    "env_params": {k: float(v[i]) for k, v in env_params.items()}}
+            if checkpoint.latest_step(out) is not None and chunk in checkpoint.all_steps(out):
+                continue  # resumed run: this stage is already exported
+            checkpoint.save_policy(out, chunk, jax.tree_util.tree_map(lambda x: x[i], policies),
+                                   meta)
+            if m.family == "single":
+                clip = out / "motion.npz"
+                if not clip.exists():
+                    clip.write_bytes((clip_dir / f"motion_{m.motion_id}.npz").read_bytes())
+
+    t0 = time.perf_counter()
+    state, history = runner.train(
+        keys, hparams, run_dir / "train", resume=args.resume,
+        meta={"experiment": "train_reference", "members": [m.label for m in members]},
+        checkpoint_every=args.checkpoint_every, desc="reference",
+        progress=not args.no_progress, on_chunk=export)
+    train_seconds = time.perf_counter() - t0
+    sps = steps_per_second(history)
+    summary = {"train_seconds": train_seconds, "env_steps_per_second": sps,
+               "env_steps_per_second_with_compile": steps_per_second(history, skip_first=False),
+               "env_steps_per_member": float(np.mean(np.asarray(state.env_steps))),
+               "final_push_vmax": np.asarray(state.hparams["env"]["push_vmax"]).tolist(),
+               "members": [m.label for m in members]}
+    if history:
+        last = history[-1]
+        summary["final"] = {k: last[k] for k in ("episode/return", "episode/length",
+                                                 "episode/termination_rate",
+                                                 "env/e_pos_l_mm") if k in last}
+    print(f"[train_reference] trained in {train_seconds:.0f} s, {sps:,.0f} env-steps/s "
+          f"(all members, compile excluded)", flush=True)
+
+    rows = []
+    if eval_episodes:
+        from ressafe_jax.evaluate import evaluate_policies, markdown_table, make_apply
+
+        policies = runner.policy_params(state)
+        eval_vmax = float(args.eval_push_vmax)
+        apply_fn = make_apply({**base_meta})
+        t1 = time.perf_counter()
+        results = evaluate_policies(motions, env_cfg, apply_fn, policies,
+                                    [m.motion_id if m.family == "single" else None
+                                     for m in members], eval_episodes,
+                                    jax.random.PRNGKey(12345), {"push_vmax": eval_vmax})
+        summary["eval_seconds"] = time.perf_counter() - t1
+        for m, res in zip(members, results):
+            rows.append({"label": m.label, "family": m.family, "variant": m.variant,
+                         "seed": m.seed, "motion_id": m.motion_id, "push_vmax": eval_vmax,
+                         "payload_max_kg": 3.0, **res})
+        table = markdown_table([(r["label"], r) for r in rows])
+        (run_dir / "results.md").write_text(
+            f"Evaluation: {eval_episodes} episodes per condition, pushes v_max "
+            f"{eval_vmax:.2f} m/s, {config['device']}.\n\n" + table)
+        print(table)
+    write_json(run_dir / "results.json", {"summary": summary, "rows": rows, "config": config})
+    try:
+        from ressafe_jax.plots import reference_training_figure
+        reference_training_figure(history, [m.label for m in members], run_dir / "training.png")
+    except Exception as err:  # a plot must never lose a finished run
+        print(f"[train_reference] training.png not written: {err}")
+    print(f"[train_reference] wrote {run_dir}")
+    return {"summary": summary, "rows": rows, "run_dir": str(run_dir)}
+
+
+if __name__ == "__main__":
+    try:
+        main()
+    except (ConfigError, FileNotFoundError, FileExistsError, checkpoint.CheckpointError) as err:
+        sys.exit(f"error: {err}")

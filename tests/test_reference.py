@@ -1,0 +1,171 @@
+"""The tracking (reference) policies: reward terms, safety cost, push curriculum,
+and `train_reference` + `evaluate` end to end with a tiny budget on short clips."""
+
+from __future__ import annotations
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from ressafe_jax import evaluate, train_reference
+from ressafe_jax.config import ConfigError
+from ressafe_jax.envs.g1 import PushConfig, RewardConfig
+from ressafe_jax.envs.g1 import kinematics as K
+from ressafe_jax.envs.g1 import randomize as R
+from ressafe_jax.envs.g1 import rewards
+from ressafe_jax.envs.g1.system import load_system
+from ressafe_jax.motions import save
+from ressafe_jax.motions.dataset import standing_motions
+
+
+# --- reward pieces -----------------------------------------------------------------------
+
+def test_support_distance_convex_hull():
+    square = jnp.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5], [9, 9], [9, 8], [8, 9]],
+                       jnp.float32)
+    active = jnp.array([1, 1, 1, 1, 1, 0, 0, 0], bool)
+    dist = lambda c: float(rewards.support_distance(square, active, jnp.asarray(c, jnp.float32)))
+    assert dist([0.5, 0.5]) == 0.0 and dist([0.99, 0.01]) == 0.0
+    assert dist([2.0, 0.5]) == pytest.approx(1.0, abs=1e-5)
+    assert dist([0.5, -0.25]) == pytest.approx(0.25, abs=1e-5)
+    # Inactive points are ignored; fewer than two active points give 0.
+    one = jnp.zeros(8, bool).at[0].set(True)
+    assert float(rewards.support_distance(square, one, jnp.array([5.0, 5.0]))) == 0.0
+
+
+def _inputs(system, q_off=0.0, fall=False, lin=1.0, ang=1.0):
+    q = jnp.asarray(system.home_qpos, jnp.float32)
+    bodies = K.body_state(system, q, jnp.zeros(35))
+    robot = K.body_state(system, q.at[7:].add(q_off), jnp.zeros(35))
+    soles = jnp.array([[[0.1, 0.1], [0.1, -0.1], [-0.1, 0.1], [-0.1, -0.1]]] * 2)
+    return {"robot": robot, "ref": bodies, "q": q[7:] + q_off, "q_ref": q[7:],
+            "joint_range": jnp.asarray(system.joint_range), "com": jnp.zeros(3),
+            "ref_com": jnp.zeros(3), "foot_contact": jnp.ones(2), "ref_foot_contact": jnp.ones(2),
+            "sole_xy": soles, "foot_linvel": jnp.zeros((2, 3)), "action": jnp.zeros(29),
+            "last_action": jnp.zeros(29), "torque": jnp.zeros(29), "fall": jnp.asarray(fall),
+            "safety": {"base_lin_vel": jnp.asarray(lin), "base_ang_vel": jnp.asarray(ang)}}
+
+
+def test_tracking_reward_terms_and_safety_cost():
+    system, cfg = load_system(), RewardConfig()
+    total, t = rewards.tracking_reward(_inputs(system), cfg, jnp.asarray(0.0))
+    # Perfect tracking: every kernel at its weight, every penalty 0.
+    for name in ("body_pos", "body_rot", "body_lin_vel", "body_ang_vel", "anchor_pos",
+                 "anchor_rot", "joint_pos", "com", "foot_contact"):
+        assert float(t[name]) == pytest.approx(getattr(cfg, name), rel=1e-4), name
+    for name in ("support", "stance_slip", "action_rate", "joint_limit", "torque",
+                 "safety_cost"):
+        assert float(t[name]) == 0.0, name
+    assert float(total) == pytest.approx(sum(float(v) for v in t.values()), rel=1e-6)
+    # Worse tracking lowers the tracking terms.
+    _, worse = rewards.tracking_reward(_inputs(system, q_off=0.2), cfg, jnp.asarray(0.0))
+    assert float(worse["joint_pos"]) < cfg.joint_pos and float(worse["body_pos"]) < cfg.body_pos
+    # Safety cost: w * scale * (60 fall + 2.5 (1 - s_lin) + 4 (1 - s_ang)).
+    x = _inputs(system, fall=True, lin=0.5, ang=0.25)
+    _, t50 = rewards.tracking_reward(x, cfg, jnp.asarray(50.0))
+    expected = -50.0 * 0.01 * (60.0 + 2.5 * 0.5 + 4.0 * 0.75)
+    assert float(t50["safety_cost"]) == pytest.approx(expected, rel=1e-5)
+    _, t0 = rewards.tracking_reward(x, cfg, jnp.asarray(0.0))
+    assert float(t0["safety_cost"]) == 0.0
+
+
+def test_reward_config_rejects_positive_penalties():
+    with pytest.raises(ConfigError, match="reward.torque"):
+        RewardConfig(torque=1.0)
+
+
+def test_push_curriculum_modes():
+    stats = lambda n, term, length=100.0: {"episodes": jnp.asarray(n, jnp.float32),
+                                           "terminations": jnp.asarray(term, jnp.float32),
+                                           "episode_length": jnp.asarray(length)}
+    fall = PushConfig(curriculum="fall_rate")
+    assert float(R.push_curriculum(0.1, stats(100, 1), fall)) == pytest.approx(0.11)
+    assert float(R.push_curriculum(0.1, stats(100, 50), fall)) == pytest.approx(0.09)
+    assert float(R.push_curriculum(0.1, stats(100, 10), fall)) == pytest.approx(0.1)
+    assert float(R.push_curriculum(0.1, stats(0, 0), fall)) == pytest.approx(0.1)
+    assert float(R.push_curriculum(0.5, stats(100, 0), fall)) == pytest.approx(0.5)  # limit
+    length = PushConfig()  # the paper's rule on the episode length
+    assert float(R.push_curriculum(0.2, stats(10, 0, 320.0), length)) == pytest.approx(0.21)
+    assert float(R.push_curriculum(0.2, stats(10, 0, 200.0), length)) == pytest.approx(0.19)
+    off = PushConfig(curriculum="off")
+    assert float(R.push_curriculum(0.2, stats(10, 0, 320.0), off)) == pytest.approx(0.2)
+    with pytest.raises(ConfigError, match="push.curriculum"):
+        PushConfig(curriculum="sometimes")
+
+
+# --- CLIs end to end ---------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """A tiny `both` run: 2 single-motion variants + 1 general member, 2 stages."""
+    root = tmp_path_factory.mktemp("reference")
+    system = load_system()
+    data = root / "clips.npz"
+    save(data, standing_motions(system.home_qpos, num_motions=3, num_frames=10))
+    args = ["--family", "both", "--variants", "baseline,safety50", "--general-seeds", "1",
+            "--general-variants", "baseline_star", "--motion", "2", "--dataset", str(data),
+            "--preset", "cpu", "--envs", "8", "--steps", "1920", "--stages", "2",
+            "--eval-episodes", "6", "--root", str(root), "--run", "tiny", "--no-progress",
+            "ppo.updates_per_chunk=5"]
+    out = train_reference.main(args)
+    return root / "tiny", out, args
+
+
+def test_train_reference_exports_stages_and_results(trained):
+    run, out, _ = trained
+    labels = ["single-m2-baseline-s0", "single-m2-safety50-s0", "general-baseline_star-s1"]
+    assert out["summary"]["members"] == labels
+    for label in labels:
+        steps = sorted(int(p.name) for p in (run / "policies" / label / "checkpoints").iterdir()
+                       if p.name.isdigit())
+        assert steps == [1, 2]  # 1920 steps = 2 chunks of 5 updates x 8 envs x 24 steps
+    assert (run / "policies" / labels[0] / "motion.npz").exists()
+    assert not (run / "policies" / labels[2] / "motion.npz").exists()
+    results = json.loads((run / "results.json").read_text())
+    rows = {r["label"]: r for r in results["rows"]}
+    for label in labels:
+        for cond in ("payload", "no_payload"):
+            r = rows[label][cond]
+            assert r["episodes"] == 6 and 0.0 <= r["fall_rate_pct"] <= 100.0
+            assert np.isfinite(r["e_pos_l_mm_mean"])
+        assert rows[label]["no_payload"]["payload_mass_mean_kg"] == 0.0
+    assert rows[labels[0]]["payload"]["payload_mass_mean_kg"] > 0.0
+    assert list(rows[labels[0]]["payload"]["per_motion"]) == ["2"]
+    assert sorted(rows[labels[2]]["payload"]["per_motion"]) == ["0", "1", "2"]
+    assert "| single-m2-baseline-s0 |" in (run / "results.md").read_text()
+    assert (run / "training.png").exists()
+    # Each member trained under its own params: payloads for baseline_star only.
+    _, meta, step = evaluate.load_policy(run / "policies" / labels[2])
+    assert step == 2 and meta["env_params"]["payload_max_mass"] == 3.0
+    _, meta, _ = evaluate.load_policy(run / "policies" / labels[1], step=1)
+    assert meta["variant"] == "safety50" and meta["env_params"]["safety_weight"] == 50.0
+    _, meta, _ = evaluate.load_policy(run / "policies" / labels[0])
+    assert meta["env_params"]["payload_max_mass"] == 0.0
+
+
+def test_evaluate_cli_matches_in_process_evaluation(trained, tmp_path):
+    run, out, _ = trained
+    dirs = [run / "policies" / r["label"] for r in out["rows"]]
+    rows = evaluate.main([*map(str, dirs), "--episodes", "6", "--seed", "12345",
+                          "--out", str(tmp_path / "eval")])
+    assert (tmp_path / "eval" / "results.md").exists()
+    for row, ref in zip(rows, out["rows"]):
+        assert row["label"] == ref["label"]
+        for cond in ("payload", "no_payload"):
+            assert row[cond]["fall_rate_pct"] == pytest.approx(ref[cond]["fall_rate_pct"])
+            assert row[cond]["e_pos_l_mm_mean"] == pytest.approx(ref[cond]["e_pos_l_mm_mean"],
+                                                                 rel=1e-4)
+    with pytest.raises(FileExistsError, match="--out"):
+        evaluate.main([str(dirs[0]), "--episodes", "6", "--out", str(tmp_path / "eval")])
+
+
+def test_train_reference_bad_input(tmp_path):
+    with pytest.raises(ConfigError, match="--variants"):
+        train_reference.main(["--variants", "baseline,nope", "--root", str(tmp_path)])
+    with pytest.raises(ConfigError, match="overrides must start"):
+        train_reference.main(["--root", str(tmp_path), "lr=1"])
+    with pytest.raises(FileNotFoundError, match="--dataset"):
+        train_reference.main(["--dataset", str(tmp_path / "none.npz"), "--root", str(tmp_path)])
