@@ -14,7 +14,7 @@ STEPS=${STEPS:-7000000}; FALLBACK_STEPS=${FALLBACK_STEPS:-2500000}
 WATCH_S=${WATCH_S:-200}; LIMIT_S=${LIMIT_S:-540}
 mkdir -p "$OUT"
 ARGS=(--preset gpu --family both --variants all --seeds 0 --general-variants baseline
-      --general-seeds 0,1,2,3 --motion 0 --envs 2048 --stages 2 --eval-episodes 1000
+      --general-seeds 0,1,2,3 --motion 0 --envs 1024 --stages 2 --eval-episodes 1000
       --root "$ROOT" --run "$RUN" --no-progress)
 timeout "$LIMIT_S" python -m ressafe_jax.train_reference "${ARGS[@]}" --steps "$STEPS" \
     --member-mode vmap >"$OUT/train.log" 2>&1 &
