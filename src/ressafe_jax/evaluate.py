@@ -19,6 +19,8 @@ plays its motion, a general one plays episode i on motion i mod M. Reported:
                 error in the robot's root frame (env metric e_pos_l_mm); then
                 mean +- std over episodes (fallen ones included, up to the fall)
   fall rate (%) episodes that fell (or whose physics blew up)
+  steps_mean    mean episode length in control steps (50 Hz): how far into the
+                clip the policy gets (JSON only)
 
 per motion and overall, as JSON (`results.json`) and a markdown table
 (`results.md`) in --out. All policies of one env configuration run as one
@@ -78,7 +80,7 @@ def evaluate_policies(motions: MotionSet, env_config: G1EnvConfig, apply_fn, par
                        record, reset=reset)
         alive = traj["alive"]
         return {"e_pos_l_mm": masked_mean(traj["e_pos_l_mm"], alive),
-                "fell": (traj["fell"] * alive).max(0),
+                "fell": (traj["fell"] * alive).max(0), "steps": alive.sum(0),
                 "payload_mass": traj["initial"]["payload_mass"]}
 
     # vmap over conditions (inner) and policies (outer); same keys for every policy.
@@ -98,7 +100,8 @@ def summarize(episodes: dict, motion_ids: np.ndarray) -> dict:
     def stats(mask):
         e, f = episodes["e_pos_l_mm"][mask], episodes["fell"][mask]
         return {"episodes": int(mask.sum()), "e_pos_l_mm_mean": float(e.mean()),
-                "e_pos_l_mm_std": float(e.std()), "fall_rate_pct": 100.0 * float(f.mean())}
+                "e_pos_l_mm_std": float(e.std()), "fall_rate_pct": 100.0 * float(f.mean()),
+                "steps_mean": float(episodes["steps"][mask].mean())}
     out = stats(np.ones_like(motion_ids, bool))
     out["payload_mass_mean_kg"] = float(np.mean(episodes["payload_mass"]))
     out["per_motion"] = {int(m): stats(motion_ids == m) for m in np.unique(motion_ids)}
