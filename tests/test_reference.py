@@ -148,11 +148,14 @@ def test_train_reference_exports_stages_and_results(trained):
 
 def test_evaluate_cli_matches_in_process_evaluation(trained, tmp_path):
     run, out, _ = trained
-    dirs = [run / "policies" / r["label"] for r in out["rows"]]
+    # The two single-motion policies: one group, one compile (each group compiles).
+    singles = [r for r in out["rows"] if r["family"] == "single"]
+    dirs = [run / "policies" / r["label"] for r in singles]
     rows = evaluate.main([*map(str, dirs), "--episodes", "6", "--seed", "12345",
                           "--out", str(tmp_path / "eval")])
     assert (tmp_path / "eval" / "results.md").exists()
-    for row, ref in zip(rows, out["rows"]):
+    assert all(r["payload"]["steps_mean"] > 0 for r in rows)
+    for row, ref in zip(rows, singles):
         assert row["label"] == ref["label"]
         for cond in ("payload", "no_payload"):
             assert row[cond]["fall_rate_pct"] == pytest.approx(ref[cond]["fall_rate_pct"])
