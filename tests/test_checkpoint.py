@@ -2,7 +2,6 @@ import multiprocessing as mp
 import os
 import signal
 import time
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp

@@ -1,5 +1,4 @@
 import jax
-import numpy as np
 import pytest
 
 from ressafe_jax.config import ConfigError, override

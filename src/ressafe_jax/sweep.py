@@ -23,7 +23,6 @@ from typing import Callable
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from ressafe_jax.config import ConfigError, override, to_dict
 from ressafe_jax.evaluation import rollout

@@ -37,7 +37,6 @@ Fields = dict[str, jax.Array]
 def nominal_fields(system: G1System) -> Fields:
     """The un-randomised values of every per-env field."""
     m = system.mj_model
-    nu = len(system.kp)
     return {
         "pair_friction": jnp.asarray(m.pair_friction, jnp.float32),
         "body_mass": jnp.asarray(m.body_mass, jnp.float32),
