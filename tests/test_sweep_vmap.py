@@ -1,6 +1,7 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from ressafe_jax.envs.cartpole import CartPole
 from ressafe_jax.filters import ResidualSafetyFilter, constant_policy
@@ -17,13 +18,17 @@ def _ppo():
     return make_ppo(env_fn, CFG, {"min_norm_weight": 0.0}, episode_length=40)
 
 
-def test_vmapped_lambdas_match_separate_runs():
+@pytest.mark.parametrize("member_mode", ["vmap", "map"])
+def test_vmapped_lambdas_match_separate_runs(member_mode):
+    """Both ways of training members together (batched, or in sequence inside one
+    program; the CPU default is map) reproduce the separate runs."""
     lambdas = [0.05, 2.0]
     hps = [default_hparams(CFG, {"min_norm_weight": lam}) for lam in lambdas]
     keys = [jax.random.PRNGKey(11), jax.random.PRNGKey(12)]
     single = Runner(_ppo())
     separate = [single.train(k, hp, progress=False) for k, hp in zip(keys, hps)]
-    runner = Runner(_ppo(), num_members=2)
+    runner = Runner(_ppo(), num_members=2, member_mode=member_mode)
+    assert runner.member_mode == member_mode
     joint, history = runner.train(jnp.stack(keys), stack_hparams(hps), progress=False)
     for m, (state, hist) in enumerate(separate):
         member = jax.tree_util.tree_map(lambda x: x[m], joint)

@@ -128,26 +128,15 @@ def load_motions(policy_dir: Path, meta: dict) -> MotionSet:
     """The motions a policy was trained on: its own clip (single-motion policies
     keep motion.npz), the shipped default set, or its dataset file, regenerated
     from its recipe (num, seed) when missing."""
-    from ressafe_jax import motions as motions_lib
+    from ressafe_jax.motions import load, load_or_generate
 
     own = policy_dir / "motion.npz"
     if own.exists():
-        return motions_lib.load(own)
+        return load(own)
     data = meta.get("dataset")
     if not data:
         raise ConfigError(f"{policy_dir}: meta has no 'dataset' entry")
-    if data["path"] == "default":
-        return motions_lib.load_default()
-    path = Path(data["path"])
-    if not path.exists():
-        recipe = data.get("generate")
-        if not recipe:
-            raise FileNotFoundError(f"dataset.path: {path} does not exist and the policy's "
-                                    "meta holds no recipe to regenerate it")
-        print(f"[evaluate] {path} missing: generating {recipe['num']} motions "
-              f"(seed {recipe['seed']})", flush=True)
-        motions_lib.save(path, motions_lib.generate(int(recipe["num"]), seed=int(recipe["seed"])))
-    return motions_lib.load(path)
+    return load_or_generate(data["path"], data.get("generate"), field="dataset.path")
 
 
 def load_policy(policy_dir: Path, step: int | None = None):

@@ -1,7 +1,8 @@
 """`python -m ressafe_jax.sweep`: train a grid of hyperparameters x seeds in one compile.
 
 Every numeric hyperparameter is a traced array, so the whole grid is one
-`jit(vmap(train_chunk))`; evaluation is vmapped the same way.
+compiled program (`Runner(num_members=...)`: vmapped on an accelerator, members
+in sequence on the CPU); evaluation is vmapped.
 
     python -m ressafe_jax.sweep --task cartpole-residual \\
         --grid min_norm_weight=0.01,0.1,0.5 --grid learning_rate=3e-4,1e-3 --seeds 0,1

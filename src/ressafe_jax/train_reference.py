@@ -44,6 +44,7 @@ from ressafe_jax.config import ConfigError, override, to_dict
 from ressafe_jax.envs.g1 import G1EnvConfig, G1TrackingEnv, PushConfig, default_params
 from ressafe_jax.envs.g1 import randomize as R
 from ressafe_jax.experiment import choose_run_dir, write_json
+from ressafe_jax.motions.dataset import save as save_motions
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.ppo.config import PPOConfig
 from ressafe_jax.ppo.runner import Runner, stack_hparams, steps_per_second
@@ -125,20 +126,11 @@ def build_members(args) -> list[Member]:
 def load_dataset(spec: str, generate_num: int | None, seed: int):
     """('default' | path) -> (MotionSet, dataset meta); generates a missing path when
     --generate N is given."""
-    from ressafe_jax import motions as motions_lib
+    from ressafe_jax.motions import load_or_generate
 
-    if spec == "default":
-        return motions_lib.load_default(), {"path": "default", "generate": None}
-    path = Path(spec)
-    recipe = {"num": generate_num, "seed": seed} if generate_num else None
-    if not path.exists():
-        if not generate_num:
-            raise FileNotFoundError(f"--dataset: {path} does not exist (pass --generate N "
-                                    "to generate it)")
-        print(f"[train_reference] generating {generate_num} motions (seed {seed}) -> {path}",
-              flush=True)
-        motions_lib.save(path, motions_lib.generate(generate_num, seed=seed))
-    return motions_lib.load(path), {"path": str(path), "generate": recipe}
+    recipe = {"num": generate_num, "seed": seed} if generate_num and spec != "default" else None
+    motions = load_or_generate(spec, recipe, field="--dataset")
+    return motions, {"path": "default" if spec == "default" else str(spec), "generate": recipe}
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -234,11 +226,7 @@ def main(argv: list[str] | None = None) -> dict:
     runner = Runner(ppo, num_members=len(members), member_mode=args.member_mode)
     keys = jnp.stack([jax.random.PRNGKey(m.seed) for m in members])
     hparams = stack_hparams([default_hparams(ppo_cfg, p) for p in member_params])
-    clip_dir = run_dir / "clips"
-    if any(m.family == "single" for m in members):
-        from ressafe_jax import motions as motions_lib
-        motions_lib.save(clip_dir / f"motion_{args.motion}.npz",
-                         jax.device_get(motions.select([args.motion])))
+    clip = jax.device_get(motions.select([args.motion]))  # what single-motion exports keep
 
     base_meta = {"kind": "g1-reference", "env_config": to_dict(env_cfg), "ppo": to_dict(ppo_cfg),
                  "dataset": dataset_meta, "obs_size": {k: list(v) for k, v in
@@ -252,20 +240,19 @@ def main(argv: list[str] | None = None) -> dict:
             return
         policies = jax.device_get(runner.policy_params(state))
         env_params = jax.device_get(state.hparams["env"])
+        env_steps = np.asarray(state.env_steps)
         for i, m in enumerate(members):
             out = run_dir / "policies" / m.label
+            if (checkpoint.checkpoint_dir(out) / str(chunk)).is_dir():
+                continue  # resumed run: this stage is already exported
             meta = {**base_meta, "label": m.label, "family": m.family, "variant": m.variant,
                     "seed": m.seed, "motion_id": m.motion_id, "chunk": chunk,
-                    "env_steps": float(np.asarray(state.env_steps)[i]),
+                    "env_steps": float(env_steps[i]),
                     "env_params": {k: float(v[i]) for k, v in env_params.items()}}
-            if checkpoint.latest_step(out) is not None and chunk in checkpoint.all_steps(out):
-                continue  # resumed run: this stage is already exported
             checkpoint.save_policy(out, chunk, jax.tree_util.tree_map(lambda x: x[i], policies),
                                    meta)
-            if m.family == "single":
-                clip = out / "motion.npz"
-                if not clip.exists():
-                    clip.write_bytes((clip_dir / f"motion_{m.motion_id}.npz").read_bytes())
+            if m.family == "single" and not (out / "motion.npz").exists():
+                save_motions(out / "motion.npz", clip)
 
     t0 = time.perf_counter()
     state, history = runner.train(
@@ -290,11 +277,11 @@ def main(argv: list[str] | None = None) -> dict:
 
     rows = []
     if eval_episodes:
-        from ressafe_jax.evaluate import evaluate_policies, markdown_table, make_apply
+        from ressafe_jax.evaluate import evaluate_policies, markdown_table
 
         policies = runner.policy_params(state)
         eval_vmax = float(args.eval_push_vmax)
-        apply_fn = make_apply({**base_meta})
+        apply_fn = lambda params, obs: ppo.policy(params, obs, None)  # deterministic
         t1 = time.perf_counter()
         results = evaluate_policies(motions, env_cfg, apply_fn, policies,
                                     [m.motion_id if m.family == "single" else None

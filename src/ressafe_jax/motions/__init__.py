@@ -33,6 +33,24 @@ def make_default(path: str | Path = DEFAULT_PATH, progress: bool = True) -> Path
     return save(path, generate(DEFAULT_NUM, seed=DEFAULT_SEED, progress=progress))
 
 
+def load_or_generate(spec: str | Path, recipe: dict | None = None,
+                     field: str = "dataset") -> MotionSet:
+    """'default' (the shipped set) or a .npz path; a missing path is generated from
+    `recipe` = {"num", "seed"} and saved there first, or is an error naming `field`."""
+    if str(spec) == "default":
+        return load_default()
+    path = Path(spec)
+    if not path.exists():
+        if not recipe:
+            raise FileNotFoundError(f"{field}: {path} does not exist and there is no recipe "
+                                    "(num, seed) to generate it (train_reference: --generate N)")
+        from ressafe_jax.motions.generator import generate
+        print(f"[motions] {path} missing: generating {recipe['num']} motions "
+              f"(seed {recipe['seed']})", flush=True)
+        save(path, generate(int(recipe["num"]), seed=int(recipe["seed"])))
+    return load(path)
+
+
 def __getattr__(name):  # lazy: generate, Generator, check_motions
     if name in ("generate", "Generator", "default_batch"):
         from ressafe_jax.motions import generator
@@ -44,4 +62,4 @@ def __getattr__(name):  # lazy: generate, Generator, check_motions
 
 
 __all__ = ["MotionSet", "load", "save", "GeneratorConfig", "DEFAULT_PATH", "load_default",
-           "make_default", "generate", "Generator", "check_motions", "default_batch"]
+           "make_default", "load_or_generate", "generate", "Generator", "check_motions", "default_batch"]

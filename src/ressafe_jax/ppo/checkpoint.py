@@ -39,18 +39,18 @@ def _pack(tree: Any) -> dict:
     refuses zero-size arrays (e.g. MJX's `act` of a model without activations);
     `_unpack` takes them back from the restore target."""
     leaves = jax.tree_util.tree_leaves(tree)
-    return {f"{i:05d}": x for i, x in enumerate(leaves) if _size(x) > 0}
+    return {f"{i:05d}": x for i, x in enumerate(leaves) if _shape_size(x) > 0}
 
 
-def _size(x) -> int:
-    return int(np.prod(x.shape)) if hasattr(x, "shape") else int(np.size(x))
+def _shape_size(x) -> int:
+    return int(np.prod(getattr(x, "shape", np.shape(x))))
 
 
 def _unpack(packed: dict, target: Any) -> Any:
     """Inverse of `_pack`: target's structure, empty leaves as zeros of their shape."""
     leaves, treedef = jax.tree_util.tree_flatten(target)
     out = [packed[f"{i:05d}"] if f"{i:05d}" in packed
-           else jax.numpy.zeros(np.shape(x) if not hasattr(x, "shape") else x.shape, x.dtype)
+           else jax.numpy.zeros(getattr(x, "shape", np.shape(x)), x.dtype)
            for i, x in enumerate(leaves)]
     return jax.tree_util.tree_unflatten(treedef, out)
 

@@ -5,8 +5,9 @@ parameters are replicated and the compiler averages gradients), shows a
 progress bar with env-steps/s, appends metrics to `metrics.jsonl`, runs an
 optional evaluation callback, and writes complete, atomic checkpoints.
 
-With `num_members=M`, M runs (a batch of seeds and hparams) train together:
-`jit(vmap(train_chunk))`, one compile for the whole grid.
+With `num_members=M`, M runs (a batch of seeds and hparams) train together in
+one compile for the whole grid: `jit(vmap(train_chunk))` on an accelerator,
+`jit(lax.map(train_chunk))` on the CPU (`member_mode`).
 """
 
 from __future__ import annotations
@@ -62,23 +63,19 @@ def _to_python(tree):
 class Runner:
     """Compiles and drives one run (or a vmapped batch of runs)."""
 
-    def __init__(self, ppo: PPO, num_members: int | None = None, donate: bool = False,
-                 member_mode: str = "auto"):
+    def __init__(self, ppo: PPO, num_members: int | None = None, member_mode: str = "auto"):
         """num_members: train M runs at once (leading member axis on state and hparams).
         member_mode: how the members share the one compiled program: "vmap" (batched,
           the fast way on an accelerator), "map" (`lax.map`: one member after the
           other inside the same program), or "auto": "map" on the CPU backend, where
           (XLA CPU, jax 0.10) a vmapped G1 training chunk hangs, else "vmap".
-          Both give the same numbers up to float reassociation.
-        donate: let the compiled chunk reuse the input state's buffers (off: the
-          state is small next to accelerator memory)."""
+          Both give the same numbers up to float reassociation."""
         if member_mode not in ("auto", "vmap", "map"):
             raise ConfigError(f"member_mode: must be 'auto', 'vmap' or 'map', got {member_mode!r}")
         if member_mode == "auto":
             member_mode = "map" if jax.default_backend() == "cpu" else "vmap"
         self.member_mode = member_mode
         self.ppo = ppo
-        self.donate = donate
         self.num_members = num_members
         self.mesh = make_mesh()
         cfg = ppo.config
@@ -104,22 +101,16 @@ class Runner:
 
     def init(self, key: jax.Array, hparams: dict) -> TrainState:
         """Initial state, placed on the mesh."""
-        if self.mesh.size == 1:  # one device: nothing to place
-            return jax.jit(self._init)(key, hparams)
         abstract = jax.eval_shape(self._init, key, hparams)
         shardings = state_shardings(abstract, self.mesh, self.env_axis)
         return jax.jit(self._init, out_shardings=shardings)(key, hparams)
 
     def chunk(self, state: TrainState) -> tuple[TrainState, dict]:
-        if self._compiled_chunk is None and self.mesh.size == 1:
-            self._compiled_chunk = jax.jit(self._chunk,
-                                           donate_argnums=0 if self.donate else ())
         if self._compiled_chunk is None:
             shardings = state_shardings(state, self.mesh, self.env_axis)
             self._compiled_chunk = jax.jit(
                 self._chunk, in_shardings=(shardings,),
-                out_shardings=(shardings, NamedSharding(self.mesh, P())),
-                donate_argnums=0 if self.donate else ())
+                out_shardings=(shardings, NamedSharding(self.mesh, P())), donate_argnums=0)
         return self._compiled_chunk(state)
 
     def train(self, key: jax.Array, hparams: dict, run_dir: str | Path | None = None, *,

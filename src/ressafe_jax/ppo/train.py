@@ -222,7 +222,8 @@ def make_ppo(env_fn: EnvFn, cfg: PPOConfig, env_params: dict[str, float],
     def train_chunk(state: TrainState) -> tuple[TrainState, dict]:
         """`updates_per_chunk` PPO updates; metrics averaged over them."""
         state, metrics = jax.lax.scan(update, state, None, length=cfg.updates_per_chunk)
-        out = {k: v.mean() for k, v in metrics.items() if not k.startswith("sum/")}
+        out = {k: v.mean() for k, v in metrics.items()
+               if not k.startswith(("sum/", "env_param/"))}
         episodes = metrics["sum/episodes"].sum()
         denom = jnp.maximum(episodes, 1.0)
         out["episode/count"] = episodes

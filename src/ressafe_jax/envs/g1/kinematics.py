@@ -124,7 +124,7 @@ class BodyState:
     pos [30, 3] m, quat [30, 4], mat [30, 3, 3], linvel [30, 3] m/s (of the body
     frame's origin), angvel [30, 3] rad/s, plus floor clearances (m, lowest point
     of the geom above z = 0): fall [G] of the fall detectors, feet [2, 4] of the
-    sole spheres (left, right).
+    sole spheres (left, right), whose centres (world) are soles [2, 4, 3].
     """
 
     pos: jax.Array
@@ -134,6 +134,7 @@ class BodyState:
     angvel: jax.Array
     fall: jax.Array
     feet: jax.Array
+    soles: jax.Array
 
 
 def rotate(q: jax.Array, v: jax.Array) -> jax.Array:
@@ -202,10 +203,10 @@ def body_state(system: G1System, qpos: jax.Array, qvel: jax.Array) -> BodyState:
     fall = (centre[:, 2] - jnp.asarray(system.fall_geom_radius)
             - jnp.asarray(system.fall_geom_half) * jnp.abs(axis_z))
     f = system.foot_geom_body
-    feet = (pos[f] + rotate(quat[f], jnp.asarray(system.foot_geom_pos)))[..., 2]
-    feet = feet - jnp.asarray(system.foot_geom_radius)
+    soles = pos[f] + rotate(quat[f], jnp.asarray(system.foot_geom_pos))
+    feet = soles[..., 2] - jnp.asarray(system.foot_geom_radius)
     return BodyState(pos=pos, quat=quat, mat=mat, linvel=linvel, angvel=angvel,
-                     fall=fall, feet=feet)
+                     fall=fall, feet=feet, soles=soles)
 
 
 def center_of_mass(bodies: BodyState, body_mass: jax.Array, body_ipos: jax.Array,

@@ -190,11 +190,15 @@ def update_push_curriculum(v_max: jax.Array, mean_episode_length: jax.Array,
                            cfg: PushConfig = PushConfig()) -> jax.Array:
     """The paper's push curriculum: v_max + step if the mean episode length (steps)
     is above cfg.length_up, - step if below cfg.length_down, within [0, vmax_limit]."""
+    return _step_vmax(v_max, mean_episode_length > cfg.length_up,
+                      mean_episode_length < cfg.length_down, cfg)
+
+
+def _step_vmax(v_max: jax.Array, up: jax.Array, down: jax.Array, cfg: PushConfig) -> jax.Array:
+    """v_max + step where `up`, - step where `down`, within [0, vmax_limit]."""
     v_max = jnp.asarray(v_max, jnp.float32)
-    up = jnp.minimum(v_max + cfg.vmax_step, cfg.vmax_limit)
-    down = jnp.maximum(v_max - cfg.vmax_step, 0.0)
-    return jnp.where(mean_episode_length > cfg.length_up, up,
-                     jnp.where(mean_episode_length < cfg.length_down, down, v_max))
+    return jnp.where(up, jnp.minimum(v_max + cfg.vmax_step, cfg.vmax_limit),
+                     jnp.where(down, jnp.maximum(v_max - cfg.vmax_step, 0.0), v_max))
 
 
 def push_curriculum(v_max: jax.Array, stats: dict[str, jax.Array],
@@ -210,8 +214,5 @@ def push_curriculum(v_max: jax.Array, stats: dict[str, jax.Array],
         new = update_push_curriculum(v_max, stats["episode_length"], cfg)
     else:
         rate = stats["terminations"] / jnp.maximum(stats["episodes"], 1.0)
-        up = jnp.minimum(v_max + cfg.vmax_step, cfg.vmax_limit)
-        down = jnp.maximum(v_max - cfg.vmax_step, 0.0)
-        new = jnp.where(rate < cfg.fall_rate_up, up,
-                        jnp.where(rate > cfg.fall_rate_down, down, v_max))
+        new = _step_vmax(v_max, rate < cfg.fall_rate_up, rate > cfg.fall_rate_down, cfg)
     return jnp.where(stats["episodes"] > 0, new, v_max)

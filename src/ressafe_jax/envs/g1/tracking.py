@@ -62,7 +62,7 @@ from ressafe_jax.envs.g1 import randomize as R
 from ressafe_jax.envs.g1 import rewards
 from ressafe_jax.envs.g1.config import PARAM_NAMES, G1EnvConfig, default_params
 from ressafe_jax.envs.g1.kinematics import (BodyState, body_state, center_of_mass, motion_state,
-                                            quat_to_mat, rotate)
+                                            quat_to_mat)
 from ressafe_jax.envs.g1.system import load_system
 from ressafe_jax.motions.dataset import MotionSet
 
@@ -115,15 +115,12 @@ class G1TrackingEnv(Env):
         self.action_scale = jnp.asarray(scale, jnp.float32)
         self.default_pose = jnp.asarray(sys_.default_pose)
         self._range = jnp.asarray(sys_.joint_range, jnp.float32)
+        lo, hi = sys_.joint_range[:, 0], sys_.joint_range[:, 1]
         if config.action_offset == "reference":  # any target in range from any q_ref
-            width = (sys_.joint_range[:, 1] - sys_.joint_range[:, 0]) / scale
-            self._low, self._high = (jnp.asarray(-width, jnp.float32),
-                                     jnp.asarray(width, jnp.float32))
+            low, high = (lo - hi) / scale, (hi - lo) / scale
         else:
-            self._low = jnp.asarray((sys_.joint_range[:, 0] - sys_.default_pose) / scale,
-                                    jnp.float32)
-            self._high = jnp.asarray((sys_.joint_range[:, 1] - sys_.default_pose) / scale,
-                                     jnp.float32)
+            low, high = (lo - sys_.default_pose) / scale, (hi - sys_.default_pose) / scale
+        self._low, self._high = jnp.asarray(low, jnp.float32), jnp.asarray(high, jnp.float32)
         feet = [C.BODIES.index(C.FEET[side]) for side in ("left", "right")]
         self._feet = jnp.asarray(feet, jnp.int32)
         self.push_interval = max(int(round(config.push.interval / self.control_dt)), 1)
@@ -286,14 +283,12 @@ class G1TrackingEnv(Env):
         }
         f32 = lambda x: jnp.asarray(x, jnp.float32)
         safety = rewards.safety_terms(data.qpos, data.qvel, cfg.reward)
-        fb = jnp.asarray(sys_.foot_geom_body)
-        soles = robot.pos[fb] + rotate(robot.quat[fb], jnp.asarray(sys_.foot_geom_pos))
         reward, terms = rewards.tracking_reward({
             "robot": robot, "ref": ref, "q": data.qpos[7:], "q_ref": ref_qpos[7:],
             "joint_range": self._range, "com": tracking["com"], "ref_com": tracking["ref_com"],
             "foot_contact": tracking["foot_contact"],
             "ref_foot_contact": f32(ref.feet.min(-1) < cfg.reward.ref_contact_height),
-            "sole_xy": soles[..., :2], "foot_linvel": robot.linvel[self._feet],
+            "sole_xy": robot.soles[..., :2], "foot_linvel": robot.linvel[self._feet],
             "action": action, "last_action": last_action, "torque": data.actuator_force,
             "fall": fall, "safety": safety}, cfg.reward, self.params["safety_weight"])
         reward = jnp.where(ok, reward, 0.0)
