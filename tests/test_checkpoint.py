@@ -1,3 +1,4 @@
+import dataclasses
 import multiprocessing as mp
 import os
 import signal
@@ -13,7 +14,7 @@ from ressafe_jax.filters import ResidualSafetyFilter, constant_policy
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.ppo.config import PPOConfig
 from ressafe_jax.ppo.runner import Runner
-from ressafe_jax.ppo.train import default_hparams, make_ppo
+from ressafe_jax.ppo.train import default_hparams, make_ppo, warm_start
 
 CFG = PPOConfig(num_envs=16, rollout_length=8, num_minibatches=2, num_epochs=2,
                 hidden_sizes=(16, 16), updates_per_chunk=2, total_env_steps=16 * 8 * 2 * 4,
@@ -107,3 +108,36 @@ def test_crash_during_save_keeps_previous_checkpoint(tmp_path):
         restored, meta, _ = checkpoint.restore_state(tmp_path, small)
         np.testing.assert_array_equal(restored["w"], np.arange(4.0))
         assert meta == {"step": 1}
+
+
+def test_learner_export_warm_starts_a_fresh_run(tmp_path):
+    ppo = _ppo()
+    runner = Runner(ppo)
+    hp = default_hparams(CFG, PARAMS)
+    trained, _ = runner.train(jax.random.PRNGKey(0), hp, None, num_chunks=2, progress=False)
+    learner = ppo.learner_state(trained)
+    checkpoint.save_learner(tmp_path / "learner", 2, learner, {"env_steps": 1.0})
+    target = jax.eval_shape(lambda k: ppo.learner_state(ppo.init(k, hp)), jax.random.PRNGKey(1))
+    restored, meta, step = checkpoint.restore_learner(tmp_path / "learner", target)
+    assert step == 2 and meta == {"env_steps": 1.0}
+    _leaves_equal(learner, restored)
+
+    # A new run (other seed) starts from the trained networks, statistics and lr ...
+    fresh = runner.init(jax.random.PRNGKey(1), hp)
+    warm = warm_start(fresh, restored)
+    _leaves_equal(ppo.policy_params(trained), ppo.policy_params(warm))
+    _leaves_equal(trained.params, warm.params)
+    assert float(ppo.learner_state(warm)["learning_rate"]) == float(learner["learning_rate"])
+    # ... with its own envs and counters, and it trains on.
+    assert int(warm.update_step) == 0
+    state, hist = runner.train(jax.random.PRNGKey(1), hp, None, num_chunks=1, progress=False,
+                               init_fn=lambda s: warm_start(s, restored))
+    assert np.isfinite(hist[0]["loss/value"]) and int(state.update_step) == CFG.updates_per_chunk
+
+    # A learner of other network sizes is refused with the path named.
+    env_fn = lambda p: ResidualSafetyFilter(CartPole(), constant_policy(jnp.array([0.7])), p)
+    small = make_ppo(env_fn, dataclasses.replace(CFG, hidden_sizes=(8,)), PARAMS,
+                     episode_length=50)
+    other = jax.eval_shape(lambda k: small.learner_state(small.init(k, hp)), jax.random.PRNGKey(1))
+    with pytest.raises(checkpoint.CheckpointError, match="learner"):
+        checkpoint.restore_learner(tmp_path / "learner", other)

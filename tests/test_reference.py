@@ -17,6 +17,7 @@ from ressafe_jax.envs.g1 import randomize as R
 from ressafe_jax.envs.g1 import rewards
 from ressafe_jax.envs.g1.system import load_system
 from ressafe_jax.motions import save
+from ressafe_jax.ppo import checkpoint
 from ressafe_jax.motions.dataset import standing_motions
 
 
@@ -143,6 +144,25 @@ def test_train_reference_exports_stages_and_results(trained):
     assert meta["variant"] == "safety50" and meta["env_params"]["safety_weight"] == 50.0
     _, meta, _ = evaluate.load_policy(run / "policies" / labels[0])
     assert meta["env_params"]["payload_max_mass"] == 0.0
+
+
+def test_learner_exports_feed_init_from(trained):
+    run, _, _ = trained
+    # The final stage also exports the learner (what --init-from warm-starts from).
+    learner = run / "policies" / "single-m2-safety50-s0" / "learner"
+    assert checkpoint.latest_step(learner) == 2
+    members = [train_reference.Member("single", "safety50", 0, 2),
+               train_reference.Member("single", "safety100", 0, 2)]
+    # --init-variant: every member from Baseline's learner of the same motion and seed.
+    sources = train_reference.find_init_sources(run, members, "baseline")
+    assert [s["path"].parent.name for s in sources] == ["single-m2-baseline-s0"] * 2
+    assert sources[0]["total_env_steps"] == sources[0]["meta"]["env_steps"] == 1920
+    with pytest.raises(ConfigError, match="single-m2-safety100-s0"):
+        train_reference.find_init_sources(run, members, None)
+    with pytest.raises(ConfigError, match="--init-from"):
+        train_reference.main(["--init-from", str(run / "policies"), "--root", str(run.parent)])
+    with pytest.raises(ConfigError, match="--init-variant"):
+        train_reference.main(["--init-variant", "baseline", "--root", str(run.parent)])
 
 
 def test_evaluate_cli_matches_in_process_evaluation(trained, tmp_path):

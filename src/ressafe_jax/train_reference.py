@@ -22,10 +22,18 @@ variants x seeds as one vmapped program (one compile), then evaluates them
         --dataset experiments/data/motions_1024.npz --generate 1024
 
 Writes experiments/reference/<run>/: policies/<label>/checkpoints/<env step
-chunk>/ (inference-only, a few MB, one per --stages), train/ (full resumable
-training state and metrics.jsonl), results.json and results.md (evaluation),
+chunk>/ (inference-only, about 1 MB, one per --stages), policies/<label>/learner/
+(the final networks, observation statistics and learning rate, 3 MB: what
+--init-from warm-starts from), train/ (full resumable training state and
+metrics.jsonl), results.json and results.md (evaluation),
 training.png, config.json. Labels: single-m<K>-<variant>-s<seed>,
-general-<variant>-s<seed>. Overrides: env.<G1EnvConfig field>=v, ppo.<PPOConfig field>=v.
+general-<variant>-s<seed>.
+
+Longer training than one run allows (e.g. one GPU call): --init-from RUN_DIR
+starts every member from the learner export of the member with the same label
+in RUN_DIR (or, with --init-variant V, of the same family, motion and seed with
+variant V: e.g. the safety variants fine-tuned from Baseline*), and takes its
+push v_max; env steps then count on from the source's (meta "total_env_steps"). Overrides: env.<G1EnvConfig field>=v, ppo.<PPOConfig field>=v.
 """
 
 from __future__ import annotations
@@ -48,7 +56,7 @@ from ressafe_jax.motions.dataset import save as save_motions
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.ppo.config import PPOConfig
 from ressafe_jax.ppo.runner import Runner, stack_hparams, steps_per_second
-from ressafe_jax.ppo.train import default_hparams, make_ppo
+from ressafe_jax.ppo.train import default_hparams, make_ppo, warm_start
 
 VARIANTS = {
     "baseline": {"payload_max_mass": 0.0, "safety_weight": 0.0},
@@ -123,6 +131,29 @@ def build_members(args) -> list[Member]:
     return members
 
 
+def find_init_sources(init_from: Path | None, members: list[Member],
+                      variant: str | None) -> list[dict] | None:
+    """Per member: {"path": learner export, "meta", "total_env_steps"} in `init_from`
+    (see the module docstring), or None without --init-from. Missing ones are an
+    error naming the path."""
+    if init_from is None:
+        return None
+    if not (init_from / "policies").is_dir():
+        raise ConfigError(f"--init-from: {init_from} holds no policies/ folder "
+                          "(expected a train_reference run directory)")
+    sources = []
+    for m in members:
+        src = dataclasses.replace(m, variant=variant) if variant else m
+        path = init_from / "policies" / src.label / "learner"
+        step = checkpoint.latest_step(path)
+        if step is None:
+            raise ConfigError(f"--init-from: no learner export for {m.label} at {path}")
+        meta = checkpoint.read_meta(path, step)
+        total = meta.get("total_env_steps", meta.get("env_steps", 0.0))
+        sources.append({"path": path, "meta": meta, "total_env_steps": float(total)})
+    return sources
+
+
 def load_dataset(spec: str, generate_num: int | None, seed: int):
     """('default' | path) -> (MotionSet, dataset meta); generates a missing path when
     --generate N is given."""
@@ -158,11 +189,20 @@ def main(argv: list[str] | None = None) -> dict:
                         help="episodes per condition (0: skip the evaluation)")
     parser.add_argument("--eval-push-vmax", type=float, default=0.0,
                         help="evaluation pushes U(0, v) m/s every 4 s (default 0: none)")
+    parser.add_argument("--time-limit", type=float, default=None,
+                        help="stop training after the chunk that ends this many seconds in "
+                        "(compile included) and export it as the final stage; for runs that "
+                        "must fit a budget (a GPU call)")
     parser.add_argument("--checkpoint-every", type=int, default=0,
                         help="full training-state checkpoint every N chunks (0: at the end)")
     parser.add_argument("--member-mode", default="auto", choices=("auto", "vmap", "map"),
                         help="members batched (vmap) or in sequence (map) in one program; "
                         "auto: map on the CPU, vmap on an accelerator")
+    parser.add_argument("--init-from", type=Path, default=None,
+                        help="warm-start every member from this earlier run's learner exports")
+    parser.add_argument("--init-variant", default=None,
+                        help="with --init-from: take the learner of this variant (same "
+                        "family, motion, seed) instead of the member's own")
     parser.add_argument("--run", default="default")
     parser.add_argument("--root", type=Path, default=Path("experiments/reference"))
     parser.add_argument("--resume", action="store_true")
@@ -188,6 +228,8 @@ def main(argv: list[str] | None = None) -> dict:
     stages = args.stages if args.stages is not None else preset["stages"]
     eval_episodes = (args.eval_episodes if args.eval_episodes is not None
                      else preset["eval_episodes"])
+    if args.time_limit is not None and args.time_limit <= 0:
+        raise ConfigError(f"--time-limit: must be positive seconds, got {args.time_limit}")
     if stages < 1:
         raise ConfigError(f"--stages: must be >= 1, got {stages}")
     if eval_episodes < 0:
@@ -196,6 +238,12 @@ def main(argv: list[str] | None = None) -> dict:
     motions, dataset_meta = load_dataset(args.dataset, args.generate, args.dataset_seed)
     if not 0 <= args.motion < motions.num_motions:
         raise ConfigError(f"--motion: {args.motion} not in [0, {motions.num_motions})")
+
+    if args.init_variant is not None:
+        _variants(args.init_variant, "--init-variant")
+        if args.init_from is None:
+            raise ConfigError("--init-variant: needs --init-from")
+    sources = find_init_sources(args.init_from, members, args.init_variant)
 
     run_dir = choose_run_dir(args.root, args.run, args.resume, args.overwrite)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -206,7 +254,9 @@ def main(argv: list[str] | None = None) -> dict:
               "env": to_dict(env_cfg), "ppo": to_dict(ppo_cfg), "preset": preset_name,
               "dataset": dataset_meta, "num_motions": motions.num_motions,
               "stage_chunks": stage_chunks, "eval_episodes": eval_episodes,
-              "device": f"{device.platform}:{device.device_kind}", "argv": sys.argv[1:]}
+              "device": f"{device.platform}:{device.device_kind}", "argv": sys.argv[1:],
+              "init_from": {m.label: str(src["path"]) for m, src in zip(members, sources)}
+              if sources else None}
     write_json(run_dir / "config.json", config)
     print(f"[train_reference] {len(members)} members x {ppo_cfg.num_envs} envs, "
           f"{ppo_cfg.total_env_steps:,} env steps each ({num_chunks} chunks), "
@@ -221,12 +271,23 @@ def main(argv: list[str] | None = None) -> dict:
     base_params = default_params(env_cfg)
     member_params = [{**base_params, **VARIANTS[m.variant], "motion_id": float(m.motion_id)}
                      for m in members]
+    if sources:  # the push curriculum goes on where the source left it
+        for p, src in zip(member_params, sources):
+            p["push_vmax"] = float(src["meta"]["env_params"]["push_vmax"])
     ppo = make_ppo(env_fn, ppo_cfg, base_params, episode_length=10_000,
                    env_curriculum=curriculum)
     runner = Runner(ppo, num_members=len(members), member_mode=args.member_mode)
     keys = jnp.stack([jax.random.PRNGKey(m.seed) for m in members])
     hparams = stack_hparams([default_hparams(ppo_cfg, p) for p in member_params])
     clip = jax.device_get(motions.select([args.motion]))  # what single-motion exports keep
+    init_steps = [src["total_env_steps"] for src in sources] if sources else [0.0] * len(members)
+    init_fn = None
+    if sources:
+        one = jax.tree_util.tree_map(lambda x: x[0], hparams)
+        target = jax.eval_shape(lambda k: ppo.learner_state(ppo.init(k, one)), keys[0])
+        learners = [checkpoint.restore_learner(src["path"], target)[0] for src in sources]
+        stacked = stack_hparams(learners)
+        init_fn = lambda state: warm_start(state, stacked)
 
     base_meta = {"kind": "g1-reference", "env_config": to_dict(env_cfg), "ppo": to_dict(ppo_cfg),
                  "dataset": dataset_meta, "obs_size": {k: list(v) for k, v in
@@ -235,10 +296,11 @@ def main(argv: list[str] | None = None) -> dict:
                  "action_low": np.asarray(ppo.action_bounds[0]).tolist(),
                  "action_high": np.asarray(ppo.action_bounds[1]).tolist()}
 
-    def export(chunk: int, state) -> None:
-        if chunk not in stage_chunks:
+    def export(chunk: int, state, last: bool) -> None:
+        if chunk not in stage_chunks and not last:
             return
         policies = jax.device_get(runner.policy_params(state))
+        learners = jax.device_get(runner.learner_state(state)) if last else None
         env_params = jax.device_get(state.hparams["env"])
         env_steps = np.asarray(state.env_steps)
         for i, m in enumerate(members):
@@ -248,9 +310,13 @@ def main(argv: list[str] | None = None) -> dict:
             meta = {**base_meta, "label": m.label, "family": m.family, "variant": m.variant,
                     "seed": m.seed, "motion_id": m.motion_id, "chunk": chunk,
                     "env_steps": float(env_steps[i]),
+                    "total_env_steps": float(env_steps[i]) + init_steps[i],
+                    "init_from": str(sources[i]["path"]) if sources else None,
                     "env_params": {k: float(v[i]) for k, v in env_params.items()}}
-            checkpoint.save_policy(out, chunk, jax.tree_util.tree_map(lambda x: x[i], policies),
-                                   meta)
+            member = lambda tree: jax.tree_util.tree_map(lambda x: x[i], tree)
+            checkpoint.save_policy(out, chunk, member(policies), meta)
+            if learners is not None:
+                checkpoint.save_learner(out / "learner", chunk, member(learners), meta)
             if m.family == "single" and not (out / "motion.npz").exists():
                 save_motions(out / "motion.npz", clip)
 
@@ -259,12 +325,14 @@ def main(argv: list[str] | None = None) -> dict:
         keys, hparams, run_dir / "train", resume=args.resume,
         meta={"experiment": "train_reference", "members": [m.label for m in members]},
         checkpoint_every=args.checkpoint_every, desc="reference",
-        progress=not args.no_progress, on_chunk=export)
+        progress=not args.no_progress, on_chunk=export, init_fn=init_fn,
+        time_limit_s=args.time_limit)
     train_seconds = time.perf_counter() - t0
     sps = steps_per_second(history)
     summary = {"train_seconds": train_seconds, "env_steps_per_second": sps,
                "env_steps_per_second_with_compile": steps_per_second(history, skip_first=False),
                "env_steps_per_member": float(np.mean(np.asarray(state.env_steps))),
+               "total_env_steps": (np.asarray(state.env_steps) + np.asarray(init_steps)).tolist(),
                "final_push_vmax": np.asarray(state.hparams["env"]["push_vmax"]).tolist(),
                "members": [m.label for m in members]}
     if history:

@@ -6,6 +6,10 @@ Layout: `<run_dir>/checkpoints/<step>/` with three items:
   policy  the inference parameters only (actor, log-std, actor-obs statistics),
           enough to use the policy as a frozen reference without its env
   meta    JSON: the config that built the run and anything else to record
+Policy exports (`save_policy`) hold only `policy` and `meta`. Learner exports
+(`save_learner`) hold `learner` (`train.PPO.learner_state`: actor and critic
+parameters, observation statistics, learning rate) and `meta`: enough to
+warm-start a new run from a finished one (`train.warm_start`), a few MB.
 Orbax writes each step into a temporary folder and renames it when complete,
 so a crash in the middle of a save leaves the previous checkpoint intact.
 """
@@ -81,6 +85,41 @@ def save_policy(run_dir: str | Path, step: int, policy: Any, meta: dict) -> Path
     return directory / str(step)
 
 
+def save_learner(run_dir: str | Path, step: int, learner: Any, meta: dict) -> Path:
+    """Saves a learner export (see the module docstring) at `step`, atomically; keeps
+    only the newest (a warm start needs no history)."""
+    directory = checkpoint_dir(run_dir)
+    with _manager(directory, max_to_keep=1) as mngr:
+        mngr.save(step, args=ocp.args.Composite(
+            learner=ocp.args.StandardSave(learner), meta=ocp.args.JsonSave(meta)), force=True)
+        mngr.wait_until_finished()
+    return directory / str(step)
+
+
+def restore_learner(run_dir: str | Path, target: Any,
+                    step: int | None = None) -> tuple[Any, dict, int]:
+    """Restores (learner, meta, step) into `target`'s structure (a learner of the same
+    network sizes, e.g. `PPO.learner_state` of a fresh state); a size mismatch is an
+    error naming the path."""
+    directory = _existing(run_dir)
+    abstract = jax.tree_util.tree_map(_abstract, target)
+    with _manager(directory, create=False) as mngr:
+        step = _resolve_step(mngr, run_dir, step)
+        try:
+            out = mngr.restore(step, args=ocp.args.Composite(
+                learner=ocp.args.StandardRestore(abstract), meta=ocp.args.JsonRestore()))
+        except (ValueError, KeyError, TypeError) as err:
+            raise CheckpointError(f"learner checkpoint: {run_dir} (step {step}) does not fit "
+                                  f"this network: {err}") from None
+    for got, want in zip(jax.tree_util.tree_leaves(out["learner"]),
+                         jax.tree_util.tree_leaves(abstract)):
+        if tuple(got.shape) != tuple(want.shape):
+            raise CheckpointError(f"learner checkpoint: {run_dir} (step {step}) holds an "
+                                  f"array of shape {tuple(got.shape)} where this network "
+                                  f"has {tuple(want.shape)}")
+    return out["learner"], out["meta"], step
+
+
 def _existing(run_dir: str | Path) -> Path:
     directory = checkpoint_dir(run_dir)
     if not Path(run_dir).exists():
@@ -137,6 +176,14 @@ def restore_policy(run_dir: str | Path, step: int | None = None) -> tuple[dict, 
             policy=ocp.args.StandardRestore(), meta=ocp.args.JsonRestore()))
     policy = jax.tree_util.tree_map(lambda x: jax.numpy.asarray(np.asarray(x)), out["policy"])
     return policy, out["meta"], step
+
+
+def read_meta(run_dir: str | Path, step: int | None = None) -> dict:
+    """The JSON meta of a checkpoint (newest step by default), read without its arrays."""
+    directory = _existing(run_dir)
+    with _manager(directory, create=False) as mngr:
+        step = _resolve_step(mngr, run_dir, step)
+        return mngr.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore()))["meta"]
 
 
 def _abstract(x):

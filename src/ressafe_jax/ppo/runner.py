@@ -119,20 +119,32 @@ class Runner:
               eval_fn: Callable[[TrainState], dict] | None = None, desc: str = "train",
               progress: bool = True,
               on_chunk: Callable[[int, TrainState], None] | None = None,
+              init_fn: Callable[[TrainState], TrainState] | None = None,
+              time_limit_s: float | None = None,
               ) -> tuple[TrainState, list[dict]]:
         """Trains until `num_chunks` chunks are done (default: `config.num_chunks`).
 
         run_dir: where checkpoints and metrics.jsonl go (None: keep nothing).
         resume:  continue from the latest checkpoint in run_dir. Without it, a
                  run_dir that already holds checkpoints is an error, never overwritten.
-        on_chunk: called as on_chunk(chunks_done, state) after every chunk (e.g. to
-                 export policies at chosen training stages).
+        on_chunk: called as on_chunk(chunks_done, state, last) after every chunk (e.g.
+                 to export policies at chosen training stages); last: no chunk follows.
+        time_limit_s: stop after the first chunk that ends this many seconds after
+                 training began (compile included), as if it were the last: its
+                 checkpoint is written and on_chunk sees last=True. For runs that
+                 must fit a fixed budget (a GPU call); None: run all chunks.
+        init_fn: applied to the fresh state before training (not on resume, whose
+                 checkpoint already holds it), e.g. `train.warm_start` from an earlier
+                 run's learner export.
         """
         cfg = self.ppo.config
         num_chunks = cfg.num_chunks if num_chunks is None else num_chunks
         meta = dict(meta or {})
         run_dir = Path(run_dir) if run_dir is not None else None
         state = self.init(key, hparams)
+        if init_fn is not None and not resume:
+            state = jax.device_put(init_fn(state),
+                                   state_shardings(state, self.mesh, self.env_axis))
         start = 0
         if run_dir is not None:
             have = checkpoint.latest_step(run_dir)
@@ -151,6 +163,7 @@ class Runner:
         log = (run_dir / "metrics.jsonl").open("a") if run_dir is not None else None
         bar = tqdm(total=num_chunks, initial=start, desc=desc, disable=not progress,
                    unit="chunk", dynamic_ncols=True)
+        t_start = time.perf_counter()
         try:
             for i in range(start, num_chunks):
                 t0 = time.perf_counter()
@@ -163,8 +176,10 @@ class Runner:
                 if not np.all(np.isfinite(np.asarray(metrics["loss/value"]))):
                     raise TrainingDiverged(
                         f"non-finite loss at chunk {i + 1}; last checkpoint kept in {run_dir}")
-                if eval_fn is not None and eval_every and ((i + 1) % eval_every == 0
-                                                            or i + 1 == num_chunks):
+                out_of_time = (time_limit_s is not None
+                               and time.perf_counter() - t_start >= time_limit_s)
+                last = i + 1 == num_chunks or out_of_time
+                if eval_fn is not None and eval_every and ((i + 1) % eval_every == 0 or last):
                     row["eval"] = _to_python(eval_fn(state))
                 history.append(row)
                 if log is not None:
@@ -174,12 +189,13 @@ class Runner:
                 bar.set_postfix({"steps/s": f"{row['steps_per_second']:,.0f}",
                                  "return": f"{ret:.2f}"}, refresh=False)
                 bar.update(1)
-                last = i + 1 == num_chunks
                 if run_dir is not None and (last or (checkpoint_every and
                                                      (i + 1) % checkpoint_every == 0)):
                     checkpoint.save(run_dir, i + 1, state, self.policy_params(state), meta)
                 if on_chunk is not None:
-                    on_chunk(i + 1, state)
+                    on_chunk(i + 1, state, last)
+                if last:
+                    break
         finally:
             bar.close()
             if log is not None:
@@ -187,10 +203,14 @@ class Runner:
         return state, history
 
     def policy_params(self, state: TrainState) -> dict:
-        fn = self.ppo.policy_params
-        if self.num_members is not None:
-            fn = jax.vmap(fn)  # slicing only: safe in either member_mode
-        return fn(state)
+        return self._per_member(self.ppo.policy_params)(state)
+
+    def learner_state(self, state: TrainState) -> dict:
+        return self._per_member(self.ppo.learner_state)(state)
+
+    def _per_member(self, fn):
+        # slicing only: vmap is safe in either member_mode
+        return jax.vmap(fn) if self.num_members is not None else fn
 
 
 def steps_per_second(history: list[dict], skip_first: bool = True) -> float:

@@ -58,6 +58,7 @@ class PPO(NamedTuple):
     train_chunk: Callable[[TrainState], tuple[TrainState, dict]]
     policy: Callable  # (policy_params, obs, key|None) -> action (clipped)
     policy_params: Callable[[TrainState], dict]
+    learner_state: Callable[[TrainState], dict]
     net: ActorCritic
     env_fn: EnvFn
     config: PPOConfig
@@ -239,7 +240,30 @@ def make_ppo(env_fn: EnvFn, cfg: PPOConfig, env_params: dict[str, float],
         return {"actor": state.params["actor"], "log_std": state.params["log_std"],
                 "normalizer": {"mean": norm.mean["actor"], "std": norm.std["actor"]}}
 
+    def learner_state(state: TrainState) -> dict:
+        """What a warm start needs (`warm_start`): all network parameters, the
+        observation statistics and the current learning rate (Adam's moments are
+        left out: a warm start restarts them)."""
+        return {"params": state.params, "normalizer": state.normalizer,
+                "learning_rate": _get_lr(state.opt_state)}
+
     policy = make_inference_fn(net, cfg.normalize_obs, low, high)
 
     return PPO(init=init, train_chunk=train_chunk, policy=policy, policy_params=policy_params,
-               net=net, env_fn=env_fn, config=cfg, action_bounds=(low, high))
+               learner_state=learner_state, net=net, env_fn=env_fn, config=cfg,
+               action_bounds=(low, high))
+
+
+def warm_start(state: TrainState, learner: dict) -> TrainState:
+    """`state` (fresh from `init`) with the parameters, observation statistics and
+    learning rate of `learner` (`PPO.learner_state` of an earlier run, same network
+    sizes): training goes on from those networks with fresh envs, a fresh RNG
+    stream and restarted Adam moments. Works on member-stacked states too."""
+    lr = jnp.broadcast_to(jnp.asarray(learner["learning_rate"], jnp.float32),
+                          jnp.shape(_get_lr(state.opt_state)))
+    normalizer = jax.tree_util.tree_map(lambda new, old: jnp.asarray(new, old.dtype),
+                                        learner["normalizer"], state.normalizer)
+    params = jax.tree_util.tree_map(lambda new, old: jnp.asarray(new, old.dtype),
+                                    learner["params"], state.params)
+    return state.replace(params=params, normalizer=normalizer,
+                         opt_state=_set_lr(state.opt_state, lr))

@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# One GPU call (<= 10 min) of single-motion reference training: the members train
+# as one vmapped program until TIME_LIMIT seconds (compile included), are
+# evaluated (EPISODES per condition) and packed into $OUT: one archive per member
+# (its stage policies, its learner export and the motion clip) and run.tgz
+# (results, config, training curves and log).
+#
+#   OUT=/tmp/out RUN=gpu-a VARIANTS=baseline,baseline_star \
+#       bash experiments/reference/run_gpu_single.sh
+#   # go on from an earlier call's learner exports (unpacked under INIT/policies/):
+#   OUT=/tmp/out RUN=gpu-b INIT=.device_in/gpu-a bash experiments/reference/run_gpu_single.sh
+#   # safety variants fine-tuned from Baseline*:
+#   ... VARIANTS=safety50,safety100 INIT=... INIT_VARIANT=baseline_star ...
+set -u
+OUT=${OUT:-/tmp/out}; RUN=${RUN:-gpu-single}; ROOT=${ROOT:-/tmp/ref}
+VARIANTS=${VARIANTS:-baseline,baseline_star}; SEEDS=${SEEDS:-0}; MOTION=${MOTION:-0}
+ENVS=${ENVS:-4096}; STEPS=${STEPS:-40000000}; STAGES=${STAGES:-4}
+TIME_LIMIT=${TIME_LIMIT:-450}; EPISODES=${EPISODES:-1000}; LIMIT_S=${LIMIT_S:-580}
+INIT=${INIT:-}; INIT_VARIANT=${INIT_VARIANT:-}
+mkdir -p "$OUT"
+ARGS=(--preset gpu --family single --variants "$VARIANTS" --seeds "$SEEDS" --motion "$MOTION"
+      --envs "$ENVS" --steps "$STEPS" --stages "$STAGES" --time-limit "$TIME_LIMIT"
+      --eval-episodes "$EPISODES" --member-mode vmap --root "$ROOT" --run "$RUN" --no-progress)
+[ -n "$INIT" ] && ARGS+=(--init-from "$INIT")
+[ -n "$INIT_VARIANT" ] && ARGS+=(--init-variant "$INIT_VARIANT")
+timeout "$LIMIT_S" python -m ressafe_jax.train_reference "${ARGS[@]}" "$@" >"$OUT/train.log" 2>&1
+echo "[run_gpu_single] train_reference rc $?"
+cd "$ROOT/$RUN" || exit 1
+for d in policies/*/; do
+  tar czf "$OUT/$(basename "$d").tgz" "$d"
+done
+cp "$OUT/train.log" . && tar czf "$OUT/run.tgz" results.json results.md training.png \
+    config.json train.log train/metrics.jsonl 2>/dev/null
+cp results.md "$OUT/" 2>/dev/null
+grep -v "warp" "$OUT/train.log" | tail -n 25
+ls -la "$OUT"

@@ -1,0 +1,45 @@
+"""Shrinks the GPU machine's MuJoCo/MJX wheels in .whl/ (from ../shared/device/wheels.sh)
+so that more of the 64 MiB a device call carries is left for checkpoints: drops
+MuJoCo's experimental viewer ("studio", 16 MB) and MJX's test models (6 MB), which
+training never imports, and PyOpenGL/tensorboardX/ml_collections/jaxopt, which
+nothing here imports. Rewrites the wheels in place (RECORD updated).
+
+    python experiments/reference/slim_wheels.py .whl
+"""
+
+import sys
+import zipfile
+from pathlib import Path
+
+DROP_DIRS = ("mujoco/experimental/", "mujoco/mjx/test_data/")
+DROP_WHEELS = ("pyopengl-", "tensorboardx-", "ml_collections-", "jaxopt-")
+
+
+def slim(path: Path) -> None:
+    with zipfile.ZipFile(path) as src:
+        keep = [i for i in src.infolist() if not i.filename.startswith(DROP_DIRS)]
+        if len(keep) == len(src.infolist()):
+            return
+        tmp = path.with_suffix(".tmp")
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
+            for info in keep:
+                data = src.read(info)
+                if info.filename.endswith(".dist-info/RECORD"):
+                    lines = data.decode().splitlines()
+                    data = ("\n".join(l for l in lines if not l.startswith(DROP_DIRS)) + "\n").encode()
+                dst.writestr(info, data)
+    tmp.replace(path)
+    print(f"slimmed {path.name}: {path.stat().st_size / 1e6:.1f} MB")
+
+
+def main(folder: str) -> None:
+    for path in sorted(Path(folder).glob("*.whl")):
+        if path.name.lower().startswith(DROP_WHEELS):
+            path.unlink()
+            print(f"removed {path.name}")
+        else:
+            slim(path)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1] if len(sys.argv) > 1 else ".whl")
