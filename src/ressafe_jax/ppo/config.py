@@ -35,6 +35,8 @@ class PPOConfig:
     activation: str = "elu"
     init_std: float = 0.5  # initial policy std, Table 6
     normalize_obs: bool = True
+    obs_std_min: float = 0.01  # floor of the running obs std (rsl_rl's eps 1e-2): a
+    # (nearly) constant feature, e.g. a joint the reference never moves, stays O(1)
     clip_value_loss: bool = True  # rsl_rl-style clipped value loss
     lr_schedule: str = "fixed"  # "fixed" or "adaptive" (rsl_rl KL-adaptive)
     adam_b1: float = 0.9  # Table 6
@@ -67,6 +69,8 @@ class PPOConfig:
               f"unknown activation {self.activation!r}")
         check(self.lr_schedule in ("fixed", "adaptive"), "lr_schedule",
               f"must be 'fixed' or 'adaptive', got {self.lr_schedule!r}")
+        check(self.obs_std_min > 0, "obs_std_min",
+              f"must be positive, got {self.obs_std_min}")
         check(self.init_std > 0, "init_std", f"must be positive, got {self.init_std}")
         check(self.learning_rate > 0, "learning_rate", f"must be positive, got {self.learning_rate}")
         check(0.0 <= self.gamma <= 1.0, "gamma", f"must be in [0, 1], got {self.gamma}")

@@ -160,9 +160,11 @@ def make_ppo(env_fn: EnvFn, cfg: PPOConfig, env_params: dict[str, float],
         env = training_env(state.hparams)
         env_state, key, traj, episodes, step_metrics = rollout(state, env)
 
+        # The loss sees the observations through the statistics the rollout acted
+        # with, so that the ratio and KL compare the same function (0 before the first
+        # step; the adaptive lr reacts to parameter changes only). The statistics take
+        # in this rollout afterwards, for the next one.
         normalizer = state.normalizer
-        if cfg.normalize_obs:
-            normalizer = running_statistics.update(normalizer, traj.obs)
         last_obs = net.normalize(normalizer, policy_obs(env_state.obs), cfg.normalize_obs)
         bootstrap = net.value(state.params, last_obs["critic"])
         advantages, targets = compute_gae(
@@ -202,6 +204,9 @@ def make_ppo(env_fn: EnvFn, cfg: PPOConfig, env_params: dict[str, float],
         (params, opt_state), loss_metrics = jax.lax.scan(
             epoch, (state.params, state.opt_state), jax.random.split(key_epochs, cfg.num_epochs))
 
+        if cfg.normalize_obs:
+            normalizer = running_statistics.update(normalizer, traj.obs,
+                                                   std_min_value=cfg.obs_std_min)
         metrics = {k: v.mean() for k, v in loss_metrics.items()}
         metrics.update({f"env/{k}": v.mean() for k, v in step_metrics.items()})
         metrics["optim/learning_rate"] = _get_lr(opt_state)
