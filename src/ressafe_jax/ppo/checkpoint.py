@@ -80,7 +80,8 @@ def save_policy(run_dir: str | Path, step: int, policy: Any, meta: dict) -> Path
     directory = checkpoint_dir(run_dir)
     with _manager(directory, max_to_keep=None) as mngr:
         mngr.save(step, args=ocp.args.Composite(
-            policy=ocp.args.StandardSave(policy), meta=ocp.args.JsonSave(meta)), force=True)
+            policy=ocp.args.StandardSave(_host(policy)), meta=ocp.args.JsonSave(meta)),
+            force=True)
         mngr.wait_until_finished()
     return directory / str(step)
 
@@ -91,7 +92,8 @@ def save_learner(run_dir: str | Path, step: int, learner: Any, meta: dict) -> Pa
     directory = checkpoint_dir(run_dir)
     with _manager(directory, max_to_keep=1) as mngr:
         mngr.save(step, args=ocp.args.Composite(
-            learner=ocp.args.StandardSave(learner), meta=ocp.args.JsonSave(meta)), force=True)
+            learner=ocp.args.StandardSave(_host(learner)), meta=ocp.args.JsonSave(meta)),
+            force=True)
         mngr.wait_until_finished()
     return directory / str(step)
 
@@ -187,9 +189,16 @@ def read_meta(run_dir: str | Path, step: int | None = None) -> dict:
 
 
 def _abstract(x):
+    """Restore target of one leaf. Leaves without a sharding get this host's first
+    device, so that checkpoints written on other hardware (a GPU) restore here."""
     if isinstance(x, jax.Array):
         return jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=x.sharding)
-    if isinstance(x, jax.ShapeDtypeStruct):
-        return x
-    x = np.asarray(x)
-    return jax.ShapeDtypeStruct(x.shape, x.dtype)
+    if not isinstance(x, jax.ShapeDtypeStruct):
+        x = np.asarray(x)
+    sharding = getattr(x, "sharding", None) or jax.sharding.SingleDeviceSharding(jax.devices()[0])
+    return jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding)
+
+
+def _host(tree: Any) -> Any:
+    """Leaves as numpy arrays (0-d included), so a checkpoint records no device."""
+    return jax.tree_util.tree_map(lambda x: np.asarray(jax.device_get(x)), tree)
