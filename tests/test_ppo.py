@@ -1,4 +1,5 @@
 import jax
+import numpy as np
 import pytest
 
 from ressafe_jax.config import ConfigError, override
@@ -33,3 +34,20 @@ def test_config_errors_name_the_field():
         override(PPOConfig(), ["learning_rate=fast"])
     cfg = override(PPOConfig(), ["hidden_sizes=64,32", "num_envs=24"])
     assert cfg.hidden_sizes == (64, 32) and cfg.num_envs == 24
+
+
+def test_loss_sees_the_rollout_policy():
+    """Before its first gradient step an update's policy is the one that collected the
+    rollout: KL 0 and no clipping, even though the observation statistics take in
+    every rollout (else the adaptive lr would react to normaliser drift)."""
+    env = CartPole(CartPoleConfig(target_position=0.0, init_noise=0.1))
+    cfg = PPOConfig(num_envs=32, rollout_length=16, num_minibatches=1, num_epochs=1,
+                    hidden_sizes=(16,), updates_per_chunk=1, total_env_steps=32 * 16 * 4,
+                    learning_rate=1e-12)
+    ppo = make_ppo(lambda p: env, cfg, {}, episode_length=200)
+    state, history = Runner(ppo).train(jax.random.PRNGKey(0), default_hparams(cfg, {}),
+                                       progress=False)
+    assert not np.allclose(np.asarray(state.normalizer.std["actor"]), 1.0)  # they moved
+    for row in history:
+        assert abs(row["loss/approx_kl"]) < 1e-6, row["loss/approx_kl"]
+        assert row["loss/clip_fraction"] == 0.0

@@ -79,8 +79,11 @@ PRESETS = {
     # members x num_envs envs in all; total_env_steps is per member
     "cpu": {"num_envs": 32, "total_env_steps": 30_720, "updates_per_chunk": 5,
             "eval_episodes": 32, "stages": 2},
-    "gpu": {"num_envs": 4096, "total_env_steps": 20_000_000, "updates_per_chunk": 10,
-            "eval_episodes": 1000, "stages": 2},
+    # 1024 envs per member: more PPO updates per sample. On one H100, Baseline at
+    # 7.1 M steps fell in 61 % of its training episodes with 1024 envs, 72 % with
+    # 2048 (experiments/RESULTS.md, runs 1-2); members fill the GPU instead.
+    "gpu": {"num_envs": 1024, "total_env_steps": 20_000_000, "updates_per_chunk": 10,
+            "eval_episodes": 1000, "stages": 4},
 }
 
 
