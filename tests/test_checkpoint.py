@@ -141,3 +141,17 @@ def test_learner_export_warm_starts_a_fresh_run(tmp_path):
     other = jax.eval_shape(lambda k: small.learner_state(small.init(k, hp)), jax.random.PRNGKey(1))
     with pytest.raises(checkpoint.CheckpointError, match="learner"):
         checkpoint.restore_learner(tmp_path / "learner", other)
+
+
+def test_time_limit_ends_the_run_as_its_last_chunk(tmp_path):
+    runner = Runner(_ppo())
+    seen = []
+    state, hist = runner.train(jax.random.PRNGKey(0), default_hparams(CFG, PARAMS),
+                               tmp_path / "run", progress=False, time_limit_s=1e-9,
+                               on_chunk=lambda chunk, s, last: seen.append((chunk, last)))
+    assert CFG.num_chunks > 1 and len(hist) == 1 and seen == [(1, True)]
+    assert checkpoint.latest_step(tmp_path / "run") == 1  # the stop is checkpointed
+    # ... and the run can be resumed to its planned end.
+    _, hist = runner.train(jax.random.PRNGKey(0), default_hparams(CFG, PARAMS),
+                           tmp_path / "run", progress=False, resume=True)
+    assert len(hist) == CFG.num_chunks - 1
