@@ -80,10 +80,11 @@ class G1TrackingEnv(Env):
     params: traced parameters (config.PARAM_NAMES); missing ones take
     `default_params(config)`.
 
-    The motion arrays are closed over by reset/step. JAX embeds closed-over
-    arrays in the compiled program unless `jax_use_simplified_jaxpr_constants`
-    is on (then they are passed as arguments): for large motion sets (the
-    paper's 10,000) turn it on, or compiles grow with the data.
+    The motion arrays are closed over by reset/step, so they are constants of
+    the compiled program. Measured on a 2-core CPU (jax 0.10.2): a 10,000-motion
+    set (505 MB of qpos) compiles `jit(vmap(step(reset)))` in 30 s, against 21 s
+    for 32 motions, with `jax_use_simplified_jaxpr_constants` on or off alike;
+    `train_reference --family general` runs end to end on it (7.2 GB peak memory).
     """
 
     def __init__(self, motions: MotionSet, config: G1EnvConfig = G1EnvConfig(),
