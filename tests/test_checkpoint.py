@@ -53,9 +53,14 @@ def test_resume_continues_exactly(tmp_path):
     _leaves_equal(full.opt_state, resumed.opt_state)
 
 
-def test_round_trip_and_policy_only_restore(tmp_path):
-    ppo = _ppo()
-    runner = Runner(ppo)
+@pytest.fixture(scope="module")
+def runner():
+    """One compiled cart-pole runner shared by the tests that need no fresh one."""
+    return Runner(_ppo())
+
+
+def test_round_trip_and_policy_only_restore(tmp_path, runner):
+    ppo = runner.ppo
     state = runner.init(jax.random.PRNGKey(0), default_hparams(CFG, PARAMS))
     state, _ = runner.chunk(state)
     checkpoint.save(tmp_path, 7, state, ppo.policy_params(state), {"note": "x"})
@@ -110,9 +115,8 @@ def test_crash_during_save_keeps_previous_checkpoint(tmp_path):
         assert meta == {"step": 1}
 
 
-def test_learner_export_warm_starts_a_fresh_run(tmp_path):
-    ppo = _ppo()
-    runner = Runner(ppo)
+def test_learner_export_warm_starts_a_fresh_run(tmp_path, runner):
+    ppo = runner.ppo
     hp = default_hparams(CFG, PARAMS)
     trained, _ = runner.train(jax.random.PRNGKey(0), hp, None, num_chunks=2, progress=False)
     learner = ppo.learner_state(trained)
@@ -143,8 +147,7 @@ def test_learner_export_warm_starts_a_fresh_run(tmp_path):
         checkpoint.restore_learner(tmp_path / "learner", other)
 
 
-def test_time_limit_ends_the_run_as_its_last_chunk(tmp_path):
-    runner = Runner(_ppo())
+def test_time_limit_ends_the_run_as_its_last_chunk(tmp_path, runner):
     seen = []
     state, hist = runner.train(jax.random.PRNGKey(0), default_hparams(CFG, PARAMS),
                                tmp_path / "run", progress=False, time_limit_s=1e-9,
