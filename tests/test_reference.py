@@ -163,6 +163,9 @@ def test_learner_exports_feed_init_from(trained):
         train_reference.main(["--init-from", str(run / "policies"), "--root", str(run.parent)])
     with pytest.raises(ConfigError, match="--init-variant"):
         train_reference.main(["--init-variant", "baseline", "--root", str(run.parent)])
+    with pytest.raises(ConfigError, match="--init-variant"):
+        train_reference.main(["--init-from", str(run), "--init-variant", "all",
+                              "--root", str(run.parent)])
 
 
 def test_evaluate_cli_matches_in_process_evaluation(trained, tmp_path):

@@ -33,7 +33,11 @@ Longer training than one run allows (e.g. one GPU call): --init-from RUN_DIR
 starts every member from the learner export of the member with the same label
 in RUN_DIR (or, with --init-variant V, of the same family, motion and seed with
 variant V: e.g. the safety variants fine-tuned from Baseline*), and takes its
-push v_max; env steps then count on from the source's (meta "total_env_steps"). Overrides: env.<G1EnvConfig field>=v, ppo.<PPOConfig field>=v.
+push v_max; env steps then count on from the source's (meta "total_env_steps").
+--time-limit S ends training after the chunk that ends S seconds in (exported
+as the final stage), so that a run fits a budget.
+
+Overrides: env.<G1EnvConfig field>=v, ppo.<PPOConfig field>=v.
 """
 
 from __future__ import annotations
@@ -243,7 +247,9 @@ def main(argv: list[str] | None = None) -> dict:
         raise ConfigError(f"--motion: {args.motion} not in [0, {motions.num_motions})")
 
     if args.init_variant is not None:
-        _variants(args.init_variant, "--init-variant")
+        if args.init_variant not in VARIANTS:
+            raise ConfigError(f"--init-variant: expected one of {', '.join(VARIANTS)}, "
+                              f"got {args.init_variant!r}")
         if args.init_from is None:
             raise ConfigError("--init-variant: needs --init-from")
     sources = find_init_sources(args.init_from, members, args.init_variant)
