@@ -1,7 +1,7 @@
 """`python -m ressafe_jax.evaluate`: tracking error and fall rate of G1 tracking policies.
 
-    python -m ressafe_jax.evaluate experiments/reference/g1/policies/single-m0-baseline-s0 \\
-        experiments/reference/g1/policies/single-m0-baseline_star-s0 --episodes 1000
+    python -m ressafe_jax.evaluate experiments/reference/gpu-a/policies/single-m0-baseline-s0 \\
+        experiments/reference/gpu-a/policies/single-m0-baseline_star-s0 --episodes 1000
 
 Each argument is a policy folder written by `ressafe_jax.train_reference` (its
 `checkpoints/<step>/` hold the inference parameters and the meta that rebuilds

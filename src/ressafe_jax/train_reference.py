@@ -295,7 +295,7 @@ def main(argv: list[str] | None = None) -> dict:
         one = jax.tree_util.tree_map(lambda x: x[0], hparams)
         target = jax.eval_shape(lambda k: ppo.learner_state(ppo.init(k, one)), keys[0])
         learners = [checkpoint.restore_learner(src["path"], target)[0] for src in sources]
-        stacked = stack_hparams(learners)
+        stacked = stack_hparams(learners)  # any trees: one leading member axis
         init_fn = lambda state: warm_start(state, stacked)
 
     base_meta = {"kind": "g1-reference", "env_config": to_dict(env_cfg), "ppo": to_dict(ppo_cfg),

@@ -101,8 +101,8 @@ def save_learner(run_dir: str | Path, step: int, learner: Any, meta: dict) -> Pa
 def restore_learner(run_dir: str | Path, target: Any,
                     step: int | None = None) -> tuple[Any, dict, int]:
     """Restores (learner, meta, step) into `target`'s structure (a learner of the same
-    network sizes, e.g. `PPO.learner_state` of a fresh state); a size mismatch is an
-    error naming the path."""
+    network sizes, e.g. `PPO.learner_state` of a fresh state); another structure or
+    shape (orbax refuses it) is an error naming the path."""
     directory = _existing(run_dir)
     abstract = jax.tree_util.tree_map(_abstract, target)
     with _manager(directory, create=False) as mngr:
@@ -113,12 +113,6 @@ def restore_learner(run_dir: str | Path, target: Any,
         except (ValueError, KeyError, TypeError) as err:
             raise CheckpointError(f"learner checkpoint: {run_dir} (step {step}) does not fit "
                                   f"this network: {err}") from None
-    for got, want in zip(jax.tree_util.tree_leaves(out["learner"]),
-                         jax.tree_util.tree_leaves(abstract)):
-        if tuple(got.shape) != tuple(want.shape):
-            raise CheckpointError(f"learner checkpoint: {run_dir} (step {step}) holds an "
-                                  f"array of shape {tuple(got.shape)} where this network "
-                                  f"has {tuple(want.shape)}")
     return out["learner"], out["meta"], step
 
 

@@ -266,9 +266,8 @@ def warm_start(state: TrainState, learner: dict) -> TrainState:
     stream and restarted Adam moments. Works on member-stacked states too."""
     lr = jnp.broadcast_to(jnp.asarray(learner["learning_rate"], jnp.float32),
                           jnp.shape(_get_lr(state.opt_state)))
-    normalizer = jax.tree_util.tree_map(lambda new, old: jnp.asarray(new, old.dtype),
-                                        learner["normalizer"], state.normalizer)
-    params = jax.tree_util.tree_map(lambda new, old: jnp.asarray(new, old.dtype),
-                                    learner["params"], state.params)
-    return state.replace(params=params, normalizer=normalizer,
+    like = lambda new, old: jax.tree_util.tree_map(
+        lambda n, o: jnp.asarray(n, o.dtype), new, old)
+    return state.replace(params=like(learner["params"], state.params),
+                         normalizer=like(learner["normalizer"], state.normalizer),
                          opt_state=_set_lr(state.opt_state, lr))
