@@ -17,8 +17,9 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q -e ".[test]"
 	touch $(STAMP)
 
+# Two workers, one test file each (module fixtures are built once): ~10 min on 2 cores.
 test: $(STAMP)
-	$(PY) -m pytest tests
+	$(PY) -m pytest tests -n 2 --dist loadfile
 
 cartpole-demo: $(STAMP)
 	$(PY) -m ressafe_jax.cartpole_demo --run $(RUN) $(ARGS)
