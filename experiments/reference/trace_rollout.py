@@ -1,7 +1,10 @@
 """Where a tracking policy falls: deterministic rollouts of one exported
 single-motion policy from frame 0, printing every `--every` frames the local
 tracking error, the anchor (pelvis) and CoM offsets to the reference, the feet
-in contact and, at the end, which fall test fired.
+in contact and, at the end, which fall test fired. A few seeds show where and how
+a policy falls, not how often: take rates from `python -m ressafe_jax.evaluate`
+(run 3's Baseline played the clip in 1 of 3 traces but in 0 of 16 evaluation
+episodes).
 
     python experiments/reference/trace_rollout.py \\
         experiments/reference/gpu-a/policies/single-m0-baseline-s0 --seeds 0,1,2
