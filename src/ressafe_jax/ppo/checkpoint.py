@@ -185,9 +185,7 @@ def read_meta(run_dir: str | Path, step: int | None = None) -> dict:
 def _abstract(x):
     """Restore target of one leaf. Leaves without a sharding get this host's first
     device, so that checkpoints written on other hardware (a GPU) restore here."""
-    if isinstance(x, jax.Array):
-        return jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=x.sharding)
-    if not isinstance(x, jax.ShapeDtypeStruct):
+    if not isinstance(x, (jax.Array, jax.ShapeDtypeStruct)):
         x = np.asarray(x)
     sharding = getattr(x, "sharding", None) or jax.sharding.SingleDeviceSharding(jax.devices()[0])
     return jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding)
@@ -195,4 +193,4 @@ def _abstract(x):
 
 def _host(tree: Any) -> Any:
     """Leaves as numpy arrays (0-d included), so a checkpoint records no device."""
-    return jax.tree_util.tree_map(lambda x: np.asarray(jax.device_get(x)), tree)
+    return jax.tree_util.tree_map(np.asarray, jax.device_get(tree))
