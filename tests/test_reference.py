@@ -159,6 +159,14 @@ def test_learner_exports_feed_init_from(trained):
     assert sources[0]["total_env_steps"] == sources[0]["meta"]["env_steps"] == 1920
     with pytest.raises(ConfigError, match="single-m2-safety100-s0"):
         train_reference.find_init_sources(run, members, None)
+    # --init-motion: a motion-5 member from motion 2's learner; general ones keep theirs.
+    other = [train_reference.Member("single", "safety50", 0, 5)]
+    sources = train_reference.find_init_sources(run, other, None, motion=2)
+    assert sources[0]["path"].parent.name == "single-m2-safety50-s0"
+    with pytest.raises(ConfigError, match="single-m5-safety50-s0"):
+        train_reference.find_init_sources(run, other, None)
+    with pytest.raises(ConfigError, match="--init-motion"):
+        train_reference.main(["--init-motion", "2", "--root", str(run.parent)])
     with pytest.raises(ConfigError, match="--init-from"):
         train_reference.main(["--init-from", str(run / "policies"), "--root", str(run.parent)])
     with pytest.raises(ConfigError, match="--init-variant"):

@@ -11,18 +11,21 @@
 #   OUT=/tmp/out RUN=gpu-b INIT=.device_in/gpu-a bash experiments/reference/run_gpu_single.sh
 #   # safety variants fine-tuned from Baseline*:
 #   ... VARIANTS=safety50,safety100 INIT=... INIT_VARIANT=baseline_star ...
+#   # a motion-7 policy started from a motion-0 one:
+#   ... MOTION=7 INIT=experiments/reference/gpu-a INIT_MOTION=0 ...
 set -u
 OUT=${OUT:-/tmp/out}; RUN=${RUN:-gpu-single}; ROOT=${ROOT:-/tmp/ref}
 VARIANTS=${VARIANTS:-baseline,baseline_star}; SEEDS=${SEEDS:-0}; MOTION=${MOTION:-0}
 ENVS=${ENVS:-1024}; STEPS=${STEPS:-40000000}; STAGES=${STAGES:-4}
 TIME_LIMIT=${TIME_LIMIT:-450}; EPISODES=${EPISODES:-1000}; LIMIT_S=${LIMIT_S:-580}
-INIT=${INIT:-}; INIT_VARIANT=${INIT_VARIANT:-}
+INIT=${INIT:-}; INIT_VARIANT=${INIT_VARIANT:-}; INIT_MOTION=${INIT_MOTION:-}
 mkdir -p "$OUT"
 ARGS=(--preset gpu --family single --variants "$VARIANTS" --seeds "$SEEDS" --motion "$MOTION"
       --envs "$ENVS" --steps "$STEPS" --stages "$STAGES" --time-limit "$TIME_LIMIT"
       --eval-episodes "$EPISODES" --member-mode vmap --root "$ROOT" --run "$RUN" --no-progress)
 [ -n "$INIT" ] && ARGS+=(--init-from "$INIT")
 [ -n "$INIT_VARIANT" ] && ARGS+=(--init-variant "$INIT_VARIANT")
+[ -n "$INIT_MOTION" ] && ARGS+=(--init-motion "$INIT_MOTION")
 timeout "$LIMIT_S" python -m ressafe_jax.train_reference "${ARGS[@]}" "$@" >"$OUT/train.log" 2>&1
 echo "[run_gpu_single] train_reference rc $?"
 cd "$ROOT/$RUN" || exit 1

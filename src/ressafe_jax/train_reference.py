@@ -32,8 +32,9 @@ general-<variant>-s<seed>.
 Longer training than one run allows (e.g. one GPU call): --init-from RUN_DIR
 starts every member from the learner export of the member with the same label
 in RUN_DIR (or, with --init-variant V, of the same family, motion and seed with
-variant V: e.g. the safety variants fine-tuned from Baseline*), and takes its
-push v_max; env steps then count on from the source's (meta "total_env_steps").
+variant V: e.g. the safety variants fine-tuned from Baseline*; with --init-motion
+K, single-motion members start from motion K's learner: a policy of one clip
+warm-starting another), and takes its push v_max; env steps then count on from the source's (meta "total_env_steps").
 --time-limit S ends training after the chunk that ends S seconds in (exported
 as the final stage), so that a run fits a budget.
 
@@ -139,7 +140,7 @@ def build_members(args) -> list[Member]:
 
 
 def find_init_sources(init_from: Path | None, members: list[Member],
-                      variant: str | None) -> list[dict] | None:
+                      variant: str | None, motion: int | None = None) -> list[dict] | None:
     """Per member: {"path": learner export, "meta", "total_env_steps"} in `init_from`
     (see the module docstring), or None without --init-from. Missing ones are an
     error naming the path."""
@@ -151,6 +152,8 @@ def find_init_sources(init_from: Path | None, members: list[Member],
     sources = []
     for m in members:
         src = dataclasses.replace(m, variant=variant) if variant else m
+        if motion is not None and m.family == "single":
+            src = dataclasses.replace(src, motion_id=motion)
         path = init_from / "policies" / src.label / "learner"
         step = checkpoint.latest_step(path)
         if step is None:
@@ -210,6 +213,9 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--init-variant", default=None,
                         help="with --init-from: take the learner of this variant (same "
                         "family, motion, seed) instead of the member's own")
+    parser.add_argument("--init-motion", type=int, default=None,
+                        help="with --init-from: single-motion members take the learner of "
+                        "this motion (same variant, seed) instead of their own")
     parser.add_argument("--run", default="default")
     parser.add_argument("--root", type=Path, default=Path("experiments/reference"))
     parser.add_argument("--resume", action="store_true")
@@ -252,7 +258,13 @@ def main(argv: list[str] | None = None) -> dict:
                               f"got {args.init_variant!r}")
         if args.init_from is None:
             raise ConfigError("--init-variant: needs --init-from")
-    sources = find_init_sources(args.init_from, members, args.init_variant)
+    if args.init_motion is not None:
+        if args.init_from is None:
+            raise ConfigError("--init-motion: needs --init-from")
+        if args.init_motion < 0:
+            raise ConfigError(f"--init-motion: must be a motion index >= 0, got "
+                              f"{args.init_motion}")
+    sources = find_init_sources(args.init_from, members, args.init_variant, args.init_motion)
 
     run_dir = choose_run_dir(args.root, args.run, args.resume, args.overwrite)
     run_dir.mkdir(parents=True, exist_ok=True)
