@@ -160,9 +160,11 @@ def test_learner_exports_feed_init_from(trained):
     with pytest.raises(ConfigError, match="single-m2-safety100-s0"):
         train_reference.find_init_sources(run, members, None)
     # --init-motion: a motion-5 member from motion 2's learner; general ones keep theirs.
-    other = [train_reference.Member("single", "safety50", 0, 5)]
+    other = [train_reference.Member("single", "safety50", 0, 5),
+             train_reference.Member("general", "baseline_star", 1, -1)]
     sources = train_reference.find_init_sources(run, other, None, motion=2)
-    assert sources[0]["path"].parent.name == "single-m2-safety50-s0"
+    assert [s["path"].parent.name for s in sources] == ["single-m2-safety50-s0",
+                                                        "general-baseline_star-s1"]
     with pytest.raises(ConfigError, match="single-m5-safety50-s0"):
         train_reference.find_init_sources(run, other, None)
     with pytest.raises(ConfigError, match="--init-motion"):

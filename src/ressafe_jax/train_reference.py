@@ -34,7 +34,8 @@ starts every member from the learner export of the member with the same label
 in RUN_DIR (or, with --init-variant V, of the same family, motion and seed with
 variant V: e.g. the safety variants fine-tuned from Baseline*; with --init-motion
 K, single-motion members start from motion K's learner: a policy of one clip
-warm-starting another), and takes its push v_max; env steps then count on from the source's (meta "total_env_steps").
+warm-starting another), and takes its push v_max; env steps then count on from
+the source's (meta "total_env_steps").
 --time-limit S ends training after the chunk that ends S seconds in (exported
 as the final stage), so that a run fits a budget.
 
