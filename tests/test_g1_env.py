@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from ressafe_jax.config import ConfigError, replace
+from ressafe_jax.config import ConfigError, override, replace
 from ressafe_jax.envs.g1 import (G1EnvConfig, G1TrackingEnv, PushConfig, RandomizationConfig,
                                  TerminationConfig, obs_dims, update_push_curriculum)
 from ressafe_jax.envs.g1 import constants as C
@@ -354,6 +354,12 @@ def test_config_errors_name_the_field(motions):
         RandomizationConfig(friction_range=(1.0, 0.5))
     with pytest.raises(ConfigError, match="push.vmax_init"):
         PushConfig(vmax_init=0.8)
+    # A range from the command line: "lo,hi", "(lo, hi)" or "[lo, hi]".
+    for text in ("3.6,4.4", "(3.6, 4.4)", "[3.6, 4.4]"):
+        cfg = override(G1EnvConfig(), [f"randomization.kp_scale_range={text}"])
+        assert cfg.randomization.kp_scale_range == (3.6, 4.4)
+    with pytest.raises(ConfigError, match="randomization.kp_scale_range"):
+        override(G1EnvConfig(), ["randomization.kp_scale_range=[3.6, x]"])
     with pytest.raises(ConfigError, match="obs.body_frame"):
         replace(G1EnvConfig(), **{"obs.body_frame": "world"})
     with pytest.raises(ConfigError, match="push_max"):

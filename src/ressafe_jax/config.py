@@ -50,7 +50,7 @@ def _coerce(value: Any, tp: Any, field: str) -> Any:
         return _coerce(value, args[0], field)
     if origin is tuple:
         if isinstance(value, str):
-            value = [v for v in value.replace("(", "").replace(")", "").split(",") if v.strip()]
+            value = [v for v in value.strip().strip("()[]").split(",") if v.strip()]
         args = typing.get_args(tp)
         item_tp = args[0] if args else Any
         return tuple(_coerce(v, item_tp, field) for v in value)
