@@ -253,18 +253,15 @@ def main(argv: list[str] | None = None) -> dict:
     if not 0 <= args.motion < motions.num_motions:
         raise ConfigError(f"--motion: {args.motion} not in [0, {motions.num_motions})")
 
-    if args.init_variant is not None:
-        if args.init_variant not in VARIANTS:
-            raise ConfigError(f"--init-variant: expected one of {', '.join(VARIANTS)}, "
-                              f"got {args.init_variant!r}")
-        if args.init_from is None:
-            raise ConfigError("--init-variant: needs --init-from")
-    if args.init_motion is not None:
-        if args.init_from is None:
-            raise ConfigError("--init-motion: needs --init-from")
-        if args.init_motion < 0:
-            raise ConfigError(f"--init-motion: must be a motion index >= 0, got "
-                              f"{args.init_motion}")
+    for flag, value in (("--init-variant", args.init_variant),
+                        ("--init-motion", args.init_motion)):
+        if value is not None and args.init_from is None:
+            raise ConfigError(f"{flag}: needs --init-from")
+    if args.init_variant is not None and args.init_variant not in VARIANTS:
+        raise ConfigError(f"--init-variant: expected one of {', '.join(VARIANTS)}, "
+                          f"got {args.init_variant!r}")
+    if args.init_motion is not None and args.init_motion < 0:
+        raise ConfigError(f"--init-motion: must be a motion index >= 0, got {args.init_motion}")
     sources = find_init_sources(args.init_from, members, args.init_variant, args.init_motion)
 
     run_dir = choose_run_dir(args.root, args.run, args.resume, args.overwrite)
