@@ -1,4 +1,5 @@
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -51,3 +52,37 @@ def test_loss_sees_the_rollout_policy():
     for row in history:
         assert abs(row["loss/approx_kl"]) < 1e-6, row["loss/approx_kl"]
         assert row["loss/clip_fraction"] == 0.0
+
+
+def test_curriculum_sees_per_step_info():
+    """`curriculum_keys`: the curriculum gets the pre-step info and failure flags per
+    step, consistent with the episode counts; array env hparams are carried but not
+    logged."""
+    env = CartPole(CartPoleConfig(target_position=0.0, init_noise=0.1))
+    cfg = PPOConfig(num_envs=16, rollout_length=8, num_minibatches=1, num_epochs=1,
+                    hidden_sizes=(8,), updates_per_chunk=3, total_env_steps=16 * 8 * 3)
+
+    def curriculum(hp, stats):
+        steps = stats["steps"]
+        assert steps["terminated"].shape == steps["steps"].shape == (8, 16)
+        fails = steps["terminated"].sum()
+        # A failure's pre-step counter is its episode length - 1.
+        lengths = (steps["terminated"] * (steps["steps"] + 1.0)).sum()
+        return {**hp, "fails": hp["fails"] + fails,
+                "fails_mismatch": hp["fails_mismatch"] + jnp.abs(fails - stats["terminations"]),
+                "fail_lengths": hp["fail_lengths"] + lengths,
+                "table": hp["table"].at[0].add(fails)}
+
+    params = {"fails": 0.0, "fails_mismatch": 0.0, "fail_lengths": 0.0, "table": np.zeros(3)}
+    ppo = make_ppo(lambda p: env, cfg, params, episode_length=200, env_curriculum=curriculum,
+                   curriculum_keys=("steps",))
+    state, history = Runner(ppo).train(jax.random.PRNGKey(0), default_hparams(cfg, params),
+                                       progress=False)
+    env_hp = jax.device_get(state.hparams["env"])
+    assert env_hp["fails"] > 0 and env_hp["fails_mismatch"] == 0.0
+    assert env_hp["table"][0] == env_hp["fails"] and env_hp["table"].shape == (3,)
+    # Random policies drop the pole early: the failures' lengths are short but >= 1.
+    assert env_hp["fails"] <= env_hp["fail_lengths"] < 200 * env_hp["fails"]
+    assert "env_param/fails" in history[-1] and "env_param/table" not in history[-1]
+    with pytest.raises(ValueError, match="curriculum_keys"):
+        make_ppo(lambda p: env, cfg, {}, episode_length=200, curriculum_keys=("steps",))

@@ -109,7 +109,7 @@ def trained(tmp_path_factory):
             "--general-variants", "baseline_star", "--motion", "2", "--dataset", str(data),
             "--preset", "cpu", "--envs", "8", "--steps", "1920", "--stages", "2",
             "--eval-episodes", "6", "--root", str(root), "--run", "tiny", "--no-progress",
-            "ppo.updates_per_chunk=5"]
+            "ppo.updates_per_chunk=5", "env.start.sampling=failures", "env.start.bins=5"]
     out = train_reference.main(args)
     return root / "tiny", out, args
 
@@ -144,6 +144,11 @@ def test_train_reference_exports_stages_and_results(trained):
     assert meta["variant"] == "safety50" and meta["env_params"]["safety_weight"] == 50.0
     _, meta, _ = evaluate.load_policy(run / "policies" / labels[0])
     assert meta["env_params"]["payload_max_mass"] == 0.0
+    # Failure-weighted starts: each member exports its own hazard table [motions, bins],
+    # fall rates in [0, 1]; a single-motion member only visits its motion's row.
+    hazard = np.asarray(meta["env_params"]["start_hazard"])
+    assert hazard.shape == (3, 5) and ((hazard >= 0) & (hazard <= 1)).all()
+    assert not hazard[[0, 1]].any()
 
 
 def test_learner_exports_feed_init_from(trained):

@@ -57,6 +57,7 @@ import numpy as np
 from ressafe_jax.config import ConfigError, override, to_dict
 from ressafe_jax.envs.g1 import G1EnvConfig, G1TrackingEnv, PushConfig, default_params
 from ressafe_jax.envs.g1 import randomize as R
+from ressafe_jax.envs.g1 import start
 from ressafe_jax.experiment import choose_run_dir, write_json
 from ressafe_jax.motions.dataset import save as save_motions
 from ressafe_jax.ppo import checkpoint
@@ -284,17 +285,33 @@ def main(argv: list[str] | None = None) -> dict:
     def env_fn(p):
         return G1TrackingEnv(motions, env_cfg, p)
 
+    weighted = env_cfg.start.sampling == "failures"
+
     def curriculum(hp, stats):
-        return {**hp, "push_vmax": R.push_curriculum(hp["push_vmax"], stats, env_cfg.push)}
+        hp = {**hp, "push_vmax": R.push_curriculum(hp["push_vmax"], stats, env_cfg.push)}
+        if weighted:  # failure-weighted start frames (StartConfig)
+            steps = stats["steps"]
+            hp["start_hazard"] = start.update_hazard(
+                hp["start_hazard"], steps["motion"], steps["frame"], steps["terminated"],
+                motions.length, env_cfg.start)
+        return hp
 
     base_params = default_params(env_cfg)
+    if weighted:
+        base_params["start_hazard"] = np.asarray(start.init_hazard(motions.num_motions,
+                                                                   env_cfg.start))
     member_params = [{**base_params, **VARIANTS[m.variant], "motion_id": float(m.motion_id)}
                      for m in members]
-    if sources:  # the push curriculum goes on where the source left it
+    if sources:  # the curricula go on where the source left them
         for p, src in zip(member_params, sources):
-            p["push_vmax"] = float(src["meta"]["env_params"]["push_vmax"])
+            src_params = src["meta"]["env_params"]
+            p["push_vmax"] = float(src_params["push_vmax"])
+            if weighted and np.shape(src_params.get("start_hazard")) == \
+                    np.shape(p["start_hazard"]):
+                p["start_hazard"] = np.asarray(src_params["start_hazard"], np.float32)
     ppo = make_ppo(env_fn, ppo_cfg, base_params, episode_length=10_000,
-                   env_curriculum=curriculum)
+                   env_curriculum=curriculum,
+                   curriculum_keys=("motion", "frame") if weighted else ())
     runner = Runner(ppo, num_members=len(members), member_mode=args.member_mode)
     keys = jnp.stack([jax.random.PRNGKey(m.seed) for m in members])
     hparams = stack_hparams([default_hparams(ppo_cfg, p) for p in member_params])
@@ -331,7 +348,7 @@ def main(argv: list[str] | None = None) -> dict:
                     "env_steps": float(env_steps[i]),
                     "total_env_steps": float(env_steps[i]) + init_steps[i],
                     "init_from": str(sources[i]["path"]) if sources else None,
-                    "env_params": {k: float(v[i]) for k, v in env_params.items()}}
+                    "env_params": {k: np.asarray(v[i]).tolist() for k, v in env_params.items()}}
             member = lambda tree: jax.tree_util.tree_map(lambda x: x[i], tree)
             checkpoint.save_policy(out, chunk, member(policies), meta)
             if learners is not None:

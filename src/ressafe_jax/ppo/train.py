@@ -16,7 +16,12 @@ statistics, applied in the trace after every update:
   env_curriculum(hparams["env"], {"episodes", "episode_length", "terminations"})
       -> new hparams["env"]    (e.g. the push curriculum raising v_max)
 
-so each member of a vmapped batch follows its own curriculum.
+so each member of a vmapped batch follows its own curriculum. With
+`curriculum_keys`, stats["steps"] also holds per-step arrays [T, N]: the
+"terminated" flags (done by a failure, not a time limit) and those keys of the
+env's info *before* each step (e.g. the tracking env's "motion" and "frame",
+for failure-weighted start frames). Env hparams may be arrays; only the scalar
+ones are logged (metrics "env_param/<name>").
 """
 
 from __future__ import annotations
@@ -89,9 +94,12 @@ def default_hparams(cfg: PPOConfig, env_params: dict[str, float]) -> dict:
 
 
 def make_ppo(env_fn: EnvFn, cfg: PPOConfig, env_params: dict[str, float],
-             episode_length: int, env_curriculum: Curriculum | None = None) -> PPO:
+             episode_length: int, env_curriculum: Curriculum | None = None,
+             curriculum_keys: tuple[str, ...] = ()) -> PPO:
     """Builds the pure PPO functions for the env made by `env_fn(hparams["env"])`
-    (`env_curriculum`: see the module docstring)."""
+    (`env_curriculum`, `curriculum_keys`: see the module docstring)."""
+    if curriculum_keys and env_curriculum is None:
+        raise ValueError("curriculum_keys: given without an env_curriculum to read them")
     probe = env_fn({k: jnp.asarray(v, jnp.float32) for k, v in env_params.items()})
     obs_size = probe.observation_size
     net = ActorCritic(obs_size, probe.action_size, cfg.hidden_sizes, cfg.activation, cfg.init_std)
@@ -148,17 +156,20 @@ def make_ppo(env_fn: EnvFn, cfg: PPOConfig, env_params: dict[str, float],
             }
             step_metrics = {k: v.mean() for k, v in nxt.metrics.items()
                             if k not in ("episode_return", "episode_length")}
-            return (nxt, key), (tr, episode, step_metrics)
+            per_step = {k: env_state.info[k] for k in curriculum_keys}
+            if curriculum_keys:
+                per_step["terminated"] = done * (1.0 - nxt.info["truncation"])
+            return (nxt, key), (tr, episode, step_metrics, per_step)
 
         key, key_roll = jax.random.split(state.key)
-        (env_state, _), (traj, episodes, step_metrics) = jax.lax.scan(
+        (env_state, _), (traj, episodes, step_metrics, per_step) = jax.lax.scan(
             step, (state.env_state, key_roll), None, length=cfg.rollout_length)
-        return env_state, key, traj, episodes, step_metrics
+        return env_state, key, traj, episodes, step_metrics, per_step
 
     def update(state: TrainState, _):
         hp = state.hparams["ppo"]
         env = training_env(state.hparams)
-        env_state, key, traj, episodes, step_metrics = rollout(state, env)
+        env_state, key, traj, episodes, step_metrics, per_step = rollout(state, env)
 
         # The loss sees the observations through the statistics the rollout acted
         # with, so that the ratio and KL compare the same function (0 before the first
@@ -217,8 +228,11 @@ def make_ppo(env_fn: EnvFn, cfg: PPOConfig, env_params: dict[str, float],
             count = episodes["episodes"].sum()
             stats = {"episodes": count, "terminations": episodes["terminations"].sum(),
                      "episode_length": episodes["episode_length"].sum() / jnp.maximum(count, 1.0)}
+            if curriculum_keys:
+                stats["steps"] = per_step
             hparams = {**hparams, "env": env_curriculum(hparams["env"], stats)}
-        metrics.update({f"env_param/{k}": v for k, v in hparams["env"].items()})
+        metrics.update({f"env_param/{k}": v for k, v in hparams["env"].items()
+                        if jnp.ndim(v) == 0})
         new_state = state.replace(
             params=params, opt_state=opt_state, normalizer=normalizer, env_state=env_state,
             key=key, update_step=state.update_step + 1,

@@ -9,6 +9,10 @@ dict; `default_params(config)` gives their initial values:
   params["safety_weight"]     w of the reward's safety cost (RewardConfig; 0 = none)
   params["motion_id"]         >= 0: every episode plays this motion (single-motion
                               training); < 0: motions are drawn uniformly (default)
+  params["start_hazard"]      [motions, StartConfig.bins] per-step fall rates by clip
+                              phase, for failure-weighted start frames (optional:
+                              absent or all 0 = uniform starts; `start.init_hazard`,
+                              updated by `start.update_hazard`)
 
 Where a value comes from:
   - paper (ResSafe, Table "Domain-randomization settings"): push interval 4 s,
@@ -126,6 +130,40 @@ class PushConfig:
         check(self.vmax_step >= 0, "push.vmax_step", f"must be >= 0, got {self.vmax_step}")
         check(self.length_down <= self.length_up, "push.length_down",
               f"must be <= length_up={self.length_up}, got {self.length_down}")
+
+
+@dataclasses.dataclass(frozen=True)
+class StartConfig:
+    """Where episodes start in their motion (with `random_start`; `envs/g1/start.py`).
+
+    sampling: "uniform" (every frame alike) or "failures": the clip is cut into
+      `bins` equal phases and a start phase b is drawn with probability
+          p_b = (1 - uniform_mix) * s_b / sum(s) + uniform_mix / bins,
+          s_b = sum_{k=0..lookahead} decay^k * h_{b+k},
+      where h_b = params["start_hazard"][motion, b] is the training's falls per
+      step in phase b (an EMA over PPO updates, rate `ema`). So episodes start
+      more often in, and just before, the phases the policy falls in, as
+      BeyondMimic's adaptive sampling does (ours weights fall rates rather than
+      fall counts, so that a phase is not favoured only for being visited often).
+      With no falls seen yet (h = 0) the starts are uniform.
+    """
+
+    sampling: str = "uniform"
+    bins: int = 20
+    uniform_mix: float = 0.2
+    lookahead: int = 2
+    decay: float = 0.5
+    ema: float = 0.05
+
+    def __post_init__(self):
+        check(self.sampling in ("uniform", "failures"), "start.sampling",
+              f"must be 'uniform' or 'failures', got {self.sampling!r}")
+        check(self.bins >= 1, "start.bins", f"must be >= 1, got {self.bins}")
+        check(0.0 <= self.uniform_mix <= 1.0, "start.uniform_mix",
+              f"must be in [0, 1], got {self.uniform_mix}")
+        check(self.lookahead >= 0, "start.lookahead", f"must be >= 0, got {self.lookahead}")
+        check(0.0 <= self.decay <= 1.0, "start.decay", f"must be in [0, 1], got {self.decay}")
+        check(0.0 < self.ema <= 1.0, "start.ema", f"must be in (0, 1], got {self.ema}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -295,7 +333,8 @@ class G1EnvConfig:
                    +-(range width) / scale). "reference" makes a = 0 a PD tracker of
                    the motion, so a policy learns the corrections only: far fewer
                    samples for the same tracking (what the reference policies use).
-    random_start:  start each episode at a uniform frame of the motion (else frame 0).
+    random_start:  start each episode at a random frame of the motion (else frame 0),
+                   drawn as `start` says (uniform by default).
     scene_xml:     the MJCF to load ("" = constants.SCENE_XML).
     """
 
@@ -304,6 +343,7 @@ class G1EnvConfig:
     action_scale_mode: str = "effort"
     action_offset: str = "default"
     random_start: bool = True
+    start: StartConfig = StartConfig()
     scene_xml: str = ""
     randomization: RandomizationConfig = RandomizationConfig()
     push: PushConfig = PushConfig()
@@ -320,7 +360,7 @@ class G1EnvConfig:
               f"must be 'effort' or 'constant', got {self.action_scale_mode!r}")
 
 
-PARAM_NAMES = ("push_vmax", "payload_max_mass", "safety_weight", "motion_id")
+PARAM_NAMES = ("push_vmax", "payload_max_mass", "safety_weight", "motion_id", "start_hazard")
 
 
 def default_params(config: G1EnvConfig) -> dict[str, float]:

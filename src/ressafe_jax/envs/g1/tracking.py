@@ -9,7 +9,7 @@ actuators (the PD). The action box is per joint, so that the reachable targets
 are exactly the joint range.
 
 Episodes: reset samples a motion uniformly and a start frame uniformly in
-[0, length - 2], puts the robot in that frame (qpos from the motion, qvel by
+[0, length - 2] (or weighted towards where training falls: StartConfig), puts the robot in that frame (qpos from the motion, qvel by
 finite differences), samples the episode's randomisation and computes the
 kinematics (kinematics.body_state). After k steps the robot tracks frame
 start + k; the episode ends (done, info["time_out"] = 1) at the motion's
@@ -59,7 +59,7 @@ from ressafe_jax.envs.base import Env, State
 from ressafe_jax.envs.g1 import constants as C
 from ressafe_jax.envs.g1 import observations as O
 from ressafe_jax.envs.g1 import randomize as R
-from ressafe_jax.envs.g1 import rewards
+from ressafe_jax.envs.g1 import rewards, start
 from ressafe_jax.envs.g1.config import PARAM_NAMES, G1EnvConfig, default_params
 from ressafe_jax.envs.g1.kinematics import (BodyState, body_state, center_of_mass, motion_state,
                                             quat_to_mat)
@@ -105,6 +105,13 @@ class G1TrackingEnv(Env):
 
         self.motion_qpos = jnp.asarray(motions.qpos, jnp.float32)
         self.motion_length = jnp.asarray(motions.length, jnp.int32)
+        self._weighted_start = (config.start.sampling == "failures"
+                                and "start_hazard" in self.params)
+        if "start_hazard" in self.params:
+            want = (motions.num_motions, config.start.bins)
+            check(tuple(self.params["start_hazard"].shape) == want, "params.start_hazard",
+                  f"must have shape [motions, start.bins] = {list(want)}, "
+                  f"got {list(self.params['start_hazard'].shape)}")
         self.fps = float(motions.fps)
         check(self.motion_qpos.ndim == 3 and self.motion_qpos.shape[-1] == 36, "motions",
               f"qpos must be [M, F, 36], got {self.motion_qpos.shape}")
@@ -156,6 +163,9 @@ class G1TrackingEnv(Env):
         last = self.motion_length[motion] - 1
         if frame is not None:
             frame = jnp.clip(jnp.asarray(frame, jnp.int32), 0, jnp.maximum(last - 1, 0))
+        elif cfg.random_start and self._weighted_start:  # StartConfig "failures"
+            probs = start.start_probs(self.params["start_hazard"][motion], cfg.start)
+            frame = start.sample_frame(u[1], probs, last)
         elif cfg.random_start:  # uniform in [0, last - 1] (at least one step to go)
             span = jnp.maximum(last, 1)
             frame = jnp.minimum((u[1] * span).astype(jnp.int32), span - 1)
