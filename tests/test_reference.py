@@ -109,7 +109,7 @@ def trained(tmp_path_factory):
             "--general-variants", "baseline_star", "--motion", "2", "--dataset", str(data),
             "--preset", "cpu", "--envs", "8", "--steps", "1920", "--stages", "2",
             "--eval-episodes", "6", "--root", str(root), "--run", "tiny", "--no-progress",
-            "ppo.updates_per_chunk=5", "env.start.sampling=failures", "env.start.bins=5"]
+            "ppo.updates_per_chunk=5", "env.start.bins=5"]  # failure-weighted starts by default
     out = train_reference.main(args)
     return root / "tiny", out, args
 

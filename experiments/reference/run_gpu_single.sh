@@ -11,13 +11,20 @@
 #   OUT=/tmp/out RUN=gpu-b INIT=.device_in/gpu-a bash experiments/reference/run_gpu_single.sh
 #   # safety variants fine-tuned from Baseline*:
 #   ... VARIANTS=safety50,safety100 INIT=... INIT_VARIANT=baseline_star ...
+#   # the newest chain (runs gpu-a -> gpu-b -> gpu-c, experiments/RESULTS.md):
+#   OUT=/tmp/out RUN=gpu-d INIT=experiments/reference/gpu-c TIME_LIMIT=400 \
+#       bash experiments/reference/run_gpu_single.sh
 #   # a motion-7 policy started from a motion-0 one:
 #   ... MOTION=7 INIT=experiments/reference/gpu-a INIT_MOTION=0 ...
 set -u
 OUT=${OUT:-/tmp/out}; RUN=${RUN:-gpu-single}; ROOT=${ROOT:-/tmp/ref}
 VARIANTS=${VARIANTS:-baseline,baseline_star}; SEEDS=${SEEDS:-0}; MOTION=${MOTION:-0}
 ENVS=${ENVS:-1024}; STEPS=${STEPS:-40000000}; STAGES=${STAGES:-4}
-TIME_LIMIT=${TIME_LIMIT:-450}; EPISODES=${EPISODES:-1000}; LIMIT_S=${LIMIT_S:-580}
+# LIMIT_S: the hard limit on train_reference. Past TIME_LIMIT it still evaluates: in
+# run gpu-c (2 members, 2 x 1000 episodes each, one H200) start-up and evaluation
+# took 84 s beside the 302 s of training; run gpu-b's LIMIT_S = TIME_LIMIT + 90 cut
+# its evaluation off.
+TIME_LIMIT=${TIME_LIMIT:-400}; EPISODES=${EPISODES:-1000}; LIMIT_S=${LIMIT_S:-$((TIME_LIMIT + 160))}
 INIT=${INIT:-}; INIT_VARIANT=${INIT_VARIANT:-}; INIT_MOTION=${INIT_MOTION:-}
 mkdir -p "$OUT"
 ARGS=(--preset gpu --family single --variants "$VARIANTS" --seeds "$SEEDS" --motion "$MOTION"

@@ -55,7 +55,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ressafe_jax.config import ConfigError, override, to_dict
-from ressafe_jax.envs.g1 import G1EnvConfig, G1TrackingEnv, PushConfig, default_params
+from ressafe_jax.envs.g1 import (G1EnvConfig, G1TrackingEnv, PushConfig, StartConfig,
+                                 default_params)
 from ressafe_jax.envs.g1 import randomize as R
 from ressafe_jax.envs.g1 import start
 from ressafe_jax.experiment import choose_run_dir, write_json
@@ -72,10 +73,13 @@ VARIANTS = {
     "safety100": {"payload_max_mass": 3.0, "safety_weight": 100.0},
 }
 
-# The env of the reference policies: actions offset from the reference motion and
-# the push curriculum on the fall rate (their episodes end with the clip).
+# The env of the reference policies: actions offset from the reference motion, the
+# push curriculum on the fall rate (their episodes end with the clip) and start
+# frames weighted towards the phases where training falls (StartConfig; runs gpu-b
+# and gpu-c of experiments/RESULTS.md used it).
 REFERENCE_ENV = G1EnvConfig(action_offset="reference",
-                            push=PushConfig(curriculum="fall_rate"))
+                            push=PushConfig(curriculum="fall_rate"),
+                            start=StartConfig(sampling="failures"))
 
 # Sizes per preset; the PPO hyperparameters are rsl_rl/BeyondMimic's for tracking
 # (the paper's Table 6 is the residual's).

@@ -8,7 +8,8 @@ import importlib
 
 _EXPORTS = {
     "G1EnvConfig": "config", "ObservationConfig": "config", "PushConfig": "config",
-    "RandomizationConfig": "config", "RewardConfig": "config", "TerminationConfig": "config",
+    "RandomizationConfig": "config", "RewardConfig": "config", "StartConfig": "config",
+    "TerminationConfig": "config",
     "default_params": "config", "obs_dims": "observations",
     "update_push_curriculum": "randomize", "G1TrackingEnv": "tracking",
 }
