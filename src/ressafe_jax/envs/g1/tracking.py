@@ -9,9 +9,10 @@ actuators (the PD). The action box is per joint, so that the reachable targets
 are exactly the joint range.
 
 Episodes: reset samples a motion uniformly and a start frame uniformly in
-[0, length - 2] (or weighted towards where training falls: StartConfig), puts the robot in that frame (qpos from the motion, qvel by
-finite differences), samples the episode's randomisation and computes the
-kinematics (kinematics.body_state). After k steps the robot tracks frame
+[0, length - 2] (or weighted towards where training falls: StartConfig), puts
+the robot in that frame (qpos from the motion, qvel by finite differences),
+samples the episode's randomisation and computes the kinematics
+(kinematics.body_state). After k steps the robot tracks frame
 start + k; the episode ends (done, info["time_out"] = 1) at the motion's
 last valid frame, or on a fall (done, info["unsafe"]), or when the physics
 produced NaN/inf (done, unsafe, metrics["nan"] = 1; the state is replaced by
