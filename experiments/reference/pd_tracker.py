@@ -19,18 +19,11 @@ from ressafe_jax.config import ConfigError, override
 from ressafe_jax.envs.g1 import G1TrackingEnv
 from ressafe_jax.evaluation import masked_mean, rollout
 from ressafe_jax.motions import load_or_generate
-from ressafe_jax.train_reference import REFERENCE_ENV
+from ressafe_jax.train_reference import REFERENCE_ENV, parse_list
 
 NOMINAL = {"random_start": False, "randomization.friction_range": (1.0, 1.0),
            "randomization.mass_scale_range": (1.0, 1.0), "randomization.com_offset": 0.0,
            "randomization.strength_scale_range": (1.0, 1.0), "randomization.joint_offset": 0.0}
-
-
-def _floats(text: str, name: str) -> list[float]:
-    try:
-        return [float(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise ConfigError(f"{name}: expected comma-separated numbers, got {text!r}") from None
 
 
 def main() -> None:
@@ -40,7 +33,7 @@ def main() -> None:
     parser.add_argument("--kp", default="1,2,4", help="stiffness factors")
     parser.add_argument("--kv", default="1,1.4,1.6", help="damping factors, one per --kp")
     args = parser.parse_args()
-    kps, kvs = _floats(args.kp, "--kp"), _floats(args.kv, "--kv")
+    kps, kvs = parse_list(args.kp, "--kp", float), parse_list(args.kv, "--kv", float)
     if len(kps) != len(kvs):
         raise ConfigError(f"--kv: needs one factor per --kp ({len(kps)}), got {len(kvs)}")
 

@@ -111,11 +111,13 @@ class Member:
         return f"{head}-{self.variant}-s{self.seed}"
 
 
-def _ints(text: str, name: str) -> list[int]:
+def parse_list(text: str, name: str, kind: type = int) -> list:
+    """A comma-separated CLI list of `kind` values; bad input names the flag."""
     try:
-        return [int(x) for x in text.split(",") if x.strip()]
+        return [kind(x) for x in text.split(",") if x.strip()]
     except ValueError:
-        raise ConfigError(f"{name}: expected comma-separated integers, got {text!r}") from None
+        raise ConfigError(f"{name}: expected comma-separated {kind.__name__} values, "
+                          f"got {text!r}") from None
 
 
 def _variants(text: str, name: str) -> list[str]:
@@ -130,13 +132,13 @@ def build_members(args) -> list[Member]:
     members = []
     if args.family in ("single", "both"):
         for v in _variants(args.variants, "--variants"):
-            for s in _ints(args.seeds, "--seeds"):
+            for s in parse_list(args.seeds, "--seeds"):
                 members.append(Member("single", v, s, args.motion))
     if args.family in ("general", "both"):
         variants = args.general_variants or args.variants
         seeds = args.general_seeds or args.seeds
         for v in _variants(variants, "--general-variants"):
-            for s in _ints(seeds, "--general-seeds"):
+            for s in parse_list(seeds, "--general-seeds"):
                 members.append(Member("general", v, s, -1))
     if not members:
         raise ConfigError("--family: no members to train")
@@ -310,6 +312,7 @@ def main(argv: list[str] | None = None) -> dict:
         for p, src in zip(member_params, sources):
             src_params = src["meta"]["env_params"]
             p["push_vmax"] = float(src_params["push_vmax"])
+            # A source without a hazard table (runs before gpu-b) starts from zeros.
             if weighted and np.shape(src_params.get("start_hazard")) == \
                     np.shape(p["start_hazard"]):
                 p["start_hazard"] = np.asarray(src_params["start_hazard"], np.float32)

@@ -33,13 +33,10 @@ def phase_of(frame: jax.Array, last: jax.Array, bins: int) -> jax.Array:
 def start_probs(hazard_row: jax.Array, cfg: StartConfig) -> jax.Array:
     """Start-phase probabilities [B] from one motion's hazards (StartConfig)."""
     bins = hazard_row.shape[-1]
-    h = jnp.maximum(hazard_row, 0.0)
-    score = jnp.zeros_like(h)
-    for k in range(cfg.lookahead + 1):  # s_b = sum_k decay^k h_{b+k}
-        ahead = jnp.concatenate([h[k:], jnp.zeros((min(k, bins),), h.dtype)])[:bins]
-        score = score + (cfg.decay ** k) * ahead
+    h = jnp.pad(jnp.maximum(hazard_row, 0.0), (0, cfg.lookahead))  # h_b = 0 past the end
+    score = sum(cfg.decay ** k * h[k:k + bins] for k in range(cfg.lookahead + 1))
     total = score.sum()
-    uniform = jnp.full((bins,), 1.0 / bins, h.dtype)
+    uniform = jnp.full((bins,), 1.0 / bins, jnp.float32)
     weighted = (1.0 - cfg.uniform_mix) * score / jnp.maximum(total, 1e-12) \
         + cfg.uniform_mix * uniform
     return jnp.where(total > 0, weighted, uniform)
@@ -52,8 +49,7 @@ def sample_frame(u: jax.Array, probs: jax.Array, span: jax.Array) -> jax.Array:
     cdf = jnp.cumsum(probs)
     x = u * cdf[-1]
     b = jnp.clip(jnp.searchsorted(cdf, x, side="right"), 0, bins - 1)
-    below = jnp.where(b > 0, cdf[jnp.maximum(b - 1, 0)], 0.0)
-    r = jnp.clip((x - below) / jnp.maximum(probs[b], 1e-12), 0.0, 1.0 - 1e-6)
+    r = jnp.clip((x - (cdf[b] - probs[b])) / jnp.maximum(probs[b], 1e-12), 0.0, 1.0 - 1e-6)
     span_f = jnp.maximum(span, 1).astype(jnp.float32)
     frame = jnp.floor((b.astype(jnp.float32) + r) / bins * span_f).astype(jnp.int32)
     return jnp.clip(frame, 0, jnp.maximum(span, 1) - 1)

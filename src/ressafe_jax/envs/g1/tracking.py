@@ -106,13 +106,17 @@ class G1TrackingEnv(Env):
 
         self.motion_qpos = jnp.asarray(motions.qpos, jnp.float32)
         self.motion_length = jnp.asarray(motions.length, jnp.int32)
-        self._weighted_start = (config.start.sampling == "failures"
-                                and "start_hazard" in self.params)
         if "start_hazard" in self.params:
             want = (motions.num_motions, config.start.bins)
             check(tuple(self.params["start_hazard"].shape) == want, "params.start_hazard",
                   f"must have shape [motions, start.bins] = {list(want)}, "
                   f"got {list(self.params['start_hazard'].shape)}")
+        # Failure-weighted starts: the start-phase probabilities of every motion, once
+        # per env build (a trainer rebuilds the env per update), not per reset.
+        self._start_probs = None
+        if config.start.sampling == "failures" and "start_hazard" in self.params:
+            self._start_probs = jax.vmap(lambda h: start.start_probs(h, config.start))(
+                self.params["start_hazard"])
         self.fps = float(motions.fps)
         check(self.motion_qpos.ndim == 3 and self.motion_qpos.shape[-1] == 36, "motions",
               f"qpos must be [M, F, 36], got {self.motion_qpos.shape}")
@@ -164,9 +168,8 @@ class G1TrackingEnv(Env):
         last = self.motion_length[motion] - 1
         if frame is not None:
             frame = jnp.clip(jnp.asarray(frame, jnp.int32), 0, jnp.maximum(last - 1, 0))
-        elif cfg.random_start and self._weighted_start:  # StartConfig "failures"
-            probs = start.start_probs(self.params["start_hazard"][motion], cfg.start)
-            frame = start.sample_frame(u[1], probs, last)
+        elif cfg.random_start and self._start_probs is not None:  # StartConfig "failures"
+            frame = start.sample_frame(u[1], self._start_probs[motion], last)
         elif cfg.random_start:  # uniform in [0, last - 1] (at least one step to go)
             span = jnp.maximum(last, 1)
             frame = jnp.minimum((u[1] * span).astype(jnp.int32), span - 1)
