@@ -164,6 +164,16 @@ def test_learner_exports_feed_init_from(trained):
     assert sources[0]["total_env_steps"] == sources[0]["meta"]["env_steps"] == 1920
     with pytest.raises(ConfigError, match="single-m2-safety100-s0"):
         train_reference.find_init_sources(run, members, None)
+    # MEMBER=SOURCE pairs: only the named variants are mapped.
+    mapping = train_reference.parse_init_variant("safety100=baseline")
+    assert mapping == {"safety100": "baseline"}
+    sources = train_reference.find_init_sources(run, members, mapping)
+    assert [s["path"].parent.name for s in sources] == ["single-m2-safety50-s0",
+                                                        "single-m2-baseline-s0"]
+    assert train_reference.parse_init_variant("baseline") == "baseline"
+    for bad in ("safety50=nope", "nope=baseline", "safety50=baseline,safety50=baseline_star"):
+        with pytest.raises(ConfigError, match="--init-variant"):
+            train_reference.parse_init_variant(bad)
     # --init-motion: a motion-5 member from motion 2's learner; general ones keep theirs.
     other = [train_reference.Member("single", "safety50", 0, 5),
              train_reference.Member("general", "baseline_star", 1, -1)]

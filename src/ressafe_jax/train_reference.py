@@ -32,7 +32,10 @@ general-<variant>-s<seed>.
 Longer training than one run allows (e.g. one GPU call): --init-from RUN_DIR
 starts every member from the learner export of the member with the same label
 in RUN_DIR (or, with --init-variant V, of the same family, motion and seed with
-variant V: e.g. the safety variants fine-tuned from Baseline*; with --init-motion
+variant V: e.g. the safety variants fine-tuned from Baseline*; --init-variant
+safety50=baseline_star,safety100=baseline_star maps only the variants it names,
+the others keep their own, so one run can continue Baseline and start the
+safety variants from Baseline*; with --init-motion
 K, single-motion members start from motion K's learner: a policy of one clip
 warm-starting another), and takes its push v_max; env steps then count on from
 the source's (meta "total_env_steps").
@@ -147,11 +150,34 @@ def build_members(args) -> list[Member]:
     return members
 
 
+def parse_init_variant(text: str | None) -> dict[str, str] | str | None:
+    """--init-variant: "V" (every member from variant V) or "A=V,B=W" (member
+    variant -> source variant; unnamed variants keep their own)."""
+    if text is None or "=" not in text:
+        if text is not None and text not in VARIANTS:
+            raise ConfigError(f"--init-variant: expected one of {', '.join(VARIANTS)} "
+                              f"or MEMBER=SOURCE pairs, got {text!r}")
+        return text
+    mapping = {}
+    for pair in text.split(","):
+        member, _, source = pair.partition("=")
+        member, source = member.strip(), source.strip()
+        for name in (member, source):
+            if name not in VARIANTS:
+                raise ConfigError(f"--init-variant: {name!r} in {pair!r} is not one of "
+                                  f"{', '.join(VARIANTS)}")
+        if member in mapping:
+            raise ConfigError(f"--init-variant: {member!r} mapped twice")
+        mapping[member] = source
+    return mapping
+
+
 def find_init_sources(init_from: Path | None, members: list[Member],
-                      variant: str | None, motion: int | None = None) -> list[dict] | None:
+                      variant: dict[str, str] | str | None,
+                      motion: int | None = None) -> list[dict] | None:
     """Per member: {"path": learner export, "meta", "total_env_steps"} in `init_from`
-    (see the module docstring), or None without --init-from. Missing ones are an
-    error naming the path."""
+    (see the module docstring), or None without --init-from. `variant`: as
+    parse_init_variant returns. Missing ones are an error naming the path."""
     if init_from is None:
         return None
     if not (init_from / "policies").is_dir():
@@ -159,7 +185,9 @@ def find_init_sources(init_from: Path | None, members: list[Member],
                           "(expected a train_reference run directory)")
     sources = []
     for m in members:
-        src = dataclasses.replace(m, variant=variant) if variant else m
+        source_variant = (variant.get(m.variant, m.variant) if isinstance(variant, dict)
+                          else variant or m.variant)
+        src = dataclasses.replace(m, variant=source_variant)
         if motion is not None and m.family == "single":
             src = dataclasses.replace(src, motion_id=motion)
         path = init_from / "policies" / src.label / "learner"
@@ -220,7 +248,8 @@ def main(argv: list[str] | None = None) -> dict:
                         help="warm-start every member from this earlier run's learner exports")
     parser.add_argument("--init-variant", default=None,
                         help="with --init-from: take the learner of this variant (same "
-                        "family, motion, seed) instead of the member's own")
+                        "family, motion, seed) instead of the member's own; or "
+                        "MEMBER=SOURCE pairs, e.g. safety50=baseline_star,safety100=baseline_star")
     parser.add_argument("--init-motion", type=int, default=None,
                         help="with --init-from: single-motion members take the learner of "
                         "this motion (same variant, seed) instead of their own")
@@ -264,12 +293,10 @@ def main(argv: list[str] | None = None) -> dict:
                         ("--init-motion", args.init_motion)):
         if value is not None and args.init_from is None:
             raise ConfigError(f"{flag}: needs --init-from")
-    if args.init_variant is not None and args.init_variant not in VARIANTS:
-        raise ConfigError(f"--init-variant: expected one of {', '.join(VARIANTS)}, "
-                          f"got {args.init_variant!r}")
+    init_variant = parse_init_variant(args.init_variant)
     if args.init_motion is not None and args.init_motion < 0:
         raise ConfigError(f"--init-motion: must be a motion index >= 0, got {args.init_motion}")
-    sources = find_init_sources(args.init_from, members, args.init_variant, args.init_motion)
+    sources = find_init_sources(args.init_from, members, init_variant, args.init_motion)
 
     run_dir = choose_run_dir(args.root, args.run, args.resume, args.overwrite)
     run_dir.mkdir(parents=True, exist_ok=True)
