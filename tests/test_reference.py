@@ -210,6 +210,14 @@ def test_evaluate_cli_matches_in_process_evaluation(trained, tmp_path):
                                                                  rel=1e-4)
     with pytest.raises(FileExistsError, match="--out"):
         evaluate.main([str(dirs[0]), "--episodes", "6", "--out", str(tmp_path / "eval")])
+    # --dynamics nominal: the same episodes on the robot without dynamics randomisation.
+    nominal = evaluate.main([str(dirs[0]), "--episodes", "6", "--seed", "12345",
+                             "--dynamics", "nominal"])[0]
+    assert nominal["dynamics"] == "nominal" and rows[0]["dynamics"] == "trained"
+    assert nominal["no_payload"]["e_pos_l_mm_mean"] != pytest.approx(
+        rows[0]["no_payload"]["e_pos_l_mm_mean"], rel=1e-4)
+    with pytest.raises(ConfigError, match="--dynamics"):
+        evaluate.evaluate_dirs([dirs[0]], 2, dynamics="off")
 
 
 def test_train_reference_bad_input(tmp_path):

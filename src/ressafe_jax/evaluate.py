@@ -1,7 +1,7 @@
 """`python -m ressafe_jax.evaluate`: tracking error and fall rate of G1 tracking policies.
 
-    python -m ressafe_jax.evaluate experiments/reference/gpu-a/policies/single-m0-baseline-s0 \\
-        experiments/reference/gpu-a/policies/single-m0-baseline_star-s0 --episodes 1000
+    python -m ressafe_jax.evaluate experiments/reference/gpu-e/policies/single-m0-baseline-s0 \\
+        experiments/reference/gpu-e/policies/single-m0-baseline_star-s0 --episodes 1000
 
 Each argument is a policy folder written by `ressafe_jax.train_reference` (its
 `checkpoints/<step>/` hold the inference parameters and the meta that rebuilds
@@ -10,8 +10,10 @@ the env: config, motions, traced params). Per policy and condition:
   payload     payloads U(0, --payload-max) kg (default 3) on the six arm links
   no_payload  none
 
-with the policy's HuB-style dynamics randomisation, and pushes of U(0, --push-vmax)
-m/s every 4 s (default 0: none), the same for every policy. Every episode plays a
+with the policy's HuB-style dynamics randomisation (--dynamics trained, the
+default) or the nominal robot (--dynamics nominal: friction, masses, CoM, gains
+and joint set-points as in g1_mjcf; payloads still per condition), and pushes of
+U(0, --push-vmax) m/s every 4 s (default 0: none), the same for every policy. Every episode plays a
 motion from its first frame to its last (or to a fall); a single-motion policy
 plays its motion, a general one plays episode i on motion i mod M. Reported:
 
@@ -163,11 +165,18 @@ def make_apply(meta: dict):
     return lambda params, obs: inference(params, obs, None)
 
 
+DYNAMICS = ("trained", "nominal")
+
+
 def evaluate_dirs(policy_dirs: list[Path], num_episodes: int, seed: int = 0,
                   push_vmax: float = 0.0, payload_max: float = 3.0,
-                  step: int | None = None) -> list[dict]:
+                  step: int | None = None, dynamics: str = "trained") -> list[dict]:
     """Evaluates policy folders, grouping those that share env config, motions and
-    network shape into one vmapped run. Returns one row per folder."""
+    network shape into one vmapped run. Returns one row per folder.
+    dynamics: "trained" (each policy's own dynamics randomisation) or "nominal"
+    (randomization.dynamics off)."""
+    if dynamics not in DYNAMICS:
+        raise ConfigError(f"--dynamics: expected one of {', '.join(DYNAMICS)}, got {dynamics!r}")
     loaded = []
     for d in policy_dirs:
         policy, meta, s = load_policy(d, step)
@@ -184,11 +193,14 @@ def evaluate_dirs(policy_dirs: list[Path], num_episodes: int, seed: int = 0,
         d0, _, meta0, _ = items[0]
         motions = load_motions(d0, meta0)
         env_config = from_dict(G1EnvConfig, meta0["env_config"])
+        if dynamics == "nominal":
+            env_config = override(env_config, {"randomization.dynamics": False})
         own = (d0 / "motion.npz").exists()
         ids = [0 if own else (None if it[2]["motion_id"] < 0 else int(it[2]["motion_id"]))
                for it in items]
-        rows.update(_evaluate_group(items, ids, motions, env_config, num_episodes, seed,
-                                    push_vmax, payload_max))
+        group = _evaluate_group(items, ids, motions, env_config, num_episodes, seed,
+                                push_vmax, payload_max)
+        rows.update({d: {**row, "dynamics": dynamics} for d, row in group.items()})
     return [rows[str(d)] for d in policy_dirs]
 
 
@@ -221,6 +233,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     parser.add_argument("--push-vmax", type=float, default=0.0,
                         help="pushes: kick speed U(0, v) m/s every 4 s (default 0: none)")
     parser.add_argument("--payload-max", type=float, default=3.0, help="kg per payload link")
+    parser.add_argument("--dynamics", default="trained", choices=DYNAMICS,
+                        help="trained: the policy's dynamics randomisation; nominal: none")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=None,
                         help="folder for results.json and results.md (default: print only)")
@@ -237,16 +251,18 @@ def main(argv: list[str] | None = None) -> list[dict]:
                               "or choose another folder")
     device = jax.devices()[0]
     print(f"[evaluate] {len(args.policies)} policies x {len(CONDITIONS)} conditions x "
-          f"{args.episodes} episodes on {device.platform}:{device.device_kind}", flush=True)
+          f"{args.episodes} episodes, {args.dynamics} dynamics, on "
+          f"{device.platform}:{device.device_kind}", flush=True)
     rows = evaluate_dirs(args.policies, args.episodes, args.seed, args.push_vmax,
-                         args.payload_max, args.step)
+                         args.payload_max, args.step, args.dynamics)
     table = markdown_table([(r["label"], r) for r in rows])
     print(table)
     if args.out is not None:
         from ressafe_jax.experiment import write_json
         write_json(args.out / "results.json",
                    {"rows": rows, "device": f"{device.platform}:{device.device_kind}",
-                    "episodes": args.episodes, "seed": args.seed})
+                    "episodes": args.episodes, "seed": args.seed,
+                    "dynamics": args.dynamics, "push_vmax": args.push_vmax})
         (args.out / "results.md").write_text(table)
         print(f"[evaluate] wrote {args.out}/results.json, results.md")
     return rows
