@@ -267,6 +267,18 @@ def test_payload_randomisation(system):
     # The maximum is a traced parameter: 0 kg -> no payload.
     none = _sample(system, cfg, keys[:2], {"payload_max_mass": jnp.asarray(0.0)})
     np.testing.assert_array_equal(none["model"]["body_mass"][0], nominal["body_mass"])
+    # payload_prob: a share of the episodes carries nothing at all; the rest as before.
+    some = _sample(system, RandomizationConfig(dynamics=False, payload_prob=0.5), keys,
+                   {"payload_max_mass": jnp.asarray(3.0)})
+    loaded = np.asarray(some["payload_mass"]).sum(1) > 0
+    assert 16 <= loaded.sum() <= 48
+    assert np.all(np.asarray(some["payload_mass"])[~loaded] == 0.0)
+    assert np.asarray(some["payload_mass"])[loaded].max() > 2.5
+    never = _sample(system, RandomizationConfig(dynamics=False, payload_prob=0.0), keys[:4],
+                    {"payload_max_mass": jnp.asarray(3.0)})
+    assert np.all(np.asarray(never["payload_mass"]) == 0.0)
+    with pytest.raises(ConfigError, match="randomization.payload_prob"):
+        RandomizationConfig(payload_prob=1.5)
 
 
 def test_point_mass_parallel_axis():

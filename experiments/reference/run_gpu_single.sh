@@ -9,11 +9,13 @@
 #       bash experiments/reference/run_gpu_single.sh
 #   # go on from an earlier call's learner exports (unpacked under INIT/policies/):
 #   OUT=/tmp/out RUN=gpu-b INIT=.device_in/gpu-a bash experiments/reference/run_gpu_single.sh
-#   # safety variants fine-tuned from Baseline*:
-#   ... VARIANTS=safety50,safety100 INIT=... INIT_VARIANT=baseline_star ...
-#   # the newest chain (runs gpu-a -> gpu-b -> gpu-c, experiments/RESULTS.md):
-#   OUT=/tmp/out RUN=gpu-d INIT=experiments/reference/gpu-c TIME_LIMIT=400 \
-#       bash experiments/reference/run_gpu_single.sh
+#   # Baseline and Baseline* continued, the safety variants started from Baseline*:
+#   ... VARIANTS=all INIT=... INIT_VARIANT=safety50=baseline_star,safety100=baseline_star ...
+#   # the newest chain (runs gpu-a -> ... -> gpu-f, experiments/RESULTS.md), next link:
+#   OUT=/tmp/out RUN=gpu-g INIT=experiments/reference/gpu-f VARIANTS=baseline \
+#       TIME_LIMIT=400 bash experiments/reference/run_gpu_single.sh
+#   OUT=/tmp/out RUN=gpu-g INIT=experiments/reference/gpu-e \
+#       VARIANTS=baseline_star,safety50,safety100 bash experiments/reference/run_gpu_single.sh
 #   # a motion-7 policy started from a motion-0 one:
 #   ... MOTION=7 INIT=experiments/reference/gpu-a INIT_MOTION=0 ...
 set -u

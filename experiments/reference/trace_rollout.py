@@ -7,7 +7,7 @@ a policy falls, not how often: take rates from `python -m ressafe_jax.evaluate`
 episodes).
 
     python experiments/reference/trace_rollout.py \\
-        experiments/reference/gpu-a/policies/single-m0-baseline-s0 --seeds 0,1,2
+        experiments/reference/gpu-f/policies/single-m0-baseline-s0 --seeds 0,1,2
 """
 
 import argparse

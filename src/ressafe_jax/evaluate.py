@@ -12,10 +12,12 @@ the env: config, motions, traced params). Per policy and condition:
 
 with the policy's HuB-style dynamics randomisation (--dynamics trained, the
 default) or the nominal robot (--dynamics nominal: friction, masses, CoM, gains
-and joint set-points as in g1_mjcf; payloads still per condition), and pushes of
-U(0, --push-vmax) m/s every 4 s (default 0: none), the same for every policy. Every episode plays a
-motion from its first frame to its last (or to a fall); a single-motion policy
-plays its motion, a general one plays episode i on motion i mod M. Reported:
+and joint set-points as in g1_mjcf; payloads still per condition), and pushes
+of U(0, --push-vmax) m/s every 4 s (default 0: none), the same for every
+policy. Every episode plays a motion from its first frame to its last (or to a
+fall); a single-motion policy plays its motion, a general one plays episode i
+on motion i mod M. Without payload, pushes or randomisation nothing is random,
+so all episodes of that condition are one rollout. Reported:
 
   E_pos-l (mm)  per episode the mean over its steps of the mean body-position
                 error in the robot's root frame (env metric e_pos_l_mm); then

@@ -57,7 +57,9 @@ class RandomizationConfig:
     payload: added point masses U(0, params["payload_max_mass"]) kg, one per
       `payload_bodies` link, at the link's payload site (g1_mjcf: its CoM); body
       mass, CoM and inertia are updated consistently. Off = the paper's Baseline,
-      on = Baseline*.
+      on = Baseline*. payload_prob: the chance that an episode carries them at
+      all (else every link gets 0 kg); 1 (default) is the paper's setting, where
+      arms with no load are rare (the six links' summed load is 9 +- 2.1 kg).
     """
 
     dynamics: bool = True
@@ -71,6 +73,7 @@ class RandomizationConfig:
     joint_offset: float = 0.01
     payload: bool = True
     payload_max_mass: float = 3.0  # kg (paper); initial params["payload_max_mass"]
+    payload_prob: float = 1.0
     payload_bodies: tuple[str, ...] = C.PAYLOAD_BODIES
 
     def __post_init__(self):
@@ -85,6 +88,8 @@ class RandomizationConfig:
               f"must be >= 0, got {self.joint_offset}")
         check(self.payload_max_mass >= 0, "randomization.payload_max_mass",
               f"must be >= 0, got {self.payload_max_mass}")
+        check(0 <= self.payload_prob <= 1, "randomization.payload_prob",
+              f"must be in [0, 1], got {self.payload_prob}")
         for name in self.com_bodies:
             check(name in C.BODIES, "randomization.com_bodies", f"unknown body {name!r}")
         for name in self.payload_bodies:

@@ -67,7 +67,8 @@ def num_draws(system: G1System, cfg: RandomizationConfig) -> int:
     """Uniform numbers one `sample` consumes."""
     nbody, nu = system.mj_model.nbody, len(system.kp)
     dyn = 1 + nbody + 3 * len(system.com_body_ids) + 4 * nu if cfg.dynamics else 0
-    return dyn + (len(system.payload_body_ids) if cfg.payload else 0)
+    pay = len(system.payload_body_ids) + (cfg.payload_prob < 1.0) if cfg.payload else 0
+    return dyn + pay
 
 
 def sample_dynamics(draws: _Draws, fields: Fields, system: G1System,
@@ -126,10 +127,13 @@ def add_point_masses(fields: Fields, body_iquat: jax.Array, body_ids: jax.Array,
 
 
 def sample_payload(draws: _Draws, fields: Fields, system: G1System,
-                   max_mass: jax.Array) -> tuple[Fields, jax.Array]:
-    """Payload U(0, max_mass) kg on each payload link; returns (fields, masses [P])."""
+                   max_mass: jax.Array, prob: float = 1.0) -> tuple[Fields, jax.Array]:
+    """Payload U(0, max_mass) kg on each payload link, all of them with
+    probability `prob` (else none); returns (fields, masses [P])."""
     ids = jnp.asarray(system.payload_body_ids)
     masses = draws.take((ids.shape[0],)) * max_mass
+    if prob < 1.0:  # static: the draws of prob = 1 stay those of earlier versions
+        masses = jnp.where(draws.take(()) < prob, masses, 0.0)
     iquat = jnp.asarray(system.mj_model.body_iquat, jnp.float32)
     return add_point_masses(fields, iquat, ids, masses, jnp.asarray(system.payload_points)), masses
 
@@ -153,7 +157,8 @@ def sample(key: jax.Array, system: G1System, cfg: RandomizationConfig,
     if cfg.dynamics:
         fields, offset = sample_dynamics(draws, fields, system, cfg)
     if cfg.payload:
-        fields, payload = sample_payload(draws, fields, system, params["payload_max_mass"])
+        fields, payload = sample_payload(draws, fields, system, params["payload_max_mass"],
+                                         cfg.payload_prob)
     return {"model": fields, "joint_offset": offset, "payload_mass": payload}
 
 

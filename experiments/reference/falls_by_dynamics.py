@@ -1,0 +1,96 @@
+"""Which dynamics draws make a tracking policy fall? Rolls one exported
+single-motion policy out from frame 0 (as `python -m ressafe_jax.evaluate` does,
+pushes off, payload U(0, --payload) kg) and, per randomised quantity, prints the
+fall rate in the lower, middle and upper third of its draws, and the
+correlation of the draw with falling.
+
+    python experiments/reference/falls_by_dynamics.py \\
+        experiments/reference/gpu-f/policies/single-m0-baseline-s0 --episodes 128
+"""
+
+import argparse
+import dataclasses
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ressafe_jax import evaluate
+from ressafe_jax.config import from_dict
+from ressafe_jax.envs.g1 import G1EnvConfig, G1TrackingEnv
+from ressafe_jax.envs.g1 import constants as C
+from ressafe_jax.envs.g1 import randomize as R
+
+LEGS = np.arange(len(C.LEG_JOINTS))  # actuators are in joint order
+from ressafe_jax.evaluation import rollout
+
+
+def draws(env: G1TrackingEnv, rand: dict) -> dict[str, jax.Array]:
+    """One env's randomised quantities as scalars (ratios to the nominal model)."""
+    nominal = R.nominal_fields(env.system)
+    sys_, model = env.system, rand["model"]
+    com = model["body_ipos"][jnp.asarray(sys_.com_body_ids)] - nominal["body_ipos"][
+        jnp.asarray(sys_.com_body_ids)]
+    return {
+        "friction": model["pair_friction"][sys_.foot_pair_ids[0], 0],
+        "mass_total_ratio": model["body_mass"].sum() / nominal["body_mass"].sum(),
+        "kp_ratio_mean": jnp.mean(model["kp"] / nominal["kp"]),
+        "kp_ratio_legs": jnp.mean((model["kp"] / nominal["kp"])[LEGS]),
+        "kv_ratio_mean": jnp.mean(model["kv"] / nominal["kv"]),
+        "strength_ratio_min": jnp.min(model["force_limit"] / nominal["force_limit"]),
+        "strength_ratio_legs": jnp.mean((model["force_limit"] / nominal["force_limit"])[LEGS]),
+        "com_shift_x_mm": 1e3 * com[:, 0].mean(),
+        "com_shift_y_mm": 1e3 * com[:, 1].mean(),
+        "joint_offset_abs_mean": jnp.mean(jnp.abs(rand["joint_offset"])),
+        "payload_kg": rand["payload_mass"].sum(),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("policy", type=Path)
+    parser.add_argument("--episodes", type=int, default=128)
+    parser.add_argument("--payload", type=float, default=0.0, help="max payload kg per link")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+
+    params, meta, _ = evaluate.load_policy(args.policy)
+    motions = evaluate.load_motions(args.policy, meta)
+    cfg = dataclasses.replace(from_dict(G1EnvConfig, meta["env_config"]), random_start=False)
+    env = G1TrackingEnv(motions, cfg, {"motion_id": 0.0, "payload_max_mass": args.payload,
+                                       "push_vmax": 0.0})
+    apply = evaluate.make_apply(meta)
+    horizon = int(motions.length[0]) - 1
+    zeros = jnp.zeros(args.episodes, jnp.int32)
+    record = lambda s: {"fell": s.metrics["fall"],
+                        "draws": jax.vmap(lambda r: draws(env, r))(s.info["randomization"])}
+    t0 = time.perf_counter()
+    traj = jax.jit(lambda k: rollout(env, lambda obs: apply(params, obs), k, args.episodes,
+                                     horizon, record,
+                                     reset=lambda keys: jax.vmap(env.reset_to)(keys, zeros,
+                                                                               zeros)))(
+        jax.random.PRNGKey(args.seed))
+    traj = jax.device_get(traj)
+    fell = (np.asarray(traj["fell"]) * np.asarray(traj["alive"])).max(0) > 0
+    print(f"{args.episodes} episodes, payload U(0, {args.payload}) kg per link: "
+          f"{100 * fell.mean():.1f} % falls ({time.perf_counter() - t0:.0f} s)")
+    print(f"{'quantity':24s} {'range':>17s}   falls by third (low / mid / high)   corr")
+    for name, values in traj["initial"]["draws"].items():
+        x = np.asarray(values)
+        if np.ptp(x) == 0:
+            continue
+        edges = np.quantile(x, [1 / 3, 2 / 3])
+        bins = np.digitize(x, edges)
+        rates = [100 * fell[bins == b].mean() if (bins == b).any() else float("nan")
+                 for b in range(3)]
+        corr = np.corrcoef(x, fell)[0, 1] if 0 < fell.mean() < 1 else float("nan")
+        print(f"{name:24s} {x.min():8.3f}..{x.max():8.3f}   "
+              f"{rates[0]:5.1f} / {rates[1]:5.1f} / {rates[2]:5.1f} %"
+              f"{'':14s}{corr:+.2f}")
+
+
+if __name__ == "__main__":
+    main()

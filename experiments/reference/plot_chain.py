@@ -1,0 +1,60 @@
+"""Training curves of a chain of warm-started runs (each run's metrics.jsonl),
+against total env steps (counted on from the first run's warm-start source,
+read from its policies' meta), one line per variant; a variant a run did not
+train has a gap there.
+
+    python experiments/reference/plot_chain.py experiments/reference/gpu-c \\
+        experiments/reference/gpu-d experiments/reference/gpu-e experiments/reference/gpu-f \\
+        --out experiments/reference/chain.png
+"""
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ressafe_jax.plots import reference_training_figure
+
+KEYS = ("episode/return", "env/e_pos_l_mm", "episode/termination_rate", "env_param/push_vmax")
+
+
+def steps_before(run: Path) -> float:
+    """Env steps the run's members had before it (0 for a run from scratch)."""
+    for meta in sorted(run.glob("policies/*/checkpoints/*/meta/metadata")):
+        m = json.loads(meta.read_text())
+        return float(m.get("total_env_steps", m["env_steps"])) - float(m["env_steps"])
+    return 0.0
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("runs", nargs="+", type=Path, help="run folders, oldest first")
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args()
+    runs = []
+    for run in args.runs:
+        config = json.loads((run / "config.json").read_text())
+        variants = [m["variant"] for m in config["members"]]
+        rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+        runs.append((variants, rows))
+    labels = list(dict.fromkeys(v for variants, _ in runs for v in variants))
+    history, offset = [], steps_before(args.runs[0])
+    for run, (variants, rows) in zip(args.runs, runs):
+        start = offset
+        for r in rows:
+            entry = {"env_steps": start + r["env_steps"]}
+            for key in KEYS:
+                values = np.atleast_1d(r[key])
+                entry[key] = [float(values[variants.index(v)]) if v in variants else np.nan
+                              for v in labels]
+            history.append(entry)
+        offset = start + rows[-1]["env_steps"]
+    reference_training_figure(history, labels, args.out)
+    print(f"wrote {args.out}: {len(history)} chunks, {offset / 1e6:.1f} M env steps, "
+          f"variants {', '.join(labels)}")
+
+
+if __name__ == "__main__":
+    main()
