@@ -9,7 +9,6 @@ correlation of the draw with falling.
 """
 
 import argparse
-import dataclasses
 import time
 from pathlib import Path
 
@@ -18,8 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ressafe_jax import evaluate
-from ressafe_jax.config import from_dict
-from ressafe_jax.envs.g1 import G1EnvConfig, G1TrackingEnv
+from ressafe_jax.envs.g1 import G1TrackingEnv
 from ressafe_jax.envs.g1 import constants as C
 from ressafe_jax.envs.g1 import randomize as R
 
@@ -57,18 +55,13 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
 
-    params, meta, _ = evaluate.load_policy(args.policy)
-    motions = evaluate.load_motions(args.policy, meta)
-    cfg = dataclasses.replace(from_dict(G1EnvConfig, meta["env_config"]), random_start=False)
-    env = G1TrackingEnv(motions, cfg, {"motion_id": 0.0, "payload_max_mass": args.payload,
-                                       "push_vmax": 0.0})
-    apply = evaluate.make_apply(meta)
+    env, act, motions = evaluate.load_rollout_env(args.policy, args.payload)
     horizon = int(motions.length[0]) - 1
     zeros = jnp.zeros(args.episodes, jnp.int32)
     record = lambda s: {"fell": s.metrics["fall"],
                         "draws": jax.vmap(lambda r: draws(env, r))(s.info["randomization"])}
     t0 = time.perf_counter()
-    traj = jax.jit(lambda k: rollout(env, lambda obs: apply(params, obs), k, args.episodes,
+    traj = jax.jit(lambda k: rollout(env, act, k, args.episodes,
                                      horizon, record,
                                      reset=lambda keys: jax.vmap(env.reset_to)(keys, zeros,
                                                                                zeros)))(

@@ -11,15 +11,12 @@ episodes).
 """
 
 import argparse
-import dataclasses
 from pathlib import Path
 
 import jax
 import numpy as np
 
 from ressafe_jax import evaluate
-from ressafe_jax.config import from_dict
-from ressafe_jax.envs.g1 import G1EnvConfig, G1TrackingEnv
 
 
 def main() -> None:
@@ -31,13 +28,8 @@ def main() -> None:
     parser.add_argument("--every", type=int, default=25)
     args = parser.parse_args()
 
-    params, meta, _ = evaluate.load_policy(args.policy)
-    motions = evaluate.load_motions(args.policy, meta)
-    cfg = dataclasses.replace(from_dict(G1EnvConfig, meta["env_config"]), random_start=False)
-    env = G1TrackingEnv(motions, cfg, {"motion_id": 0.0, "payload_max_mass": args.payload,
-                                       "push_vmax": 0.0})
-    apply = evaluate.make_apply(meta)
-    step = jax.jit(lambda s: env.step(s, apply(params, s.obs)))
+    env, act, motions = evaluate.load_rollout_env(args.policy, args.payload)
+    step = jax.jit(lambda s: env.step(s, act(s.obs)))
     last = int(motions.length[0]) - 1
     for seed in (int(x) for x in args.seeds.split(",")):
         s = env.reset_to(jax.random.PRNGKey(seed), 0, 0)

@@ -154,6 +154,22 @@ def load_policy(policy_dir: Path, step: int | None = None):
     return policy, meta, step
 
 
+def load_rollout_env(policy_dir: Path, payload_max: float = 0.0):
+    """For scripted rollouts of one exported single-motion policy (the scripts in
+    experiments/reference): (env, act, motions), with `act(obs) -> action` the
+    deterministic policy and the env of its config playing its clip from
+    `reset_to(key, 0, 0)`, payloads U(0, payload_max) kg, pushes off."""
+    import dataclasses
+
+    params, meta, _ = load_policy(policy_dir)
+    motions = load_motions(policy_dir, meta)
+    cfg = dataclasses.replace(from_dict(G1EnvConfig, meta["env_config"]), random_start=False)
+    env = G1TrackingEnv(motions, cfg, {"motion_id": 0.0, "payload_max_mass": payload_max,
+                                       "push_vmax": 0.0})
+    apply = make_apply(meta)
+    return env, (lambda obs: apply(params, obs)), motions
+
+
 def make_apply(meta: dict):
     from ressafe_jax.ppo.config import PPOConfig
     from ressafe_jax.ppo.networks import ActorCritic, make_inference_fn
