@@ -17,7 +17,7 @@
 #   OUT=/tmp/out RUN=gpu-g INIT=experiments/reference/gpu-e \
 #       VARIANTS=baseline_star,safety50,safety100 bash experiments/reference/run_gpu_single.sh
 #   # a motion-7 policy started from a motion-0 one:
-#   ... MOTION=7 INIT=experiments/reference/gpu-a INIT_MOTION=0 ...
+#   ... VARIANTS=baseline MOTION=7 INIT=experiments/reference/gpu-f INIT_MOTION=0 ...
 set -u
 OUT=${OUT:-/tmp/out}; RUN=${RUN:-gpu-single}; ROOT=${ROOT:-/tmp/ref}
 VARIANTS=${VARIANTS:-baseline,baseline_star}; SEEDS=${SEEDS:-0}; MOTION=${MOTION:-0}
