@@ -25,20 +25,20 @@ LEGS = np.arange(len(C.LEG_JOINTS))  # actuators are in joint order
 from ressafe_jax.evaluation import rollout
 
 
-def draws(env: G1TrackingEnv, rand: dict) -> dict[str, jax.Array]:
+def draws(env: G1TrackingEnv, nominal: dict, rand: dict) -> dict[str, jax.Array]:
     """One env's randomised quantities as scalars (ratios to the nominal model)."""
-    nominal = R.nominal_fields(env.system)
     sys_, model = env.system, rand["model"]
-    com = model["body_ipos"][jnp.asarray(sys_.com_body_ids)] - nominal["body_ipos"][
-        jnp.asarray(sys_.com_body_ids)]
+    com_ids = jnp.asarray(sys_.com_body_ids)
+    com = model["body_ipos"][com_ids] - nominal["body_ipos"][com_ids]
+    kp, strength = model["kp"] / nominal["kp"], model["force_limit"] / nominal["force_limit"]
     return {
         "friction": model["pair_friction"][sys_.foot_pair_ids[0], 0],
         "mass_total_ratio": model["body_mass"].sum() / nominal["body_mass"].sum(),
-        "kp_ratio_mean": jnp.mean(model["kp"] / nominal["kp"]),
-        "kp_ratio_legs": jnp.mean((model["kp"] / nominal["kp"])[LEGS]),
+        "kp_ratio_mean": jnp.mean(kp),
+        "kp_ratio_legs": jnp.mean(kp[LEGS]),
         "kv_ratio_mean": jnp.mean(model["kv"] / nominal["kv"]),
-        "strength_ratio_min": jnp.min(model["force_limit"] / nominal["force_limit"]),
-        "strength_ratio_legs": jnp.mean((model["force_limit"] / nominal["force_limit"])[LEGS]),
+        "strength_ratio_min": jnp.min(strength),
+        "strength_ratio_legs": jnp.mean(strength[LEGS]),
         "com_shift_x_mm": 1e3 * com[:, 0].mean(),
         "com_shift_y_mm": 1e3 * com[:, 1].mean(),
         "joint_offset_abs_mean": jnp.mean(jnp.abs(rand["joint_offset"])),
@@ -58,20 +58,22 @@ def main() -> None:
     env, act, motions = evaluate.load_rollout_env(args.policy, args.payload)
     horizon = int(motions.length[0]) - 1
     zeros = jnp.zeros(args.episodes, jnp.int32)
-    record = lambda s: {"fell": s.metrics["fall"],
-                        "draws": jax.vmap(lambda r: draws(env, r))(s.info["randomization"])}
+    reset = lambda keys: jax.vmap(env.reset_to)(keys, zeros, zeros)
+    nominal = R.nominal_fields(env.system)
+    key = jax.random.PRNGKey(args.seed)
     t0 = time.perf_counter()
-    traj = jax.jit(lambda k: rollout(env, act, k, args.episodes,
-                                     horizon, record,
-                                     reset=lambda keys: jax.vmap(env.reset_to)(keys, zeros,
-                                                                               zeros)))(
-        jax.random.PRNGKey(args.seed))
+    traj = jax.jit(lambda k: rollout(env, act, k, args.episodes, horizon,
+                                     lambda s: {"fell": s.metrics["fall"]}, reset=reset))(key)
+    # The draws are fixed per episode: read them once, from the same initial states.
+    initial = jax.jit(reset)(jax.random.split(key, args.episodes))
+    sampled = jax.device_get(jax.vmap(lambda r: draws(env, nominal, r))(
+        initial.info["randomization"]))
     traj = jax.device_get(traj)
     fell = (np.asarray(traj["fell"]) * np.asarray(traj["alive"])).max(0) > 0
     print(f"{args.episodes} episodes, payload U(0, {args.payload}) kg per link: "
           f"{100 * fell.mean():.1f} % falls ({time.perf_counter() - t0:.0f} s)")
     print(f"{'quantity':24s} {'range':>17s}   falls by third (low / mid / high)   corr")
-    for name, values in traj["initial"]["draws"].items():
+    for name, values in sampled.items():
         x = np.asarray(values)
         if np.ptp(x) == 0:
             continue

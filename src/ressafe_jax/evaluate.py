@@ -159,11 +159,9 @@ def load_rollout_env(policy_dir: Path, payload_max: float = 0.0):
     experiments/reference): (env, act, motions), with `act(obs) -> action` the
     deterministic policy and the env of its config playing its clip from
     `reset_to(key, 0, 0)`, payloads U(0, payload_max) kg, pushes off."""
-    import dataclasses
-
     params, meta, _ = load_policy(policy_dir)
     motions = load_motions(policy_dir, meta)
-    cfg = dataclasses.replace(from_dict(G1EnvConfig, meta["env_config"]), random_start=False)
+    cfg = override(from_dict(G1EnvConfig, meta["env_config"]), {"random_start": False})
     env = G1TrackingEnv(motions, cfg, {"motion_id": 0.0, "payload_max_mass": payload_max,
                                        "push_vmax": 0.0})
     apply = make_apply(meta)

@@ -23,7 +23,8 @@ def rollout(env: Env, policy: Callable[[dict], jax.Array], key: jax.Array, num_e
     policy: obs -> action for one env (vmapped here).
     record: State -> dict of per-step arrays to keep (default: reward, metrics).
     reset:  keys [N] -> batched initial states (default: `vmap(env.reset)`), e.g. to
-            pin each episode's motion and start frame.
+            pin each episode's motion and start frame. Episode i starts from
+            `reset(jax.random.split(key, num_episodes))[i]`.
     Returns a dict of `[T, N, ...]` arrays plus "alive" `[T, N]` (1.0 while the
     episode was running at that step, the ending step included) and
     "ended" `[N]` (1.0 if the episode terminated before the time limit).
