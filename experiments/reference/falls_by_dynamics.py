@@ -1,4 +1,4 @@
-"""Which dynamics draws make a tracking policy fall? Rolls one exported
+"""Which dynamics draws make a tracking policy fall, when and by which test? Rolls one exported
 single-motion policy out from frame 0 (as `python -m ressafe_jax.evaluate` does,
 pushes off, payload U(0, --payload) kg) and, per randomised quantity, prints the
 fall rate in the lower, middle and upper third of its draws, and the
@@ -22,6 +22,7 @@ from ressafe_jax.envs.g1 import constants as C
 from ressafe_jax.envs.g1 import randomize as R
 
 LEGS = np.arange(len(C.LEG_JOINTS))  # actuators are in joint order
+FALL_TESTS = ("fall", "fall_anchor", "fall_tilt", "fall_height", "fall_contact")
 from ressafe_jax.evaluation import rollout
 
 
@@ -63,15 +64,25 @@ def main() -> None:
     key = jax.random.PRNGKey(args.seed)
     t0 = time.perf_counter()
     traj = jax.jit(lambda k: rollout(env, act, k, args.episodes, horizon,
-                                     lambda s: {"fell": s.metrics["fall"]}, reset=reset))(key)
+                                     lambda s: {k: s.metrics[k] for k in FALL_TESTS}, reset=reset))(key)
     # The draws are fixed per episode: read them once, from the same initial states.
     initial = jax.jit(reset)(jax.random.split(key, args.episodes))
     sampled = jax.device_get(jax.vmap(lambda r: draws(env, nominal, r))(
         initial.info["randomization"]))
     traj = jax.device_get(traj)
-    fell = (np.asarray(traj["fell"]) * np.asarray(traj["alive"])).max(0) > 0
+    alive = np.asarray(traj["alive"])
+    fell = (np.asarray(traj["fall"]) * alive).max(0) > 0
     print(f"{args.episodes} episodes, payload U(0, {args.payload}) kg per link: "
           f"{100 * fell.mean():.1f} % falls ({time.perf_counter() - t0:.0f} s)")
+    if fell.any():
+        # The step each fall ended its episode at, and the tests that fired then.
+        end = alive.sum(0).astype(int) - 1
+        frames = end[fell] + 1
+        fired = {k[5:]: int(sum(traj[k][end[i], i] > 0 for i in np.flatnonzero(fell)))
+                 for k in FALL_TESTS[1:]}
+        print(f"fall steps: min {frames.min()}, median {int(np.median(frames))}, "
+              f"max {frames.max()}; tests fired (a fall can fire several): "
+              + ", ".join(f"{k} {v}" for k, v in fired.items()))
     print(f"{'quantity':24s} {'range':>17s}   falls by third (low / mid / high)   corr")
     for name, values in sampled.items():
         x = np.asarray(values)
