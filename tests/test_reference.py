@@ -182,8 +182,29 @@ def test_learner_exports_feed_init_from(trained):
                                                         "general-baseline_star-s1"]
     with pytest.raises(ConfigError, match="single-m5-safety50-s0"):
         train_reference.find_init_sources(run, other, None)
+    # --init-label: members matching a pattern take one named learner (over the rest).
+    general = [train_reference.Member("general", "baseline", s, -1) for s in (0, 3)]
+    label = train_reference.parse_init_label("general-*=single-m2-baseline-s0", other + general)
+    assert label == {"general-baseline_star-s1": "single-m2-baseline-s0",
+                     "general-baseline-s0": "single-m2-baseline-s0",
+                     "general-baseline-s3": "single-m2-baseline-s0"}
+    sources = train_reference.find_init_sources(run, other + general, "safety50", motion=2,
+                                                label=label)
+    assert [s["path"].parent.name for s in sources] == (["single-m2-safety50-s0"]
+                                                        + ["single-m2-baseline-s0"] * 3)
+    for bad, field in (("general-*", "PATTERN=SOURCE"), ("nothing-*=single-m2-baseline-s0",
+                                                          "matches no member")):
+        with pytest.raises(ConfigError, match=f"--init-label.*{field}"):
+            train_reference.parse_init_label(bad, general)
+    with pytest.raises(ConfigError, match="single-m9-baseline-s0"):
+        train_reference.find_init_sources(
+            run, general, None, label=train_reference.parse_init_label(
+                "general-baseline-s0=single-m9-baseline-s0", general))
     with pytest.raises(ConfigError, match="--init-motion"):
         train_reference.main(["--init-motion", "2", "--root", str(run.parent)])
+    with pytest.raises(ConfigError, match="--init-label"):
+        train_reference.main(["--init-label", "general-*=single-m2-baseline-s0",
+                              "--root", str(run.parent)])
     with pytest.raises(ConfigError, match="--init-from"):
         train_reference.main(["--init-from", str(run / "policies"), "--root", str(run.parent)])
     with pytest.raises(ConfigError, match="--init-variant"):

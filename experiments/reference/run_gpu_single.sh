@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# One GPU call (<= 10 min) of single-motion reference training: the members train
+# One GPU call (<= 10 min) of reference training (single-motion, or FAMILY=general): the members train
 # as one vmapped program until TIME_LIMIT seconds (compile included), are
 # evaluated (EPISODES per condition) and packed into $OUT: one archive per member
 # (its stage policies, its learner export and the motion clip) and run.tgz
@@ -16,6 +16,11 @@
 #       TIME_LIMIT=400 bash experiments/reference/run_gpu_single.sh
 #   OUT=/tmp/out RUN=gpu-g INIT=experiments/reference/gpu-e \
 #       VARIANTS=baseline_star,safety50,safety100 bash experiments/reference/run_gpu_single.sh
+#   # four general policies (FAMILY=general: all 32 motions; SEEDS are theirs),
+#   # each started from the single-motion Baseline:
+#   OUT=/tmp/out RUN=gpu-h FAMILY=general VARIANTS=baseline SEEDS=0,1,2,3 \
+#       INIT=experiments/reference/gpu-g INIT_LABEL='general-*=single-m0-baseline-s0' \
+#       bash experiments/reference/run_gpu_single.sh
 #   # a motion-7 policy started from a motion-0 one:
 #   ... VARIANTS=baseline MOTION=7 INIT=experiments/reference/gpu-f INIT_MOTION=0 ...
 set -u
@@ -28,13 +33,15 @@ ENVS=${ENVS:-1024}; STEPS=${STEPS:-40000000}; STAGES=${STAGES:-4}
 # its evaluation off.
 TIME_LIMIT=${TIME_LIMIT:-400}; EPISODES=${EPISODES:-1000}; LIMIT_S=${LIMIT_S:-$((TIME_LIMIT + 160))}
 INIT=${INIT:-}; INIT_VARIANT=${INIT_VARIANT:-}; INIT_MOTION=${INIT_MOTION:-}
+INIT_LABEL=${INIT_LABEL:-}; FAMILY=${FAMILY:-single}
 mkdir -p "$OUT"
-ARGS=(--preset gpu --family single --variants "$VARIANTS" --seeds "$SEEDS" --motion "$MOTION"
+ARGS=(--preset gpu --family "$FAMILY" --variants "$VARIANTS" --seeds "$SEEDS" --motion "$MOTION"
       --envs "$ENVS" --steps "$STEPS" --stages "$STAGES" --time-limit "$TIME_LIMIT"
       --eval-episodes "$EPISODES" --member-mode vmap --root "$ROOT" --run "$RUN" --no-progress)
 [ -n "$INIT" ] && ARGS+=(--init-from "$INIT")
 [ -n "$INIT_VARIANT" ] && ARGS+=(--init-variant "$INIT_VARIANT")
 [ -n "$INIT_MOTION" ] && ARGS+=(--init-motion "$INIT_MOTION")
+[ -n "$INIT_LABEL" ] && ARGS+=(--init-label "$INIT_LABEL")
 timeout "$LIMIT_S" python -m ressafe_jax.train_reference "${ARGS[@]}" "$@" >"$OUT/train.log" 2>&1
 echo "[run_gpu_single] train_reference rc $?"
 cd "$ROOT/$RUN" || exit 1

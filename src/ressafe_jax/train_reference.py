@@ -37,7 +37,9 @@ safety50=baseline_star,safety100=baseline_star maps only the variants it names,
 the others keep their own, so one run can continue Baseline and start the
 safety variants from Baseline*; with --init-motion
 K, single-motion members start from motion K's learner: a policy of one clip
-warm-starting another), and takes its push v_max; env steps then count on from
+warm-starting another; with --init-label 'general-*=single-m0-baseline-s0',
+the members whose label matches the pattern start from that one learner, e.g.
+the general policies from a single-motion one), and takes its push v_max; env steps then count on from
 the source's (meta "total_env_steps").
 --time-limit S ends training after the chunk that ends S seconds in (exported
 as the final stage), so that a run fits a budget.
@@ -49,6 +51,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import fnmatch
 import sys
 import time
 from pathlib import Path
@@ -172,12 +175,36 @@ def parse_init_variant(text: str | None) -> dict[str, str] | str | None:
     return mapping
 
 
+def parse_init_label(text: str | None, members: list[Member]) -> dict[str, str]:
+    """--init-label "PATTERN=SOURCE,...": member label -> source label, where
+    PATTERN is a shell-style pattern over the member labels (e.g.
+    "general-*=single-m0-baseline-s0"). A pattern that matches no member is an
+    error; a member matched twice takes the first pair."""
+    if text is None:
+        return {}
+    mapping: dict[str, str] = {}
+    for pair in text.split(","):
+        pattern, sep, source = (x.strip() for x in pair.partition("="))
+        if not sep or not pattern or not source:
+            raise ConfigError(f"--init-label: expected PATTERN=SOURCE pairs, got {pair!r}")
+        matched = [m.label for m in members if fnmatch.fnmatchcase(m.label, pattern)]
+        if not matched:
+            raise ConfigError(f"--init-label: {pattern!r} matches no member (members: "
+                              f"{', '.join(m.label for m in members)})")
+        for label in matched:
+            mapping.setdefault(label, source)
+    return mapping
+
+
 def find_init_sources(init_from: Path | None, members: list[Member],
                       variant: dict[str, str] | str | None,
-                      motion: int | None = None) -> list[dict] | None:
+                      motion: int | None = None,
+                      label: dict[str, str] | None = None) -> list[dict] | None:
     """Per member: {"path": learner export, "meta", "total_env_steps"} in `init_from`
     (see the module docstring), or None without --init-from. `variant`: as
-    parse_init_variant returns. Missing ones are an error naming the path."""
+    parse_init_variant returns; `label`: as parse_init_label returns (it takes
+    precedence over `variant` and `motion`). Missing ones are an error naming
+    the path."""
     if init_from is None:
         return None
     if not (init_from / "policies").is_dir():
@@ -190,7 +217,8 @@ def find_init_sources(init_from: Path | None, members: list[Member],
         src = dataclasses.replace(m, variant=source_variant)
         if motion is not None and m.family == "single":
             src = dataclasses.replace(src, motion_id=motion)
-        path = init_from / "policies" / src.label / "learner"
+        source_label = (label or {}).get(m.label, src.label)
+        path = init_from / "policies" / source_label / "learner"
         step = checkpoint.latest_step(path)
         if step is None:
             raise ConfigError(f"--init-from: no learner export for {m.label} at {path}")
@@ -253,6 +281,10 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--init-motion", type=int, default=None,
                         help="with --init-from: single-motion members take the learner of "
                         "this motion (same variant, seed) instead of their own")
+    parser.add_argument("--init-label", default=None,
+                        help="with --init-from: PATTERN=SOURCE pairs, members whose label "
+                        "matches PATTERN take SOURCE's learner, e.g. "
+                        "'general-*=single-m0-baseline-s0' (overrides --init-variant/motion)")
     parser.add_argument("--run", default="default")
     parser.add_argument("--root", type=Path, default=Path("experiments/reference"))
     parser.add_argument("--resume", action="store_true")
@@ -290,13 +322,16 @@ def main(argv: list[str] | None = None) -> dict:
         raise ConfigError(f"--motion: {args.motion} not in [0, {motions.num_motions})")
 
     for flag, value in (("--init-variant", args.init_variant),
-                        ("--init-motion", args.init_motion)):
+                        ("--init-motion", args.init_motion),
+                        ("--init-label", args.init_label)):
         if value is not None and args.init_from is None:
             raise ConfigError(f"{flag}: needs --init-from")
     init_variant = parse_init_variant(args.init_variant)
     if args.init_motion is not None and args.init_motion < 0:
         raise ConfigError(f"--init-motion: must be a motion index >= 0, got {args.init_motion}")
-    sources = find_init_sources(args.init_from, members, init_variant, args.init_motion)
+    init_label = parse_init_label(args.init_label, members)
+    sources = find_init_sources(args.init_from, members, init_variant, args.init_motion,
+                                init_label)
 
     run_dir = choose_run_dir(args.root, args.run, args.resume, args.overwrite)
     run_dir.mkdir(parents=True, exist_ok=True)
