@@ -1,8 +1,9 @@
-"""Which dynamics draws make a tracking policy fall, when and by which test? Rolls one exported
-single-motion policy out from frame 0 (as `python -m ressafe_jax.evaluate` does,
-pushes off, payload U(0, --payload) kg) and, per randomised quantity, prints the
-fall rate in the lower, middle and upper third of its draws, and the
-correlation of the draw with falling.
+"""Which dynamics draws make a tracking policy fall, when and by which test?
+Rolls one exported single-motion policy out from frame 0 (as `python -m
+ressafe_jax.evaluate` does, pushes off, payload U(0, --payload) kg), prints the
+steps its falls came at and the fall tests that fired, and, per randomised
+quantity, the fall rate in the lower, middle and upper third of its draws and
+the correlation of the draw with falling.
 
     python experiments/reference/falls_by_dynamics.py \\
         experiments/reference/gpu-f/policies/single-m0-baseline-s0 --episodes 128
@@ -20,10 +21,10 @@ from ressafe_jax import evaluate
 from ressafe_jax.envs.g1 import G1TrackingEnv
 from ressafe_jax.envs.g1 import constants as C
 from ressafe_jax.envs.g1 import randomize as R
+from ressafe_jax.evaluation import rollout
 
 LEGS = np.arange(len(C.LEG_JOINTS))  # actuators are in joint order
 FALL_TESTS = ("fall", "fall_anchor", "fall_tilt", "fall_height", "fall_contact")
-from ressafe_jax.evaluation import rollout
 
 
 def draws(env: G1TrackingEnv, nominal: dict, rand: dict) -> dict[str, jax.Array]:
@@ -64,7 +65,8 @@ def main() -> None:
     key = jax.random.PRNGKey(args.seed)
     t0 = time.perf_counter()
     traj = jax.jit(lambda k: rollout(env, act, k, args.episodes, horizon,
-                                     lambda s: {k: s.metrics[k] for k in FALL_TESTS}, reset=reset))(key)
+                                     lambda s: {n: s.metrics[n] for n in FALL_TESTS},
+                                     reset=reset))(key)
     # The draws are fixed per episode: read them once, from the same initial states.
     initial = jax.jit(reset)(jax.random.split(key, args.episodes))
     sampled = jax.device_get(jax.vmap(lambda r: draws(env, nominal, r))(

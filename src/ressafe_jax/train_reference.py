@@ -39,8 +39,8 @@ safety variants from Baseline*; with --init-motion
 K, single-motion members start from motion K's learner: a policy of one clip
 warm-starting another; with --init-label 'general-*=single-m0-baseline-s0',
 the members whose label matches the pattern start from that one learner, e.g.
-the general policies from a single-motion one), and takes its push v_max; env steps then count on from
-the source's (meta "total_env_steps").
+the general policies from a single-motion one), and takes its push v_max; env
+steps then count on from the source's (meta "total_env_steps").
 --time-limit S ends training after the chunk that ends S seconds in (exported
 as the final stage), so that a run fits a budget.
 
