@@ -62,16 +62,18 @@ def main() -> None:
     zeros = jnp.zeros(args.episodes, jnp.int32)
     reset = lambda keys: jax.vmap(env.reset_to)(keys, zeros, zeros)
     nominal = R.nominal_fields(env.system)
-    key = jax.random.PRNGKey(args.seed)
+    record = lambda s: {n: s.metrics[n] for n in FALL_TESTS}
+
+    @jax.jit
+    def run(key):
+        # One reset: the rollout starts from these states, and the draws (fixed per
+        # episode) are read from them.
+        initial = reset(jax.random.split(key, args.episodes))
+        traj = rollout(env, act, key, args.episodes, horizon, record, reset=lambda _: initial)
+        return traj, jax.vmap(lambda r: draws(env, nominal, r))(initial.info["randomization"])
+
     t0 = time.perf_counter()
-    traj = jax.jit(lambda k: rollout(env, act, k, args.episodes, horizon,
-                                     lambda s: {n: s.metrics[n] for n in FALL_TESTS},
-                                     reset=reset))(key)
-    # The draws are fixed per episode: read them once, from the same initial states.
-    initial = jax.jit(reset)(jax.random.split(key, args.episodes))
-    sampled = jax.device_get(jax.vmap(lambda r: draws(env, nominal, r))(
-        initial.info["randomization"]))
-    traj = jax.device_get(traj)
+    traj, sampled = jax.device_get(run(jax.random.PRNGKey(args.seed)))
     alive = np.asarray(traj["alive"])
     fell = (np.asarray(traj["fall"]) * alive).max(0) > 0
     print(f"{args.episodes} episodes, payload U(0, {args.payload}) kg per link: "
@@ -80,7 +82,7 @@ def main() -> None:
         # The step each fall ended its episode at, and the tests that fired then.
         end = alive.sum(0).astype(int) - 1
         frames = end[fell] + 1
-        fired = {k[5:]: int(sum(traj[k][end[i], i] > 0 for i in np.flatnonzero(fell)))
+        fired = {k[5:]: int((traj[k][end[fell], np.flatnonzero(fell)] > 0).sum())
                  for k in FALL_TESTS[1:]}
         print(f"fall steps: min {frames.min()}, median {int(np.median(frames))}, "
               f"max {frames.max()}; tests fired (a fall can fire several): "

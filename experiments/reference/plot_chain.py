@@ -41,16 +41,15 @@ def main() -> None:
         runs.append((variants, rows))
     labels = list(dict.fromkeys(v for variants, _ in runs for v in variants))
     history, offset = [], steps_before(args.runs[0])
-    for run, (variants, rows) in zip(args.runs, runs):
-        start = offset
+    for variants, rows in runs:
         for r in rows:
-            entry = {"env_steps": start + r["env_steps"]}
+            entry = {"env_steps": offset + r["env_steps"]}
             for key in KEYS:
                 values = np.atleast_1d(r[key])
                 entry[key] = [float(values[variants.index(v)]) if v in variants else np.nan
                               for v in labels]
             history.append(entry)
-        offset = start + rows[-1]["env_steps"]
+        offset += rows[-1]["env_steps"]
     reference_training_figure(history, labels, args.out)
     print(f"wrote {args.out}: {len(history)} chunks, {offset / 1e6:.1f} M env steps, "
           f"variants {', '.join(labels)}")
