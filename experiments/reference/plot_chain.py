@@ -1,6 +1,6 @@
 """Training curves of a chain of warm-started runs (each run's metrics.jsonl),
 against total env steps (counted on from the first run's warm-start source,
-read from its policies' meta), one line per variant; a variant a run did not
+read from its policies' meta), one line per member (its label); a member a run did not
 train has a gap there.
 
     python experiments/reference/plot_chain.py experiments/reference/gpu-c \\
@@ -20,10 +20,15 @@ KEYS = ("episode/return", "env/e_pos_l_mm", "episode/termination_rate", "env_par
 
 
 def steps_before(run: Path) -> float:
-    """Env steps the run's members had before it (0 for a run from scratch)."""
+    """Env steps the run's members had before it (0 for a run from scratch): from
+    its policies' meta, or from results.json where the policies are not kept."""
     for meta in sorted(run.glob("policies/*/checkpoints/*/meta/metadata")):
         m = json.loads(meta.read_text())
         return float(m.get("total_env_steps", m["env_steps"])) - float(m["env_steps"])
+    results = run / "results.json"
+    if results.exists():
+        summary = json.loads(results.read_text())["summary"]
+        return float(summary["total_env_steps"][0]) - float(summary["env_steps_per_member"])
     return 0.0
 
 
@@ -36,7 +41,7 @@ def main() -> None:
     runs = []
     for run in args.runs:
         config = json.loads((run / "config.json").read_text())
-        variants = [m["variant"] for m in config["members"]]
+        variants = [m["label"] for m in config["members"]]
         rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
         runs.append((variants, rows))
     labels = list(dict.fromkeys(v for variants, _ in runs for v in variants))
@@ -52,7 +57,7 @@ def main() -> None:
         offset += rows[-1]["env_steps"]
     reference_training_figure(history, labels, args.out)
     print(f"wrote {args.out}: {len(history)} chunks, {offset / 1e6:.1f} M env steps, "
-          f"variants {', '.join(labels)}")
+          f"members {', '.join(labels)}")
 
 
 if __name__ == "__main__":

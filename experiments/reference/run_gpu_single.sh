@@ -11,16 +11,19 @@
 #   OUT=/tmp/out RUN=gpu-b INIT=.device_in/gpu-a bash experiments/reference/run_gpu_single.sh
 #   # Baseline and Baseline* continued, the safety variants started from Baseline*:
 #   ... VARIANTS=all INIT=... INIT_VARIANT=safety50=baseline_star,safety100=baseline_star ...
-#   # the newest chain (runs gpu-a -> ... -> gpu-h, experiments/RESULTS.md), next link:
-#   OUT=/tmp/out RUN=gpu-j INIT=experiments/reference/gpu-h VARIANTS=baseline ENVS=4096 \
+#   # the single-motion chain (runs gpu-a -> ... -> gpu-h, experiments/RESULTS.md), next links:
+#   OUT=/tmp/out RUN=gpu-l INIT=experiments/reference/gpu-h VARIANTS=baseline ENVS=4096 \
 #       TIME_LIMIT=400 bash experiments/reference/run_gpu_single.sh
-#   OUT=/tmp/out RUN=gpu-k INIT=experiments/reference/gpu-e \
+#   OUT=/tmp/out RUN=gpu-m INIT=experiments/reference/gpu-e \
 #       VARIANTS=baseline_star,safety50,safety100 bash experiments/reference/run_gpu_single.sh
-#   # four general policies (FAMILY=general: all 32 motions; SEEDS are theirs),
-#   # each started from the single-motion Baseline:
-#   OUT=/tmp/out RUN=gpu-l FAMILY=general VARIANTS=baseline SEEDS=0,1,2,3 \
-#       INIT=experiments/reference/gpu-h INIT_LABEL='general-*=single-m0-baseline-s0' \
+#   # the general chain (FAMILY=general: all 32 motions; SEEDS are theirs; gpu-j from
+#   # scratch -> gpu-k), next link:
+#   OUT=/tmp/out RUN=gpu-n FAMILY=general VARIANTS=baseline SEEDS=0,1 ENVS=4096 \
+#       STEPS=32000000 STAGES=2 TIME_LIMIT=400 INIT=experiments/reference/gpu-k \
 #       bash experiments/reference/run_gpu_single.sh
+#   # general members started from the single-motion Baseline (run gpu-i):
+#   ... FAMILY=general SEEDS=0,1,2,3 INIT=experiments/reference/gpu-h \
+#       INIT_LABEL='general-*=single-m0-baseline-s0' ...
 #   # a motion-7 policy started from a motion-0 one:
 #   ... VARIANTS=baseline MOTION=7 INIT=experiments/reference/gpu-h INIT_MOTION=0 ...
 set -u
