@@ -79,3 +79,39 @@ def test_env_reset_draws_starts_where_training_falls(clips):
         G1TrackingEnv(clips, cfg, {"start_hazard": jnp.zeros((3, 4))})
     with pytest.raises(ConfigError, match="start.sampling"):
         StartConfig(sampling="hard")
+
+
+def test_motion_probs_weight_the_clips_training_falls_on():
+    cfg = StartConfig(bins=2, motions="failures", motion_mix=0.5)
+    lengths = jnp.asarray([100, 100, 200])
+    zero = start.motion_probs(jnp.zeros((3, 2)), lengths, cfg)
+    np.testing.assert_allclose(zero, np.full(3, 1 / 3), rtol=1e-6)  # nothing seen: uniform
+    # Expected falls per play c = length * mean hazard = [0, 1, 2]: half the mass
+    # split 1:2 between motions 1 and 2, the other half uniform.
+    hazard = jnp.array([[0.0, 0.0], [0.02, 0.0], [0.01, 0.01]])
+    p = np.asarray(start.motion_probs(hazard, lengths, cfg))
+    np.testing.assert_allclose(p, [1 / 6, 1 / 6 + 1 / 6, 1 / 6 + 1 / 3], rtol=1e-5)
+    u = (jnp.arange(6000) + 0.5) / 6000
+    drawn = np.asarray(jax.vmap(start.sample_index, (0, None))(u, jnp.asarray(p)))
+    np.testing.assert_allclose(np.bincount(drawn, minlength=3) / 6000, p, atol=1e-3)
+    assert cfg.uses_hazard and not StartConfig().uses_hazard
+    assert StartConfig(sampling="failures").uses_hazard
+
+
+def test_env_reset_draws_the_motions_training_falls_on(clips):
+    cfg = G1EnvConfig(start=StartConfig(motions="failures", motion_mix=0.0))
+    hazard = jnp.zeros((2, cfg.start.bins)).at[1, 3].set(0.05)  # only motion 1 falls
+    keys = jax.random.split(jax.random.PRNGKey(1), 64)
+
+    def motions_drawn(params):
+        env = G1TrackingEnv(clips, cfg, params)
+        return np.asarray(jax.jit(jax.vmap(lambda k: env.reset(k).info["motion"]))(keys))
+
+    assert (motions_drawn({"start_hazard": hazard}) == 1).all()
+    both = motions_drawn({"start_hazard": jnp.zeros_like(hazard)})  # none seen: uniform
+    assert set(both.tolist()) == {0, 1}
+    assert (motions_drawn({"start_hazard": hazard, "motion_id": 0.0}) == 0).all()  # pinned
+    with pytest.raises(ConfigError, match="start.motions"):
+        StartConfig(motions="hard")
+    with pytest.raises(ConfigError, match="start.motion_mix"):
+        StartConfig(motion_mix=1.5)

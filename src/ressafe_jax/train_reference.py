@@ -353,11 +353,11 @@ def main(argv: list[str] | None = None) -> dict:
     def env_fn(p):
         return G1TrackingEnv(motions, env_cfg, p)
 
-    weighted = env_cfg.start.sampling == "failures"
+    weighted = env_cfg.start.uses_hazard  # failure-weighted starts or motions
 
     def curriculum(hp, stats):
         hp = {**hp, "push_vmax": R.push_curriculum(hp["push_vmax"], stats, env_cfg.push)}
-        if weighted:  # failure-weighted start frames (StartConfig)
+        if weighted:  # failure-weighted start frames and/or motions (StartConfig)
             steps = stats["steps"]
             hp["start_hazard"] = start.update_hazard(
                 hp["start_hazard"], steps["motion"], steps["frame"], steps["terminated"],

@@ -151,6 +151,15 @@ class StartConfig:
       BeyondMimic's adaptive sampling does (ours weights fall rates rather than
       fall counts, so that a phase is not favoured only for being visited often).
       With no falls seen yet (h = 0) the starts are uniform.
+    motions: which motion an episode plays, when the env is not pinned to one
+      (params["motion_id"] < 0): "uniform", or "failures": motion m is drawn with
+      probability
+          q_m = (1 - motion_mix) * c_m / sum(c) + motion_mix / M,
+          c_m = length_m * mean_b h[m, b],
+      c_m being clip m's hazard summed over its frames (falls per step times
+      steps); so the general policy trains more on the clips it falls on (the
+      motion-level half of BeyondMimic's adaptive sampling). It reads the same
+      hazard table, which the trainer keeps when either field is "failures".
     """
 
     sampling: str = "uniform"
@@ -159,6 +168,8 @@ class StartConfig:
     lookahead: int = 2
     decay: float = 0.5
     ema: float = 0.05
+    motions: str = "uniform"
+    motion_mix: float = 0.5
 
     def __post_init__(self):
         check(self.sampling in ("uniform", "failures"), "start.sampling",
@@ -169,6 +180,15 @@ class StartConfig:
         check(self.lookahead >= 0, "start.lookahead", f"must be >= 0, got {self.lookahead}")
         check(0.0 <= self.decay <= 1.0, "start.decay", f"must be in [0, 1], got {self.decay}")
         check(0.0 < self.ema <= 1.0, "start.ema", f"must be in (0, 1], got {self.ema}")
+        check(self.motions in ("uniform", "failures"), "start.motions",
+              f"must be 'uniform' or 'failures', got {self.motions!r}")
+        check(0.0 <= self.motion_mix <= 1.0, "start.motion_mix",
+              f"must be in [0, 1], got {self.motion_mix}")
+
+    @property
+    def uses_hazard(self) -> bool:
+        """Whether resets read params["start_hazard"] (so a trainer must keep it)."""
+        return self.sampling == "failures" or self.motions == "failures"
 
 
 @dataclasses.dataclass(frozen=True)

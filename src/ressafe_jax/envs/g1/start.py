@@ -4,7 +4,8 @@ A clip's frames [0, last] are cut into B equal phases: frame f is in phase
 min(floor(B * f / last), B - 1). The hazard table h [motions, B] holds the
 training's falls per step in each phase; `update_hazard` folds one PPO update's
 steps into it (an EMA), `start_probs` turns a row into start-phase probabilities
-and `sample_frame` draws a start frame from them with one uniform number.
+and `sample_frame` draws a start frame from them with one uniform number;
+`motion_probs` turns the whole table into motion probabilities (StartConfig.motions).
 
 The table lives in the env's traced params (params["start_hazard"]), so a
 trainer updates it in its curriculum hook, and each member of a vmapped batch
@@ -42,13 +43,31 @@ def start_probs(hazard_row: jax.Array, cfg: StartConfig) -> jax.Array:
     return jnp.where(total > 0, weighted, uniform)
 
 
+def motion_probs(hazard: jax.Array, motion_length: jax.Array, cfg: StartConfig) -> jax.Array:
+    """Motion probabilities [M] from the hazard table [M, B] (StartConfig.motions):
+    each clip's hazard summed over its frames, mixed with uniform."""
+    num_motions = hazard.shape[0]
+    expected = jnp.maximum(hazard, 0.0).mean(-1) * jnp.asarray(motion_length, jnp.float32)
+    total = expected.sum()
+    uniform = jnp.full((num_motions,), 1.0 / num_motions, jnp.float32)
+    weighted = (1.0 - cfg.motion_mix) * expected / jnp.maximum(total, 1e-12) \
+        + cfg.motion_mix * uniform
+    return jnp.where(total > 0, weighted, uniform)
+
+
+def sample_index(u: jax.Array, probs: jax.Array) -> jax.Array:
+    """An index in [0, len(probs) - 1] drawn by the inverse CDF of `probs` at u in [0, 1)."""
+    cdf = jnp.cumsum(probs)
+    return jnp.clip(jnp.searchsorted(cdf, u * cdf[-1], side="right"), 0, probs.shape[-1] - 1)
+
+
 def sample_frame(u: jax.Array, probs: jax.Array, span: jax.Array) -> jax.Array:
     """A start frame in [0, span - 1] from one uniform u in [0, 1): the phase by the
     inverse CDF of `probs`, the frame within it by what is left of u."""
     bins = probs.shape[-1]
     cdf = jnp.cumsum(probs)
     x = u * cdf[-1]
-    b = jnp.clip(jnp.searchsorted(cdf, x, side="right"), 0, bins - 1)
+    b = sample_index(u, probs)
     r = jnp.clip((x - (cdf[b] - probs[b])) / jnp.maximum(probs[b], 1e-12), 0.0, 1.0 - 1e-6)
     span_f = jnp.maximum(span, 1).astype(jnp.float32)
     frame = jnp.floor((b.astype(jnp.float32) + r) / bins * span_f).astype(jnp.int32)

@@ -117,6 +117,10 @@ class G1TrackingEnv(Env):
         if config.start.sampling == "failures" and "start_hazard" in self.params:
             self._start_probs = jax.vmap(lambda h: start.start_probs(h, config.start))(
                 self.params["start_hazard"])
+        self._motion_probs = None
+        if config.start.motions == "failures" and "start_hazard" in self.params:
+            self._motion_probs = start.motion_probs(self.params["start_hazard"],
+                                                    self.motion_length, config.start)
         self.fps = float(motions.fps)
         check(self.motion_qpos.ndim == 3 and self.motion_qpos.shape[-1] == 36, "motions",
               f"qpos must be [M, F, 36], got {self.motion_qpos.shape}")
@@ -161,7 +165,10 @@ class G1TrackingEnv(Env):
         u = jax.random.uniform(k_draw, (2 + self._num_draws,))
         num_motions = self.motion_qpos.shape[0]
         if motion is None:
-            drawn = jnp.minimum((u[0] * num_motions).astype(jnp.int32), num_motions - 1)
+            if self._motion_probs is not None:  # StartConfig.motions "failures"
+                drawn = start.sample_index(u[0], self._motion_probs)
+            else:
+                drawn = jnp.minimum((u[0] * num_motions).astype(jnp.int32), num_motions - 1)
             pinned = jnp.clip(self.params["motion_id"], 0, num_motions - 1).astype(jnp.int32)
             motion = jnp.where(self.params["motion_id"] >= 0, pinned, drawn)
         motion = jnp.asarray(motion, jnp.int32)
