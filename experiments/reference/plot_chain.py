@@ -41,18 +41,18 @@ def main() -> None:
     runs = []
     for run in args.runs:
         config = json.loads((run / "config.json").read_text())
-        variants = [m["label"] for m in config["members"]]
+        members = [m["label"] for m in config["members"]]
         rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
-        runs.append((variants, rows))
-    labels = list(dict.fromkeys(v for variants, _ in runs for v in variants))
+        runs.append((members, rows))
+    labels = list(dict.fromkeys(label for members, _ in runs for label in members))
     history, offset = [], steps_before(args.runs[0])
-    for variants, rows in runs:
+    for members, rows in runs:
         for r in rows:
             entry = {"env_steps": offset + r["env_steps"]}
             for key in KEYS:
                 values = np.atleast_1d(r[key])
-                entry[key] = [float(values[variants.index(v)]) if v in variants else np.nan
-                              for v in labels]
+                entry[key] = [float(values[members.index(label)]) if label in members
+                              else np.nan for label in labels]
             history.append(entry)
         offset += rows[-1]["env_steps"]
     reference_training_figure(history, labels, args.out)

@@ -67,7 +67,7 @@ def num_draws(system: G1System, cfg: RandomizationConfig) -> int:
     """Uniform numbers one `sample` consumes."""
     nbody, nu = system.mj_model.nbody, len(system.kp)
     dyn = 1 + nbody + 3 * len(system.com_body_ids) + 4 * nu if cfg.dynamics else 0
-    pay = len(system.payload_body_ids) + (cfg.payload_prob < 1.0) if cfg.payload else 0
+    pay = (len(system.payload_body_ids) + (cfg.payload_prob < 1.0)) if cfg.payload else 0
     return dyn + pay
 
 

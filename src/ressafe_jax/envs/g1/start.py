@@ -55,22 +55,27 @@ def motion_probs(hazard: jax.Array, motion_length: jax.Array, cfg: StartConfig) 
     return jnp.where(total > 0, weighted, uniform)
 
 
+def _invert_cdf(u: jax.Array, probs: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """The inverse CDF of `probs` at u in [0, 1): (index b, the fraction r in [0, 1)
+    of the way through b's share that u lands at)."""
+    cdf = jnp.cumsum(probs)
+    x = u * cdf[-1]
+    b = jnp.clip(jnp.searchsorted(cdf, x, side="right"), 0, probs.shape[-1] - 1)
+    r = jnp.clip((x - (cdf[b] - probs[b])) / jnp.maximum(probs[b], 1e-12), 0.0, 1.0 - 1e-6)
+    return b, r
+
+
 def sample_index(u: jax.Array, probs: jax.Array) -> jax.Array:
     """An index in [0, len(probs) - 1] drawn by the inverse CDF of `probs` at u in [0, 1)."""
-    cdf = jnp.cumsum(probs)
-    return jnp.clip(jnp.searchsorted(cdf, u * cdf[-1], side="right"), 0, probs.shape[-1] - 1)
+    return _invert_cdf(u, probs)[0]
 
 
 def sample_frame(u: jax.Array, probs: jax.Array, span: jax.Array) -> jax.Array:
     """A start frame in [0, span - 1] from one uniform u in [0, 1): the phase by the
     inverse CDF of `probs`, the frame within it by what is left of u."""
-    bins = probs.shape[-1]
-    cdf = jnp.cumsum(probs)
-    x = u * cdf[-1]
-    b = sample_index(u, probs)
-    r = jnp.clip((x - (cdf[b] - probs[b])) / jnp.maximum(probs[b], 1e-12), 0.0, 1.0 - 1e-6)
+    b, r = _invert_cdf(u, probs)
     span_f = jnp.maximum(span, 1).astype(jnp.float32)
-    frame = jnp.floor((b.astype(jnp.float32) + r) / bins * span_f).astype(jnp.int32)
+    frame = jnp.floor((b.astype(jnp.float32) + r) / probs.shape[-1] * span_f).astype(jnp.int32)
     return jnp.clip(frame, 0, jnp.maximum(span, 1) - 1)
 
 
