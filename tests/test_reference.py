@@ -137,6 +137,7 @@ def test_train_reference_exports_stages_and_results(trained):
     assert sorted(rows[labels[2]]["payload"]["per_motion"]) == ["0", "1", "2"]
     assert "| single-m2-baseline-s0 |" in (run / "results.md").read_text()
     assert (run / "training.png").exists()
+    assert (run / "per_motion.png").stat().st_size > 0  # the general member has 3 motions
     # Each member trained under its own params: payloads for baseline_star only.
     _, meta, step = evaluate.load_policy(run / "policies" / labels[2])
     assert step == 2 and meta["env_params"]["payload_max_mass"] == 3.0
@@ -222,6 +223,7 @@ def test_evaluate_cli_matches_in_process_evaluation(trained, tmp_path):
     rows = evaluate.main([*map(str, dirs), "--episodes", "6", "--seed", "12345",
                           "--out", str(tmp_path / "eval")])
     assert (tmp_path / "eval" / "results.md").exists()
+    assert not (tmp_path / "eval" / "per_motion.png").exists()  # one motion each: no figure
     assert all(r["payload"]["steps_mean"] > 0 for r in rows)
     for row, ref in zip(rows, singles):
         assert row["label"] == ref["label"]
@@ -239,6 +241,22 @@ def test_evaluate_cli_matches_in_process_evaluation(trained, tmp_path):
         rows[0]["no_payload"]["e_pos_l_mm_mean"], rel=1e-4)
     with pytest.raises(ConfigError, match="--dynamics"):
         evaluate.evaluate_dirs([dirs[0]], 2, dynamics="off")
+
+
+def test_per_motion_figure_needs_several_motions(tmp_path):
+    from ressafe_jax.plots import per_motion_figure
+
+    def cond(per):
+        return {"fall_rate_pct": 50.0, "e_pos_l_mm_mean": 30.0,
+                "per_motion": {str(m): {"fall_rate_pct": f, "e_pos_l_mm_mean": 20.0 + m}
+                               for m, f in per.items()}}
+    general = {"label": "g", "no_payload": cond({0: 10.0, 1: 90.0, 3: 0.0}),
+               "payload": cond({0: 100.0, 3: 100.0})}  # a motion missing in one condition
+    single = {"label": "s", "no_payload": cond({2: 0.0}), "payload": cond({2: 5.0})}
+    assert per_motion_figure([single, general], tmp_path / "both.png")
+    assert (tmp_path / "both.png").stat().st_size > 0
+    assert not per_motion_figure([single], tmp_path / "single.png")
+    assert not (tmp_path / "single.png").exists()
 
 
 def test_train_reference_bad_input(tmp_path):

@@ -27,7 +27,8 @@ so all episodes of that condition are one rollout. Reported:
                 clip the policy gets (JSON only)
 
 per motion and overall, as JSON (`results.json`) and a markdown table
-(`results.md`) in --out. All policies of one env configuration run as one
+(`results.md`) in --out, and, for policies evaluated on several motions, a
+figure of both per motion (`per_motion.png`). All policies of one env configuration run as one
 vmapped program.
 """
 
@@ -281,7 +282,19 @@ def main(argv: list[str] | None = None) -> list[dict]:
                     "dynamics": args.dynamics, "push_vmax": args.push_vmax})
         (args.out / "results.md").write_text(table)
         print(f"[evaluate] wrote {args.out}/results.json, results.md")
+        write_per_motion_figure(rows, args.out / "per_motion.png", "evaluate")
     return rows
+
+
+def write_per_motion_figure(rows: list[dict], path: Path, who: str) -> None:
+    """per_motion.png for policies evaluated on several motions; a failed plot is
+    reported, never raised, so it cannot lose the results already written."""
+    try:
+        from ressafe_jax.plots import per_motion_figure
+        if per_motion_figure(rows, path):
+            print(f"[{who}] wrote {path}")
+    except Exception as err:  # noqa: BLE001
+        print(f"[{who}] {path.name} not written: {err}")
 
 
 if __name__ == "__main__":

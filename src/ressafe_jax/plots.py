@@ -137,3 +137,46 @@ def reference_training_figure(history: list[dict], labels: list[str], path: Path
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def per_motion_figure(rows: list[dict], path: Path) -> bool:
+    """Per-motion evaluation of tracking policies (evaluate's or train_reference's
+    result rows): fall rate and E_pos-l on each motion, without and with payload,
+    one bar per policy. Returns False, writing nothing, when no row covers more
+    than one motion (a single-motion policy's table says it all)."""
+    conditions = [("no_payload", "without payload"), ("payload", "with payload")]
+    rows = [r for r in rows if len(r.get("no_payload", {}).get("per_motion", {})) > 1]
+    if not rows:
+        return False
+    motions = sorted({int(m) for r in rows for c, _ in conditions
+                      for m in r.get(c, {}).get("per_motion", {})})
+    x = np.arange(len(motions))
+    width = 0.8 / len(rows)
+    panels = [("fall_rate_pct", "fall rate (%)"), ("e_pos_l_mm_mean", "E_pos-l (mm)")]
+    fig, axes = plt.subplots(len(panels), len(conditions), squeeze=False,
+                             figsize=(max(8.0, 0.32 * len(motions)) * len(conditions) / 1.6, 6.4))
+    for col, (cond, cond_title) in enumerate(conditions):
+        for row_i, (key, title) in enumerate(panels):
+            ax = axes[row_i, col]
+            for i, r in enumerate(rows):
+                per = r.get(cond, {}).get("per_motion", {})
+                values = [per.get(str(m), {}).get(key, np.nan) for m in motions]
+                ax.bar(x - 0.4 + (i + 0.5) * width, values, width, label=r.get("label", str(i)))
+            if cond in rows[0]:
+                overall = [r[cond][key] for r in rows if cond in r]
+                ax.set_title(f"{title}, {cond_title} (overall "
+                             + " / ".join(f"{v:.1f}" for v in overall) + ")", fontsize=9)
+            ax.set_xticks(x, [str(m) for m in motions], fontsize=6)
+            ax.set_xlim(-0.6, len(motions) - 0.4)
+            ax.grid(axis="y", alpha=0.3)
+            if key == "fall_rate_pct":
+                ax.set_ylim(0, 100)
+            if row_i == len(panels) - 1:
+                ax.set_xlabel("motion")
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True

@@ -476,6 +476,9 @@ def main(argv: list[str] | None = None) -> dict:
         reference_training_figure(history, [m.label for m in members], run_dir / "training.png")
     except Exception as err:  # a plot must never lose a finished run
         print(f"[train_reference] training.png not written: {err}")
+    if rows:
+        from ressafe_jax.evaluate import write_per_motion_figure
+        write_per_motion_figure(rows, run_dir / "per_motion.png", "train_reference")
     print(f"[train_reference] wrote {run_dir}")
     return {"summary": summary, "rows": rows, "run_dir": str(run_dir)}
 
