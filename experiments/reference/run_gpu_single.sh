@@ -17,10 +17,11 @@
 #   OUT=/tmp/out RUN=gpu-m INIT=experiments/reference/gpu-e \
 #       VARIANTS=baseline_star,safety50,safety100 bash experiments/reference/run_gpu_single.sh
 #   # the general chain (FAMILY=general: all 32 motions; SEEDS are theirs; gpu-j from
-#   # scratch -> gpu-k), next link:
-#   OUT=/tmp/out RUN=gpu-n FAMILY=general VARIANTS=baseline SEEDS=0,1 ENVS=4096 \
-#       STEPS=32000000 STAGES=2 TIME_LIMIT=400 INIT=experiments/reference/gpu-k \
-#       bash experiments/reference/run_gpu_single.sh
+#   # scratch -> gpu-k -> gpu-n -> gpu-o -> gpu-p, the last three with motion-level
+#   # failure sampling; extra arguments go to train_reference), next link:
+#   OUT=/tmp/out RUN=gpu-q FAMILY=general VARIANTS=baseline SEEDS=0,1 ENVS=4096 \
+#       STEPS=34000000 STAGES=2 TIME_LIMIT=430 LIMIT_S=560 INIT=experiments/reference/gpu-p \
+#       bash experiments/reference/run_gpu_single.sh env.start.motions=failures
 #   # general members started from the single-motion Baseline (run gpu-i):
 #   ... FAMILY=general SEEDS=0,1,2,3 INIT=experiments/reference/gpu-h \
 #       INIT_LABEL='general-*=single-m0-baseline-s0' ...
