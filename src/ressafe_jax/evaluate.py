@@ -28,8 +28,8 @@ so all episodes of that condition are one rollout. Reported:
 
 per motion and overall, as JSON (`results.json`) and a markdown table
 (`results.md`) in --out, and, for policies evaluated on several motions, a
-figure of both per motion (`per_motion.png`). All policies of one env configuration run as one
-vmapped program.
+figure of both per motion (`per_motion.png`). All policies of one env
+configuration run as one vmapped program.
 """
 
 from __future__ import annotations
