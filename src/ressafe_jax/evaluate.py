@@ -282,19 +282,13 @@ def main(argv: list[str] | None = None) -> list[dict]:
                     "dynamics": args.dynamics, "push_vmax": args.push_vmax})
         (args.out / "results.md").write_text(table)
         print(f"[evaluate] wrote {args.out}/results.json, results.md")
-        write_per_motion_figure(rows, args.out / "per_motion.png", "evaluate")
+        try:
+            from ressafe_jax.plots import per_motion_figure
+            if per_motion_figure(rows, args.out / "per_motion.png"):
+                print(f"[evaluate] wrote {args.out}/per_motion.png")
+        except Exception as err:  # a plot must never lose the results written above
+            print(f"[evaluate] per_motion.png not written: {err}")
     return rows
-
-
-def write_per_motion_figure(rows: list[dict], path: Path, who: str) -> None:
-    """per_motion.png for policies evaluated on several motions; a failed plot is
-    reported, never raised, so it cannot lose the results already written."""
-    try:
-        from ressafe_jax.plots import per_motion_figure
-        if per_motion_figure(rows, path):
-            print(f"[{who}] wrote {path}")
-    except Exception as err:  # noqa: BLE001
-        print(f"[{who}] {path.name} not written: {err}")
 
 
 if __name__ == "__main__":

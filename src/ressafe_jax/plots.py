@@ -145,11 +145,10 @@ def per_motion_figure(rows: list[dict], path: Path) -> bool:
     one bar per policy. Returns False, writing nothing, when no row covers more
     than one motion (a single-motion policy's table says it all)."""
     conditions = [("no_payload", "without payload"), ("payload", "with payload")]
-    rows = [r for r in rows if len(r.get("no_payload", {}).get("per_motion", {})) > 1]
+    rows = [r for r in rows if len(r["no_payload"]["per_motion"]) > 1]
     if not rows:
         return False
-    motions = sorted({int(m) for r in rows for c, _ in conditions
-                      for m in r.get(c, {}).get("per_motion", {})})
+    motions = sorted({int(m) for r in rows for c, _ in conditions for m in r[c]["per_motion"]})
     x = np.arange(len(motions))
     width = 0.8 / len(rows)
     panels = [("fall_rate_pct", "fall rate (%)"), ("e_pos_l_mm_mean", "E_pos-l (mm)")]
@@ -159,13 +158,11 @@ def per_motion_figure(rows: list[dict], path: Path) -> bool:
         for row_i, (key, title) in enumerate(panels):
             ax = axes[row_i, col]
             for i, r in enumerate(rows):
-                per = r.get(cond, {}).get("per_motion", {})
-                values = [per.get(str(m), {}).get(key, np.nan) for m in motions]
-                ax.bar(x - 0.4 + (i + 0.5) * width, values, width, label=r.get("label", str(i)))
-            if cond in rows[0]:
-                overall = [r[cond][key] for r in rows if cond in r]
-                ax.set_title(f"{title}, {cond_title} (overall "
-                             + " / ".join(f"{v:.1f}" for v in overall) + ")", fontsize=9)
+                per = r[cond]["per_motion"]
+                values = [per[str(m)][key] if str(m) in per else np.nan for m in motions]
+                ax.bar(x - 0.4 + (i + 0.5) * width, values, width, label=r["label"])
+            overall = " / ".join(f"{r[cond][key]:.1f}" for r in rows)
+            ax.set_title(f"{title}, {cond_title} (overall {overall})", fontsize=9)
             ax.set_xticks(x, [str(m) for m in motions], fontsize=6)
             ax.set_xlim(-0.6, len(motions) - 0.4)
             ax.grid(axis="y", alpha=0.3)

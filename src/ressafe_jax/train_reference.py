@@ -471,14 +471,12 @@ def main(argv: list[str] | None = None) -> dict:
             f"{eval_vmax:.2f} m/s, {config['device']}.\n\n" + table)
         print(table)
     write_json(run_dir / "results.json", {"summary": summary, "rows": rows, "config": config})
-    try:
-        from ressafe_jax.plots import reference_training_figure
+    try:  # training.png, and per_motion.png where a member played several motions
+        from ressafe_jax.plots import per_motion_figure, reference_training_figure
         reference_training_figure(history, [m.label for m in members], run_dir / "training.png")
+        per_motion_figure(rows, run_dir / "per_motion.png")
     except Exception as err:  # a plot must never lose a finished run
-        print(f"[train_reference] training.png not written: {err}")
-    if rows:
-        from ressafe_jax.evaluate import write_per_motion_figure
-        write_per_motion_figure(rows, run_dir / "per_motion.png", "train_reference")
+        print(f"[train_reference] figures not all written: {err}")
     print(f"[train_reference] wrote {run_dir}")
     return {"summary": summary, "rows": rows, "run_dir": str(run_dir)}
 
