@@ -3,7 +3,7 @@
 # as one vmapped program until TIME_LIMIT seconds (compile included), are
 # evaluated (EPISODES per condition) and packed into $OUT: one archive per member
 # (its stage policies, its learner export and the motion clip) and run.tgz
-# (results, config, training curves and log).
+# (results, config, training curves, per-motion figure and log).
 #
 #   OUT=/tmp/out RUN=gpu-a VARIANTS=baseline,baseline_star \
 #       bash experiments/reference/run_gpu_single.sh
@@ -17,10 +17,10 @@
 #   OUT=/tmp/out RUN=gpu-m INIT=experiments/reference/gpu-e \
 #       VARIANTS=baseline_star,safety50,safety100 bash experiments/reference/run_gpu_single.sh
 #   # the general chain (FAMILY=general: all 32 motions; SEEDS are theirs; gpu-j from
-#   # scratch -> gpu-k -> gpu-n -> gpu-o -> gpu-p, the last three with motion-level
+#   # scratch -> gpu-k -> gpu-n -> gpu-o -> gpu-p -> gpu-q, the last four with motion-level
 #   # failure sampling; extra arguments go to train_reference), next link:
-#   OUT=/tmp/out RUN=gpu-q FAMILY=general VARIANTS=baseline SEEDS=0,1 ENVS=4096 \
-#       STEPS=34000000 STAGES=2 TIME_LIMIT=430 LIMIT_S=560 INIT=experiments/reference/gpu-p \
+#   OUT=/tmp/out RUN=gpu-r FAMILY=general VARIANTS=baseline SEEDS=0,1 ENVS=4096 \
+#       STEPS=34000000 STAGES=2 TIME_LIMIT=430 LIMIT_S=560 INIT=experiments/reference/gpu-q \
 #       bash experiments/reference/run_gpu_single.sh env.start.motions=failures
 #   # general members started from the single-motion Baseline (run gpu-i):
 #   ... FAMILY=general SEEDS=0,1,2,3 INIT=experiments/reference/gpu-h \
@@ -52,7 +52,7 @@ cd "$ROOT/$RUN" || exit 1
 for d in policies/*/; do
   tar czf "$OUT/$(basename "$d").tgz" "$d"
 done
-cp "$OUT/train.log" . && tar czf "$OUT/run.tgz" results.json results.md training.png \
+cp "$OUT/train.log" . && tar czf "$OUT/run.tgz" results.json results.md training.png per_motion.png \
     config.json train.log train/metrics.jsonl 2>/dev/null
 cp results.md "$OUT/" 2>/dev/null
 grep -v "warp" "$OUT/train.log" | tail -n 25
