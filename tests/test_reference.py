@@ -4,12 +4,13 @@ and `train_reference` + `evaluate` end to end with a tiny budget on short clips.
 from __future__ import annotations
 
 import json
+import shutil
 
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from ressafe_jax import evaluate, train_reference
+from ressafe_jax import catalogue, evaluate, train_reference
 from ressafe_jax.config import ConfigError
 from ressafe_jax.envs.g1 import PushConfig, RewardConfig
 from ressafe_jax.envs.g1 import kinematics as K
@@ -241,6 +242,50 @@ def test_evaluate_cli_matches_in_process_evaluation(trained, tmp_path):
         rows[0]["no_payload"]["e_pos_l_mm_mean"], rel=1e-4)
     with pytest.raises(ConfigError, match="--dynamics"):
         evaluate.evaluate_dirs([dirs[0]], 2, dynamics="off")
+
+
+def test_catalogue_indexes_stages_evaluations_and_split(trained, tmp_path, monkeypatch):
+    run, out, _ = trained
+    root = tmp_path / "runs"
+    shutil.copytree(run, root / "tiny")
+    general = root / "tiny" / "policies" / "general-baseline_star-s1"
+    own = {r["label"]: r for r in out["rows"]}["general-baseline_star-s1"]
+
+    def evaluation(folder, step, episodes, fall, **extra):
+        cond = {"episodes": episodes, "fall_rate_pct": fall, "e_pos_l_mm_mean": 30.0}
+        (root / folder).mkdir()
+        (root / folder / "results.json").write_text(json.dumps({
+            "device": "cpu:test", "dynamics": extra.pop("dynamics", "trained"), "rows": [
+                {"policy": str(general.relative_to(tmp_path)), "step": step, "push_vmax": 0.0,
+                 "label": "general-baseline_star-s1", "no_payload": cond, "payload": cond}]}))
+    monkeypatch.chdir(tmp_path)  # evaluate rows name their policy relative to where it ran
+    evaluation("eval-step1", 1, 4, 25.0)
+    evaluation("eval-step1-nominal", 1, 50, 0.0, dynamics="nominal")  # not the standard one
+    evaluation("eval-step2-few", 2, 2, 100.0)  # fewer episodes than the run's own 6
+    rows = catalogue.main([str(root), "--out", str(tmp_path / "index")])
+    assert [(r["label"], r["step"]) for r in rows] == [
+        (label, step) for label in ("general-baseline_star-s1", "single-m2-baseline-s0",
+                                    "single-m2-safety50-s0") for step in (1, 2)]
+    by = {(r["label"], r["step"]): r for r in rows}
+    # Seed 1 starts its alternation with test; single-motion policies are not split.
+    assert [by["general-baseline_star-s1", s]["split"] for s in (1, 2)] == ["test", "train"]
+    assert by["single-m2-baseline-s0", 2]["split"] == ""
+    assert by["general-baseline_star-s1", 1]["total_env_steps"] < by[
+        "general-baseline_star-s1", 2]["total_env_steps"]
+    step1 = by["general-baseline_star-s1", 1]["evaluation"]
+    assert step1["episodes"] == 4 and step1["fall_rate_pct_no_payload"] == 25.0
+    step2 = by["general-baseline_star-s1", 2]["evaluation"]  # the run's own, last stage
+    assert step2["episodes"] == 6
+    assert step2["fall_rate_pct_payload"] == own["payload"]["fall_rate_pct"]
+    assert by["single-m2-baseline-s0", 1]["evaluation"] is None
+    saved = json.loads((tmp_path / "index" / "checkpoints.json").read_text())
+    assert len(saved["checkpoints"]) == 6
+    table = (tmp_path / "index" / "checkpoints.md").read_text()
+    assert "| tiny | general-baseline_star-s1 | 1 |" in table
+    with pytest.raises(FileExistsError, match="--out"):
+        catalogue.main([str(root), "--out", str(tmp_path / "index")])
+    with pytest.raises(ConfigError, match="root"):
+        catalogue.main([str(tmp_path / "index")])
 
 
 def test_per_motion_figure_needs_several_motions(tmp_path):

@@ -1,0 +1,165 @@
+"""An index of exported tracking policies, with their evaluations and the general
+family's train/test split:
+
+    python -m ressafe_jax.catalogue experiments/reference               # print the table
+    python -m ressafe_jax.catalogue experiments/reference --out DIR     # + checkpoints.json/.md
+
+One row per checkpoint found as ROOT/<run>/policies/<label>/checkpoints/<step>: its
+family, variant, seed, motion and total env steps (from the checkpoint's meta), and
+its evaluation under the standard condition (full clips, pushes off, the policy's
+own dynamics randomisation) where a results.json under ROOT holds one: a run's own
+(train_reference evaluates each member's last stage) or an `evaluate --out` folder's.
+Where several do, the one with the most episodes counts.
+
+The general checkpoints are split for the paper's generalisation experiment (Fig. 4:
+the residual is trained with some reference checkpoints and tested on unseen ones):
+per seed, the stages in order of env steps alternate train and test, even seeds
+starting with train and odd seeds with test, so both halves span seeds and stages.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from ressafe_jax.config import ConfigError
+
+SPLITS = ("train", "test")
+
+
+def find_checkpoints(root: Path) -> list[dict]:
+    """Every policy checkpoint under root/<run>/policies/<label>/checkpoints/, in path
+    order; learner exports (policies/<label>/learner/) are not policies and are left out."""
+    from ressafe_jax.ppo import checkpoint
+
+    rows = []
+    for policy_dir in sorted(p for p in root.glob("*/policies/*") if p.is_dir()):
+        if checkpoint.latest_step(policy_dir) is None:
+            continue
+        for step in checkpoint.all_steps(policy_dir):
+            meta = checkpoint.read_meta(policy_dir, step)
+            rows.append({"policy": str(policy_dir), "key": str(policy_dir.resolve()),
+                         "run": policy_dir.parent.parent.name,
+                         "label": meta["label"], "step": step, "family": meta["family"],
+                         "variant": meta["variant"], "seed": meta["seed"],
+                         "motion_id": meta["motion_id"],
+                         "total_env_steps": meta["total_env_steps"]})
+    return rows
+
+
+def _standard(row: dict, dynamics: str) -> bool:
+    return row.get("push_vmax", 0.0) == 0.0 and row.get("dynamics", dynamics) == "trained"
+
+
+def find_evaluations(root: Path, checkpoints: list[dict]) -> dict[tuple[str, int], dict]:
+    """(resolved policy folder, step) -> the evaluation with the most episodes under the
+    standard condition, from the results.json files under root (an evaluate row's policy
+    path is taken relative to the working directory, as evaluate was given it)."""
+    known = {(c["key"], c["step"]) for c in checkpoints}
+    latest = {}
+    for key, step in known:
+        latest[key] = max(latest.get(key, step), step)
+    found: dict[tuple[str, int], dict] = {}
+    for path in sorted(root.rglob("results.json")):
+        results = json.loads(path.read_text())
+        if not isinstance(results, dict) or "rows" not in results:
+            continue
+        device = results.get("device") or results.get("config", {}).get("device", "")
+        dynamics = results.get("dynamics", "trained")
+        for row in results["rows"]:
+            if not _standard(row, dynamics):
+                continue
+            if "policy" in row:  # an evaluate --out folder: the row names its policy and step
+                policy, step = str(Path(row["policy"]).resolve()), row["step"]
+            else:  # a run's own results: its member's last stage
+                policy = str((path.parent / "policies" / row["label"]).resolve())
+                step = latest.get(policy)
+            if (policy, step) not in known:
+                continue
+            episodes = row["no_payload"]["episodes"]
+            if episodes > found.get((policy, step), {}).get("episodes", 0):
+                found[(policy, step)] = {
+                    "episodes": episodes, "device": device, "source": str(path),
+                    **{f"{name}_{cond}": row[cond][key]
+                       for cond in ("no_payload", "payload")
+                       for name, key in (("fall_rate_pct", "fall_rate_pct"),
+                                         ("e_pos_l_mm", "e_pos_l_mm_mean"))}}
+    return found
+
+
+def general_split(checkpoints: list[dict]) -> dict[tuple[str, int], str]:
+    """(resolved policy folder, step) -> "train" or "test" for the general checkpoints."""
+    by_seed: dict[tuple[str, int], list[dict]] = {}
+    for c in checkpoints:
+        if c["family"] == "general":
+            by_seed.setdefault((c["variant"], c["seed"]), []).append(c)
+    split = {}
+    for (_, seed), members in by_seed.items():
+        members.sort(key=lambda c: c["total_env_steps"])
+        for i, c in enumerate(members):
+            split[(c["key"], c["step"])] = SPLITS[(i + seed) % 2]
+    return split
+
+
+def catalogue(root: Path) -> list[dict]:
+    if not root.is_dir():
+        raise ConfigError(f"root: {root} is not a folder")
+    checkpoints = find_checkpoints(root)
+    if not checkpoints:
+        raise ConfigError(f"root: no policy checkpoints under {root}/<run>/policies/")
+    evaluations = find_evaluations(root, checkpoints)
+    split = general_split(checkpoints)
+    for c in checkpoints:
+        key = (c.pop("key"), c["step"])
+        c["split"] = split.get(key, "")
+        c["evaluation"] = evaluations.get(key)
+    return checkpoints
+
+
+def markdown(rows: list[dict]) -> str:
+    def pct(e, k):
+        return f"{e[k]:.1f}" if e else ""
+
+    lines = ["| run | policy | step | env steps (M) | split | falls w/o payload (%) | "
+             "falls w. payload (%) | E_pos-l w/o payload (mm) | evaluated |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        e = r["evaluation"]
+        where = f"{e['device']}, {e['episodes']} episodes" if e else "not evaluated"
+        lines.append(f"| {r['run']} | {r['label']} | {r['step']} | "
+                     f"{r['total_env_steps'] / 1e6:.1f} | {r['split']} | "
+                     f"{pct(e, 'fall_rate_pct_no_payload')} | {pct(e, 'fall_rate_pct_payload')} | "
+                     f"{pct(e, 'e_pos_l_mm_no_payload')} | {where} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> list[dict]:
+    parser = argparse.ArgumentParser(prog="python -m ressafe_jax.catalogue",
+                                     description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("root", type=Path, help="folder of runs, e.g. experiments/reference")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="folder for checkpoints.json and checkpoints.md (default: print only)")
+    parser.add_argument("--overwrite", action="store_true")
+    args = parser.parse_args(argv)
+    if args.out is not None and (args.out / "checkpoints.json").exists() and not args.overwrite:
+        raise FileExistsError(f"--out: {args.out}/checkpoints.json exists; pass --overwrite "
+                              "or choose another folder")
+    rows = catalogue(args.root)
+    table = markdown(rows)
+    print(table)
+    if args.out is not None:
+        from ressafe_jax.experiment import write_json
+        write_json(args.out / "checkpoints.json", {"root": str(args.root), "checkpoints": rows})
+        (args.out / "checkpoints.md").write_text(table)
+        print(f"[catalogue] wrote {args.out}/checkpoints.json, checkpoints.md")
+    return rows
+
+
+if __name__ == "__main__":
+    try:
+        main()
+    except (ConfigError, FileNotFoundError, FileExistsError) as err:
+        sys.exit(f"error: {err}")
