@@ -119,8 +119,8 @@ def catalogue(root: Path) -> list[dict]:
 
 
 def markdown(rows: list[dict]) -> str:
-    def pct(e, k):
-        return f"{e[k]:.1f}" if e else ""
+    def cell(e, key):
+        return f"{e[key]:.1f}" if e else ""
 
     lines = ["| run | policy | step | env steps (M) | split | falls w/o payload (%) | "
              "falls w. payload (%) | E_pos-l w/o payload (mm) | evaluated |",
@@ -130,8 +130,8 @@ def markdown(rows: list[dict]) -> str:
         where = f"{e['device']}, {e['episodes']} episodes" if e else "not evaluated"
         lines.append(f"| {r['run']} | {r['label']} | {r['step']} | "
                      f"{r['total_env_steps'] / 1e6:.1f} | {r['split']} | "
-                     f"{pct(e, 'fall_rate_pct_no_payload')} | {pct(e, 'fall_rate_pct_payload')} | "
-                     f"{pct(e, 'e_pos_l_mm_no_payload')} | {where} |")
+                     f"{cell(e, 'fall_rate_pct_no_payload')} | {cell(e, 'fall_rate_pct_payload')} | "
+                     f"{cell(e, 'e_pos_l_mm_no_payload')} | {where} |")
     return "\n".join(lines) + "\n"
 
 
