@@ -29,19 +29,21 @@ from ressafe_jax.config import ConfigError
 SPLITS = ("train", "test")
 
 
+def _key(policy: str | Path, step: int | None) -> tuple[str, int | None]:
+    """A checkpoint's identity however its folder was spelled (relative or absolute)."""
+    return str(Path(policy).resolve()), step
+
+
 def find_checkpoints(root: Path) -> list[dict]:
     """Every policy checkpoint under root/<run>/policies/<label>/checkpoints/, in path
     order; learner exports (policies/<label>/learner/) are not policies and are left out."""
     from ressafe_jax.ppo import checkpoint
 
     rows = []
-    for policy_dir in sorted(p for p in root.glob("*/policies/*") if p.is_dir()):
-        if checkpoint.latest_step(policy_dir) is None:
-            continue
+    for policy_dir in sorted(p.parent for p in root.glob("*/policies/*/checkpoints")):
         for step in checkpoint.all_steps(policy_dir):
             meta = checkpoint.read_meta(policy_dir, step)
-            rows.append({"policy": str(policy_dir), "key": str(policy_dir.resolve()),
-                         "run": policy_dir.parent.parent.name,
+            rows.append({"policy": str(policy_dir), "run": policy_dir.parent.parent.name,
                          "label": meta["label"], "step": step, "family": meta["family"],
                          "variant": meta["variant"], "seed": meta["seed"],
                          "motion_id": meta["motion_id"],
@@ -57,10 +59,10 @@ def find_evaluations(root: Path, checkpoints: list[dict]) -> dict[tuple[str, int
     """(resolved policy folder, step) -> the evaluation with the most episodes under the
     standard condition, from the results.json files under root (an evaluate row's policy
     path is taken relative to the working directory, as evaluate was given it)."""
-    known = {(c["key"], c["step"]) for c in checkpoints}
+    known = {_key(c["policy"], c["step"]) for c in checkpoints}
     latest = {}
-    for key, step in known:
-        latest[key] = max(latest.get(key, step), step)
+    for policy, step in known:
+        latest[policy] = max(latest.get(policy, step), step)
     found: dict[tuple[str, int], dict] = {}
     for path in sorted(root.rglob("results.json")):
         results = json.loads(path.read_text())
@@ -72,15 +74,15 @@ def find_evaluations(root: Path, checkpoints: list[dict]) -> dict[tuple[str, int
             if not _standard(row, dynamics):
                 continue
             if "policy" in row:  # an evaluate --out folder: the row names its policy and step
-                policy, step = str(Path(row["policy"]).resolve()), row["step"]
+                key = _key(row["policy"], row["step"])
             else:  # a run's own results: its member's last stage
-                policy = str((path.parent / "policies" / row["label"]).resolve())
-                step = latest.get(policy)
-            if (policy, step) not in known:
+                policy, _ = _key(path.parent / "policies" / row["label"], None)
+                key = (policy, latest.get(policy))
+            if key not in known:
                 continue
             episodes = row["no_payload"]["episodes"]
-            if episodes > found.get((policy, step), {}).get("episodes", 0):
-                found[(policy, step)] = {
+            if episodes > found.get(key, {}).get("episodes", 0):
+                found[key] = {
                     "episodes": episodes, "device": device, "source": str(path),
                     **{f"{name}_{cond}": row[cond][key]
                        for cond in ("no_payload", "payload")
@@ -99,7 +101,7 @@ def general_split(checkpoints: list[dict]) -> dict[tuple[str, int], str]:
     for (_, seed), members in by_seed.items():
         members.sort(key=lambda c: c["total_env_steps"])
         for i, c in enumerate(members):
-            split[(c["key"], c["step"])] = SPLITS[(i + seed) % 2]
+            split[_key(c["policy"], c["step"])] = SPLITS[(i + seed) % 2]
     return split
 
 
@@ -112,7 +114,7 @@ def catalogue(root: Path) -> list[dict]:
     evaluations = find_evaluations(root, checkpoints)
     split = general_split(checkpoints)
     for c in checkpoints:
-        key = (c.pop("key"), c["step"])
+        key = _key(c["policy"], c["step"])
         c["split"] = split.get(key, "")
         c["evaluation"] = evaluations.get(key)
     return checkpoints
@@ -130,7 +132,8 @@ def markdown(rows: list[dict]) -> str:
         where = f"{e['device']}, {e['episodes']} episodes" if e else "not evaluated"
         lines.append(f"| {r['run']} | {r['label']} | {r['step']} | "
                      f"{r['total_env_steps'] / 1e6:.1f} | {r['split']} | "
-                     f"{cell(e, 'fall_rate_pct_no_payload')} | {cell(e, 'fall_rate_pct_payload')} | "
+                     f"{cell(e, 'fall_rate_pct_no_payload')} | "
+                     f"{cell(e, 'fall_rate_pct_payload')} | "
                      f"{cell(e, 'e_pos_l_mm_no_payload')} | {where} |")
     return "\n".join(lines) + "\n"
 
