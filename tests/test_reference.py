@@ -249,19 +249,27 @@ def test_catalogue_indexes_stages_evaluations_and_split(trained, tmp_path, monke
     root = tmp_path / "runs"
     shutil.copytree(run, root / "tiny")
     general = root / "tiny" / "policies" / "general-baseline_star-s1"
-    own = {r["label"]: r for r in out["rows"]}["general-baseline_star-s1"]
+    own = {r["label"]: r for r in out["rows"]}["single-m2-baseline-s0"]
 
-    def evaluation(folder, step, episodes, fall, **extra):
+    def evaluation(folder, step, episodes, fall, policy=general.relative_to(tmp_path),
+                   **extra):
         cond = {"episodes": episodes, "fall_rate_pct": fall, "e_pos_l_mm_mean": 30.0}
         (root / folder).mkdir()
         (root / folder / "results.json").write_text(json.dumps({
             "device": "cpu:test", "dynamics": extra.pop("dynamics", "trained"), "rows": [
-                {"policy": str(general.relative_to(tmp_path)), "step": step, "push_vmax": 0.0,
-                 "label": "general-baseline_star-s1", "no_payload": cond, "payload": cond}]}))
+                {"policy": str(policy), "step": step, "push_vmax": 0.0,
+                 "label": "general-baseline_star-s1", "no_payload": cond, "payload": cond,
+                 **extra}]}))
     monkeypatch.chdir(tmp_path)  # evaluate rows name their policy relative to where it ran
     evaluation("eval-step1", 1, 4, 25.0)
     evaluation("eval-step1-nominal", 1, 50, 0.0, dynamics="nominal")  # not the standard one
-    evaluation("eval-step2-few", 2, 2, 100.0)  # fewer episodes than the run's own 6
+    evaluation("eval-step2-few", 2, 2, 100.0)  # fewer episodes than the device's 8
+    # Evaluated elsewhere (the device's /tmp/ref/<run>): the same run, label, step and env
+    # steps count for the checkpoint here; another env-step count is another checkpoint.
+    steps2 = checkpoint.read_meta(general, 2)["env_steps"]
+    device = "/device/ref/tiny/policies/general-baseline_star-s1"
+    evaluation("eval-device-step2", 2, 8, 12.5, policy=device, env_steps=steps2)
+    evaluation("eval-other-step2", 2, 16, 0.0, policy=device, env_steps=steps2 + 1)
     rows = catalogue.main([str(root), "--out", str(tmp_path / "index")])
     assert [(r["label"], r["step"]) for r in rows] == [
         (label, step) for label in ("general-baseline_star-s1", "single-m2-baseline-s0",
@@ -274,9 +282,12 @@ def test_catalogue_indexes_stages_evaluations_and_split(trained, tmp_path, monke
         "general-baseline_star-s1", 2]["total_env_steps"]
     step1 = by["general-baseline_star-s1", 1]["evaluation"]
     assert step1["episodes"] == 4 and step1["fall_rate_pct_no_payload"] == 25.0
-    step2 = by["general-baseline_star-s1", 2]["evaluation"]  # the run's own, last stage
-    assert step2["episodes"] == 6
-    assert step2["fall_rate_pct_payload"] == own["payload"]["fall_rate_pct"]
+    step2 = by["general-baseline_star-s1", 2]["evaluation"]  # the device's, more episodes
+    assert step2["episodes"] == 8 and step2["fall_rate_pct_no_payload"] == 12.5
+    assert step2["source"].endswith("eval-device-step2/results.json")
+    single = by["single-m2-baseline-s0", 2]["evaluation"]  # the run's own, last stage
+    assert single["episodes"] == 6
+    assert single["fall_rate_pct_payload"] == own["payload"]["fall_rate_pct"]
     assert by["single-m2-baseline-s0", 1]["evaluation"] is None
     saved = json.loads((tmp_path / "index" / "checkpoints.json").read_text())
     assert len(saved["checkpoints"]) == 6

@@ -9,7 +9,10 @@ family, variant, seed, motion and total env steps (from the checkpoint's meta), 
 its evaluation under the standard condition (full clips, pushes off, the policy's
 own dynamics randomisation) where a results.json under ROOT holds one: a run's own
 (train_reference evaluates each member's last stage) or an `evaluate --out` folder's.
-Where several do, the one with the most episodes counts.
+Where several do, the one with the most episodes counts. An evaluate row that names a
+policy folder outside ROOT (one evaluated on the device, as /tmp/ref/<run>/policies/
+<label>) counts for ROOT/<run>/policies/<label> when its step and its env-step count
+(from the checkpoint's meta) are the same.
 
 The general checkpoints are split for the paper's generalisation experiment (Fig. 4:
 the residual is trained with some reference checkpoints and tested on unseen ones):
@@ -46,7 +49,7 @@ def find_checkpoints(root: Path) -> list[dict]:
             rows.append({"policy": str(policy_dir), "run": policy_dir.parent.parent.name,
                          "label": meta["label"], "step": step, "family": meta["family"],
                          "variant": meta["variant"], "seed": meta["seed"],
-                         "motion_id": meta["motion_id"],
+                         "motion_id": meta["motion_id"], "env_steps": meta["env_steps"],
                          "total_env_steps": meta["total_env_steps"]})
     return rows
 
@@ -58,8 +61,11 @@ def _standard(row: dict, dynamics: str) -> bool:
 def find_evaluations(root: Path, checkpoints: list[dict]) -> dict[tuple[str, int], dict]:
     """(resolved policy folder, step) -> the evaluation with the most episodes under the
     standard condition, from the results.json files under root (an evaluate row's policy
-    path is taken relative to the working directory, as evaluate was given it)."""
+    path is taken relative to the working directory, as evaluate was given it; a path
+    outside root is matched by run, label, step and env steps)."""
     known = {_key(c["policy"], c["step"]) for c in checkpoints}
+    by_name = {(c["run"], c["label"], c["step"]): (_key(c["policy"], c["step"]), c["env_steps"])
+               for c in checkpoints}
     latest = {}
     for policy, step in known:
         latest[policy] = max(latest.get(policy, step), step)
@@ -75,6 +81,11 @@ def find_evaluations(root: Path, checkpoints: list[dict]) -> dict[tuple[str, int
                 continue
             if "policy" in row:  # an evaluate --out folder: the row names its policy and step
                 key = _key(row["policy"], row["step"])
+                if key not in known:
+                    run = Path(row["policy"]).parent.parent.name
+                    moved, env_steps = by_name.get((run, row["label"], row["step"]), (None, None))
+                    if moved is not None and row.get("env_steps") == env_steps:
+                        key = moved
             else:  # a run's own results: its member's last stage
                 policy, _ = _key(path.parent / "policies" / row["label"], None)
                 key = (policy, latest.get(policy))
