@@ -11,16 +11,19 @@
 #   OUT=/tmp/out RUN=gpu-b INIT=.device_in/gpu-a bash experiments/reference/run_gpu_single.sh
 #   # Baseline and Baseline* continued, the safety variants started from Baseline*:
 #   ... VARIANTS=all INIT=... INIT_VARIANT=safety50=baseline_star,safety100=baseline_star ...
-#   # the single-motion chain (runs gpu-a -> ... -> gpu-h, experiments/RESULTS.md), next links:
+#   # the single-motion chain (runs gpu-a -> ... -> gpu-h, experiments/RESULTS.md), next links
+#   # (gpu-h's learner export, used by every INIT=...gpu-h line here, is in the git history:
+#   #  git checkout a78da46 --
+#   #  experiments/reference/gpu-h/policies/single-m0-baseline-s0/learner):
 #   OUT=/tmp/out RUN=gpu-l INIT=experiments/reference/gpu-h VARIANTS=baseline ENVS=4096 \
 #       TIME_LIMIT=400 bash experiments/reference/run_gpu_single.sh
 #   OUT=/tmp/out RUN=gpu-m INIT=experiments/reference/gpu-e \
 #       VARIANTS=baseline_star,safety50,safety100 bash experiments/reference/run_gpu_single.sh
 #   # the general chain (FAMILY=general: all 32 motions; SEEDS are theirs; gpu-j from
-#   # scratch -> gpu-k -> gpu-n -> gpu-o -> gpu-p -> gpu-q, the last four with motion-level
-#   # failure sampling; extra arguments go to train_reference), next link:
-#   OUT=/tmp/out RUN=gpu-r FAMILY=general VARIANTS=baseline SEEDS=0,1 ENVS=4096 \
-#       STEPS=34000000 STAGES=2 TIME_LIMIT=430 LIMIT_S=560 INIT=experiments/reference/gpu-q \
+#   # scratch -> gpu-k -> gpu-n -> ... -> gpu-s, from gpu-n on with motion-level failure
+#   # sampling; extra arguments go to train_reference), next link:
+#   OUT=/tmp/out RUN=gpu-t FAMILY=general VARIANTS=baseline SEEDS=0,1 ENVS=4096 \
+#       STEPS=34000000 STAGES=2 TIME_LIMIT=430 LIMIT_S=560 INIT=experiments/reference/gpu-s \
 #       bash experiments/reference/run_gpu_single.sh env.start.motions=failures
 #   # general members started from the single-motion Baseline (run gpu-i):
 #   ... FAMILY=general SEEDS=0,1,2,3 INIT=experiments/reference/gpu-h \
