@@ -49,7 +49,7 @@ def find_checkpoints(root: Path) -> list[dict]:
             rows.append({"policy": str(policy_dir), "run": policy_dir.parent.parent.name,
                          "label": meta["label"], "step": step, "family": meta["family"],
                          "variant": meta["variant"], "seed": meta["seed"],
-                         "motion_id": meta["motion_id"], "env_steps": meta["env_steps"],
+                         "motion_id": meta["motion_id"], "env_steps": meta.get("env_steps"),
                          "total_env_steps": meta["total_env_steps"]})
     return rows
 
@@ -84,7 +84,7 @@ def find_evaluations(root: Path, checkpoints: list[dict]) -> dict[tuple[str, int
                 if key not in known:
                     run = Path(row["policy"]).parent.parent.name
                     moved, env_steps = by_name.get((run, row["label"], row["step"]), (None, None))
-                    if moved is not None and row.get("env_steps") == env_steps:
+                    if env_steps is not None and row.get("env_steps") == env_steps:
                         key = moved
             else:  # a run's own results: its member's last stage
                 policy, _ = _key(path.parent / "policies" / row["label"], None)
