@@ -2,8 +2,9 @@
 heatmap row per (run, member), one column per motion, read from each run's
 results.json; shows which clips the general family has learned, and when.
 
-    python experiments/reference/plot_motion_progress.py experiments/reference/gpu-{j,k,n,o,p,q} \\
-        --out experiments/reference/motions-general-gpu-j-to-q.png
+    python experiments/reference/plot_motion_progress.py \\
+        experiments/reference/gpu-{j,k,n,o,p,q,r,s} \\
+        --out experiments/reference/motions-general-gpu-j-to-s.png
 """
 
 import argparse

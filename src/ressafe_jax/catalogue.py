@@ -60,15 +60,28 @@ def _standard(row: dict, dynamics: str) -> bool:
 
 def find_evaluations(root: Path, checkpoints: list[dict]) -> dict[tuple[str, int], dict]:
     """(resolved policy folder, step) -> the evaluation with the most episodes under the
-    standard condition, from the results.json files under root (an evaluate row's policy
-    path is taken relative to the working directory, as evaluate was given it; a path
-    outside root is matched by run, label, step and env steps)."""
+    standard condition, from the results.json files under root."""
     known = {_key(c["policy"], c["step"]) for c in checkpoints}
-    by_name = {(c["run"], c["label"], c["step"]): (_key(c["policy"], c["step"]), c["env_steps"])
-               for c in checkpoints}
-    latest = {}
+    by_name = {(c["run"], c["label"], c["step"]): c for c in checkpoints}
+    latest: dict[str, int] = {}
     for policy, step in known:
         latest[policy] = max(latest.get(policy, step), step)
+
+    def checkpoint_of(row: dict, results_path: Path) -> tuple[str, int] | None:
+        if "policy" not in row:  # a run's own results: its member's last stage
+            policy, _ = _key(results_path.parent / "policies" / row["label"], None)
+            return policy, latest.get(policy)
+        # An evaluate row names its policy as evaluate was given it (relative to the
+        # working directory); one evaluated elsewhere (the device's /tmp/ref/<run>) is
+        # the checkpoint here with the same run, label, step and env steps.
+        key = _key(row["policy"], row["step"])
+        if key in known:
+            return key
+        c = by_name.get((Path(row["policy"]).parent.parent.name, row["label"], row["step"]))
+        if c is not None and c["env_steps"] is not None and row.get("env_steps") == c["env_steps"]:
+            return _key(c["policy"], c["step"])
+        return None
+
     found: dict[tuple[str, int], dict] = {}
     for path in sorted(root.rglob("results.json")):
         results = json.loads(path.read_text())
@@ -77,28 +90,17 @@ def find_evaluations(root: Path, checkpoints: list[dict]) -> dict[tuple[str, int
         device = results.get("device") or results.get("config", {}).get("device", "")
         dynamics = results.get("dynamics", "trained")
         for row in results["rows"]:
-            if not _standard(row, dynamics):
-                continue
-            if "policy" in row:  # an evaluate --out folder: the row names its policy and step
-                key = _key(row["policy"], row["step"])
-                if key not in known:
-                    run = Path(row["policy"]).parent.parent.name
-                    moved, env_steps = by_name.get((run, row["label"], row["step"]), (None, None))
-                    if env_steps is not None and row.get("env_steps") == env_steps:
-                        key = moved
-            else:  # a run's own results: its member's last stage
-                policy, _ = _key(path.parent / "policies" / row["label"], None)
-                key = (policy, latest.get(policy))
+            key = checkpoint_of(row, path) if _standard(row, dynamics) else None
             if key not in known:
                 continue
             episodes = row["no_payload"]["episodes"]
             if episodes > found.get(key, {}).get("episodes", 0):
                 found[key] = {
                     "episodes": episodes, "device": device, "source": str(path),
-                    **{f"{name}_{cond}": row[cond][key]
+                    **{f"{name}_{cond}": row[cond][field]
                        for cond in ("no_payload", "payload")
-                       for name, key in (("fall_rate_pct", "fall_rate_pct"),
-                                         ("e_pos_l_mm", "e_pos_l_mm_mean"))}}
+                       for name, field in (("fall_rate_pct", "fall_rate_pct"),
+                                           ("e_pos_l_mm", "e_pos_l_mm_mean"))}}
     return found
 
 
