@@ -1,41 +1,54 @@
-"""`python -m ressafe_jax.evaluate`: tracking error and fall rate of G1 tracking policies.
+"""`python -m ressafe_jax.evaluate`: tracking error and fall rate of G1 policies,
+tracking (reference) policies and safety filters alike.
 
-    python -m ressafe_jax.evaluate experiments/reference/gpu-e/policies/single-m0-baseline-s0 \\
-        experiments/reference/gpu-e/policies/single-m0-baseline_star-s0 --episodes 1000
+    python -m ressafe_jax.evaluate experiments/reference/baseline-m0 --episodes 1000
+    python -m ressafe_jax.evaluate experiments/ressafe/table1-residual --with-reference
+    python -m ressafe_jax.evaluate FILTER --reference experiments/reference/general/*  # others
 
-Each argument is a policy folder written by `ressafe_jax.train_reference` (its
-`checkpoints/<step>/` hold the inference parameters and the meta that rebuilds
-the env: config, motions, traced params). Per policy and condition:
+Each argument is a policy folder written by a trainer (`ressafe_jax.pipeline`;
+"DIR@STEP" picks a checkpoint). A tracking policy (task g1-reference) runs
+alone; a filter (g1-residual, g1-dh) runs around the reference checkpoints
+its meta names, or around those of `--reference` (a filter with references it
+was not trained with: the generalisation experiment), one result row per
+(filter, reference). `--with-reference` adds each reference alone on the same
+episodes (same keys: the comparison is paired). Per policy and condition:
 
   payload     payloads U(0, --payload-max) kg (default 3) on the six arm links
   no_payload  none
 
 with the policy's HuB-style dynamics randomisation (--dynamics trained, the
-default) or the nominal robot (--dynamics nominal: friction, masses, CoM, gains
-and joint set-points as in g1_mjcf; payloads still per condition), and pushes
-of U(0, --push-vmax) m/s every 4 s (default 0: none), the same for every
-policy. Every episode plays a motion from its first frame to its last (or to a
-fall); a single-motion policy plays its motion, a general one plays episode i
-on motion i mod M. Without payload, pushes or randomisation nothing is random,
-so all episodes of that condition are one rollout. Reported:
+default) or the nominal robot (--dynamics nominal), and pushes of U(0,
+--push-vmax) m/s every 4 s (default 0: none). Every episode plays a motion from
+its first frame to its last (or to a fall): a single-motion policy its clip,
+a general one motion i mod M in episode i. Reported:
 
-  E_pos-l (mm)  per episode the mean over its steps of the mean body-position
-                error in the robot's root frame (env metric e_pos_l_mm); then
-                mean +- std over episodes (fallen ones included, up to the fall)
+  E_pos-l (mm)  per step, the mean over the 30 bodies (root included, whose term
+                is 0) of |p_b - p_root|_R - |p_b^ref - p_root^ref|_R^ref: each
+                body's position relative to the root, in that skeleton's own root
+                frame (rotation and translation of the root removed), robot vs
+                reference; per episode the mean over its steps up to the fall; then
+                mean +- std over episodes (fallen ones included). HuB's and PHC's
+                local MPJPE (`mpjpe_l`) instead subtracts only the root position
+                (world orientation kept) and averages over the non-root bodies: ours
+                is rotation-invariant and 29/30 of a non-root mean. Every row of
+                every table uses this one definition (`envs.g1.rewards.tracking_errors`).
   fall rate (%) episodes that fell (or whose physics blew up)
-  steps_mean    mean episode length in control steps (50 Hz): how far into the
-                clip the policy gets (JSON only)
+  delta_norm    filters only: per episode the mean over its steps of
+                ||a_applied - a_ref|| (the reference's action units), then the mean
+  intervention  filters only: the share of steps with ||a_applied - a_ref|| >
+                --delta-threshold
+  steps_mean    mean episode length in control steps (50 Hz, JSON only)
 
-per motion and overall, as JSON (`results.json`) and a markdown table
-(`results.md`) in --out, and, for policies evaluated on several motions, a
-figure of both per motion (`per_motion.png`). All policies of one env
-configuration run as one vmapped program.
+per motion and overall, as JSON (`results.json`), a markdown table (`results.md`)
+and, for policies evaluated on several motions, `per_motion.png`. Policies that
+share env configuration, motions and network run as one vmapped program.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -47,211 +60,346 @@ import numpy as np
 from ressafe_jax.config import ConfigError, from_dict, override
 from ressafe_jax.envs.g1 import G1EnvConfig, G1TrackingEnv
 from ressafe_jax.evaluation import masked_mean, rollout
+from ressafe_jax.experiment import load_policy, load_references, policy_fn
 from ressafe_jax.motions.dataset import MotionSet
 
 CONDITIONS = ("payload", "no_payload")
+REFERENCE_KINDS = ("g1-reference",)
+FILTER_KINDS = ("g1-residual", "g1-dh")
+DYNAMICS = ("trained", "nominal")
+DELTA_THRESHOLD = 0.5  # ||a_applied - a_ref|| above which a step counts as an intervention
 
 
 # --- core ------------------------------------------------------------------------------
 
+def condition_params(env_params: dict, payload_max: float) -> dict:
+    """The env's traced params for the two conditions, stacked [2] (payload, none)."""
+    conds = {k: jnp.asarray(v, jnp.float32) for k, v in
+             {**env_params, "safety_weight": 0.0, "motion_id": -1.0}.items()}
+    out = {k: jnp.stack([v, v]) for k, v in conds.items()}
+    out["payload_max_mass"] = jnp.asarray([payload_max, 0.0], jnp.float32)
+    return out
+
+
+def evaluation_config(env_config: G1EnvConfig) -> G1EnvConfig:
+    """Full clips from frame 0, played once."""
+    return override(env_config, {"random_start": False, "loop": False})
+
+
+def _record(state) -> dict:
+    zero = jnp.zeros_like(state.metrics["e_pos_l_mm"])
+    return {"e_pos_l_mm": state.metrics["e_pos_l_mm"],
+            "fell": jnp.maximum(state.metrics["fall"], state.metrics["nan"]),
+            "payload_mass": state.metrics["payload_mass"],
+            "delta_norm": state.metrics.get("filter/delta_norm", zero)}
+
+
+def _episodes(env, act, reset, num_episodes: int, horizon: int, key, threshold: float) -> dict:
+    """Per-episode statistics [E] of one policy in one env (see module docstring)."""
+    traj = rollout(env, act, key, num_episodes, horizon, _record, reset=reset)
+    alive = traj["alive"]
+    return {"e_pos_l_mm": masked_mean(traj["e_pos_l_mm"], alive),
+            "fell": (traj["fell"] * alive).max(0), "steps": alive.sum(0),
+            "payload_mass": traj["initial"]["payload_mass"],
+            "delta_norm": masked_mean(traj["delta_norm"], alive),
+            "intervened": masked_mean((traj["delta_norm"] > threshold).astype(jnp.float32),
+                                      alive)}
+
+
+def _horizon(motions: MotionSet, ids: np.ndarray) -> int:
+    return int(np.max(np.asarray(motions.length)[np.unique(ids)])) - 1
+
+
+def episode_motions(motion_ids: list[int | None], num_episodes: int, num_motions: int):
+    """[P, E] the motion of every episode: a pinned one, or i mod M."""
+    return np.stack([np.full(num_episodes, m) if m is not None
+                     else np.arange(num_episodes) % num_motions
+                     for m in motion_ids]).astype(np.int32)
+
+
 def evaluate_policies(motions: MotionSet, env_config: G1EnvConfig, apply_fn, params,
                       motion_ids: list[int | None], num_episodes: int, key: jax.Array,
                       env_params: dict[str, float], payload_max: float = 3.0) -> list[dict]:
-    """Evaluates P policies (params stacked on a leading axis, one `apply_fn`) under
-    both conditions; returns one result dict per policy (see `summarize`).
+    """Tracking policies: P policies (params stacked on a leading axis, one `apply_fn`)
+    under both conditions; one result dict per policy (see `summarize`).
 
     motion_ids[p]: the motion policy p plays (None: episode i plays motion i mod M).
     env_params: the env's traced params (push_vmax, ...); payload_max_mass is set
-    per condition, safety_weight and motion_id do not matter here.
-    """
-    num_policies = len(motion_ids)
-    cfg = override(env_config, {"random_start": False})
-    M = motions.num_motions
-    ids = np.stack([np.full(num_episodes, m) if m is not None else np.arange(num_episodes) % M
-                    for m in motion_ids]).astype(np.int32)  # [P, E]
-    horizon = int(np.max(np.asarray(motions.length)[np.unique(ids)])) - 1
-    conds = {k: jnp.asarray(v, jnp.float32) for k, v in {**env_params, "safety_weight": 0.0,
-                                                          "motion_id": -1.0}.items()}
-    cond_params = {k: jnp.stack([v, v]) for k, v in conds.items()}
-    cond_params["payload_max_mass"] = jnp.asarray([payload_max, 0.0], jnp.float32)
+    per condition. Every policy sees the same keys."""
+    cfg = evaluation_config(env_config)
+    ids = episode_motions(motion_ids, num_episodes, motions.num_motions)
+    horizon = _horizon(motions, ids)
 
     def one(policy, motion_idx, p_env, k):
         env = G1TrackingEnv(motions, cfg, p_env)
         reset = lambda keys: jax.vmap(env.reset_to)(keys, motion_idx, jnp.zeros_like(motion_idx))
-        record = lambda s: {"e_pos_l_mm": s.metrics["e_pos_l_mm"],
-                            "fell": jnp.maximum(s.metrics["fall"], s.metrics["nan"]),
-                            "payload_mass": s.metrics["payload_mass"]}
-        traj = rollout(env, lambda obs: apply_fn(policy, obs), k, num_episodes, horizon,
-                       record, reset=reset)
-        alive = traj["alive"]
-        return {"e_pos_l_mm": masked_mean(traj["e_pos_l_mm"], alive),
-                "fell": (traj["fell"] * alive).max(0), "steps": alive.sum(0),
-                "payload_mass": traj["initial"]["payload_mass"]}
+        return _episodes(env, lambda obs: apply_fn(policy, obs), reset, num_episodes,
+                         horizon, k, DELTA_THRESHOLD)
 
-    # vmap over conditions (inner) and policies (outer); same keys for every policy.
     over_conditions = jax.vmap(one, in_axes=(None, None, 0, None))
     run = jax.jit(jax.vmap(over_conditions, in_axes=(0, 0, None, None)))
-    out = jax.device_get(run(params, jnp.asarray(ids), cond_params, key))
-    results = []
-    for p in range(num_policies):
-        per = {c: {k: np.asarray(v[p, ci]) for k, v in out.items()}
-               for ci, c in enumerate(CONDITIONS)}
-        results.append({c: summarize(per[c], ids[p]) for c in CONDITIONS})
-    return results
+    out = jax.device_get(run(params, jnp.asarray(ids), condition_params(env_params, payload_max),
+                             key))
+    return [{c: summarize({k: np.asarray(v[p, ci]) for k, v in out.items()}, ids[p])
+             for ci, c in enumerate(CONDITIONS)} for p in range(len(motion_ids))]
+
+
+def evaluate_filters(make_filter, act, params, ref_indices: list[int], motions: MotionSet,
+                     motion_ids: list[int | None], num_episodes: int, key: jax.Array,
+                     env_params: dict, payload_max: float = 3.0,
+                     threshold: float = DELTA_THRESHOLD) -> list[list[dict]]:
+    """Safety filters: P filter policies (stacked params, one `act(params, obs)`), each
+    around every reference checkpoint in `ref_indices` [C], under both conditions.
+    make_filter(base_params) -> a filter env around `G1TrackingEnv(motions, ...)`.
+    Returns results[p][c] (see `summarize`). Every (policy, reference) sees the same
+    keys, so episodes are paired across filters and references."""
+    ids = episode_motions(motion_ids, num_episodes, motions.num_motions)
+    horizon = _horizon(motions, ids)
+
+    def one(policy, motion_idx, ref_index, p_env, k):
+        env = make_filter(p_env)
+        reset = lambda keys: jax.vmap(lambda kk, m: env.reset_to(
+            kk, ref_index=ref_index, motion=m, frame=jnp.zeros_like(m)))(keys, motion_idx)
+        return _episodes(env, lambda obs: act(policy, obs), reset, num_episodes, horizon, k,
+                         threshold)
+
+    over_conditions = jax.vmap(one, in_axes=(None, None, None, 0, None))
+    over_refs = jax.vmap(over_conditions, in_axes=(None, None, 0, None, None))
+    run = jax.jit(jax.vmap(over_refs, in_axes=(0, 0, None, None, None)))
+    out = jax.device_get(run(params, jnp.asarray(ids), jnp.asarray(ref_indices, jnp.int32),
+                             condition_params(env_params, payload_max), key))
+    return [[{cond: summarize({k: np.asarray(v[p, c, ci]) for k, v in out.items()}, ids[p])
+              for ci, cond in enumerate(CONDITIONS)} for c in range(len(ref_indices))]
+            for p in range(len(motion_ids))]
 
 
 def summarize(episodes: dict, motion_ids: np.ndarray) -> dict:
-    """Overall and per-motion E_pos-l (mean, std) and fall rate of one condition."""
+    """Overall and per-motion E_pos-l (mean, std), fall rate and, for filters, the
+    mean correction and intervention share of one condition."""
     def stats(mask):
         e, f = episodes["e_pos_l_mm"][mask], episodes["fell"][mask]
         return {"episodes": int(mask.sum()), "e_pos_l_mm_mean": float(e.mean()),
                 "e_pos_l_mm_std": float(e.std()), "fall_rate_pct": 100.0 * float(f.mean()),
-                "steps_mean": float(episodes["steps"][mask].mean())}
+                "steps_mean": float(episodes["steps"][mask].mean()),
+                "delta_norm_mean": float(episodes["delta_norm"][mask].mean()),
+                "intervention_pct": 100.0 * float(episodes["intervened"][mask].mean())}
     out = stats(np.ones_like(motion_ids, bool))
     out["payload_mass_mean_kg"] = float(np.mean(episodes["payload_mass"]))
     out["per_motion"] = {int(m): stats(motion_ids == m) for m in np.unique(motion_ids)}
     return out
 
 
-def markdown_table(rows: list[tuple[str, dict]]) -> str:
-    """Table 1/2 layout: E_pos-l with/without payload, fall rate with/without."""
+def markdown_table(rows: list[tuple[str, dict]], filters: bool = False) -> str:
+    """Table 1/2 layout: E_pos-l with/without payload, fall rate with/without (and, for
+    filters, the mean ||a_applied - a_ref|| with payload and the intervention share)."""
+    extra = " | mean ‖Δ‖ w. payload | intervention w. payload (%)" if filters else ""
     lines = ["| policy | E_pos-l w. payload (mm) | E_pos-l w/o payload (mm) "
-             "| fall rate w. payload (%) | fall rate w/o payload (%) | episodes |",
-             "| --- | --- | --- | --- | --- | --- |"]
+             f"| fall rate w. payload (%) | fall rate w/o payload (%){extra} | episodes |",
+             "| --- " * (6 + 2 * filters) + "|"]
     for name, r in rows:
         p, n = r["payload"], r["no_payload"]
-        lines.append(f"| {name} | {p['e_pos_l_mm_mean']:.1f} ± {p['e_pos_l_mm_std']:.1f} "
-                     f"| {n['e_pos_l_mm_mean']:.1f} ± {n['e_pos_l_mm_std']:.1f} "
-                     f"| {p['fall_rate_pct']:.2f} | {n['fall_rate_pct']:.2f} "
-                     f"| {p['episodes']} + {n['episodes']} |")
+        cells = [f"{p['e_pos_l_mm_mean']:.1f} ± {p['e_pos_l_mm_std']:.1f}",
+                 f"{n['e_pos_l_mm_mean']:.1f} ± {n['e_pos_l_mm_std']:.1f}",
+                 f"{p['fall_rate_pct']:.2f}", f"{n['fall_rate_pct']:.2f}"]
+        if filters:
+            cells += [f"{p['delta_norm_mean']:.3f}", f"{p['intervention_pct']:.1f}"]
+        lines.append(f"| {name} | " + " | ".join(cells) + f" | {p['episodes']} + "
+                     f"{n['episodes']} |")
     return "\n".join(lines) + "\n"
 
 
 # --- loading policies ------------------------------------------------------------------
 
 def load_motions(policy_dir: Path, meta: dict) -> MotionSet:
-    """The motions a policy was trained on: its own clip (single-motion policies
-    keep motion.npz), the shipped default set, or its dataset file, regenerated
-    from its recipe (num, seed) when missing."""
+    """The motions a tracking policy was trained on: its own clip (single-motion
+    policies keep motion.npz), the shipped default set, or its dataset file,
+    regenerated from its recipe (num, seed) when missing."""
     from ressafe_jax.motions import load, load_or_generate
 
-    own = policy_dir / "motion.npz"
+    own = Path(policy_dir) / "motion.npz"
     if own.exists():
         return load(own)
-    data = meta.get("dataset")
+    data = meta.get("task_meta", {}).get("dataset") or meta.get("dataset")
     if not data:
         raise ConfigError(f"{policy_dir}: meta has no 'dataset' entry")
     return load_or_generate(data["path"], data.get("generate"), field="dataset.path")
 
 
-def load_policy(policy_dir: Path, step: int | None = None):
-    """(policy params, meta, step) of a policy folder; errors name the path."""
-    from ressafe_jax.ppo import checkpoint
+def reference_env_config(meta: dict) -> G1EnvConfig:
+    """The env config a tracking policy was trained in (its export's meta)."""
+    cfg = meta.get("task_meta", {}).get("env_config") or meta.get("env_config")
+    if cfg is None:
+        raise ConfigError(f"policy {meta.get('label')}: meta has no env_config")
+    return from_dict(G1EnvConfig, cfg)
 
-    policy, meta, step = checkpoint.restore_policy(policy_dir, step)
-    if meta.get("kind") != "g1-reference":
-        raise ConfigError(f"{policy_dir}: not a G1 tracking policy (meta kind "
-                          f"{meta.get('kind')!r})")
-    return policy, meta, step
+
+def reference_motion_id(policy_dir: Path, meta: dict) -> int | None:
+    """The motion a tracking policy plays in its own env: 0 of its own clip, or None
+    (all motions) for a general policy."""
+    if (Path(policy_dir) / "motion.npz").exists():
+        return 0
+    return None
 
 
 def load_rollout_env(policy_dir: Path, payload_max: float = 0.0):
-    """For scripted rollouts of one exported single-motion policy (the scripts in
-    experiments/reference): (env, act, motions), with `act(obs) -> action` the
-    deterministic policy and the env of its config playing its clip from
-    `reset_to(key, 0, 0)`, payloads U(0, payload_max) kg, pushes off."""
-    params, meta, _ = load_policy(policy_dir)
-    motions = load_motions(policy_dir, meta)
-    cfg = override(from_dict(G1EnvConfig, meta["env_config"]), {"random_start": False})
-    env = G1TrackingEnv(motions, cfg, {"motion_id": 0.0, "payload_max_mass": payload_max,
-                                       "push_vmax": 0.0})
-    apply = make_apply(meta)
+    """For scripted rollouts of one exported single-motion tracking policy: (env, act,
+    motions), `act(obs) -> action` deterministic, the env of its config playing its
+    clip from `reset_to(key, 0, 0)`, payloads U(0, payload_max) kg, pushes off."""
+    params, meta, _, folder = load_policy(policy_dir, REFERENCE_KINDS)
+    motions = load_motions(folder, meta)
+    env = G1TrackingEnv(motions, evaluation_config(reference_env_config(meta)),
+                        {"motion_id": 0.0, "payload_max_mass": payload_max, "push_vmax": 0.0})
+    apply = policy_fn(meta)
     return env, (lambda obs: apply(params, obs)), motions
 
 
-def make_apply(meta: dict):
-    from ressafe_jax.ppo.config import PPOConfig
-    from ressafe_jax.ppo.networks import ActorCritic, make_inference_fn
+# --- evaluating folders --------------------------------------------------------------
 
-    ppo = from_dict(PPOConfig, meta["ppo"])
-    net = ActorCritic({k: tuple(v) for k, v in meta["obs_size"].items()}, meta["action_size"],
-                      ppo.hidden_sizes, ppo.activation, ppo.init_std)
-    low = jnp.asarray(meta["action_low"], jnp.float32)
-    high = jnp.asarray(meta["action_high"], jnp.float32)
-    inference = make_inference_fn(net, ppo.normalize_obs, low, high)
-    return lambda params, obs: inference(params, obs, None)
-
-
-DYNAMICS = ("trained", "nominal")
-
-
-def evaluate_dirs(policy_dirs: list[Path], num_episodes: int, seed: int = 0,
+def evaluate_dirs(policy_dirs: list, num_episodes: int, seed: int = 0,
                   push_vmax: float = 0.0, payload_max: float = 3.0,
-                  step: int | None = None, dynamics: str = "trained") -> list[dict]:
-    """Evaluates policy folders, grouping those that share env config, motions and
-    network shape into one vmapped run. Returns one row per folder.
-    dynamics: "trained" (each policy's own dynamics randomisation) or "nominal"
-    (randomization.dynamics off)."""
+                  dynamics: str = "trained", references: list | None = None,
+                  with_reference: bool = False,
+                  threshold: float = DELTA_THRESHOLD) -> list[dict]:
+    """Evaluates policy folders ("DIR[@STEP]"); tracking policies and filters alike
+    (module docstring). Policies that share a program run as one vmapped group."""
     if dynamics not in DYNAMICS:
         raise ConfigError(f"--dynamics: expected one of {', '.join(DYNAMICS)}, got {dynamics!r}")
-    loaded = []
-    for d in policy_dirs:
-        policy, meta, s = load_policy(d, step)
-        loaded.append((d, policy, meta, s))
+    loaded = [load_policy(d, REFERENCE_KINDS + FILTER_KINDS) for d in policy_dirs]
+    common = dict(num_episodes=num_episodes, key=jax.random.PRNGKey(seed),
+                  env_params={"push_vmax": push_vmax}, payload_max=payload_max,
+                  dynamics=dynamics)
+    rows = []
+    for items in _groups(loaded).values():
+        if items[0][1]["kind"] in REFERENCE_KINDS:
+            rows += _evaluate_tracking(items, **common)
+        else:
+            rows += _evaluate_filter_group(items, references, with_reference, threshold,
+                                           **common)
+    return rows
+
+
+def _groups(loaded) -> dict:
     groups: dict[str, list] = {}
     for item in loaded:
-        d, _, meta, _ = item
-        own = (d / "motion.npz").exists()  # single-motion policies: their clip
-        sig = json.dumps([meta["env_config"], meta["ppo"]["hidden_sizes"], meta["obs_size"],
-                          meta["dataset"], meta["motion_id"] if own else None], sort_keys=True)
+        params, meta, step, folder = item
+        own = (folder / "motion.npz").exists()
+        sig = json.dumps([meta["kind"], meta.get("task_meta", {}).get("env_config"),
+                          meta["ppo"]["hidden_sizes"], meta["obs_size"],
+                          meta.get("task_meta", {}).get("references"),
+                          str(folder) if own else None], sort_keys=True, default=str)
         groups.setdefault(sig, []).append(item)
-    rows = {}
-    for items in groups.values():
-        d0, _, meta0, _ = items[0]
-        motions = load_motions(d0, meta0)
-        env_config = from_dict(G1EnvConfig, meta0["env_config"])
-        if dynamics == "nominal":
-            env_config = override(env_config, {"randomization.dynamics": False})
-        own = (d0 / "motion.npz").exists()
-        ids = [0 if own else (None if it[2]["motion_id"] < 0 else int(it[2]["motion_id"]))
-               for it in items]
-        group = _evaluate_group(items, ids, motions, env_config, num_episodes, seed,
-                                push_vmax, payload_max)
-        rows.update({d: {**row, "dynamics": dynamics} for d, row in group.items()})
-    return [rows[str(d)] for d in policy_dirs]
+    return groups
 
 
-def _evaluate_group(items, ids, motions, env_config, num_episodes, seed, push_vmax,
-                    payload_max) -> dict:
-    params = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *[it[1] for it in items])
-    apply_fn = make_apply(items[0][2])
+def _env_for(meta: dict, dynamics: str) -> G1EnvConfig:
+    cfg = reference_env_config(meta)
+    if dynamics == "nominal":
+        cfg = override(cfg, {"randomization.dynamics": False})
+    return cfg
+
+
+def _row(meta, step, folder, seconds, common) -> dict:
+    return {"policy": str(folder), "label": meta.get("label", Path(folder).name),
+            "kind": meta["kind"], "step": step, "env_steps": meta.get("env_steps"),
+            "total_env_steps": meta.get("total_env_steps"),
+            "push_vmax": common["env_params"]["push_vmax"],
+            "payload_max_kg": common["payload_max"], "dynamics": common["dynamics"],
+            "eval_seconds": seconds}
+
+
+def _evaluate_tracking(items, **common) -> list[dict]:
+    params0, meta0, _, folder0 = items[0]
+    motions = load_motions(folder0, meta0)
+    ids = [reference_motion_id(folder, meta) for _, meta, _, folder in items]
+    stacked = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *[it[0] for it in items])
     t0 = time.perf_counter()
-    results = evaluate_policies(motions, env_config, apply_fn, params, ids, num_episodes,
-                                jax.random.PRNGKey(seed), {"push_vmax": push_vmax}, payload_max)
+    results = evaluate_policies(motions, _env_for(meta0, common["dynamics"]),
+                                policy_fn(meta0), stacked, ids, common["num_episodes"],
+                                common["key"], common["env_params"], common["payload_max"])
     seconds = time.perf_counter() - t0
-    out = {}
-    for (d, _, meta, step), motion_id, res in zip(items, ids, results):
-        out[str(d)] = {"policy": str(d), "label": meta.get("label", Path(d).name),
-                       "step": step, "env_steps": meta.get("env_steps"),
-                       "push_vmax": push_vmax, "payload_max_kg": payload_max,
-                       "motion_id": motion_id, "eval_seconds": seconds, **res}
-    return out
+    return [{**_row(meta, step, folder, seconds, common), "motion_id": mid, **res}
+            for (_, meta, step, folder), mid, res in zip(items, ids, results)]
+
+
+def _evaluate_filter_group(items, references, with_reference, threshold, **common):
+    from ressafe_jax.tasks.g1_filter import filter_setup, make_filter
+
+    meta0 = items[0][1]
+    specs = references or [f"{r['path']}@{r['step']}" for r in
+                           meta0["task_meta"]["references"]]
+    setup = filter_setup(specs, meta0["task_meta"]["filter_env_overrides"],
+                         dynamics=common["dynamics"])
+    kind = meta0["kind"]
+    actor_obs = meta0["task_meta"]["actor_obs"]
+    act = policy_fn(meta0)
+    stacked = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *[it[0] for it in items])
+    ids = [setup["motion_id"]] * len(items)
+    refs = list(range(setup["reference"].num_checkpoints))
+    build = lambda p_env: make_filter(kind, setup, {"env": p_env}, actor_obs, evaluation=True)
+    args = (setup["motions"], ids, common["num_episodes"], common["key"],
+            common["env_params"], common["payload_max"], threshold)
+    t0 = time.perf_counter()
+    results = evaluate_filters(build, act, stacked, refs, *args)
+    seconds = time.perf_counter() - t0
+    rows = []
+    for (_, meta, step, folder), per_ref in zip(items, results):
+        for r, res in zip(refs, per_ref):
+            rows.append({**_row(meta, step, folder, seconds, common),
+                         "reference": setup["reference"].names[r], "reference_index": r,
+                         "motion_id": setup["motion_id"], **res})
+            rows[-1]["label"] = f"{meta.get('label')} + {_short(setup, r)}"
+    if with_reference:
+        rows += _reference_alone(setup, refs, args, common)
+    return rows
+
+
+def _short(setup, r) -> str:
+    return setup["short_names"][r]
+
+
+def _reference_alone(setup, refs, args, common) -> list[dict]:
+    """Each reference alone, on the episodes of the filters (a residual that never
+    corrects: the same keys, so the same episodes)."""
+    from ressafe_jax.tasks.g1_filter import make_filter
+
+    zero = lambda params, obs: jnp.zeros(29, jnp.float32)
+    build = lambda p_env: make_filter("residual", setup, {"env": p_env}, "safety",
+                                      evaluation=True)
+    results = evaluate_filters(build, zero, jnp.zeros((1,)), refs, *args)[0]
+    return [{"policy": setup["reference"].names[r], "label": f"{_short(setup, r)} alone",
+             "kind": "g1-reference", "reference": setup["reference"].names[r],
+             "reference_index": r, "motion_id": setup["motion_id"],
+             "push_vmax": common["env_params"]["push_vmax"],
+             "payload_max_kg": common["payload_max"], "dynamics": common["dynamics"], **res}
+            for r, res in zip(refs, results)]
 
 
 # --- CLI -------------------------------------------------------------------------------
+
+def _finite(value: float, flag: str, low: float = 0.0) -> float:
+    if not math.isfinite(value) or value < low:
+        raise ConfigError(f"{flag}: must be a finite number >= {low:g}, got {value}")
+    return value
+
 
 def main(argv: list[str] | None = None) -> list[dict]:
     parser = argparse.ArgumentParser(prog="python -m ressafe_jax.evaluate",
                                      description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("policies", nargs="+", type=Path, help="policy folders")
+    parser.add_argument("policies", nargs="+", help="policy folders, DIR or DIR@STEP")
     parser.add_argument("--episodes", type=int, default=1000, help="episodes per condition")
-    parser.add_argument("--step", type=int, default=None, help="checkpoint step (default latest)")
     parser.add_argument("--push-vmax", type=float, default=0.0,
                         help="pushes: kick speed U(0, v) m/s every 4 s (default 0: none)")
     parser.add_argument("--payload-max", type=float, default=3.0, help="kg per payload link")
     parser.add_argument("--dynamics", default="trained", choices=DYNAMICS,
                         help="trained: the policy's dynamics randomisation; nominal: none")
+    parser.add_argument("--reference", nargs="+", default=None, metavar="DIR[@STEP]",
+                        help="filters: run around these tracking checkpoints instead of "
+                        "their own")
+    parser.add_argument("--with-reference", action="store_true",
+                        help="filters: also each reference alone, on the same episodes")
+    parser.add_argument("--delta-threshold", type=float, default=DELTA_THRESHOLD,
+                        help="||a_applied - a_ref|| above which a step is an intervention")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=None,
                         help="folder for results.json and results.md (default: print only)")
@@ -259,10 +407,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
     args = parser.parse_args(argv)
     if args.episodes <= 0:
         raise ConfigError(f"--episodes: must be positive, got {args.episodes}")
-    if args.push_vmax < 0:
-        raise ConfigError(f"--push-vmax: must be >= 0, got {args.push_vmax}")
-    if args.payload_max < 0:
-        raise ConfigError(f"--payload-max: must be >= 0, got {args.payload_max}")
+    _finite(args.push_vmax, "--push-vmax")
+    _finite(args.payload_max, "--payload-max")
+    _finite(args.delta_threshold, "--delta-threshold")
     if args.out is not None and (args.out / "results.json").exists() and not args.overwrite:
         raise FileExistsError(f"--out: {args.out}/results.json exists; pass --overwrite "
                               "or choose another folder")
@@ -271,24 +418,30 @@ def main(argv: list[str] | None = None) -> list[dict]:
           f"{args.episodes} episodes, {args.dynamics} dynamics, on "
           f"{device.platform}:{device.device_kind}", flush=True)
     rows = evaluate_dirs(args.policies, args.episodes, args.seed, args.push_vmax,
-                         args.payload_max, args.step, args.dynamics)
-    table = markdown_table([(r["label"], r) for r in rows])
+                         args.payload_max, args.dynamics, args.reference,
+                         args.with_reference, args.delta_threshold)
+    filters = any(r["kind"] in FILTER_KINDS for r in rows)
+    table = markdown_table([(r["label"], r) for r in rows], filters)
     print(table)
     if args.out is not None:
-        from ressafe_jax.experiment import write_json
-        write_json(args.out / "results.json",
-                   {"rows": rows, "device": f"{device.platform}:{device.device_kind}",
-                    "episodes": args.episodes, "seed": args.seed,
-                    "dynamics": args.dynamics, "push_vmax": args.push_vmax})
-        (args.out / "results.md").write_text(table)
-        print(f"[evaluate] wrote {args.out}/results.json, results.md")
-        try:
-            from ressafe_jax.plots import per_motion_figure
-            if per_motion_figure(rows, args.out / "per_motion.png"):
-                print(f"[evaluate] wrote {args.out}/per_motion.png")
-        except Exception as err:  # a plot must never lose the results written above
-            print(f"[evaluate] per_motion.png not written: {err}")
+        write_results(args.out, rows, table, args, device)
     return rows
+
+
+def write_results(out: Path, rows, table, args, device) -> None:
+    from ressafe_jax.pipeline import write_json
+    write_json(out / "results.json",
+               {"rows": rows, "device": f"{device.platform}:{device.device_kind}",
+                "episodes": args.episodes, "seed": args.seed, "dynamics": args.dynamics,
+                "push_vmax": args.push_vmax, "argv": sys.argv[1:]})
+    (out / "results.md").write_text(table)
+    print(f"[evaluate] wrote {out}/results.json, results.md")
+    try:
+        from ressafe_jax.plots import per_motion_figure
+        if per_motion_figure(rows, out / "per_motion.png"):
+            print(f"[evaluate] wrote {out}/per_motion.png")
+    except (ImportError, ValueError, KeyError, OSError) as err:  # results are written
+        print(f"[evaluate] per_motion.png not written: {err}", file=sys.stderr)
 
 
 if __name__ == "__main__":

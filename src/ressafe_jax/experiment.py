@@ -1,124 +1,93 @@
-"""Helpers shared by the experiment CLIs: run folders, PPO stages, frozen references."""
+"""Exported policies: the one place that turns a policy folder into a policy.
+
+A policy folder (`<run>/policies/<label>/`, written by `pipeline`) holds
+`checkpoints/<step>/` with the inference parameters and a meta that rebuilds
+the network (`ppo`, `obs_size`, `action_size`, `action_low/high`) and names
+the task that trained it (`kind`). A spec "DIR@STEP" picks a step (default:
+the newest).
+"""
 
 from __future__ import annotations
 
-import json
-import shutil
-import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import Callable, Sequence
 
-import jax
 import jax.numpy as jnp
-import numpy as np
 
-from ressafe_jax.config import to_dict
-from ressafe_jax.envs.base import Env
+from ressafe_jax.config import ConfigError, from_dict
 from ressafe_jax.filters.reference import ReferencePolicy
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.ppo.config import PPOConfig
 from ressafe_jax.ppo.networks import ActorCritic, make_inference_fn
-from ressafe_jax.ppo.runner import Runner, steps_per_second
-from ressafe_jax.ppo.train import default_hparams, make_ppo
 
 
-def choose_run_dir(root: Path, run: str, resume: bool, overwrite: bool) -> Path:
-    """The folder to write a run into; never silently reuses a user's results.
-
-    resume:    continue in root/run (it must exist).
-    overwrite: delete root/run first.
-    otherwise: root/run if free, else the first free root/run-1, run-2, ...
-    """
-    path = root / run
-    if resume:
-        if not path.exists():
-            raise FileNotFoundError(f"run: {path} does not exist, nothing to resume")
-        return path
-    if overwrite and path.exists():
-        shutil.rmtree(path)
-    if not path.exists():
-        return path
-    i = 1
-    while (root / f"{run}-{i}").exists():
-        i += 1
-    new = root / f"{run}-{i}"
-    print(f"[ressafe_jax] {path} exists; writing this run to {new} instead "
-          "(use --resume to continue it or --overwrite to replace it)")
-    return new
+def parse_spec(spec: str | Path) -> tuple[Path, int | None]:
+    """"DIR" or "DIR@STEP" -> (DIR, STEP or None)."""
+    text = str(spec)
+    path, at, step = text.rpartition("@") if "@" in text else (text, "", "")
+    if not at:
+        return Path(text), None
+    try:
+        return Path(path), int(step)
+    except ValueError:
+        raise ConfigError(f"{text}: expected DIR or DIR@STEP (an integer step)") from None
 
 
-def write_json(path: Path, data: Any) -> None:
-    """Writes JSON atomically (temp file + rename)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=True, default=_json_default))
-    tmp.replace(path)
+def load_policy(spec: str | Path, kinds: Sequence[str] | None = None):
+    """(params, meta, step, folder) of an exported policy; `kinds`: the tasks
+    (meta "kind") it must come from. Errors name the folder."""
+    folder, step = parse_spec(spec)
+    if not folder.exists():
+        raise FileNotFoundError(f"policy: {folder} does not exist")
+    params, meta, step = checkpoint.restore_policy(folder, step)
+    if kinds is not None and meta.get("kind") not in kinds:
+        raise ConfigError(f"policy: {folder} was trained by task {meta.get('kind')!r}, "
+                          f"expected one of {', '.join(kinds)}")
+    return params, meta, step, folder
 
 
-def _json_default(x):
-    if isinstance(x, (np.ndarray, jax.Array)):
-        return np.asarray(x).tolist()
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    raise TypeError(f"not JSON serialisable: {type(x)}")
+def policy_fn(meta: dict) -> Callable:
+    """The deterministic policy `(params, obs) -> action` of an export's meta."""
+    ppo = from_dict(PPOConfig, meta["ppo"])
+    net = ActorCritic({k: tuple(v) for k, v in meta["obs_size"].items()}, meta["action_size"],
+                      ppo.hidden_sizes, ppo.activation, ppo.init_std)
+    low = jnp.asarray(meta["action_low"], jnp.float32)
+    high = jnp.asarray(meta["action_high"], jnp.float32)
+    inference = make_inference_fn(net, ppo.normalize_obs, low, high)
+    return lambda params, obs: inference(params, obs, None)
 
 
-def train_stage(name: str, env_fn: Callable[[dict], Env], cfg: PPOConfig, env_params: dict,
-                episode_length: int, run_dir: Path, resume: bool, meta: dict,
-                checkpoint_every: int = 10, progress: bool = True) -> dict:
-    """Trains one PPO stage into run_dir/name (resuming or skipping it if already done).
-
-    Returns {"policy_params", "wall_seconds", "env_steps_per_second", "history"}.
-    """
-    stage_dir = run_dir / name
-    ppo = make_ppo(env_fn, cfg, env_params, episode_length)
-    runner = Runner(ppo)
-    meta = {**meta, "stage": name, "ppo": to_dict(cfg), "env_params": env_params,
-            "episode_length": episode_length,
-            "obs_size": {k: list(v) for k, v in ppo.net.obs_size.items()},
-            "action_size": ppo.net.action_size,
-            "action_low": np.asarray(ppo.action_bounds[0]).tolist(),
-            "action_high": np.asarray(ppo.action_bounds[1]).tolist()}
-    done_step = checkpoint.latest_step(stage_dir)
-    if done_step is not None and done_step >= cfg.num_chunks and (stage_dir / "stage.json").exists():
-        policy, _, _ = checkpoint.restore_policy(stage_dir)
-        summary = json.loads((stage_dir / "stage.json").read_text())
-        print(f"[{name}] already trained ({done_step} chunks), reusing {stage_dir}")
-        return {**summary, "policy_params": policy, "ppo": ppo}
-    key = jax.random.PRNGKey(cfg.seed)
-    t0 = time.perf_counter()
-    state, history = runner.train(
-        key, default_hparams(cfg, env_params), stage_dir, resume=done_step is not None and resume,
-        meta=meta, checkpoint_every=checkpoint_every, desc=name, progress=progress)
-    wall = time.perf_counter() - t0
-    summary = {"wall_seconds": wall, "env_steps": float(state.env_steps),
-               "env_steps_per_second": steps_per_second(history, skip_first=False),
-               "env_steps_per_second_after_compile": steps_per_second(history),
-               "final_episode_return": history[-1]["episode/return"] if history else None}
-    write_json(stage_dir / "stage.json", summary)
-    return {**summary, "policy_params": jax.device_get(ppo.policy_params(state)), "ppo": ppo}
+def _architecture(meta: dict) -> dict:
+    return {"obs_size": meta["obs_size"], "action_size": meta["action_size"],
+            "action_low": meta["action_low"], "action_high": meta["action_high"],
+            "hidden_sizes": list(meta["ppo"]["hidden_sizes"]),
+            "activation": meta["ppo"]["activation"],
+            "normalize_obs": meta["ppo"]["normalize_obs"]}
 
 
-def load_reference(run_dirs: list[Path], steps: list[int | None] | None = None) -> ReferencePolicy:
-    """A frozen `ReferencePolicy` over the checkpoints in `run_dirs` (same architecture)."""
-    if not run_dirs:
-        raise ValueError("run_dirs: need at least one reference checkpoint")
-    steps = steps or [None] * len(run_dirs)
-    params, apply = [], None
-    for run_dir, step in zip(run_dirs, steps):
-        policy, meta, _ = checkpoint.restore_policy(run_dir, step)
-        cfg = PPOConfig(**{k: tuple(v) if isinstance(v, list) else v
-                           for k, v in meta["ppo"].items()})
-        if apply is None:
-            net = ActorCritic({k: tuple(v) for k, v in meta["obs_size"].items()},
-                              meta["action_size"], cfg.hidden_sizes, cfg.activation, cfg.init_std)
-            low = jnp.asarray(meta["action_low"], jnp.float32)
-            high = jnp.asarray(meta["action_high"], jnp.float32)
-            apply = make_inference_fn(net, cfg.normalize_obs, low, high)
-        params.append(policy)
-    return ReferencePolicy(apply, params)
+def load_reference(specs: Sequence[str | Path], kinds: Sequence[str] | None = None
+                   ) -> ReferencePolicy:
+    """A frozen `ReferencePolicy` over exported checkpoints "DIR[@STEP]", stacked (one
+    network shape: a mix of observation sizes or actions is an error naming both)."""
+    return load_references(specs, kinds)[0]
 
 
-def reference_from_stage(stage: dict) -> ReferencePolicy:
-    """A frozen reference from a `train_stage` result in memory."""
-    return ReferencePolicy(stage["ppo"].policy, [stage["policy_params"]])
+def load_references(specs: Sequence[str | Path], kinds: Sequence[str] | None = None
+                    ) -> tuple[ReferencePolicy, list[dict]]:
+    """(ReferencePolicy, one {"path", "step", "meta"} per checkpoint)."""
+    if not specs:
+        raise ConfigError("--reference: needs at least one policy folder")
+    loaded = [load_policy(s, kinds) for s in specs]
+    first = _architecture(loaded[0][1])
+    for params, meta, step, folder in loaded[1:]:
+        arch = _architecture(meta)
+        for key in first:
+            if arch[key] != first[key]:
+                raise ConfigError(f"--reference: {folder} has {key} {arch[key]}, but "
+                                  f"{loaded[0][3]} has {first[key]}: references of one "
+                                  "filter must share observations and actions")
+    names = [f"{folder}@{step}" for _, _, step, folder in loaded]
+    reference = ReferencePolicy(policy_fn(loaded[0][1]), [p for p, *_ in loaded], names)
+    infos = [{"path": str(folder), "step": step, "meta": meta}
+             for _, meta, step, folder in loaded]
+    return reference, infos

@@ -177,3 +177,32 @@ def per_motion_figure(rows: list[dict], path: Path) -> bool:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return True
+
+
+def training_figure(history: list[dict], labels: list[str], path: Path,
+                    panels) -> plt.Figure | None:
+    """Training curves of a pipeline run, one line per member: each (metric, title)
+    panel against env steps. A metric no chunk logged is left out; a constant one is
+    drawn and says so in its title (a curriculum that never moved must not look like
+    a result)."""
+    if not history:
+        return None
+    panels = [(k, t) for k, t in panels if k in history[0]]
+    steps = np.array([r["env_steps"] for r in history]) / 1e6
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
+    for ax, (key, title) in zip(axes[0], panels):
+        values = np.array([np.atleast_1d(r[key]) for r in history], float)  # [chunks, members]
+        for m in range(values.shape[1]):
+            ax.plot(steps, values[:, m], label=labels[m] if m < len(labels) else str(m))
+        if np.allclose(values, values.flat[0]):
+            title = f"{title}: constant {values.flat[0]:.3g}"
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("env steps per member (M)")
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return fig

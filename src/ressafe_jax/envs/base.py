@@ -11,7 +11,12 @@ Observation convention, shared by all envs so that filters are generic:
   obs["safety_actor"]  deployable state a safety filter sees (no task command)
   obs["safety_critic"] privileged state for a safety filter's value function
 `state.info["unsafe"]` (bool) flags a constraint violation at this step, e.g.
-p > 0.5 for the cart-pole or a fall for the G1.
+p > 0.5 for the cart-pole or a fall for the G1; `state.info["time_out"]` (1.0)
+says that an env ended the episode by a time limit of its own (the G1's clip end).
+
+A wrapper that needs state of its own (a safety filter) keeps the wrapped env's
+whole `State` in its `data` and its own keys in `info`, so no base env has to
+carry them; `innermost(state)` reaches the base env's state.
 """
 
 from __future__ import annotations
@@ -44,6 +49,13 @@ class State:
     done: jax.Array
     metrics: dict[str, jax.Array] = struct.field(default_factory=dict)
     info: dict[str, Any] = struct.field(default_factory=dict)
+
+
+def innermost(state: State) -> State:
+    """The base env's state under any state-keeping wrappers (see module docstring)."""
+    while isinstance(state.data, State):
+        state = state.data
+    return state
 
 
 class Env(abc.ABC):

@@ -1,27 +1,41 @@
 """Safety filters: wrappers around a base env and a frozen reference policy.
 
 A filter's action is not the applied control; `filter_action` turns it (and
-the input u, normally a_ref) into the applied control. The base env steps with
-the applied control; the filter ends the episode on a constraint violation
-(`info["unsafe"]`) and computes its own reward from weights in `params`
-(traced arrays, so reward weights can be swept with `jax.vmap`):
+the filtered input u, normally a_ref) into the applied control. The base env
+steps with the applied control; the filter ends the episode on a constraint
+violation (`info["unsafe"]`) and computes its own reward from weights in
+`params` (traced arrays, so reward weights can be swept with `jax.vmap`), the
+paper's Table 5 for the G1:
 
   reward = alive_bonus
-           - min_norm_weight     * ||Delta||^2                   (lambda)
-           - smoothness_weight   * ||a_t - a_{t-1}||^2            (applied)
+           - min_norm_weight     * ||a_applied - u||^2          (lambda; u = a_ref)
+           - smoothness_weight   * ||a_t - a_{t-1}||^2           (applied actions)
            - termination_penalty * failed   (a violation or base-env failure,
                                               not the base env's own time limit)
-           + sum_k params["term/<k>"] * info["safety_terms"][k]  (env-specific)
+           + sum_k params["term/<k>"] * info["safety_terms"][k]  (env-specific,
+             e.g. the G1's base velocity stabilisation kernels)
+
+each term logged as metrics["filter/rew_<term>"]. The min-norm term penalises
+the applied correction, after the clip to the action box, so a correction that
+saturates costs what it really changes.
+
+State: the filter keeps the base env's whole `State` in `data` and its own
+keys in `info` (ref_index, a_ref, u, last_applied, filter_key), plus the
+base env's `unsafe` and `time_out` flags for the wrappers and the trainer.
+No base env carries anything for the filter.
 
 Observations (the actor sees the deployable state and the input u):
-  actor  = [base obs["safety_actor"],  u]
+  actor  = [base obs["safety_actor"],  u]   (or the critic's, actor_obs="critic")
   critic = [base obs["safety_critic"], u]
-Base envs never read `state.obs` in `step`, so replacing it is safe.
+
+params["reference_mask"] [K] (optional): the reference checkpoints an episode
+may draw (`ReferencePolicy.sample_index`); absent: all of them.
 """
 
 from __future__ import annotations
 
 import abc
+import math
 
 import jax
 import jax.numpy as jnp
@@ -36,72 +50,124 @@ DEFAULT_WEIGHTS = {
     "smoothness_weight": 0.0,
     "termination_penalty": 0.0,
 }
+ARRAY_PARAMS = ("reference_mask",)
+ACTOR_OBS = ("safety", "critic")
 
 
-def validate_weights(params: dict) -> None:
-    """Rejects unknown or negative weights by name (concrete values only)."""
+def _concrete(value):
+    """A Python float of a concrete scalar, or None when traced (checked before tracing)."""
+    try:
+        return float(value)
+    except (TypeError, jax.errors.ConcretizationTypeError):
+        return None
+
+
+def validate_weights(params: dict, known: dict = DEFAULT_WEIGHTS) -> None:
+    """Rejects unknown, non-finite or negative weights by name (concrete values only)."""
     for name, value in params.items():
-        if name not in DEFAULT_WEIGHTS and not name.startswith("term/"):
-            raise ConfigError(f"{name}: unknown safety-filter weight "
-                              f"(known: {', '.join(DEFAULT_WEIGHTS)}, term/<name>)")
-        if name != "alive_bonus" and not name.startswith("term/"):
-            try:
-                negative = float(value) < 0
-            except (TypeError, jax.errors.ConcretizationTypeError):
-                continue  # traced inside jit/vmap: checked before tracing
-            if negative:
-                raise ConfigError(f"{name}: must be >= 0, got {float(value)}")
+        if name in ARRAY_PARAMS:
+            continue
+        if name not in known and not name.startswith("term/"):
+            raise ConfigError(f"filter.{name}: unknown safety-filter weight "
+                              f"(known: {', '.join(known)}, term/<name>)")
+        x = _concrete(value)
+        if x is None:
+            continue
+        if not math.isfinite(x):
+            raise ConfigError(f"filter.{name}: must be a finite number, got {x}")
+        if name != "alive_bonus" and not name.startswith("term/") and x < 0:
+            raise ConfigError(f"filter.{name}: must be >= 0, got {x}")
 
 
 class SafetyFilter(Wrapper, abc.ABC):
     """Common machinery of the residual and hyperplane filters."""
 
-    def __init__(self, env: Env, reference: ReferencePolicy, params: dict | None = None):
+    weights: dict = DEFAULT_WEIGHTS  # the reward weights this filter knows
+
+    def __init__(self, env: Env, reference: ReferencePolicy, params: dict | None = None,
+                 actor_obs: str = "safety"):
         super().__init__(env)
+        if actor_obs not in ACTOR_OBS:
+            raise ConfigError(f"actor_obs: must be one of {ACTOR_OBS}, got {actor_obs!r}")
         self.reference = reference
-        params = {**DEFAULT_WEIGHTS, **(params or {})}
-        validate_weights(params)
+        self.actor_obs = actor_obs
+        params = {**self.weights, **(params or {})}
+        validate_weights(params, self.weights)
+        mask = params.get("reference_mask")
+        if mask is not None and jnp.shape(mask) != (reference.num_checkpoints,):
+            raise ConfigError(f"filter.reference_mask: needs one entry per reference "
+                              f"checkpoint ({reference.num_checkpoints}), got shape "
+                              f"{tuple(jnp.shape(mask))}")
         self.params = params
         self.base_low, self.base_high = (jnp.asarray(b, jnp.float32) for b in env.action_bounds)
 
     # --- to implement ---
     @abc.abstractmethod
     def filter_action(self, action: jax.Array, u: jax.Array) -> jax.Array:
-        """Applied control (in the base env's bounds) for filter action and input u."""
+        """Applied control (before the clip to the base env's bounds) for filter
+        action and input u."""
 
     def input_action(self, key: jax.Array, a_ref: jax.Array) -> jax.Array:
         """The control to be filtered; a_ref unless a filter says otherwise."""
         return a_ref
 
+    def actor_input(self, base_obs: dict, u: jax.Array) -> jax.Array:
+        """The actor's observation; the deployable state and u unless a filter says
+        otherwise (the hyperplane sees the state only)."""
+        head = base_obs["safety_critic" if self.actor_obs == "critic" else "safety_actor"]
+        return jnp.concatenate([head, u])
+
+    def extra_reward(self, action: jax.Array, u: jax.Array, applied: jax.Array
+                     ) -> dict[str, jax.Array]:
+        """Filter-specific reward terms (weighted), e.g. the hyperplane's bound bonus."""
+        return {}
+
     # --- env interface ---
     def _obs(self, base_obs: dict, u: jax.Array) -> dict:
-        return {"actor": jnp.concatenate([base_obs["safety_actor"], u]),
+        return {"actor": self.actor_input(base_obs, u),
                 "critic": jnp.concatenate([base_obs["safety_critic"], u])}
 
-    def _next_input(self, state_info: dict, base_obs: dict, key: jax.Array):
-        a_ref = self.reference(state_info["ref_index"], base_obs)
+    def _next_input(self, ref_index: jax.Array, base_obs: dict, key: jax.Array):
+        a_ref = self.reference(ref_index, base_obs)
         return a_ref, self.input_action(key, a_ref)
 
+    def applied_action(self, action: jax.Array, u: jax.Array) -> jax.Array:
+        return jnp.clip(self.filter_action(action, u), self.base_low, self.base_high)
+
     def reset(self, key: jax.Array) -> State:
+        return self.reset_to(key)
+
+    def reset_to(self, key: jax.Array, ref_index: jax.Array | None = None,
+                 **base_kwargs) -> State:
+        """`reset` with the reference checkpoint given (evaluation; None draws one as
+        `reset` does) and `base_kwargs` passed to the base env's `reset_to` (e.g. the
+        G1's motion and start frame). The same key gives the same base episode
+        whatever the filter, so filters and references compare on paired episodes."""
         key_env, key_ref, key_u, key_filter = jax.random.split(key, 4)
-        state = self.env.reset(key_env)
-        info = {**state.info, "ref_index": self.reference.sample_index(key_ref),
-                "filter_key": key_filter}
-        a_ref, u = self._next_input(info, state.obs, key_u)
-        zeros = jnp.zeros_like(a_ref)
-        info.update(a_ref=a_ref, u=u, last_applied=zeros)
+        inner = self.env.reset_to(key_env, **base_kwargs) if base_kwargs \
+            else self.env.reset(key_env)
+        if ref_index is None:
+            ref_index = self.reference.sample_index(key_ref, self.params.get("reference_mask"))
+        ref_index = jnp.asarray(ref_index, jnp.int32)
+        a_ref, u = self._next_input(ref_index, inner.obs, key_u)
         zero = jnp.zeros(())
-        metrics = {**state.metrics, "filter/delta_sq": zero, "filter/intervened": zero,
-                   "filter/unsafe": zero, "filter/alive": zero}
-        return state.replace(obs=self._obs(state.obs, u), reward=zero, done=zero,
-                             metrics=metrics, info=info)
+        info = {"ref_index": ref_index, "a_ref": a_ref, "u": u,
+                "last_applied": jnp.zeros_like(a_ref), "filter_key": key_filter,
+                "unsafe": inner.info["unsafe"], "time_out": inner.info.get("time_out", zero)}
+        names = ["alive", "min_norm", "smoothness", "termination",
+                 *self.extra_reward(jnp.zeros(self.action_size), u, u),
+                 *[k for k in inner.info.get("safety_terms", {}) if f"term/{k}" in self.params]]
+        metrics = {**inner.metrics, "filter/delta_sq": zero, "filter/delta_norm": zero,
+                   "filter/intervened": zero, "filter/unsafe": zero, "filter/alive": zero,
+                   **{f"filter/rew_{k}": zero for k in names}}
+        return State(data=inner, obs=self._obs(inner.obs, u), reward=zero, done=zero,
+                     metrics=metrics, info=info)
 
     def step(self, state: State, action: jax.Array) -> State:
         info = state.info
         u = info["u"]
-        applied = jnp.clip(self.filter_action(action, u), self.base_low, self.base_high)
-        delta = applied - u
-        nxt = self.env.step(state, applied)
+        applied = self.applied_action(action, u)
+        nxt = self.env.step(state.data, applied)
         unsafe = nxt.info["unsafe"]
         # The base env may end the episode at its own time limit (info["time_out"]):
         # the episode is over, but that is no failure and earns no penalty.
@@ -110,26 +176,28 @@ class SafetyFilter(Wrapper, abc.ABC):
         terminated = jnp.maximum(nxt.done, failed)
 
         key_u, key_filter = jax.random.split(info["filter_key"])
-        a_ref, u_next = self._next_input(nxt.info, nxt.obs, key_u)
+        a_ref, u_next = self._next_input(info["ref_index"], nxt.obs, key_u)
 
         p = self.params
-        delta_sq = jnp.sum(jnp.square(self.penalised_delta(action, delta)))
-        smooth_sq = jnp.sum(jnp.square(applied - info["last_applied"]))
-        reward = (p["alive_bonus"] - p["min_norm_weight"] * delta_sq
-                  - p["smoothness_weight"] * smooth_sq - p["termination_penalty"] * failed)
-        terms = nxt.info.get("safety_terms", {})
-        for name, value in terms.items():
+        delta_sq = jnp.sum(jnp.square(applied - u))
+        terms = {"alive": p["alive_bonus"] * jnp.ones(()),
+                 "min_norm": -p["min_norm_weight"] * delta_sq,
+                 "smoothness": -p["smoothness_weight"]
+                 * jnp.sum(jnp.square(applied - info["last_applied"])),
+                 "termination": -p["termination_penalty"] * failed,
+                 **self.extra_reward(action, u, applied)}
+        for name, value in nxt.info.get("safety_terms", {}).items():
             if f"term/{name}" in p:
-                reward = reward + p[f"term/{name}"] * value
+                terms[name] = p[f"term/{name}"] * value
+        reward = sum(terms.values())
 
         metrics = {**nxt.metrics, "filter/delta_sq": delta_sq,
+                   "filter/delta_norm": jnp.sqrt(delta_sq),
                    "filter/intervened": (delta_sq > 1e-6).astype(jnp.float32),
-                   "filter/unsafe": unsafe.astype(jnp.float32), "filter/alive": 1.0 - failed}
-        new_info = {**nxt.info, "a_ref": a_ref, "u": u_next, "last_applied": applied,
-                    "filter_key": key_filter}
-        return nxt.replace(obs=self._obs(nxt.obs, u_next), reward=reward, done=terminated,
-                           metrics=metrics, info=new_info)
-
-    def penalised_delta(self, action: jax.Array, delta: jax.Array) -> jax.Array:
-        """The correction that the min-norm term penalises (default: applied - u)."""
-        return delta
+                   "filter/unsafe": unsafe.astype(jnp.float32), "filter/alive": 1.0 - failed,
+                   **{f"filter/rew_{k}": v for k, v in terms.items()}}
+        new_info = {"ref_index": info["ref_index"], "a_ref": a_ref, "u": u_next,
+                    "last_applied": applied, "filter_key": key_filter, "unsafe": unsafe,
+                    "time_out": time_out}
+        return State(data=nxt, obs=self._obs(nxt.obs, u_next), reward=reward, done=terminated,
+                     metrics=metrics, info=new_info)

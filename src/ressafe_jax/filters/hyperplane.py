@@ -1,15 +1,33 @@
-"""The discriminating-hyperplane (DH) safety filter baseline (L4DC 2024).
+"""The discriminating-hyperplane (DH) safety filter baseline (L4DC 2024, RL-DH).
 
-The filter's action is a hyperplane (a(x), b(x)), a in R^m and b in R (each
-bounded to [-1, 1]). The applied control is the min-norm projection of the
-input u onto {u in U : a^T u >= b}:
+The filter's action is a hyperplane (a(x), b(x)), a in R^m and b in R, each
+bounded to [-1, 1], a function of the state x only: the actor observes the
+deployable state, not the input it filters (else it could learn to block
+whatever the reference asks). The applied control is the min-norm projection
+of the input u onto the safe set within the action box U = [low, high]:
 
-    Delta = max{0, b - a^T u} * a / ||a||^2,   applied = clip(u + Delta, U).
+    applied = argmin_v ||v - u||^2   s.t.   a^T v >= b,  low <= v <= high,
 
-Its reward is survival (alive bonus and termination penalty). With
-`input_mode="random"` the filtered input during training is a uniform random
-action from U instead of a_ref, as in the RL-DH paper, so that the learned safe
-set does not depend on one reference policy.
+solved exactly (`project_to_safe_set`): v(mu) = clip(u + mu a, U) is the
+solution for the multiplier mu >= 0 at which a^T v(mu) = b; a^T v(mu) is
+piecewise linear and nondecreasing in mu with breakpoints where coordinates
+reach the box, so mu is found on the sorted breakpoints and interpolated
+linearly. When no v in U satisfies a^T v >= b, the point of U with the largest
+a^T v closest to u is returned (mu -> infinity).
+
+Training (RL-DH): the filtered input is a uniform random action from U
+(`input_mode="random"`), so the hyperplane learns the safe action *set* of
+each state rather than the correction of one reference. Its reward is
+survival (alive bonus, termination penalty) plus
+
+  bound_bonus   * 1[the safe set meets the box] (RL-DH's bonus: the only
+                  pressure against a hyperplane that excludes every input)
+  - min_norm_weight * ||applied - u||^2 (a principled variant: the mean
+                  correction of a uniform input is smallest for the largest
+                  safe half-space, so the hyperplane is pushed to allow all it can)
+
+Evaluation (as the paper does): the min-norm projection of a_ref,
+`input_mode="reference"`.
 """
 
 from __future__ import annotations
@@ -19,43 +37,85 @@ import jax.numpy as jnp
 
 from ressafe_jax.config import ConfigError
 from ressafe_jax.envs.base import Env
-from ressafe_jax.filters.base import SafetyFilter
+from ressafe_jax.filters.base import DEFAULT_WEIGHTS, SafetyFilter
 from ressafe_jax.filters.reference import ReferencePolicy
 
 INPUT_MODES = ("reference", "random")
+FEASIBLE_TOL = 1e-5
 
 
-def project_to_halfspace(u: jax.Array, a: jax.Array, b: jax.Array, low, high,
-                         eps: float = 1e-6) -> jax.Array:
-    """Min-norm projection of u onto {a^T u >= b}, then clipped to [low, high].
-
-    u, a: [m]; b: scalar. An already-safe u is returned unchanged (up to the clip).
-    """
+def project_to_halfspace(u: jax.Array, a: jax.Array, b: jax.Array, eps: float = 1e-6
+                         ) -> jax.Array:
+    """Min-norm projection of u onto {v : a^T v >= b}, no box: u + max{0, b - a^T u} a / |a|^2."""
     gap = b - jnp.dot(a, u)
-    delta = jnp.maximum(0.0, gap) * a / (jnp.dot(a, a) + eps)
-    return jnp.clip(u + delta, low, high)
+    return u + jnp.maximum(0.0, gap) * a / (jnp.dot(a, a) + eps)
+
+
+def project_to_safe_set(u: jax.Array, a: jax.Array, b: jax.Array, low: jax.Array,
+                        high: jax.Array) -> jax.Array:
+    """Exact min-norm projection of u onto {v in [low, high] : a^T v >= b} (module
+    docstring). u, a, low, high: [m]; b: scalar. A u already in the set is returned
+    unchanged (after the clip to the box)."""
+    v0 = jnp.clip(u, low, high)
+    # mu at which coordinate i reaches the box moving along a (inf where a_i = 0).
+    target = jnp.where(a > 0, high, low)
+    safe_a = jnp.where(a == 0, 1.0, a)
+    mu_i = jnp.where(a == 0, jnp.inf, jnp.maximum((target - v0) / safe_a, 0.0))
+    mus = jnp.sort(jnp.concatenate([jnp.zeros(1), mu_i]))  # [m + 1], mus[0] = 0
+    finite = jnp.isfinite(mus)
+    mus_f = jnp.where(finite, mus, 0.0)
+    g = jax.vmap(lambda mu: jnp.dot(a, jnp.clip(v0 + mu * a, low, high)))(mus_f)
+    g = jnp.where(finite, g, -jnp.inf)  # [m + 1], nondecreasing over the finite ones
+    # First breakpoint k with g_k >= b; the solution lies on segment [k-1, k].
+    reached = g >= b
+    k = jnp.argmax(reached)
+    k_prev = jnp.maximum(k - 1, 0)
+    slope = (g[k] - g[k_prev]) / jnp.maximum(mus_f[k] - mus_f[k_prev], 1e-12)
+    mu_star = mus_f[k_prev] + (b - g[k_prev]) / jnp.maximum(slope, 1e-12)
+    mu_star = jnp.where(k == 0, 0.0, jnp.clip(mu_star, mus_f[k_prev], mus_f[k]))
+    # Infeasible: every coordinate that a moves is at its bound (the largest a^T v).
+    last = jnp.max(jnp.where(finite, mus_f, 0.0))
+    mu_star = jnp.where(jnp.any(reached), mu_star, last)
+    return jnp.clip(v0 + mu_star * a, low, high)
 
 
 class HyperplaneSafetyFilter(SafetyFilter):
     """DH filter: the policy outputs [a (m dims), b (1 dim)] in [-1, 1]."""
 
+    weights = {**DEFAULT_WEIGHTS, "bound_bonus": 0.0}
+
     def __init__(self, env: Env, reference: ReferencePolicy, params: dict | None = None,
-                 input_mode: str = "reference"):
+                 input_mode: str = "random", actor_obs: str = "safety"):
         if input_mode not in INPUT_MODES:
             raise ConfigError(f"input_mode: must be one of {INPUT_MODES}, got {input_mode!r}")
-        super().__init__(env, reference, params)
+        super().__init__(env, reference, params, actor_obs)
         self.input_mode = input_mode
 
     @property
     def action_size(self) -> int:
         return self.env.action_size + 1
 
+    @property
+    def action_bounds(self):
+        ones = jnp.ones(self.action_size, jnp.float32)
+        return -ones, ones
+
     def split(self, action: jax.Array) -> tuple[jax.Array, jax.Array]:
+        action = jnp.clip(action, -1.0, 1.0)
         return action[:-1], action[-1]
 
     def filter_action(self, action: jax.Array, u: jax.Array) -> jax.Array:
-        a, b = self.split(jnp.clip(action, -1.0, 1.0))
-        return project_to_halfspace(u, a, b, self.base_low, self.base_high)
+        a, b = self.split(action)
+        return project_to_safe_set(u, a, b, self.base_low, self.base_high)
+
+    def actor_input(self, base_obs: dict, u: jax.Array) -> jax.Array:
+        # (a(x), b(x)): the hyperplane is a function of the state only.
+        return base_obs["safety_critic" if self.actor_obs == "critic" else "safety_actor"]
+
+    def extra_reward(self, action, u, applied) -> dict[str, jax.Array]:
+        a, b = self.split(action)
+        feasible = (jnp.dot(a, applied) >= b - FEASIBLE_TOL).astype(jnp.float32)
+        return {"bound_bonus": self.params["bound_bonus"] * feasible}
 
     def input_action(self, key: jax.Array, a_ref: jax.Array) -> jax.Array:
         if self.input_mode == "random":
@@ -65,4 +125,5 @@ class HyperplaneSafetyFilter(SafetyFilter):
 
     def with_input_mode(self, input_mode: str) -> "HyperplaneSafetyFilter":
         """The same filter with another input mode (e.g. 'reference' for evaluation)."""
-        return HyperplaneSafetyFilter(self.env, self.reference, self.params, input_mode)
+        return HyperplaneSafetyFilter(self.env, self.reference, self.params, input_mode,
+                                      self.actor_obs)

@@ -1,8 +1,10 @@
 """ResSafe's residual safety filter (paper Section 4.1, Eq. 10).
 
 The filter's action is the correction Delta; the applied control is
-clip(a_ref + Delta) to the base env's bounds. The min-norm term penalises
-lambda * ||Delta||^2 of the residual's own output, as in Eq. (10).
+clip(a_ref + Delta) to the base env's action box, and the min-norm term
+penalises ||a_applied - a_ref||^2, the correction that reaches the robot
+(Table 5), so a Delta that pushes past the box is not charged for the part
+the clip removes.
 """
 
 from __future__ import annotations
@@ -23,8 +25,8 @@ class ResidualSafetyFilter(SafetyFilter):
     """
 
     def __init__(self, env: Env, reference: ReferencePolicy, params: dict | None = None,
-                 max_delta: float | None = None):
-        super().__init__(env, reference, params)
+                 max_delta: float | None = None, actor_obs: str = "safety"):
+        super().__init__(env, reference, params, actor_obs)
         width = self.base_high - self.base_low
         self.max_delta = width if max_delta is None else jnp.full_like(width, max_delta)
 
@@ -38,6 +40,3 @@ class ResidualSafetyFilter(SafetyFilter):
 
     def filter_action(self, action: jax.Array, u: jax.Array) -> jax.Array:
         return u + jnp.clip(action, -self.max_delta, self.max_delta)
-
-    def penalised_delta(self, action: jax.Array, delta: jax.Array) -> jax.Array:
-        return jnp.clip(action, -self.max_delta, self.max_delta)

@@ -21,6 +21,7 @@ NUMERIC_FIELDS = (
     "value_coef",
     "max_grad_norm",
     "desired_kl",
+    "reward_scale",
 )
 
 
@@ -37,7 +38,10 @@ class PPOConfig:
     normalize_obs: bool = True
     obs_std_min: float = 0.01  # floor of the running obs std (rsl_rl's eps 1e-2): a
     # (nearly) constant feature, e.g. a joint the reference never moves, stays O(1)
-    clip_value_loss: bool = True  # rsl_rl-style clipped value loss
+    # rsl_rl-style clipped value loss: V may move only +-clip_eps from the rollout's
+    # value per update, an absolute bound; tasks with large returns (the G1
+    # residual's values reach hundreds) turn it off or scale the reward.
+    clip_value_loss: bool = True
     lr_schedule: str = "fixed"  # "fixed" or "adaptive" (rsl_rl KL-adaptive)
     adam_b1: float = 0.9  # Table 6
     adam_b2: float = 0.999  # Table 6
@@ -54,6 +58,10 @@ class PPOConfig:
     value_coef: float = 1.0  # Table 6
     max_grad_norm: float = 5.0  # Table 6
     desired_kl: float = 0.01  # only used by lr_schedule="adaptive"
+    # The critic learns returns of reward * reward_scale (advantages are normalised,
+    # so the policy gradient does not change): keeps value targets O(10) when the
+    # per-step reward is large.
+    reward_scale: float = 1.0
 
     def __post_init__(self):
         for name in ("num_envs", "rollout_length", "num_minibatches", "num_epochs",
@@ -79,6 +87,7 @@ class PPOConfig:
         check(self.entropy_coef >= 0, "entropy_coef", f"must be >= 0, got {self.entropy_coef}")
         check(self.value_coef >= 0, "value_coef", f"must be >= 0, got {self.value_coef}")
         check(self.max_grad_norm > 0, "max_grad_norm", f"must be positive, got {self.max_grad_norm}")
+        check(self.reward_scale > 0, "reward_scale", f"must be positive, got {self.reward_scale}")
 
     @property
     def steps_per_update(self) -> int:

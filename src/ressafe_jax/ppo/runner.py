@@ -48,7 +48,7 @@ def state_shardings(state: TrainState, mesh: Mesh, env_axis: int = 0) -> TrainSt
         normalizer=rep(state.normalizer),
         env_state=jax.tree_util.tree_map(lambda _: env_sharding, state.env_state),
         key=replicated, update_step=replicated, env_steps=replicated,
-        hparams=rep(state.hparams))
+        hparams=rep(state.hparams), curriculum=rep(state.curriculum))
 
 
 def stack_hparams(hparams_list: list[dict]) -> dict:
@@ -87,7 +87,7 @@ class Runner:
         if num_members is not None and member_mode == "vmap":
             init, chunk = jax.vmap(init), jax.vmap(chunk)
         elif num_members is not None:
-            init = lambda key, hp, _f=init: jax.lax.map(lambda a: _f(*a), (key, hp))
+            init = lambda key, hp, cur, _f=init: jax.lax.map(lambda a: _f(*a), (key, hp, cur))
             chunk = lambda state, _f=chunk: jax.lax.map(_f, state)
         self._init = init
         self._chunk = chunk
@@ -99,11 +99,13 @@ class Runner:
         cfg = self.ppo.config
         return cfg.steps_per_update * cfg.updates_per_chunk * (self.num_members or 1)
 
-    def init(self, key: jax.Array, hparams: dict) -> TrainState:
-        """Initial state, placed on the mesh."""
-        abstract = jax.eval_shape(self._init, key, hparams)
+    def init(self, key: jax.Array, hparams: dict, curriculum: dict | None = None) -> TrainState:
+        """Initial state, placed on the mesh (curriculum: its initial values, stacked
+        per member like hparams; None: no curriculum state)."""
+        curriculum = {} if curriculum is None else curriculum
+        abstract = jax.eval_shape(self._init, key, hparams, curriculum)
         shardings = state_shardings(abstract, self.mesh, self.env_axis)
-        return jax.jit(self._init, out_shardings=shardings)(key, hparams)
+        return jax.jit(self._init, out_shardings=shardings)(key, hparams, curriculum)
 
     def chunk(self, state: TrainState) -> tuple[TrainState, dict]:
         if self._compiled_chunk is None:
@@ -114,7 +116,7 @@ class Runner:
         return self._compiled_chunk(state)
 
     def train(self, key: jax.Array, hparams: dict, run_dir: str | Path | None = None, *,
-              num_chunks: int | None = None, resume: bool = False, meta: dict | None = None,
+              curriculum: dict | None = None, num_chunks: int | None = None, resume: bool = False, meta: dict | None = None,
               checkpoint_every: int = 10, eval_every: int = 0,
               eval_fn: Callable[[TrainState], dict] | None = None, desc: str = "train",
               progress: bool = True,
@@ -125,6 +127,7 @@ class Runner:
         """Trains until `num_chunks` chunks are done (default: `config.num_chunks`).
 
         run_dir: where checkpoints and metrics.jsonl go (None: keep nothing).
+        curriculum: the curriculum's initial state (`train.TrainState.curriculum`).
         resume:  continue from the latest checkpoint in run_dir. Without it, a
                  run_dir that already holds checkpoints is an error, never overwritten.
         on_chunk: called as on_chunk(chunks_done, state, last) after every chunk (e.g.
@@ -141,7 +144,7 @@ class Runner:
         num_chunks = cfg.num_chunks if num_chunks is None else num_chunks
         meta = dict(meta or {})
         run_dir = Path(run_dir) if run_dir is not None else None
-        state = self.init(key, hparams)
+        state = self.init(key, hparams, curriculum)
         if init_fn is not None and not resume:
             state = jax.device_put(init_fn(state),
                                    state_shardings(state, self.mesh, self.env_axis))

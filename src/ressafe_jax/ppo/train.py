@@ -1,27 +1,33 @@
-"""Pure-functional PPO: `init(key, hparams) -> TrainState`, `train_chunk(state)`.
+"""Pure-functional PPO: `init(key, hparams, curriculum) -> TrainState`, `train_chunk(state)`.
 
 `make_ppo` reads the static config and returns pure functions. One
 `train_chunk` scans `updates_per_chunk` PPO updates; each update is a rollout
 scan, GAE, and `num_epochs x num_minibatches` Adam steps. Everything numeric
-that one may want to sweep lives in `state.hparams` as arrays:
+that one may want to sweep lives in `state.hparams` as arrays, one namespace
+per owner so that names never collide:
 
-  hparams = {"ppo": {learning_rate, gamma, ...}, "env": {reward weights ...}}
+  hparams = {"ppo": {learning_rate, gamma, ...},   # PPOConfig.NUMERIC_FIELDS
+             "env": {...},                        # the base env's traced params
+             "filter": {...}}                     # a safety filter's reward weights
 
-The env is rebuilt from `hparams["env"]` inside the trace (`env_fn`), so
-`jax.vmap(train_chunk)` over a batch of hparams trains a grid in one compile.
+What training itself learns along the way (the push curriculum's v_max, the
+tracking env's start-hazard table) is not a hyperparameter: it lives in
+`state.curriculum`, a dict of arrays. The env is rebuilt inside the trace from
 
-A curriculum is a pure function of the env hparams and one update's episode
-statistics, applied in the trace after every update:
+  env_fn({"env": hparams["env"], "filter": hparams["filter"], ..., "curriculum": curriculum})
 
-  env_curriculum(hparams["env"], {"episodes", "episode_length", "terminations"})
-      -> new hparams["env"]    (e.g. the push curriculum raising v_max)
+so `jax.vmap(train_chunk)` over a batch of hparams trains a grid in one
+compile, and each member follows its own curriculum. A `Curriculum` is
 
-so each member of a vmapped batch follows its own curriculum. With
-`curriculum_keys`, stats["steps"] also holds per-step arrays [T, N]: the
-"terminated" flags (done by a failure, not a time limit) and those keys of the
-env's info *before* each step (e.g. the tracking env's "motion" and "frame",
-for failure-weighted start frames). Env hparams may be arrays; only the scalar
-ones are logged (metrics "env_param/<name>").
+  update(curriculum, hparams, stats) -> curriculum    after every PPO update
+  record(env_state) -> {name: array}                 optional, per step
+
+with stats {"episodes", "episode_length" (mean), "terminations"} of the
+update's finished episodes and, with `record`, stats["steps"] holding its
+values of the state *before* each step [T, N] plus "terminated" (done by a
+failure, not a time limit): e.g. the tracking env's motion and frame, for
+failure-weighted start frames. Scalar curriculum entries are logged as
+metrics "curriculum/<name>".
 """
 
 from __future__ import annotations
@@ -40,8 +46,14 @@ from ressafe_jax.ppo.config import PPOConfig
 from ressafe_jax.ppo.losses import Transition, compute_gae, ppo_loss
 from ressafe_jax.ppo.networks import ActorCritic, make_inference_fn, policy_obs
 
-EnvFn = Callable[[dict[str, jax.Array]], Env]
-Curriculum = Callable[[dict[str, jax.Array], dict[str, jax.Array]], dict[str, jax.Array]]
+EnvFn = Callable[[dict[str, dict]], Env]
+
+
+class Curriculum(NamedTuple):
+    """What the trainer updates after every PPO update (module docstring)."""
+
+    update: Callable[[dict, dict, dict], dict]
+    record: Callable[[Any], dict] | None = None
 
 
 @struct.dataclass
@@ -54,6 +66,7 @@ class TrainState:
     update_step: jax.Array  # PPO updates done, int32
     env_steps: jax.Array  # env steps done, float32 (exact up to 2^24 * steps_per_update)
     hparams: dict  # traced hyperparameters, see module docstring
+    curriculum: dict  # state learned along training (push v_max, start hazard)
 
 
 class PPO(NamedTuple):
@@ -87,20 +100,33 @@ def _set_lr(opt_state, lr):
     return (opt_state[0], adam._replace(hyperparams=hyper))
 
 
-def default_hparams(cfg: PPOConfig, env_params: dict[str, float]) -> dict:
-    """The hparams pytree for one run, as float32 arrays."""
-    as_arr = lambda d: {k: jnp.asarray(v, jnp.float32) for k, v in d.items()}
-    return {"ppo": as_arr(cfg.numeric()), "env": as_arr(env_params)}
+def as_arrays(tree: dict) -> dict:
+    """A (nested) dict of numbers as float32 arrays."""
+    return jax.tree_util.tree_map(lambda v: jnp.asarray(v, jnp.float32), tree)
 
 
-def make_ppo(env_fn: EnvFn, cfg: PPOConfig, env_params: dict[str, float],
-             episode_length: int, env_curriculum: Curriculum | None = None,
-             curriculum_keys: tuple[str, ...] = ()) -> PPO:
-    """Builds the pure PPO functions for the env made by `env_fn(hparams["env"])`
-    (`env_curriculum`, `curriculum_keys`: see the module docstring)."""
-    if curriculum_keys and env_curriculum is None:
-        raise ValueError("curriculum_keys: given without an env_curriculum to read them")
-    probe = env_fn({k: jnp.asarray(v, jnp.float32) for k, v in env_params.items()})
+def default_hparams(cfg: PPOConfig, task_hparams: dict[str, dict] | None = None) -> dict:
+    """The hparams pytree for one run: {"ppo": the config's numeric fields, and each
+    namespace of `task_hparams` ("env", "filter", ...)}, as float32 arrays."""
+    task_hparams = task_hparams or {}
+    if "ppo" in task_hparams:
+        raise ValueError("task_hparams: 'ppo' is the PPO config's namespace")
+    return {"ppo": as_arrays(cfg.numeric()), **as_arrays(dict(task_hparams))}
+
+
+def env_params(hparams: dict, curriculum: dict) -> dict:
+    """What `env_fn` gets: every hparams namespace but "ppo", and the curriculum."""
+    return {**{k: v for k, v in hparams.items() if k != "ppo"}, "curriculum": curriculum}
+
+
+def make_ppo(env_fn: EnvFn, cfg: PPOConfig, task_hparams: dict[str, dict] | None,
+             episode_length: int, curriculum: Curriculum | None = None,
+             curriculum_init: dict | None = None) -> PPO:
+    """Builds the pure PPO functions for the env made by `env_fn(env_params(...))`
+    (module docstring). `task_hparams` and `curriculum_init` are one member's values,
+    used here only to probe the env's shapes."""
+    probe = env_fn(env_params(default_hparams(cfg, task_hparams),
+                              as_arrays(dict(curriculum_init or {}))))
     obs_size = probe.observation_size
     net = ActorCritic(obs_size, probe.action_size, cfg.hidden_sizes, cfg.activation, cfg.init_std)
     low, high = probe.action_bounds
@@ -108,15 +134,17 @@ def make_ppo(env_fn: EnvFn, cfg: PPOConfig, env_params: dict[str, float],
     batch_size = cfg.num_envs * cfg.rollout_length
     minibatch_size = batch_size // cfg.num_minibatches
 
-    def training_env(hparams) -> Env:
-        return wrap_for_training(env_fn(hparams["env"]), episode_length)
+    def training_env(hparams, curriculum_state) -> Env:
+        return wrap_for_training(env_fn(env_params(hparams, curriculum_state)), episode_length)
 
-    def init(key: jax.Array, hparams: dict) -> TrainState:
+    def init(key: jax.Array, hparams: dict, curriculum_state: dict | None = None) -> TrainState:
         key_net, key_env, key_train = jax.random.split(key, 3)
+        curriculum_state = as_arrays(dict(curriculum_state or {}))
         params = net.init(key_net)
         hp = hparams["ppo"]
         opt_state = _make_optimizer(cfg, hp["learning_rate"], hp["max_grad_norm"]).init(params)
-        env_state = training_env(hparams).reset(jax.random.split(key_env, cfg.num_envs))
+        env_state = training_env(hparams, curriculum_state).reset(
+            jax.random.split(key_env, cfg.num_envs))
         return TrainState(
             params=params,
             opt_state=opt_state,
@@ -126,6 +154,7 @@ def make_ppo(env_fn: EnvFn, cfg: PPOConfig, env_params: dict[str, float],
             update_step=jnp.zeros((), jnp.int32),
             env_steps=jnp.zeros((), jnp.float32),
             hparams=hparams,
+            curriculum=curriculum_state,
         )
 
     def act(params, normalizer, obs, key):
@@ -156,9 +185,10 @@ def make_ppo(env_fn: EnvFn, cfg: PPOConfig, env_params: dict[str, float],
             }
             step_metrics = {k: v.mean() for k, v in nxt.metrics.items()
                             if k not in ("episode_return", "episode_length")}
-            per_step = {k: env_state.info[k] for k in curriculum_keys}
-            if curriculum_keys:
-                per_step["terminated"] = done * (1.0 - nxt.info["truncation"])
+            per_step = {}
+            if curriculum is not None and curriculum.record is not None:
+                per_step = {**curriculum.record(env_state),
+                            "terminated": done * (1.0 - nxt.info["truncation"])}
             return (nxt, key), (tr, episode, step_metrics, per_step)
 
         key, key_roll = jax.random.split(state.key)
@@ -168,7 +198,7 @@ def make_ppo(env_fn: EnvFn, cfg: PPOConfig, env_params: dict[str, float],
 
     def update(state: TrainState, _):
         hp = state.hparams["ppo"]
-        env = training_env(state.hparams)
+        env = training_env(state.hparams, state.curriculum)
         env_state, key, traj, episodes, step_metrics, per_step = rollout(state, env)
 
         # The loss sees the observations through the statistics the rollout acted
@@ -178,9 +208,11 @@ def make_ppo(env_fn: EnvFn, cfg: PPOConfig, env_params: dict[str, float],
         normalizer = state.normalizer
         last_obs = net.normalize(normalizer, policy_obs(env_state.obs), cfg.normalize_obs)
         bootstrap = net.value(state.params, last_obs["critic"])
+        # The critic learns the scaled return (PPOConfig.reward_scale); the policy
+        # gradient, with normalised advantages, is the same either way.
         advantages, targets = compute_gae(
-            traj.reward, traj.value, bootstrap, traj.done, traj.truncation,
-            hp["gamma"], hp["gae_lambda"])
+            traj.reward * hp["reward_scale"], traj.value, bootstrap, traj.done,
+            traj.truncation, hp["gamma"], hp["gae_lambda"])
 
         tx = _make_optimizer(cfg, hp["learning_rate"], hp["max_grad_norm"])
         grad_fn = jax.value_and_grad(ppo_loss, has_aux=True)
@@ -223,34 +255,34 @@ def make_ppo(env_fn: EnvFn, cfg: PPOConfig, env_params: dict[str, float],
         metrics["optim/learning_rate"] = _get_lr(opt_state)
         metrics["reward/mean"] = traj.reward.mean()
         metrics.update({f"sum/{k}": v.sum() for k, v in episodes.items()})
-        hparams = state.hparams
-        if env_curriculum is not None:
+        curriculum_state = state.curriculum
+        if curriculum is not None:
             count = episodes["episodes"].sum()
             stats = {"episodes": count, "terminations": episodes["terminations"].sum(),
                      "episode_length": episodes["episode_length"].sum() / jnp.maximum(count, 1.0)}
-            if curriculum_keys:
+            if per_step:
                 stats["steps"] = per_step
-            hparams = {**hparams, "env": env_curriculum(hparams["env"], stats)}
-        metrics.update({f"env_param/{k}": v for k, v in hparams["env"].items()
+            curriculum_state = curriculum.update(curriculum_state, state.hparams, stats)
+        metrics.update({f"curriculum/{k}": v for k, v in curriculum_state.items()
                         if jnp.ndim(v) == 0})
         new_state = state.replace(
             params=params, opt_state=opt_state, normalizer=normalizer, env_state=env_state,
             key=key, update_step=state.update_step + 1,
-            env_steps=state.env_steps + batch_size, hparams=hparams)
+            env_steps=state.env_steps + batch_size, curriculum=curriculum_state)
         return new_state, metrics
 
     def train_chunk(state: TrainState) -> tuple[TrainState, dict]:
         """`updates_per_chunk` PPO updates; metrics averaged over them."""
         state, metrics = jax.lax.scan(update, state, None, length=cfg.updates_per_chunk)
         out = {k: v.mean() for k, v in metrics.items()
-               if not k.startswith(("sum/", "env_param/"))}
+               if not k.startswith(("sum/", "curriculum/"))}
         episodes = metrics["sum/episodes"].sum()
         denom = jnp.maximum(episodes, 1.0)
         out["episode/count"] = episodes
         out["episode/return"] = metrics["sum/episode_return"].sum() / denom
         out["episode/length"] = metrics["sum/episode_length"].sum() / denom
         out["episode/termination_rate"] = metrics["sum/terminations"].sum() / denom
-        out.update({k: v[-1] for k, v in metrics.items() if k.startswith("env_param/")})
+        out.update({k: v[-1] for k, v in metrics.items() if k.startswith("curriculum/")})
         return state, out
 
     def policy_params(state: TrainState) -> dict:

@@ -360,6 +360,14 @@ class G1EnvConfig:
                    samples for the same tracking (what the reference policies use).
     random_start:  start each episode at a random frame of the motion (else frame 0),
                    drawn as `start` says (uniform by default).
+    loop:          play the clip over and over: after its last frame the tracked frame
+                   wraps to the start (every shipped clip starts and ends in the same
+                   standing pose, at rest), and the clip end is no time limit, so the
+                   trainer's time limit sets the episode length. The safety filters
+                   train this way: their episodes must be long for the paper's push
+                   curriculum (v_max rises at a mean length > 300 steps), while
+                   clips are 351 frames and random starts halve that. Evaluation
+                   plays each clip once, from frame 0.
     scene_xml:     the MJCF to load ("" = constants.SCENE_XML).
     """
 
@@ -368,6 +376,7 @@ class G1EnvConfig:
     action_scale_mode: str = "effort"
     action_offset: str = "default"
     random_start: bool = True
+    loop: bool = False
     start: StartConfig = StartConfig()
     scene_xml: str = ""
     randomization: RandomizationConfig = RandomizationConfig()

@@ -205,7 +205,7 @@ class G1TrackingEnv(Env):
         rand = info["randomization"]
         k_push, k_next = jax.random.split(info["rng"])
         step = info["step"] + 1
-        frame = info["frame"] + 1
+        frame = self._advance(info["motion"], info["frame"], 1)
         ref_qpos, ref_qvel = motion_state(self.motion_qpos, self.motion_length, self.fps,
                                           info["motion"], frame)
         base = ref_qpos[7:] if cfg.action_offset == "reference" else self.default_pose
@@ -245,6 +245,16 @@ class G1TrackingEnv(Env):
                             proprio_prev=info["proprio_prev"], ok=ok)
 
     # --- shared by reset and step ------------------------------------------------------
+    def _advance(self, motion, frame, k):
+        """The frame k steps after `frame`: clipped to the clip's last frame, or, with
+        `config.loop`, wrapped to its start (the clips start and end in one pose, so
+        frame `last` is frame 0 again)."""
+        last = self.motion_length[motion] - 1
+        ahead = frame + k
+        if self.config.loop:
+            return jnp.where(ahead >= last, ahead - last, ahead)
+        return jnp.clip(ahead, 0, last)
+
     def _with_bodies(self, data, bodies: BodyState, randomization):
         """data with its body poses (xpos, xquat, xmat, xipos) set to `bodies`."""
         ids = jnp.asarray(self.system.body_ids)
@@ -268,13 +278,14 @@ class G1TrackingEnv(Env):
         tests = rewards.fall_tests(robot, ref, cfg.termination, sys_.tilt_body)
         nan = ~ok
         fall = rewards.is_fall(tests) & ok
-        # The end of the clip is a time limit, not a failure (unless it also fell).
-        time_out = (frame >= last) & ~fall & ~nan
+        # The end of the clip is a time limit, not a failure (unless it also fell);
+        # a looping clip has no end (the trainer's time limit ends its episodes).
+        time_out = (frame >= last) & ~fall & ~nan & (not cfg.loop)
         done = fall | nan | time_out
 
         # Command: reference joints at t+1..t+K and the reference root at t+1.
         k = jnp.arange(1, cfg.obs.command_frames + 1, dtype=jnp.int32)
-        future = self.motion_qpos[motion, jnp.clip(frame + k, 0, last)]  # [K, 36]
+        future = self.motion_qpos[motion, self._advance(motion, frame, k)]  # [K, 36]
         root_mat = robot.mat[0]
         ref_root_mat = quat_to_mat(future[0, 3:7])
         command = O.command(future[:, 7:], future[0, :3], ref_root_mat, root_mat,

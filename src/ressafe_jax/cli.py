@@ -1,0 +1,222 @@
+"""The trainers' command line, shared: `python -m ressafe_jax.train --task NAME`
+(any registered task), `python -m ressafe_jax.train_g1` (g1-residual) and
+`python -m ressafe_jax.train_reference` (g1-reference) all run `main` here.
+
+    python -m ressafe_jax.train --list                      # the registered tasks
+    python -m ressafe_jax.train --task g1-residual          # small CPU default
+    python -m ressafe_jax.train --task g1-residual --preset gpu --time-limit 450 \\
+        --reference experiments/reference/baseline-m0 filter.min_norm_weight=0.07
+
+Every task goes through the one pipeline (`ressafe_jax.pipeline`): members x
+seeds in one compiled program, stage exports, warm starts, evaluation and
+results. Common options are below; each task adds its own (`--task NAME -h`).
+
+Overrides (positional, key=value): `ppo.<PPOConfig field>`, `env.<env config
+field>` (the task's static env config; dotted for nested fields) and
+`filter.<weight>` (a safety filter's traced reward weights, e.g.
+filter.min_norm_weight=0.07).
+
+Outputs: <root>/<run>/ (see `ressafe_jax.pipeline`). An existing run is never
+overwritten: --resume continues it (with the same config), --overwrite replaces it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import shutil
+import sys
+from pathlib import Path
+
+import jax
+
+from ressafe_jax import pipeline
+from ressafe_jax.config import ConfigError, override, to_dict
+from ressafe_jax.ppo import checkpoint
+from ressafe_jax.ppo.config import PPOConfig
+from ressafe_jax.tasks import get_task, task_names
+from ressafe_jax.tasks.base import Member, TaskSpec
+
+OVERRIDE_NAMESPACES = ("env", "ppo", "filter")
+
+
+def add_common_arguments(parser: argparse.ArgumentParser, spec: TaskSpec) -> None:
+    parser.add_argument("--task", default=spec.name, help="registered task name (--list)")
+    parser.add_argument("--seeds", default="0", help="comma-separated seeds, one member each")
+    parser.add_argument("--preset", default="auto", choices=("auto", "cpu", "gpu"),
+                        help="sizes; auto: gpu when JAX sees an accelerator")
+    parser.add_argument("--envs", type=int, default=None, help="envs per member")
+    parser.add_argument("--steps", type=int, default=None, help="env steps per member")
+    parser.add_argument("--stages", type=int, default=None,
+                        help="policy exports per member, evenly spaced")
+    parser.add_argument("--eval-episodes", type=int, default=None,
+                        help="evaluation episodes per condition (0: none)")
+    parser.add_argument("--time-limit", type=float, default=None,
+                        help="end training after the chunk that ends this many seconds in "
+                        "(compile included), exported as the final stage")
+    parser.add_argument("--checkpoint-every", type=int, default=0,
+                        help="full training-state checkpoint every N chunks (0: at the end)")
+    parser.add_argument("--member-mode", default="auto", choices=("auto", "vmap", "map"),
+                        help="members batched (vmap) or in sequence (map) in one program")
+    parser.add_argument("--init-from", type=Path, default=None,
+                        help="warm-start each member from RUN_DIR/policies/<label>/learner")
+    parser.add_argument("--init", action="append", default=[], metavar="PATTERN=POLICY_DIR",
+                        help="warm-start the members whose label matches PATTERN from "
+                        "POLICY_DIR/learner (repeatable; before --init-from)")
+    parser.add_argument("--run", default="default", help="run name under --root")
+    parser.add_argument("--root", type=Path, default=Path(spec.root))
+    parser.add_argument("--resume", action="store_true")
+    parser.add_argument("--overwrite", action="store_true")
+    parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("overrides", nargs="*", help="ppo.<field>=v, env.<field>=v, "
+                        "filter.<weight>=v")
+
+
+def build_parser(spec: TaskSpec, prog: str) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_common_arguments(parser, spec)
+    if spec.add_arguments is not None:
+        spec.add_arguments(parser.add_argument_group(f"task {spec.name}"))
+    return parser
+
+
+def split_overrides(items: list[str]) -> dict[str, list[str]]:
+    """{"env": [...], "ppo": [...], "filter": [...]} with the prefixes removed."""
+    out = {ns: [] for ns in OVERRIDE_NAMESPACES}
+    for item in items:
+        ns, dot, rest = item.partition(".")
+        if ns not in out or not dot or "=" not in rest:
+            raise ConfigError(f"{item}: overrides are <namespace>.<field>=value with namespace "
+                              f"one of {', '.join(OVERRIDE_NAMESPACES)}")
+        out[ns].append(rest)
+    return out
+
+
+def parse_filter_overrides(items: list[str]) -> dict[str, float]:
+    """filter.<weight>=v values as finite floats (the task checks the names)."""
+    out = {}
+    for item in items:
+        name, _, text = item.partition("=")
+        try:
+            value = float(text)
+        except ValueError:
+            raise ConfigError(f"filter.{name}: expected a number, got {text!r}") from None
+        if not math.isfinite(value):
+            raise ConfigError(f"filter.{name}: must be a finite number, got {text}")
+        out[name.strip()] = value
+    return out
+
+
+def resolve_preset(name: str) -> str:
+    return ("cpu" if jax.default_backend() == "cpu" else "gpu") if name == "auto" else name
+
+
+def ppo_config(spec: TaskSpec, preset: dict, args, ppo_overrides: list[str]) -> PPOConfig:
+    """The task's PPOConfig at the preset's sizes, --envs/--steps, then ppo.* overrides."""
+    for flag, value in (("--envs", args.envs), ("--steps", args.steps)):
+        if value is not None and value <= 0:
+            raise ConfigError(f"{flag}: must be positive, got {value}")
+    sizes = {k: v for k, v in preset.items() if k in {f.name for f in
+                                                       dataclasses.fields(PPOConfig)}}
+    if args.envs is not None:
+        sizes["num_envs"] = args.envs
+    if args.steps is not None:
+        sizes["total_env_steps"] = args.steps
+    return override(PPOConfig(**{**spec.ppo, **sizes}), ppo_overrides)
+
+
+def parse_seeds(text: str) -> list[int]:
+    try:
+        seeds = [int(s) for s in text.split(",") if s.strip()]
+    except ValueError:
+        raise ConfigError(f"--seeds: expected comma-separated integers, got {text!r}") from None
+    if not seeds:
+        raise ConfigError("--seeds: no seeds given")
+    return seeds
+
+
+def default_members(args, task) -> list[Member]:
+    return [Member(label=f"s{seed}", seed=seed) for seed in parse_seeds(args.seeds)]
+
+
+def run(spec: TaskSpec, args: argparse.Namespace) -> dict:
+    """Everything after parsing: checks, run folder, training, results."""
+    preset_name = resolve_preset(args.preset)
+    preset = spec.presets[preset_name]
+    overrides = split_overrides(args.overrides)
+    ppo_cfg = ppo_config(spec, preset, args, overrides["ppo"])
+    options = pipeline.RunOptions(
+        stages=args.stages if args.stages is not None else preset.get("stages", 1),
+        time_limit=args.time_limit, checkpoint_every=args.checkpoint_every,
+        member_mode=args.member_mode, progress=not args.no_progress, resume=args.resume,
+        eval_episodes=(args.eval_episodes if args.eval_episodes is not None
+                       else preset.get("eval_episodes", 0)))
+    task = spec.build(args, ppo_cfg, {"env": overrides["env"],
+                                      "filter": parse_filter_overrides(overrides["filter"])})
+    members = (spec.members or default_members)(args, task)
+    pipeline.check_members(members)
+    for m in members:  # every override names a traced hparam, before anything compiles
+        pipeline.member_hparams(task, m)
+    options = dataclasses.replace(options, init=pipeline.resolve_init(
+        members, args.init_from, args.init))
+    config = run_config(spec, args, task, members, preset_name, options)
+    run_dir, created = pipeline.prepare_run_dir(args.root, args.run, config, args.resume,
+                                                args.overwrite)
+    print(f"[{spec.name}] {len(members)} members x {ppo_cfg.num_envs} envs, "
+          f"{ppo_cfg.total_env_steps:,} env steps each ({ppo_cfg.num_chunks} chunks), on "
+          f"{config['device']} -> {run_dir}", flush=True)
+    try:
+        result = pipeline.train_members(task, members, run_dir, options)
+    except BaseException:
+        if created and checkpoint.latest_step(run_dir / "train") is None:
+            shutil.rmtree(run_dir, ignore_errors=True)  # a failed start leaves nothing
+        raise
+    pipeline.write_results(run_dir, task, result, config)
+    print(f"[{spec.name}] wrote {run_dir}")
+    return {**result, "run_dir": run_dir, "task": task, "members": members}
+
+
+def run_config(spec, args, task, members, preset_name, options) -> dict:
+    device = jax.devices()[0]
+    return {"task": spec.name, "preset": preset_name, "ppo": to_dict(task.ppo),
+            "overrides": list(args.overrides), "task_meta": task.meta,
+            "members": [dataclasses.asdict(m) for m in members],
+            "stages": options.stages, "eval_episodes": options.eval_episodes,
+            "time_limit": options.time_limit,
+            "init": [str(p) if p else None for p in (options.init or [])] or None,
+            "device": f"{device.platform}:{device.device_kind}"}
+
+
+def main(argv: list[str] | None = None, task_name: str | None = None,
+         prog: str = "python -m ressafe_jax.train") -> dict:
+    """Parses `argv` for `--task` (or the fixed `task_name` of a task's own CLI) and runs it."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if task_name is None:
+        pre = argparse.ArgumentParser(add_help=False)
+        pre.add_argument("--task")
+        pre.add_argument("--list", action="store_true")
+        known, _ = pre.parse_known_args(argv)
+        if known.list:
+            for name in task_names():
+                print(f"{name:20s} {get_task(name).summary}")
+            return {}
+        if known.task is None:
+            raise ConfigError(f"--task: required (one of {', '.join(task_names())})")
+        task_name = known.task
+    spec = get_task(task_name)
+    args = build_parser(spec, prog).parse_args(argv)
+    if args.task != spec.name:
+        raise ConfigError(f"--task: {prog} trains {spec.name}, got {args.task!r}")
+    return run(spec, args)
+
+
+def cli(task_name: str | None = None, prog: str = "python -m ressafe_jax.train") -> None:
+    """Entry point: errors the user can fix print one line, not a traceback."""
+    try:
+        main(task_name=task_name, prog=prog)
+    except (ConfigError, FileNotFoundError, FileExistsError, checkpoint.CheckpointError) as err:
+        sys.exit(f"error: {err}")
+
+

@@ -1,0 +1,370 @@
+"""The one training pipeline. Every trainer (`train`, `train_g1`, `train_reference`,
+the cart-pole demo's stages) and the sweep call `train_members`:
+
+  task (tasks.build)  ->  members (seeds x variants x grid points)
+      -> stacked hparams {"ppo", "env", "filter"} and curricula, one per member
+      -> one compiled program (`Runner`, members vmapped on an accelerator)
+      -> warm start, --time-limit, stage exports with meta, learner exports
+      -> the task's evaluation -> results.json, results.md, training.png
+
+Run folder `<root>/<run>/`:
+  config.json            what made the run (a resume must match it)
+  train/                 full resumable training state, metrics.jsonl, TensorBoard events
+  policies/<label>/      per member: checkpoints/<chunk>/ (inference export + meta),
+                         learner/ (networks, observation statistics, lr: a warm start)
+  results.json, results.md, training.png
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import fnmatch
+import json
+import math
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ressafe_jax.config import ConfigError
+from ressafe_jax.ppo import checkpoint
+from ressafe_jax.ppo.runner import Runner, stack_hparams, steps_per_second
+from ressafe_jax.ppo.train import as_arrays, default_hparams, make_ppo, warm_start
+from ressafe_jax.tasks.base import Member, Task
+
+NAMESPACES = ("ppo", "env", "filter")
+
+
+@dataclasses.dataclass(frozen=True)
+class RunOptions:
+    """How `train_members` trains, exports and evaluates (not what: that is the task).
+
+    stages:      policy exports per member, evenly spaced over the chunks
+    time_limit:  seconds; training ends after the chunk that ends past it, exported
+                 as the final stage (a run that must fit a GPU call)
+    init:        per member, a learner export to warm-start from (None: fresh)
+    """
+
+    stages: int = 1
+    time_limit: float | None = None
+    checkpoint_every: int = 0
+    member_mode: str = "auto"
+    eval_episodes: int = 0
+    progress: bool = True
+    init: tuple[Path | None, ...] | None = None
+    resume: bool = False
+
+    def __post_init__(self):
+        if self.stages < 1:
+            raise ConfigError(f"--stages: must be >= 1, got {self.stages}")
+        if self.time_limit is not None and not (math.isfinite(self.time_limit)
+                                                and self.time_limit > 0):
+            raise ConfigError(f"--time-limit: must be a positive number of seconds, "
+                              f"got {self.time_limit}")
+        if self.eval_episodes < 0:
+            raise ConfigError(f"--eval-episodes: must be >= 0, got {self.eval_episodes}")
+        if self.checkpoint_every < 0:
+            raise ConfigError(f"--checkpoint-every: must be >= 0, got {self.checkpoint_every}")
+
+
+# --- members: hparams and curricula ---------------------------------------------------
+
+def member_hparams(task: Task, member: Member) -> dict:
+    """The member's traced hparams: the task's defaults with the member's overrides;
+    an override of a name the task does not trace is an error naming it."""
+    out = {"ppo": task.ppo.numeric(), **{ns: dict(v) for ns, v in task.hparams.items()}}
+    for ns, values in member.hparams.items():
+        for name, value in values.items():
+            if ns not in out or name not in out[ns]:
+                raise ConfigError(f"{ns}.{name}: not a traced hyperparameter of task "
+                                  f"{task.name} (known: {', '.join(traced_names(task))})")
+            out[ns][name] = value
+    return out
+
+
+def traced_names(task: Task) -> list[str]:
+    """Every `<namespace>.<name>` a member (or a sweep grid) may set."""
+    names = [f"ppo.{k}" for k in task.ppo.numeric()]
+    names += [f"{ns}.{k}" for ns, d in task.hparams.items() for k in d]
+    return names
+
+
+def stacked_inputs(task: Task, members: list[Member], sources: list[dict | None]):
+    """(keys [M], hparams, curricula) for the members, stacked on a leading axis."""
+    hparams, curricula = [], []
+    for m, src in zip(members, sources):
+        hp = member_hparams(task, m)
+        hparams.append({"ppo": as_arrays(hp.pop("ppo")), **as_arrays(hp)})
+        curriculum = {**task.curriculum_init, **m.curriculum}
+        if src is not None:  # the curricula go on where the source left them
+            have = src["meta"].get("curriculum", {})
+            curriculum.update({k: have[k] for k in curriculum
+                               if k in have and np.shape(have[k]) == np.shape(curriculum[k])})
+        curricula.append(as_arrays(curriculum))
+    keys = jnp.stack([jax.random.PRNGKey(m.seed) for m in members])
+    return keys, stack_hparams(hparams), stack_hparams(curricula)
+
+
+def init_sources(paths: tuple[Path | None, ...] | None, members: list[Member]) -> list:
+    """Per member: None, or {"path", "meta", "total_env_steps"} of its learner export."""
+    if paths is None:
+        return [None] * len(members)
+    out = []
+    for m, path in zip(members, paths):
+        if path is None:
+            out.append(None)
+            continue
+        step = checkpoint.latest_step(path)
+        if step is None:
+            raise ConfigError(f"--init: no learner export for {m.label} at {path}")
+        meta = checkpoint.read_meta(path, step)
+        out.append({"path": path, "meta": meta,
+                    "total_env_steps": float(meta.get("total_env_steps", 0.0))})
+    return out
+
+
+def resolve_init(members: list[Member], init_from: Path | None,
+                 pairs: list[str]) -> tuple[Path | None, ...] | None:
+    """Learner exports to warm-start from: `--init-from RUN_DIR` gives every member
+    RUN_DIR/policies/<its label>/learner; `--init PATTERN=POLICY_DIR` gives the members
+    whose label matches PATTERN POLICY_DIR/learner (first match wins, before
+    --init-from). A pattern matching no member, or a missing export, is an error."""
+    if init_from is None and not pairs:
+        return None
+    if init_from is not None and not (init_from / "policies").is_dir():
+        raise ConfigError(f"--init-from: {init_from} holds no policies/ folder "
+                          "(expected a run folder)")
+    chosen: dict[str, Path] = {}
+    for pair in pairs:
+        pattern, sep, folder = (x.strip() for x in pair.partition("="))
+        if not sep or not pattern or not folder:
+            raise ConfigError(f"--init: expected PATTERN=POLICY_DIR, got {pair!r}")
+        matched = [m.label for m in members if fnmatch.fnmatchcase(m.label, pattern)]
+        if not matched:
+            raise ConfigError(f"--init: {pattern!r} matches no member (members: "
+                              f"{', '.join(m.label for m in members)})")
+        for label in matched:
+            chosen.setdefault(label, Path(folder) / "learner")
+    paths = []
+    for m in members:
+        path = chosen.get(m.label)
+        if path is None and init_from is not None:
+            path = init_from / "policies" / m.label / "learner"
+        if path is not None and checkpoint.latest_step(path) is None:
+            raise ConfigError(f"--init: no learner export for {m.label} at {path}")
+        paths.append(path)
+    return tuple(paths)
+
+
+# --- run folders ------------------------------------------------------------------------
+
+def prepare_run_dir(root: Path, run: str, config: dict, resume: bool,
+                    overwrite: bool) -> tuple[Path, bool]:
+    """The run folder, and whether this call created it. Never reuses a user's results
+    silently: --resume needs the folder and an identical config (the differing fields
+    are named); --overwrite replaces it; else a taken name is an error."""
+    if resume and overwrite:
+        raise ConfigError("--resume and --overwrite: choose one")
+    path = Path(root) / run
+    if resume:
+        if not (path / "config.json").exists():
+            raise FileNotFoundError(f"--resume: {path} holds no run to resume "
+                                    "(no config.json)")
+        saved = json.loads((path / "config.json").read_text())
+        diff = config_diff(saved, _jsonable(config))
+        if diff:
+            raise ConfigError(f"--resume: the config differs from {path}/config.json in "
+                              f"{', '.join(diff[:8])}{' ...' if len(diff) > 8 else ''}; "
+                              "resume with the same settings, or start a new --run")
+        return path, False
+    if path.exists() and any(path.iterdir()):
+        if not overwrite:
+            raise FileExistsError(f"--run: {path} exists; pass --resume to continue it, "
+                                  "--overwrite to replace it, or choose another name")
+        shutil.rmtree(path)
+    path.mkdir(parents=True, exist_ok=True)
+    write_json(path / "config.json", config)
+    return path, True
+
+
+def config_diff(a: Any, b: Any, prefix: str = "") -> list[str]:
+    """Dotted names of the fields where two JSON configs differ."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        out = []
+        for k in sorted(set(a) | set(b)):
+            out += config_diff(a.get(k), b.get(k), f"{prefix}{k}.")
+        return out
+    return [] if a == b else [prefix.rstrip(".") or "<root>"]
+
+
+def _jsonable(data: Any) -> Any:
+    return json.loads(json.dumps(data, default=_json_default))
+
+
+def write_json(path: Path, data: Any) -> None:
+    """Writes JSON atomically (temp file + rename); refuses NaN/inf (never valid JSON)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, sort_keys=True, default=_json_default,
+                              allow_nan=True))
+    tmp.replace(path)
+
+
+def _json_default(x):
+    if isinstance(x, (np.ndarray, jax.Array)):
+        return np.asarray(x).tolist()
+    if isinstance(x, (np.floating, np.integer, np.bool_)):
+        return x.item()
+    if isinstance(x, Path):
+        return str(x)
+    raise TypeError(f"not JSON serialisable: {type(x)}")
+
+
+# --- training -------------------------------------------------------------------------
+
+def stage_chunks(num_chunks: int, stages: int) -> list[int]:
+    """The chunks after which a policy export is written, evenly spaced."""
+    return sorted({max(1, round(num_chunks * (i + 1) / stages)) for i in range(stages)})
+
+
+def train_members(task: Task, members: list[Member], run_dir: Path,
+                  options: RunOptions = RunOptions()) -> dict:
+    """Trains, exports and evaluates `members` of `task` in one compiled program
+    (module docstring). Returns {"summary", "rows", "history", "policies"}."""
+    check_members(members)
+    sources = init_sources(options.init, members)
+    keys, hparams, curricula = stacked_inputs(task, members, sources)
+    first = jax.tree_util.tree_map(lambda x: x[0], (hparams, curricula))
+    ppo = make_ppo(task.env_fn, task.ppo,
+                   {k: v for k, v in first[0].items() if k != "ppo"}, task.episode_length,
+                   task.curriculum, first[1])
+    runner = Runner(ppo, num_members=len(members), member_mode=options.member_mode)
+    init_fn = _warm_start_fn(ppo, sources, keys[0], first) if any(sources) else None
+    stages = stage_chunks(task.ppo.num_chunks, options.stages)
+    export = _exporter(task, ppo, runner, members, sources, run_dir, stages)
+    t0 = time.perf_counter()
+    state, history = runner.train(
+        keys, hparams, run_dir / "train", curriculum=curricula, resume=options.resume,
+        meta={"task": task.name, "members": [m.label for m in members]},
+        checkpoint_every=options.checkpoint_every, desc=task.name,
+        progress=options.progress, on_chunk=export, init_fn=init_fn,
+        time_limit_s=options.time_limit)
+    summary = _summary(state, history, members, sources, time.perf_counter() - t0)
+    print(f"[{task.name}] trained in {summary['train_seconds']:.0f} s, "
+          f"{summary['env_steps_per_second']:,.0f} env-steps/s (all members, compile "
+          "excluded)", flush=True)
+    policies = jax.device_get(runner.policy_params(state))
+    rows = []
+    if options.eval_episodes and task.evaluate is not None:
+        t1 = time.perf_counter()
+        rows = task.evaluate(ppo, policies, members, options.eval_episodes)
+        summary["eval_seconds"] = time.perf_counter() - t1
+    return {"summary": summary, "rows": rows, "history": history, "policies": policies,
+            "state": state, "ppo": ppo}
+
+
+def check_members(members: list[Member]) -> None:
+    if not members:
+        raise ConfigError("members: nothing to train")
+    labels = [m.label for m in members]
+    if len(set(labels)) != len(labels):
+        dup = sorted({x for x in labels if labels.count(x) > 1})
+        raise ConfigError(f"members: repeated label(s) {', '.join(dup)}")
+
+
+def _warm_start_fn(ppo, sources, key, first):
+    """init_fn for `Runner.train`: members with a source take its learner export."""
+    target = jax.eval_shape(lambda k: ppo.learner_state(ppo.init(k, *first)), key)
+    learners = [checkpoint.restore_learner(s["path"], target)[0] if s else None
+                for s in sources]
+
+    def init_fn(state):
+        own = jax.vmap(ppo.learner_state)(state)  # members without a source keep theirs
+        stacked = stack_hparams([l if l is not None else
+                                 jax.tree_util.tree_map(lambda x, i=i: x[i], own)
+                                 for i, l in enumerate(learners)])
+        return warm_start(state, stacked)
+
+    return init_fn
+
+
+def _exporter(task: Task, ppo, runner: Runner, members: list[Member], sources: list,
+              run_dir: Path, stages: list[int]):
+    """on_chunk for `Runner.train`: the stage exports (and, last, the learners)."""
+    base_meta = {"kind": task.name, "task_meta": task.meta, **export_meta(ppo)}
+    init_steps = [s["total_env_steps"] if s else 0.0 for s in sources]
+
+    def export(chunk: int, state, last: bool) -> None:
+        if chunk not in stages and not last:
+            return
+        policies = jax.device_get(runner.policy_params(state))
+        learners = jax.device_get(runner.learner_state(state)) if last else None
+        curricula = jax.device_get(state.curriculum)
+        env_steps = np.asarray(state.env_steps)
+        for i, m in enumerate(members):
+            out = run_dir / "policies" / m.label
+            if (checkpoint.checkpoint_dir(out) / str(chunk)).is_dir():
+                continue  # resumed run: this stage is already exported
+            pick = lambda tree: jax.tree_util.tree_map(lambda x: np.asarray(x[i]), tree)
+            meta = {**base_meta, "label": m.label, "seed": m.seed, "member": m.info,
+                    "chunk": chunk, "env_steps": float(env_steps[i]),
+                    "total_env_steps": float(env_steps[i]) + init_steps[i],
+                    "init_from": str(sources[i]["path"]) if sources[i] else None,
+                    "hparams": _jsonable(member_hparams(task, m)),
+                    "curriculum": _jsonable(pick(curricula))}
+            checkpoint.save_policy(out, chunk, pick(policies), meta)
+            if learners is not None:
+                checkpoint.save_learner(out / "learner", chunk, pick(learners), meta)
+            if task.on_export is not None:
+                task.on_export(m, out)
+
+    return export
+
+
+def export_meta(ppo) -> dict:
+    """What rebuilds the inference network of an export (`experiment.load_policy_fn`)."""
+    from ressafe_jax.config import to_dict
+    return {"ppo": to_dict(ppo.config),
+            "obs_size": {k: list(v) for k, v in ppo.net.obs_size.items()},
+            "action_size": ppo.net.action_size,
+            "action_low": np.asarray(ppo.action_bounds[0]).tolist(),
+            "action_high": np.asarray(ppo.action_bounds[1]).tolist()}
+
+
+def _summary(state, history, members, sources, train_seconds) -> dict:
+    env_steps = np.asarray(state.env_steps)
+    init_steps = np.asarray([s["total_env_steps"] if s else 0.0 for s in sources])
+    out = {"train_seconds": train_seconds,
+           "env_steps_per_second": steps_per_second(history),
+           "env_steps_per_second_with_compile": steps_per_second(history, skip_first=False),
+           "env_steps": env_steps.tolist(), "total_env_steps": (env_steps + init_steps).tolist(),
+           "members": [m.label for m in members],
+           "curriculum": {k: np.asarray(v).tolist() for k, v in
+                          jax.device_get(state.curriculum).items() if np.ndim(v) == 1}}
+    if history:
+        out["final"] = {k: v for k, v in history[-1].items()
+                        if k.startswith(("episode/", "env/", "curriculum/"))}
+    return out
+
+
+# --- results ----------------------------------------------------------------------------
+
+def write_results(run_dir: Path, task: Task, result: dict, config: dict) -> None:
+    """results.json, results.md and training.png of a finished run."""
+    rows = result["rows"]
+    write_json(run_dir / "results.json", {"summary": result["summary"], "rows": rows,
+                                          "config": config})
+    if rows and task.table is not None:
+        (run_dir / "results.md").write_text(task.table(rows))
+        print(task.table(rows))
+    try:
+        from ressafe_jax.plots import training_figure
+        training_figure(result["history"], result["summary"]["members"],
+                        run_dir / "training.png", task.training_panels)
+    except (ImportError, ValueError, KeyError, OSError) as err:
+        print(f"[{task.name}] training.png not written: {err}", file=sys.stderr)

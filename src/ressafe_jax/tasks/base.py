@@ -1,0 +1,94 @@
+"""What a trainable task is: the registry's entries (`TaskSpec`) and what they build
+(`Task`), plus the `Member`s a pipeline run trains.
+
+A `TaskSpec` names a task, its PPO settings and CPU/GPU presets, its own CLI
+arguments, and how to build the `Task` (env, hparams, curriculum, evaluation)
+and its members from the parsed arguments. The pipeline (`ressafe_jax.pipeline`)
+and the CLIs never know more about a task than these fields, so a new task is
+a new entry (`tasks/__init__.py`), not a new trainer.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from pathlib import Path
+from typing import Any, Callable
+
+from ressafe_jax.envs.base import Env
+from ressafe_jax.ppo.config import PPOConfig
+from ressafe_jax.ppo.train import Curriculum
+
+
+@dataclasses.dataclass(frozen=True)
+class Member:
+    """One run of a pipeline program.
+
+    hparams:    overrides of the task's traced hparams, by namespace
+                ({"ppo": {...}, "env": {...}, "filter": {...}})
+    curriculum: overrides of the task's initial curriculum state
+    info:       descriptors kept in the results rows and export meta (variant, motion ...)
+    """
+
+    label: str
+    seed: int
+    hparams: dict = dataclasses.field(default_factory=dict)
+    curriculum: dict = dataclasses.field(default_factory=dict)
+    info: dict = dataclasses.field(default_factory=dict)
+
+
+# (the run's `ppo.train.PPO`, stacked policy params, members, episodes) -> rows
+Evaluate = Callable[[Any, Any, list[Member], int], list[dict]]
+
+
+@dataclasses.dataclass
+class Task:
+    """A built task: everything `pipeline.train_members` needs.
+
+    env_fn:          params {"env", "filter", "curriculum"} -> the (unbatched) env
+    hparams:         default traced hparams by namespace ("env", "filter"), floats or arrays
+    curriculum:      what training updates after every PPO update (None: nothing)
+    curriculum_init: its initial state (push v_max, start hazard, ...)
+    meta:            recorded in every export (env config, references, motions ...)
+    evaluate:        (PPO, stacked policy params, members, episodes) -> one row per member
+    table:           rows -> markdown
+    on_export:       (member, policy folder) -> None, after each export (e.g. the clip)
+    training_panels: [(metric, title)] of training.png
+    """
+
+    name: str
+    env_fn: Callable[[dict], Env]
+    ppo: PPOConfig
+    hparams: dict
+    episode_length: int
+    curriculum: Curriculum | None = None
+    curriculum_init: dict = dataclasses.field(default_factory=dict)
+    meta: dict = dataclasses.field(default_factory=dict)
+    evaluate: Evaluate | None = None
+    table: Callable[[list[dict]], str] | None = None
+    on_export: Callable[[Member, Path], None] | None = None
+    training_panels: tuple = (("episode/return", "episode return"),
+                              ("episode/length", "episode length (steps)"),
+                              ("episode/termination_rate", "failures / finished episodes"))
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskSpec:
+    """A registry entry.
+
+    ppo:        the task's PPOConfig fields (hyperparameters, network)
+    presets:    {"cpu": {...}, "gpu": {...}}: PPOConfig size fields, plus
+                "eval_episodes" and "stages" for the pipeline
+    build:      (args, ppo config, overrides {"env": [...], "filter": [...]}) -> Task
+    members:    (args, task) -> members; default one per --seeds entry, "s<seed>"
+    add_arguments: the task's own CLI arguments
+    """
+
+    name: str
+    summary: str
+    ppo: dict
+    presets: dict
+    build: Callable[[argparse.Namespace, PPOConfig, dict], Task]
+    members: Callable[[argparse.Namespace, Task], list[Member]] | None = None
+    add_arguments: Callable[[argparse.ArgumentParser], None] | None = None
+    root: str = "experiments/runs"

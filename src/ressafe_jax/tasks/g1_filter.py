@@ -1,0 +1,260 @@
+"""ResSafe on the G1: the residual safety filter (`g1-residual`) and the
+discriminating-hyperplane baseline (`g1-dh`) around frozen tracking policies.
+
+    make train-g1                                  # CPU smoke run, a few minutes
+    python -m ressafe_jax.train_g1 --preset gpu    # the paper's Table 1 residual
+    python -m ressafe_jax.train_g1 --reference experiments/reference/general/s0-141M \\
+        experiments/reference/general/s1-151M ...  # several checkpoints, one per episode
+
+The reference: `--reference DIR[@STEP] ...` exported tracking checkpoints
+(task g1-reference), stacked in one `ReferencePolicy`; every episode draws one
+(`filter.reference_mask`), frozen, inside the compiled step. They must share
+observations, actions, env config and motions; a single-motion reference brings
+its own clip. The filter's base env is the references' own env (their exported
+env config: action offsets, randomisation switches), changed only where the
+filter's training needs it (`FILTER_ENV`): the paper's Table 8.
+
+  - HuB dynamics randomisation as the reference had it;
+  - payloads U(0, 3) kg on the six arm links in every training episode;
+  - pushes every 4 s, v_max from 0 by the paper's episode-length curriculum
+    (+0.01 m/s when the mean episode length is > 300 steps, -0.01 below 250,
+    within [0, 0.5]), the curriculum state of each member;
+  - the clip loops (G1EnvConfig.loop) from a uniform random start frame, and
+    episodes end on a fall or at 1000 steps (20 s): long enough for the
+    curriculum, whereas one 351-frame clip from a random frame lasts 175 steps
+    on average.
+
+Reward (the paper's Table 5, every weight traced under "filter", each term
+logged as env/filter/rew_<term>): alive 1.6, base linear velocity 2.5 *
+exp(-|v_xy|^2 / 0.3^2), base angular velocity 4 * exp(-|w|^2 / 1.2^2),
+termination -60, minimal intervention -0.07 ||a_applied - a_ref||^2,
+smoothness -0.01 ||a_t - a_{t-1}||^2.
+
+Observations: actor 122 = proprioception 93 + a_ref 29 (Table 4); critic
+691 = rigid bodies 447 + applied action 29 + two proprioception frames 186 +
+a_ref 29 (Table 3). `--actor-obs critic` gives the actor the critic's 691 (the
+paper's Appendix B: its Table 1 and 2 residuals use the full state).
+
+PPO: the paper's Table 6, with two documented changes for the return scale:
+the per-step reward reaches 8.1 and the termination -60, so values reach
+hundreds; the value loss is not clipped (an absolute +-0.2 clip would let the
+critic move 0.2 per update) and the critic learns returns of reward x 0.1
+(`ppo.reward_scale`; advantages are normalised, so the policy gradient is
+unchanged). The residual starts at Delta ~ 0: the actor's last layer is
+initialised at scale 0.01 (`ppo.networks.ActorCritic`), so the first
+evaluation is the reference's own.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ressafe_jax.config import ConfigError, override, to_dict
+from ressafe_jax.envs.g1 import G1TrackingEnv, default_params
+from ressafe_jax.envs.g1 import randomize as R
+from ressafe_jax.filters import HyperplaneSafetyFilter, ResidualSafetyFilter
+from ressafe_jax.filters.base import ACTOR_OBS, validate_weights
+from ressafe_jax.ppo.train import Curriculum
+from ressafe_jax.tasks.base import Member, Task, TaskSpec
+
+DEFAULT_REFERENCE = "experiments/reference/baseline-m0"
+REFERENCE_KINDS = ("g1-reference",)
+EPISODE_LENGTH = 1000  # steps (20 s at 50 Hz): the time limit of a looping clip
+
+# What the filter's training changes in the references' env (module docstring).
+FILTER_ENV = {"loop": True, "random_start": True, "start.sampling": "uniform",
+              "start.motions": "uniform", "push.enabled": True,
+              "push.curriculum": "episode_length", "push.vmax_init": 0.0,
+              "randomization.payload": True, "randomization.payload_prob": 1.0,
+              "randomization.payload_max_mass": 3.0}
+
+RESIDUAL_WEIGHTS = {"alive_bonus": 1.6, "min_norm_weight": 0.07, "smoothness_weight": 0.01,
+                    "termination_penalty": 60.0, "term/base_lin_vel": 2.5,
+                    "term/base_ang_vel": 4.0}
+# DH (RL-DH): survival, the bound bonus and the same stabilisation terms; it is not
+# charged for correcting the random inputs it trains on.
+DH_WEIGHTS = {"alive_bonus": 1.6, "termination_penalty": 60.0, "smoothness_weight": 0.0,
+              "bound_bonus": 1.6, "term/base_lin_vel": 2.5, "term/base_ang_vel": 4.0}
+
+# The paper's Table 6; its learning rate 1e-3 is the start of rsl_rl's KL-adaptive
+# schedule (desired KL 0.01, rsl_rl's and HuB's default), which keeps each update
+# from moving the residual far: with a fixed 1e-3, a CPU smoke run's residual
+# reached ||Delta|| = 1.4 in 6 updates and fell in every episode.
+FILTER_PPO = dict(rollout_length=36, num_minibatches=12, num_epochs=5, learning_rate=1e-3,
+                  gamma=0.99, gae_lambda=0.95, clip_eps=0.2, entropy_coef=0.001,
+                  max_grad_norm=5.0, value_coef=1.0, init_std=0.5,
+                  hidden_sizes=(512, 256, 128), lr_schedule="adaptive", desired_kl=0.01,
+                  clip_value_loss=False, reward_scale=0.1)
+PRESETS = {
+    # one member, a few minutes: a smoke run that learns little
+    "cpu": {"num_envs": 24, "total_env_steps": 24 * 36 * 2 * 3, "updates_per_chunk": 2,
+            "eval_episodes": 4, "stages": 1},
+    "gpu": {"num_envs": 6144, "total_env_steps": 100_000_000, "updates_per_chunk": 5,
+            "eval_episodes": 1000, "stages": 4},
+}
+
+
+def filter_setup(specs: list[str], env_overrides: list[str] | dict,
+                 dynamics: str = "trained") -> dict:
+    """What every filter around the references `specs` shares: {"reference",
+    "references" (path, step, env steps per checkpoint), "env_config", "motions",
+    "motion_id", "short_names"}. Checks that the references fit one base env."""
+    from ressafe_jax.evaluate import load_motions, reference_env_config
+    from ressafe_jax.experiment import load_references
+
+    reference, infos = load_references(specs, REFERENCE_KINDS)
+    configs = [to_dict(reference_env_config(i["meta"])) for i in infos]
+    motions = [load_motions(i["path"], i["meta"]) for i in infos]
+    for info, cfg, mot in zip(infos[1:], configs[1:], motions[1:]):
+        if cfg != configs[0]:
+            raise ConfigError(f"--reference: {info['path']} was trained in another env "
+                              f"config than {infos[0]['path']}")
+        if mot.qpos.shape != motions[0].qpos.shape or not np.array_equal(
+                np.asarray(mot.qpos), np.asarray(motions[0].qpos)):
+            raise ConfigError(f"--reference: {info['path']} tracks other motions than "
+                              f"{infos[0]['path']}: references of one filter share a motion set")
+    env_cfg = override(reference_env_config(infos[0]["meta"]), FILTER_ENV)
+    env_cfg = override(env_cfg, env_overrides)
+    if dynamics == "nominal":
+        env_cfg = override(env_cfg, {"randomization.dynamics": False})
+    own_clip = (Path(infos[0]["path"]) / "motion.npz").exists()
+    setup = {"reference": reference, "env_config": env_cfg, "motions": motions[0],
+             "motion_id": 0 if own_clip else None,
+             "references": [{"path": i["path"], "step": i["step"],
+                             "label": i["meta"].get("label"),
+                             "env_steps": i["meta"].get("env_steps"),
+                             "total_env_steps": i["meta"].get("total_env_steps")}
+                            for i in infos],
+             "short_names": [_short_name(i) for i in infos]}
+    _check_reference_fits(setup, infos[0]["meta"])
+    return setup
+
+
+def _short_name(info: dict) -> str:
+    return f"{Path(info['path']).name}@{info['step']}"
+
+
+def _check_reference_fits(setup: dict, meta: dict) -> None:
+    """The references' network must read this env's observation and act in its box."""
+    env = G1TrackingEnv(setup["motions"], setup["env_config"])
+    obs = env.observation_size["actor"]
+    if tuple(meta["obs_size"]["actor"]) != tuple(obs):
+        raise ConfigError(f"--reference: {setup['references'][0]['path']} reads actor "
+                          f"observations of size {meta['obs_size']['actor']}, the env gives "
+                          f"{list(obs)}")
+    low, high = env.action_bounds
+    if meta["action_size"] != env.action_size or not (
+            np.allclose(meta["action_low"], low) and np.allclose(meta["action_high"], high)):
+        raise ConfigError(f"--reference: {setup['references'][0]['path']} acts in another "
+                          f"action space (size {meta['action_size']}) than the env "
+                          f"(size {env.action_size}, offsets "
+                          f"{setup['env_config'].action_offset!r})")
+
+
+def make_filter(kind: str, setup: dict, params: dict, actor_obs: str,
+                evaluation: bool = False):
+    """The filter env of `kind` around the setup's references, for the traced
+    `params` {"env", "filter", "curriculum"} (missing parts take defaults).
+    evaluation: full clips from frame 0; the DH projects a_ref."""
+    from ressafe_jax.evaluate import evaluation_config
+
+    cfg = evaluation_config(setup["env_config"]) if evaluation else setup["env_config"]
+    env_params = {**params.get("env", {}), **params.get("curriculum", {})}
+    base = G1TrackingEnv(setup["motions"], cfg, env_params)
+    weights = params.get("filter")
+    if kind == "residual":
+        return ResidualSafetyFilter(base, setup["reference"], weights, actor_obs=actor_obs)
+    mode = "reference" if evaluation else "random"
+    return HyperplaneSafetyFilter(base, setup["reference"], weights, input_mode=mode,
+                                  actor_obs=actor_obs)
+
+
+def build(kind: str, args, ppo, overrides: dict) -> Task:
+    """The g1-residual / g1-dh task (module docstring)."""
+    if args.actor_obs not in ACTOR_OBS:
+        raise ConfigError(f"--actor-obs: must be one of {ACTOR_OBS}, got {args.actor_obs!r}")
+    setup = filter_setup(args.reference or [DEFAULT_REFERENCE], overrides["env"])
+    env_cfg = setup["env_config"]
+    known = (ResidualSafetyFilter if kind == "residual" else HyperplaneSafetyFilter).weights
+    weights = {**known, **(RESIDUAL_WEIGHTS if kind == "residual" else DH_WEIGHTS),
+               **overrides["filter"]}
+    validate_weights(weights, known)
+    weights["reference_mask"] = np.ones(setup["reference"].num_checkpoints, np.float32)
+    env_defaults = default_params(env_cfg)
+    motion_id = -1.0 if setup["motion_id"] is None else float(setup["motion_id"])
+    hparams = {"env": {"payload_max_mass": env_defaults["payload_max_mass"],
+                       "motion_id": motion_id},
+               "filter": weights}
+    curriculum = Curriculum(update=lambda c, hp, stats: {
+        **c, "push_vmax": R.push_curriculum(c["push_vmax"], stats, env_cfg.push)})
+    meta = {"env_config": to_dict(env_cfg), "references": setup["references"],
+            "filter_env_overrides": list(overrides["env"]), "actor_obs": args.actor_obs,
+            "filter": kind, "motion_id": setup["motion_id"]}
+    task = Task(name=f"g1-{kind}", ppo=ppo, hparams=hparams, episode_length=EPISODE_LENGTH,
+                env_fn=lambda p: make_filter(kind, setup, p, args.actor_obs),
+                curriculum=curriculum, curriculum_init={"push_vmax": env_cfg.push.vmax_init},
+                meta=meta, table=_table, training_panels=TRAINING_PANELS)
+    task.evaluate = lambda ppo_, policies, members, episodes: evaluate_members(
+        kind, setup, args.actor_obs, ppo_, policies, members, episodes)
+    return task
+
+
+def evaluate_members(kind, setup, actor_obs, ppo, policies, members: list[Member],
+                     episodes: int) -> list[dict]:
+    """The trained members around their own references, with the references alone on
+    the same episodes (`evaluate.evaluate_filters`), pushes off."""
+    from ressafe_jax.evaluate import evaluate_filters
+
+    refs = list(range(setup["reference"].num_checkpoints))
+    act = lambda params, obs: ppo.policy(params, obs)
+    build_env = lambda p_env: make_filter(kind, setup, {"env": p_env}, actor_obs, True)
+    args = (setup["motions"], [setup["motion_id"]] * len(members), episodes,
+            jax.random.PRNGKey(12345), {"push_vmax": 0.0})
+    results = evaluate_filters(build_env, act, policies, refs, *args)
+    alone = evaluate_filters(
+        lambda p_env: make_filter("residual", setup, {"env": p_env}, "safety", True),
+        lambda params, obs: jnp.zeros(29, jnp.float32), jnp.zeros((1,)), refs,
+        setup["motions"], [setup["motion_id"]], episodes, jax.random.PRNGKey(12345),
+        {"push_vmax": 0.0})[0]
+    rows = []
+    for m, per_ref in zip(members, results):
+        for r, res in enumerate(per_ref):
+            rows.append({"label": f"{m.label} + {setup['short_names'][r]}", "member": m.label,
+                         "seed": m.seed, "reference_index": r, **m.info, **res})
+    rows += [{"label": f"{setup['short_names'][r]} alone", "member": None,
+              "reference_index": r, **res} for r, res in enumerate(alone)]
+    return rows
+
+
+def _table(rows: list[dict]) -> str:
+    from ressafe_jax.evaluate import markdown_table
+    return markdown_table([(r["label"], r) for r in rows], filters=True)
+
+
+TRAINING_PANELS = (("episode/return", "episode return"),
+                   ("episode/length", "episode length (steps)"),
+                   ("episode/termination_rate", "falls / finished episodes"),
+                   ("curriculum/push_vmax", "push v_max (m/s)"),
+                   ("env/filter/delta_norm", "mean ||a_applied - a_ref||"),
+                   ("env/e_pos_l_mm", "E_pos-l (mm)"))
+
+
+def _add_arguments(parser) -> None:
+    parser.add_argument("--reference", nargs="+", default=None, metavar="DIR[@STEP]",
+                        help=f"frozen tracking checkpoints (default {DEFAULT_REFERENCE})")
+    parser.add_argument("--actor-obs", default="safety", choices=ACTOR_OBS,
+                        help="safety: the deployable 122 dims; critic: the 691-dim state")
+
+
+RESIDUAL = TaskSpec(name="g1-residual",
+                    summary="ResSafe: residual safety filter around frozen G1 tracking policies",
+                    ppo=FILTER_PPO, presets=PRESETS, build=lambda *a: build("residual", *a),
+                    add_arguments=_add_arguments, root="experiments/runs/g1")
+DH = TaskSpec(name="g1-dh",
+              summary="discriminating-hyperplane filter around frozen G1 tracking policies",
+              ppo=FILTER_PPO, presets=PRESETS, build=lambda *a: build("dh", *a),
+              add_arguments=_add_arguments, root="experiments/runs/g1")
