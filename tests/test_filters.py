@@ -1,51 +1,115 @@
+import itertools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from ressafe_jax.config import ConfigError
+from ressafe_jax.envs.base import innermost
 from ressafe_jax.envs.cartpole import CartPole
 from ressafe_jax.envs.wrappers import wrap_for_training
-from ressafe_jax.filters import (HyperplaneSafetyFilter, ResidualSafetyFilter, constant_policy,
-                                 project_to_halfspace)
+from ressafe_jax.filters import (HyperplaneSafetyFilter, ReferencePolicy, ResidualSafetyFilter,
+                                 constant_policy, project_to_halfspace, project_to_safe_set)
 
 LOW, HIGH = -jnp.ones(2), jnp.ones(2)
+
+
+def _brute_force(u, a, b, low, high, n=401):
+    """The min-norm point of {v in box : a.v >= b} on a dense grid (2-D), or None."""
+    xs = np.linspace(low[0], high[0], n)
+    ys = np.linspace(low[1], high[1], n)
+    grid = np.stack(np.meshgrid(xs, ys, indexing="ij"), -1).reshape(-1, 2)
+    ok = grid @ np.asarray(a) >= float(b) - 1e-9
+    if not ok.any():
+        return None
+    d = np.sum((grid[ok] - np.asarray(u)) ** 2, -1)
+    return grid[ok][np.argmin(d)]
 
 
 def test_projection_leaves_safe_action_unchanged():
     u = jnp.array([0.3, -0.2])
     a, b = jnp.array([1.0, 0.5]), jnp.array(-0.5)  # a.u = 0.2 >= -0.5
-    np.testing.assert_allclose(project_to_halfspace(u, a, b, LOW, HIGH), u)
+    np.testing.assert_allclose(project_to_safe_set(u, a, b, LOW, HIGH), u)
+    np.testing.assert_allclose(project_to_halfspace(u, a, b), u)
 
 
-def test_projection_lands_on_hyperplane_with_min_norm():
+def test_projection_inside_the_box_is_the_halfspace_projection():
     u = jnp.array([0.1, 0.0])
     a, b = jnp.array([0.6, 0.8]), jnp.array(0.5)  # a.u = 0.06 < 0.5
-    out = project_to_halfspace(u, a, b, LOW, HIGH)
+    out = project_to_safe_set(u, a, b, LOW, HIGH)
     np.testing.assert_allclose(jnp.dot(a, out), b, atol=1e-5)
-    # The correction is along a (the min-norm direction).
-    delta = out - u
-    np.testing.assert_allclose(delta / jnp.linalg.norm(delta), a / jnp.linalg.norm(a), atol=1e-5)
+    np.testing.assert_allclose(out, project_to_halfspace(u, a, b), atol=1e-5)
 
 
-def test_projection_is_clipped_to_bounds():
-    u = jnp.array([0.9, 0.0])
-    a, b = jnp.array([1.0, 0.0]), jnp.array(3.0)  # hyperplane outside the box
-    out = project_to_halfspace(u, a, b, LOW, HIGH)
-    np.testing.assert_allclose(out, [1.0, 0.0])
+def test_box_constrained_projection_is_exact():
+    """Half-space projection then clip is not the min-norm point when a coordinate
+    saturates: with u = 0, a = (1, 0.1), b = 1.05 the answer is (1, 0.5)."""
+    u, a, b = jnp.zeros(2), jnp.array([1.0, 0.1]), jnp.array(1.05)
+    clipped = jnp.clip(project_to_halfspace(u, a, b), LOW, HIGH)
+    assert float(jnp.dot(a, clipped)) < 1.05 - 1e-3  # the old answer is infeasible
+    np.testing.assert_allclose(project_to_safe_set(u, a, b, LOW, HIGH), [1.0, 0.5], atol=1e-5)
+    # Against a brute-force search over the box, on random problems.
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        u = rng.uniform(-1.2, 1.2, 2)
+        a = rng.uniform(-1, 1, 2)
+        b = rng.uniform(-1.5, 1.5)
+        out = np.asarray(project_to_safe_set(jnp.asarray(u), jnp.asarray(a), jnp.asarray(b),
+                                             LOW, HIGH))
+        best = _brute_force(u, a, b, -np.ones(2), np.ones(2))
+        if best is None:  # infeasible: the point of the box with the largest a.v
+            assert float(out @ a) == pytest.approx(np.abs(a).sum(), abs=1e-5)
+            continue
+        assert float(out @ a) >= b - 1e-4
+        assert np.sum((out - u) ** 2) <= np.sum((best - u) ** 2) + 2e-4
 
 
-def test_hyperplane_filter_action_and_random_input_mode():
+def test_projection_29_dims_safe_unchanged_unsafe_on_the_plane():
+    """The G1's action: a safe a_ref is left alone, an unsafe one lands on a^T v = b."""
+    key = jax.random.PRNGKey(0)
+    low, high = -3.0 * jnp.ones(29), 3.0 * jnp.ones(29)
+    a = jax.random.uniform(key, (29,), minval=-1, maxval=1)
+    u = jax.random.uniform(jax.random.PRNGKey(1), (29,), minval=-1, maxval=1)
+    safe_b = jnp.dot(a, u) - 0.5
+    np.testing.assert_allclose(project_to_safe_set(u, a, safe_b, low, high), u, atol=1e-6)
+    unsafe_b = jnp.dot(a, u) + 2.0
+    out = project_to_safe_set(u, a, unsafe_b, low, high)
+    assert float(jnp.dot(a, out)) == pytest.approx(float(unsafe_b), abs=1e-4)
+    assert bool(jnp.all((out >= low - 1e-6) & (out <= high + 1e-6)))
+    # Inside the box the min-norm correction is along a.
+    np.testing.assert_allclose(out, project_to_halfspace(u, a, unsafe_b), atol=1e-4)
+
+
+def test_hyperplane_filter_bounds_state_only_obs_and_random_inputs():
     base = CartPole()
     env = HyperplaneSafetyFilter(base, constant_policy(jnp.array([1.0])), input_mode="random")
     assert env.action_size == 2
-    applied = env.filter_action(jnp.array([-1.0, 0.5]), jnp.array([1.0]))  # -u >= 0.5 -> u <= -0.5
+    low, high = env.action_bounds
+    assert low.shape == high.shape == (2,)  # a (m) and b (1)
+    applied = env.filter_action(jnp.array([-1.0, 0.5]), jnp.array([1.0]))  # -u >= 0.5
     np.testing.assert_allclose(applied, [-0.5], atol=1e-5)
     states = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), 64))
     u = np.asarray(states.info["u"][:, 0])
     assert u.min() >= -1 and u.max() <= 1 and u.std() > 0.3  # uniform on U, not a_ref = 1
+    # The hyperplane sees the state, not the input it filters; the critic sees both.
+    assert states.obs["actor"].shape == (64, 4)
+    assert states.obs["critic"].shape == (64, 5)
+    assert env.with_input_mode("reference").reset(jax.random.PRNGKey(0)).info["u"][0] == 1.0
     with pytest.raises(ConfigError, match="input_mode"):
         HyperplaneSafetyFilter(base, constant_policy(jnp.array([1.0])), input_mode="bogus")
+
+
+def test_hyperplane_bound_bonus_needs_a_feasible_plane():
+    env = HyperplaneSafetyFilter(CartPole(), constant_policy(jnp.array([0.0])),
+                                 {"bound_bonus": 2.0})
+    state = env.reset(jax.random.PRNGKey(0))
+    ok = env.step(state, jnp.array([1.0, 0.5]))  # u >= 0.5: feasible in [-1, 1]
+    assert float(ok.metrics["filter/rew_bound_bonus"]) == 2.0
+    # a = 0.2, b = 1: a u >= 1 needs u >= 5, outside the box: no bonus.
+    bad = env.step(state, jnp.array([0.2, 1.0]))
+    assert float(bad.metrics["filter/rew_bound_bonus"]) == 0.0
+    np.testing.assert_allclose(bad.info["last_applied"], [1.0], atol=1e-6)
 
 
 def test_residual_reward_applied_action_and_termination():
@@ -60,15 +124,20 @@ def test_residual_reward_applied_action_and_termination():
     nxt = env.step(state, delta)
     np.testing.assert_allclose(nxt.reward, 1.0 - lam * 0.25, rtol=1e-6)
     np.testing.assert_allclose(nxt.info["last_applied"], [0.3], rtol=1e-6)
-    # The base env really received a_ref + Delta.
-    expected = base.step(base.reset(jax.random.PRNGKey(0)).replace(data=state.data),
-                         jnp.array([0.3]))
-    np.testing.assert_allclose(nxt.data, expected.data, rtol=1e-6)
+    # The base env really received a_ref + Delta; the filter keeps its state apart.
+    inner = innermost(state)
+    expected = base.step(inner, jnp.array([0.3]))
+    np.testing.assert_allclose(innermost(nxt).data, expected.data, rtol=1e-6)
+    assert "a_ref" not in innermost(nxt).info and "a_ref" in nxt.info
     assert float(nxt.done) == 0.0
-    # Applied action is clipped to U: a_ref + Delta = 0.8 + 2 -> 1.
-    np.testing.assert_allclose(env.step(state, jnp.array([2.0])).info["last_applied"], [1.0])
+    # The min-norm term charges the applied correction (Table 5), after the clip:
+    # a_ref + Delta = 0.8 + 2 -> 1, so ||a_applied - a_ref||^2 = 0.04, not 4.
+    over = env.step(state, jnp.array([2.0]))
+    np.testing.assert_allclose(over.info["last_applied"], [1.0])
+    np.testing.assert_allclose(over.metrics["filter/delta_sq"], 0.04, rtol=1e-5)
+    np.testing.assert_allclose(over.reward, 1.0 - lam * 0.04, rtol=1e-5)
     # Crossing p > 0.5 ends the episode.
-    unsafe = state.replace(data=jnp.array([0.499, 0.0, 1.0, 0.0]))
+    unsafe = state.replace(data=inner.replace(data=jnp.array([0.499, 0.0, 1.0, 0.0])))
     out = env.step(unsafe, jnp.zeros(1))
     assert bool(out.info["unsafe"]) and float(out.done) == 1.0
 
@@ -96,8 +165,33 @@ def test_residual_episode_ends_on_violation_or_time_limit():
     np.testing.assert_allclose(state.info["steps"], 0.0)  # auto-reset started new episodes
 
 
-def test_negative_lambda_is_rejected_by_name():
-    with pytest.raises(ConfigError, match="min_norm_weight"):
-        ResidualSafetyFilter(CartPole(), constant_policy(jnp.zeros(1)), {"min_norm_weight": -0.1})
+def test_multi_checkpoint_reference_draws_per_episode_within_its_mask():
+    """One checkpoint per episode, the right one applied, only those the mask allows."""
+    values = [jnp.array([0.1 * (i + 1)]) for i in range(4)]
+    reference = ReferencePolicy(lambda p, obs: p, values, names=list("abcd"))
+    env = ResidualSafetyFilter(CartPole(), reference,
+                               {"reference_mask": reference.mask([1, 3])})
+    states = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), 256))
+    idx = np.asarray(states.info["ref_index"])
+    assert set(idx.tolist()) == {1, 3}
+    np.testing.assert_allclose(np.asarray(states.info["a_ref"][:, 0]), 0.1 * (idx + 1), rtol=1e-6)
+    assert reference.select([3, 1]).names == ["d", "b"]
+    with pytest.raises(ValueError, match="indices"):
+        reference.mask([4])
+    with pytest.raises(ConfigError, match="reference_mask"):
+        ResidualSafetyFilter(CartPole(), reference, {"reference_mask": jnp.ones(3)})
+    # A given index (evaluation) is used as is.
+    pinned = env.reset_to(jax.random.PRNGKey(0), ref_index=2)
+    np.testing.assert_allclose(pinned.info["a_ref"], [0.3], rtol=1e-6)
+
+
+@pytest.mark.parametrize("name, value", list(itertools.product(
+    ["min_norm_weight", "termination_penalty"], [-0.1, float("nan"), float("inf")])))
+def test_bad_weights_are_rejected_by_name(name, value):
+    with pytest.raises(ConfigError, match=f"filter.{name}"):
+        ResidualSafetyFilter(CartPole(), constant_policy(jnp.zeros(1)), {name: value})
+
+
+def test_unknown_weight_is_rejected_by_name():
     with pytest.raises(ConfigError, match="bogus_weight"):
         ResidualSafetyFilter(CartPole(), constant_policy(jnp.zeros(1)), {"bogus_weight": 1.0})

@@ -7,7 +7,7 @@ from ressafe_jax.config import ConfigError, override
 from ressafe_jax.envs.cartpole import CartPole, CartPoleConfig
 from ressafe_jax.ppo.config import PPOConfig
 from ressafe_jax.ppo.runner import Runner
-from ressafe_jax.ppo.train import default_hparams, make_ppo
+from ressafe_jax.ppo.train import Curriculum, default_hparams, make_ppo
 
 
 def test_ppo_learns_cartpole_balance():
@@ -55,34 +55,62 @@ def test_loss_sees_the_rollout_policy():
 
 
 def test_curriculum_sees_per_step_info():
-    """`curriculum_keys`: the curriculum gets the pre-step info and failure flags per
-    step, consistent with the episode counts; array env hparams are carried but not
-    logged."""
+    """A `Curriculum` gets the pre-step values it records and the failure flags per
+    step, consistent with the episode counts; its state is the member's own, apart from
+    the hparams, and only its scalars are logged."""
     env = CartPole(CartPoleConfig(target_position=0.0, init_noise=0.1))
     cfg = PPOConfig(num_envs=16, rollout_length=8, num_minibatches=1, num_epochs=1,
                     hidden_sizes=(8,), updates_per_chunk=3, total_env_steps=16 * 8 * 3)
 
-    def curriculum(hp, stats):
+    def update(c, hp, stats):
         steps = stats["steps"]
         assert steps["terminated"].shape == steps["steps"].shape == (8, 16)
         fails = steps["terminated"].sum()
         # A failure's pre-step counter is its episode length - 1.
         lengths = (steps["terminated"] * (steps["steps"] + 1.0)).sum()
-        return {**hp, "fails": hp["fails"] + fails,
-                "fails_mismatch": hp["fails_mismatch"] + jnp.abs(fails - stats["terminations"]),
-                "fail_lengths": hp["fail_lengths"] + lengths,
-                "table": hp["table"].at[0].add(fails)}
+        return {**c, "fails": c["fails"] + fails,
+                "fails_mismatch": c["fails_mismatch"] + jnp.abs(fails - stats["terminations"]),
+                "fail_lengths": c["fail_lengths"] + lengths,
+                "table": c["table"].at[0].add(fails)}
 
-    params = {"fails": 0.0, "fails_mismatch": 0.0, "fail_lengths": 0.0, "table": np.zeros(3)}
-    ppo = make_ppo(lambda p: env, cfg, params, episode_length=200, env_curriculum=curriculum,
-                   curriculum_keys=("steps",))
-    state, history = Runner(ppo).train(jax.random.PRNGKey(0), default_hparams(cfg, params),
-                                       progress=False)
-    env_hp = jax.device_get(state.hparams["env"])
-    assert env_hp["fails"] > 0 and env_hp["fails_mismatch"] == 0.0
-    assert env_hp["table"][0] == env_hp["fails"] and env_hp["table"].shape == (3,)
+    init = {"fails": 0.0, "fails_mismatch": 0.0, "fail_lengths": 0.0, "table": np.zeros(3)}
+    curriculum = Curriculum(update, record=lambda s: {"steps": s.info["steps"]})
+    ppo = make_ppo(lambda p: env, cfg, {}, episode_length=200, curriculum=curriculum,
+                   curriculum_init=init)
+    state, history = Runner(ppo).train(jax.random.PRNGKey(0), default_hparams(cfg),
+                                       curriculum=init, progress=False)
+    c = jax.device_get(state.curriculum)
+    assert c["fails"] > 0 and c["fails_mismatch"] == 0.0
+    assert c["table"][0] == c["fails"] and c["table"].shape == (3,)
     # Random policies drop the pole early: the failures' lengths are short but >= 1.
-    assert env_hp["fails"] <= env_hp["fail_lengths"] < 200 * env_hp["fails"]
-    assert "env_param/fails" in history[-1] and "env_param/table" not in history[-1]
-    with pytest.raises(ValueError, match="curriculum_keys"):
-        make_ppo(lambda p: env, cfg, {}, episode_length=200, curriculum_keys=("steps",))
+    assert c["fails"] <= c["fail_lengths"] < 200 * c["fails"]
+    assert "curriculum/fails" in history[-1] and "curriculum/table" not in history[-1]
+    assert set(state.hparams) == {"ppo"}  # the curriculum is no hyperparameter
+
+
+def test_hparams_namespaces_and_reward_scale():
+    """Each owner has its namespace; 'ppo' belongs to the PPO config. reward_scale
+    scales what the critic learns, not the reward the env gives."""
+    cfg = PPOConfig(num_envs=16, rollout_length=8, num_minibatches=1, num_epochs=1,
+                    hidden_sizes=(8,), updates_per_chunk=1, total_env_steps=16 * 8)
+    hp = default_hparams(cfg, {"env": {"a": 1.0}, "filter": {"a": 2.0}})
+    assert float(hp["env"]["a"]) == 1.0 and float(hp["filter"]["a"]) == 2.0
+    assert float(hp["ppo"]["reward_scale"]) == 1.0
+    with pytest.raises(ValueError, match="ppo"):
+        default_hparams(cfg, {"ppo": {}})
+    seen = {}
+    env = CartPole(CartPoleConfig(target_position=0.0, init_noise=0.1))
+
+    def env_fn(p):
+        seen.update(p)
+        return env
+
+    ppo = make_ppo(env_fn, cfg, {"env": {"a": 1.0}}, episode_length=50)
+    assert set(seen) == {"env", "curriculum"}
+    rewards = []
+    for scale in (1.0, 10.0):
+        h = default_hparams(override(cfg, {"reward_scale": scale}), {"env": {"a": 1.0}})
+        _, hist = Runner(ppo).train(jax.random.PRNGKey(0), h, progress=False)
+        rewards.append((hist[-1]["reward/mean"], hist[-1]["loss/value"]))
+    assert rewards[0][0] == pytest.approx(rewards[1][0], rel=1e-6)  # same env rewards
+    assert rewards[1][1] > 20 * rewards[0][1]  # the critic's targets are 10x larger

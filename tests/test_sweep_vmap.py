@@ -14,8 +14,9 @@ CFG = PPOConfig(num_envs=16, rollout_length=8, num_minibatches=2, num_epochs=2,
 
 
 def _ppo():
-    env_fn = lambda p: ResidualSafetyFilter(CartPole(), constant_policy(jnp.array([0.9])), p)
-    return make_ppo(env_fn, CFG, {"min_norm_weight": 0.0}, episode_length=40)
+    env_fn = lambda p: ResidualSafetyFilter(CartPole(), constant_policy(jnp.array([0.9])),
+                                            p["filter"])
+    return make_ppo(env_fn, CFG, {"filter": {"min_norm_weight": 0.0}}, episode_length=40)
 
 
 @pytest.mark.parametrize("member_mode", ["vmap", "map"])
@@ -23,7 +24,7 @@ def test_vmapped_lambdas_match_separate_runs(member_mode):
     """Both ways of training members together (batched, or in sequence inside one
     program; the CPU default is map) reproduce the separate runs."""
     lambdas = [0.05, 2.0]
-    hps = [default_hparams(CFG, {"min_norm_weight": lam}) for lam in lambdas]
+    hps = [default_hparams(CFG, {"filter": {"min_norm_weight": lam}}) for lam in lambdas]
     keys = [jax.random.PRNGKey(11), jax.random.PRNGKey(12)]
     single = Runner(_ppo())
     separate = [single.train(k, hp, progress=False) for k, hp in zip(keys, hps)]

@@ -141,8 +141,10 @@ def default_members(args, task) -> list[Member]:
     return [Member(label=f"s{seed}", seed=seed) for seed in parse_seeds(args.seeds)]
 
 
-def run(spec: TaskSpec, args: argparse.Namespace) -> dict:
-    """Everything after parsing: checks, run folder, training, results."""
+def run(spec: TaskSpec, args: argparse.Namespace, members_fn=None,
+        extra_config: dict | None = None) -> dict:
+    """Everything after parsing: checks, run folder, training, results. members_fn
+    (args, task) -> members replaces the task's own (the sweep's grid)."""
     preset_name = resolve_preset(args.preset)
     preset = spec.presets[preset_name]
     overrides = split_overrides(args.overrides)
@@ -155,13 +157,14 @@ def run(spec: TaskSpec, args: argparse.Namespace) -> dict:
                        else preset.get("eval_episodes", 0)))
     task = spec.build(args, ppo_cfg, {"env": overrides["env"],
                                       "filter": parse_filter_overrides(overrides["filter"])})
-    members = (spec.members or default_members)(args, task)
+    members = (members_fn or spec.members or default_members)(args, task)
     pipeline.check_members(members)
     for m in members:  # every override names a traced hparam, before anything compiles
         pipeline.member_hparams(task, m)
     options = dataclasses.replace(options, init=pipeline.resolve_init(
         members, args.init_from, args.init))
-    config = run_config(spec, args, task, members, preset_name, options)
+    config = {**run_config(spec, args, task, members, preset_name, options),
+              **(extra_config or {})}
     run_dir, created = pipeline.prepare_run_dir(args.root, args.run, config, args.resume,
                                                 args.overwrite)
     print(f"[{spec.name}] {len(members)} members x {ppo_cfg.num_envs} envs, "

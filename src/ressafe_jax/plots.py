@@ -22,9 +22,14 @@ def _valid(traj: dict, i: int):
     return alive
 
 
-def cartpole_figure(traj: dict, dh_env, dh_policy, res_env, res_policy, cfg, path: Path) -> None:
-    """Fig. 3: (a) reference p(t); (b) DH and residual p(t); (c) actions along a
-    DH-filtered trajectory, with DH's safe action set shaded green."""
+def cartpole_figure(traj: dict, cfg, path: Path, u_ref, u_dh, u_res, hyperplane
+                    ) -> plt.Figure:
+    """Fig. 3: (a) reference p(t); (b) DH and residual p(t); (c) along the first
+    residual-filtered trajectory: a_ref, the DH- and residual-filtered actions, and
+    DH's safe action set {u in [-1, 1] : a u >= b} shaded green.
+
+    traj: {"reference", "dh", "residual"} evaluation rollouts of one seed;
+    u_ref, u_dh, u_res [T']: actions at that trajectory's states; hyperplane [T', 2]: (a, b)."""
     dt = cfg.cartpole.dt
     T = traj["reference"]["position"].shape[0]
     t = np.arange(1, T + 1) * dt
@@ -48,21 +53,12 @@ def cartpole_figure(traj: dict, dh_env, dh_policy, res_env, res_policy, cfg, pat
     ax.legend(loc="lower right")
     ax.set_title("(b) safety-filtered")
 
-    # (c) along the first DH-filtered trajectory: applied actions and DH's safe set.
     ax = axes[2]
-    i = 0
-    m = _valid(traj["dh"], i)
-    obs = jnp.asarray(traj["dh"]["obs"][m, i])
-    ab = np.asarray(jax.vmap(lambda o: jnp.clip(dh_policy({"actor": o}), -1.0, 1.0))(obs))
-    a, b = ab[:, 0], ab[:, 1]
-    u_ref = np.asarray(obs[:, -1])
-    u_dh = np.asarray(jax.vmap(lambda o: dh_env.filter_action(dh_policy({"actor": o}), o[-1:]))(obs))[:, 0]
-    u_res = np.asarray(jax.vmap(lambda o: res_env.filter_action(res_policy({"actor": o}), o[-1:]))(obs))[:, 0]
-    u_dh, u_res = np.clip(u_dh, -1, 1), np.clip(u_res, -1, 1)
-    safe = np.where(np.abs(a) > 1e-6, b / np.where(np.abs(a) > 1e-6, a, 1.0), np.nan)
-    lo = np.where(a > 0, np.clip(safe, -1, 1), -1.0)
-    hi = np.where(a > 0, 1.0, np.clip(safe, -1, 1))
-    tc = t[m]
+    a, b = np.asarray(hyperplane)[:, 0], np.asarray(hyperplane)[:, 1]
+    bound = np.clip(np.where(np.abs(a) > 1e-6, b / np.where(np.abs(a) > 1e-6, a, 1.0), -1.0), -1, 1)
+    lo = np.where(a > 0, bound, -1.0)
+    hi = np.where(a > 0, 1.0, np.where(np.abs(a) > 1e-6, bound, 1.0))
+    tc = t[: len(u_ref)]
     ax.fill_between(tc, lo, hi, color="tab:green", alpha=0.25, step="mid",
                     label="DH safe action set")
     ax.plot(tc, u_ref, color=REF_COLOR, ls=":", label="$a_{ref}$")
@@ -72,11 +68,13 @@ def cartpole_figure(traj: dict, dh_env, dh_policy, res_env, res_policy, cfg, pat
     ax.set_xlabel("time (s)")
     ax.set_ylabel("u")
     ax.legend(loc="lower right", fontsize=8)
-    ax.set_title("(c) filtered action along a DH trajectory")
+    ax.set_title("(c) filtered actions along a residual trajectory")
     fig.tight_layout()
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     plt.close(fig)
+    return fig
 
 
 def _bounds(ax, cfg) -> None:
@@ -204,5 +202,46 @@ def training_figure(history: list[dict], labels: list[str], path: Path,
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return fig
+
+
+def pareto_front(points: np.ndarray) -> np.ndarray:
+    """Indices of the non-dominated points of [N, 2] (both coordinates minimised),
+    sorted by the first coordinate."""
+    order = np.lexsort((points[:, 1], points[:, 0]))
+    front, best = [], np.inf
+    for i in order:
+        if points[i, 1] < best:
+            front.append(i)
+            best = points[i, 1]
+    return np.asarray(front, int)
+
+
+def pareto_figure(rows: list[dict], overlay: list[dict], path: Path,
+                  condition: str = "payload") -> plt.Figure:
+    """E_pos-l against fall rate under `condition`, one point per sweep member (grid
+    values in the label), the members' Pareto front drawn, and `overlay` rows
+    (evaluate's: Baseline, Baseline*, Safety(w), ResSafe) as labelled stars."""
+    xy = np.array([[r[condition]["fall_rate_pct"], r[condition]["e_pos_l_mm_mean"]]
+                   for r in rows], float)
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    ax.scatter(xy[:, 0], xy[:, 1], color="tab:brown", label="sweep members", zorder=3)
+    for r, (x, y) in zip(rows, xy):
+        ax.annotate(r["member"], (x, y), fontsize=6, xytext=(3, 3), textcoords="offset points")
+    front = pareto_front(xy)
+    ax.plot(xy[front, 0], xy[front, 1], color="tab:brown", ls="--", label="Pareto front")
+    for r in overlay:
+        x, y = r[condition]["fall_rate_pct"], r[condition]["e_pos_l_mm_mean"]
+        ax.scatter([x], [y], marker="*", s=120, color="tab:blue", zorder=4)
+        ax.annotate(r["label"], (x, y), fontsize=7, xytext=(4, -8), textcoords="offset points")
+    ax.set_xlabel(f"fall rate, {condition.replace('_', ' ')} (%)")
+    ax.set_ylabel(f"E_pos-l, {condition.replace('_', ' ')} (mm)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
     plt.close(fig)
     return fig

@@ -1,214 +1,135 @@
-"""`python -m ressafe_jax.sweep`: train a grid of hyperparameters x seeds in one compile.
+"""`python -m ressafe_jax.sweep`: a grid of traced hyperparameters x seeds of any
+registered task, trained as one compiled program.
 
-Every numeric hyperparameter is a traced array, so the whole grid is one
-compiled program (`Runner(num_members=...)`: vmapped on an accelerator, members
-in sequence on the CPU); evaluation is vmapped.
+    python -m ressafe_jax.sweep --task g1-residual \\
+        --grid filter.min_norm_weight=0.01,0.07,0.3,1 --grid env.payload_max_mass=0,1.5,3 \\
+        --seeds 0,1 --preset gpu --time-limit 450
+    python -m ressafe_jax.sweep --task cartpole-residual --reference RUN/policies/s0 \\
+        --grid filter.min_norm_weight=0.1,1,5
 
-    python -m ressafe_jax.sweep --task cartpole-residual \\
-        --grid min_norm_weight=0.01,0.1,0.5 --grid learning_rate=3e-4,1e-3 --seeds 0,1
+Every grid point x seed is one member: all members train as one vmapped
+program (`jit(vmap(train_chunk))`, one compile) on an accelerator, in sequence
+inside one program on the CPU, each with its own randomisation and curriculum.
+Grid keys are `<namespace>.<name>` of the task's traced hparams (ppo.<numeric
+PPOConfig field>, env.<traced env param>, filter.<reward weight>); any other key
+is refused, naming it, before anything compiles. Every other option is the
+trainers' (`python -m ressafe_jax.train --task NAME -h`), warm starts and
+--time-limit included, so long grids chain across calls (--init-from the
+previous sweep's folder: members keep their labels).
 
-Grid keys are the task's env weights (e.g. min_norm_weight, alive_bonus,
-termination_penalty) or PPO numeric hyperparameters (learning_rate,
-entropy_coef, ...). Writes experiments/sweeps/<run>/{results.json, sweep.png,
-config.json, checkpoints/}.
+Writes <root>/<run>/: the pipeline's run folder (policies/, train/, config.json),
+results.json (one row per member: its grid values, seed and evaluation),
+results.md and, for G1 tasks, pareto.png (E_pos-l against fall rate under
+payload, the Pareto front drawn, the single-policy points overlaid where
+--overlay names their results).
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import itertools
-import time
+import json
+import math
+import sys
 from pathlib import Path
-from typing import Callable
 
-import jax
-import jax.numpy as jnp
-
-from ressafe_jax.config import ConfigError, override, to_dict
-from ressafe_jax.evaluation import rollout
-from ressafe_jax.experiment import choose_run_dir, load_reference, reference_from_stage, \
-    train_stage, write_json
+from ressafe_jax import cli
+from ressafe_jax.config import ConfigError
 from ressafe_jax.ppo import checkpoint
-from ressafe_jax.ppo.config import NUMERIC_FIELDS, PPOConfig
-from ressafe_jax.ppo.runner import Runner, stack_hparams, steps_per_second
-from ressafe_jax.ppo.train import default_hparams, make_ppo
-
-
-@dataclasses.dataclass
-class Task:
-    """What a sweep needs to know about a task."""
-
-    env_fn: Callable[[dict], object]
-    ppo: PPOConfig
-    env_params: dict[str, float]
-    episode_length: int
-    summarize: Callable[[dict], dict]  # eval trajectory (one member) -> scalars
-    record: Callable  # State -> per-step arrays kept by the evaluation rollout
-
-
-def _cartpole_task(kind: str, reference_dir: Path | None, work_dir: Path, overrides) -> Task:
-    from ressafe_jax.cartpole_demo import CartPoleDemoConfig, summarize
-    from ressafe_jax.envs.cartpole import CartPole
-    from ressafe_jax.filters import HyperplaneSafetyFilter, ResidualSafetyFilter
-
-    cfg = override(CartPoleDemoConfig(), overrides)
-    base = CartPole(cfg.cartpole)
-    T = cfg.cartpole.episode_length
-    if reference_dir is not None:
-        reference = load_reference([reference_dir])
-    else:
-        ref = train_stage("reference", lambda p: base, cfg.reference, {}, T, work_dir,
-                          resume=True, meta={"experiment": "sweep"})
-        reference = reference_from_stage(ref)
-    record = lambda s: {"position": s.data[..., 0], "unsafe": s.info["unsafe"].astype(jnp.float32),
-                        "task_cost": s.metrics["task_cost"]}
-    if kind == "residual":
-        return Task(lambda p: ResidualSafetyFilter(base, reference, p), cfg.residual,
-                    {"alive_bonus": cfg.alive_bonus, "min_norm_weight": cfg.min_norm_weight,
-                     "termination_penalty": cfg.termination_penalty}, T, summarize, record)
-    return Task(lambda p: HyperplaneSafetyFilter(base, reference, p, cfg.dh_input_mode), cfg.dh,
-                {"alive_bonus": cfg.alive_bonus, "termination_penalty": cfg.termination_penalty},
-                T, summarize, record)
-
-
-TASKS = {
-    "cartpole-residual": lambda *a: _cartpole_task("residual", *a),
-    "cartpole-dh": lambda *a: _cartpole_task("dh", *a),
-}
-# The env weights each task accepts in --grid (checked before anything is trained).
-TASK_WEIGHTS = {
-    "cartpole-residual": ("alive_bonus", "min_norm_weight", "termination_penalty"),
-    "cartpole-dh": ("alive_bonus", "termination_penalty"),
-}
-
-
-def check_grid(task_name: str, grid: dict[str, list[float]]) -> None:
-    weights = TASK_WEIGHTS[task_name]
-    for name, values in grid.items():
-        if name not in weights and name not in NUMERIC_FIELDS:
-            raise ConfigError(f"--grid {name}: not a weight of task {task_name} "
-                              f"({', '.join(weights)}) nor a PPO hyperparameter "
-                              f"({', '.join(NUMERIC_FIELDS)})")
-        if name != "alive_bonus" and min(values) < 0:
-            raise ConfigError(f"--grid {name}: must be >= 0, got {min(values)}")
+from ressafe_jax.tasks import get_task, task_names
+from ressafe_jax.tasks.base import Member
 
 
 def parse_grid(items: list[str]) -> dict[str, list[float]]:
-    grid = {}
+    """["ns.name=v1,v2", ...] -> {"ns.name": [v1, v2]}; values finite numbers."""
+    grid: dict[str, list[float]] = {}
     for item in items:
-        if "=" not in item:
-            raise ConfigError(f"--grid {item}: expected name=v1,v2,...")
-        name, values = item.split("=", 1)
+        key, sep, values = (x.strip() for x in item.partition("="))
+        if not sep or "." not in key:
+            raise ConfigError(f"--grid {item}: expected <namespace>.<name>=v1,v2,...")
+        if key in grid:
+            raise ConfigError(f"--grid {key}: given twice")
         try:
-            grid[name.strip()] = [float(v) for v in values.split(",") if v.strip()]
+            grid[key] = [float(v) for v in values.split(",") if v.strip()]
         except ValueError:
-            raise ConfigError(f"--grid {name}: values must be numbers, got {values!r}") from None
-        if not grid[name.strip()]:
-            raise ConfigError(f"--grid {name}: no values")
+            raise ConfigError(f"--grid {key}: values must be numbers, got {values!r}") from None
+        if not grid[key]:
+            raise ConfigError(f"--grid {key}: no values")
+        bad = [v for v in grid[key] if not math.isfinite(v)]
+        if bad:
+            raise ConfigError(f"--grid {key}: values must be finite numbers, got {bad[0]}")
     return grid
 
 
-def build_members(task: Task, grid: dict[str, list[float]], seeds: list[int]):
-    """All grid points x seeds: (list of labels, stacked keys, stacked hparams)."""
+def grid_members(grid: dict[str, list[float]], seeds: list[int]) -> list[Member]:
+    """Every grid point x seed; labels name the point, e.g. 'min_norm_weight=0.07-s0'."""
     names = list(grid)
-    labels, keys, hps = [], [], []
+    members = []
     for values in itertools.product(*(grid[n] for n in names)):
         point = dict(zip(names, values))
+        hparams: dict[str, dict] = {}
+        for key, value in point.items():
+            ns, _, name = key.partition(".")
+            hparams.setdefault(ns, {})[name] = value
+        tag = ",".join(f"{k.partition('.')[2]}={v:g}" for k, v in point.items())
         for seed in seeds:
-            env_params = {**task.env_params, **{k: v for k, v in point.items()
-                                                if k in task.env_params}}
-            cfg = dataclasses.replace(task.ppo, **{k: v for k, v in point.items()
-                                                   if k in NUMERIC_FIELDS})
-            hps.append(default_hparams(cfg, env_params))
-            keys.append(jax.random.PRNGKey(seed))
-            labels.append({**point, "seed": seed})
-    return labels, jnp.stack(keys), stack_hparams(hps)
+            members.append(Member(label=f"{tag}-s{seed}", seed=seed, hparams=hparams,
+                                  info={"grid": point}))
+    return members
 
 
-def main(argv=None) -> dict:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--task", default="cartpole-residual", choices=sorted(TASKS))
-    parser.add_argument("--grid", action="append", default=[],
-                        help="name=v1,v2,... (repeatable; the product is trained)")
-    parser.add_argument("--seeds", default="0", help="comma-separated seeds")
-    parser.add_argument("--reference", type=Path, default=None,
-                        help="reference run folder (default: train one into the sweep folder)")
-    parser.add_argument("--run", default="sweep")
-    parser.add_argument("--root", type=Path, default=Path("experiments/sweeps"))
-    parser.add_argument("--resume", action="store_true")
-    parser.add_argument("--overwrite", action="store_true")
-    parser.add_argument("--eval-episodes", type=int, default=1000)
-    parser.add_argument("--no-progress", action="store_true")
-    parser.add_argument("overrides", nargs="*", help="task config overrides, key=value")
+def build_parser(spec) -> argparse.ArgumentParser:
+    parser = cli.build_parser(spec, "python -m ressafe_jax.sweep")
+    parser.description = __doc__
+    parser.add_argument("--grid", action="append", default=[], metavar="NS.NAME=V1,V2",
+                        help="a traced hparam and its values (repeatable; the product is "
+                        "trained)")
+    parser.add_argument("--overlay", nargs="*", default=[], metavar="RESULTS_JSON",
+                        help="results.json files (evaluate's) whose policies pareto.png "
+                        "overlays, e.g. Baseline*, Safety(w) and ResSafe")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> dict:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--task", default="cartpole-residual")
+    spec = get_task(pre.parse_known_args(argv)[0].task)
+    parser = build_parser(spec)
+    parser.set_defaults(root=Path("experiments/sweeps"), run="sweep")
     args = parser.parse_args(argv)
-    grid = parse_grid(args.grid or ["min_norm_weight=0.01,0.1,0.5"])
-    try:
-        seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
-    except ValueError:
-        raise ConfigError(f"--seeds: expected integers, got {args.seeds!r}") from None
-    if args.eval_episodes <= 0:
-        raise ConfigError("--eval-episodes: must be positive")
-    check_grid(args.task, grid)
-    run_dir = choose_run_dir(args.root, args.run, args.resume, args.overwrite)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    task = TASKS[args.task](args.reference, run_dir, args.overrides)
-    labels, keys, hparams = build_members(task, grid, seeds)
-    write_json(run_dir / "config.json", {"task": args.task, "grid": grid, "seeds": seeds,
-                                         "members": labels, "ppo": to_dict(task.ppo),
-                                         "overrides": args.overrides})
-    print(f"[sweep] {len(labels)} runs ({' x '.join(f'{k}:{len(v)}' for k, v in grid.items())}"
-          f" x seeds:{len(seeds)}) in one compile -> {run_dir}")
-
-    ppo = make_ppo(task.env_fn, task.ppo, task.env_params, task.episode_length)
-    runner = Runner(ppo, num_members=len(labels))
-    t0 = time.perf_counter()
-    state, history = runner.train(keys, hparams, run_dir / "train", resume=args.resume,
-                                  meta={"task": args.task, "members": labels},
-                                  desc="sweep", progress=not args.no_progress)
-    train_seconds = time.perf_counter() - t0
-
-    policy_params = runner.policy_params(state)
-
-    def evaluate_member(pp, hp, key):
-        env = task.env_fn(hp["env"])
-        return rollout(env, lambda obs: ppo.policy(pp, obs), key, args.eval_episodes,
-                       task.episode_length, task.record)
-
-    eval_keys = jnp.stack([jax.random.PRNGKey(10_000)] * len(labels))  # same initial states
-    traj = jax.device_get(jax.jit(jax.vmap(evaluate_member))(policy_params, state.hparams,
-                                                             eval_keys))
+    grid = parse_grid(args.grid)
+    if not grid:
+        raise ConfigError(f"--grid: give at least one <namespace>.<name>=v1,v2 (task "
+                          f"{spec.name}; `--task` one of {', '.join(task_names())})")
+    seeds = cli.parse_seeds(args.seeds)
+    out = cli.run(spec, args, members_fn=lambda a, task: grid_members(grid, seeds),
+                  extra_config={"grid": grid})
+    by_member = {m.label: m for m in out["members"]}
     rows = []
-    for m, label in enumerate(labels):
-        member = jax.tree_util.tree_map(lambda x: x[m], traj)
-        rows.append({**label, **task.summarize(member)})
-    results = {"task": args.task, "rows": rows, "train_seconds": train_seconds,
-               "env_steps_per_second": steps_per_second(history),
-               "device": str(jax.devices()[0].device_kind)}
-    write_json(run_dir / "results.json", results)
-    from ressafe_jax.plots import sweep_figure
-
-    sweep_figure(rows, grid, run_dir / "sweep.png")
-    _print_rows(rows)
-    print(f"train {train_seconds:.0f} s, {results['env_steps_per_second']:,.0f} env-steps/s "
-          f"over all runs -> {run_dir}")
-    return results
+    for r in out["rows"]:  # the task's rows, with each member's grid values
+        m = by_member.get(r.get("member", r["label"]))
+        point = {k.partition(".")[2]: v for k, v in m.info["grid"].items()} if m else {}
+        rows.append({**r, **point, "member": m.label if m else None})
+    _write(out["run_dir"], rows, grid, args.overlay, out)
+    return {**out, "rows": rows}
 
 
-def _print_rows(rows: list[dict]) -> None:
-    keys = list(rows[0])
-    shown = [k for k in keys if k in ("seed", "safety_rate", "final_position_mean",
-                                      "task_cost_mean") or k not in
-             ("violation_rate", "fall_rate", "final_position_std", "max_position_mean",
-              "episodes")]
-    print(" | ".join(f"{k:>14}" for k in shown))
-    for r in rows:
-        print(" | ".join(f"{r[k]:>14.4g}" if isinstance(r[k], float) else f"{r[k]:>14}"
-                         for k in shown))
+def _write(run_dir: Path, rows, grid, overlay, out) -> None:
+    from ressafe_jax.pipeline import write_json
+    write_json(run_dir / "results.json", {"grid": grid, "rows": rows,
+                                          "summary": out["summary"]})
+    if rows and "payload" in rows[0]:
+        from ressafe_jax.plots import pareto_figure
+        overlays = []
+        for path in overlay:
+            overlays += json.loads(Path(path).read_text())["rows"]
+        pareto_figure([r for r in rows if r.get("member")], overlays, run_dir / "pareto.png")
+        print(f"[sweep] wrote {run_dir / 'pareto.png'}")
 
 
 if __name__ == "__main__":
     try:
         main()
     except (ConfigError, FileNotFoundError, FileExistsError, checkpoint.CheckpointError) as err:
-        raise SystemExit(f"error: {err}")
+        sys.exit(f"error: {err}")

@@ -11,8 +11,8 @@ of the input u onto the safe set within the action box U = [low, high]:
 solved exactly (`project_to_safe_set`): v(mu) = clip(u + mu a, U) is the
 solution for the multiplier mu >= 0 at which a^T v(mu) = b; a^T v(mu) is
 piecewise linear and nondecreasing in mu with breakpoints where coordinates
-reach the box, so mu is found on the sorted breakpoints and interpolated
-linearly. When no v in U satisfies a^T v >= b, the point of U with the largest
+enter or leave the box, so mu is found on the sorted breakpoints and
+interpolated linearly (exact, no iterations). When no v in U satisfies a^T v >= b, the point of U with the largest
 a^T v closest to u is returned (mu -> infinity).
 
 Training (RL-DH): the filtered input is a uniform random action from U
@@ -55,17 +55,18 @@ def project_to_safe_set(u: jax.Array, a: jax.Array, b: jax.Array, low: jax.Array
                         high: jax.Array) -> jax.Array:
     """Exact min-norm projection of u onto {v in [low, high] : a^T v >= b} (module
     docstring). u, a, low, high: [m]; b: scalar. A u already in the set is returned
-    unchanged (after the clip to the box)."""
-    v0 = jnp.clip(u, low, high)
-    # mu at which coordinate i reaches the box moving along a (inf where a_i = 0).
-    target = jnp.where(a > 0, high, low)
+    unchanged (a u outside the box: its clip, if that is in the set)."""
+    # v(mu) = clip(u + mu a): coordinate i is linear in mu between the two mu where
+    # u_i + mu a_i crosses low_i and high_i, constant outside (inf where a_i = 0).
     safe_a = jnp.where(a == 0, 1.0, a)
-    mu_i = jnp.where(a == 0, jnp.inf, jnp.maximum((target - v0) / safe_a, 0.0))
-    mus = jnp.sort(jnp.concatenate([jnp.zeros(1), mu_i]))  # [m + 1], mus[0] = 0
+    cross = jnp.concatenate([(low - u) / safe_a, (high - u) / safe_a])
+    cross = jnp.where(jnp.concatenate([a, a]) == 0, jnp.inf, cross)
+    cross = jnp.where(cross > 0, cross, jnp.inf)  # only mu >= 0 matters
+    mus = jnp.sort(jnp.concatenate([jnp.zeros(1), cross]))  # [2m + 1], mus[0] = 0
     finite = jnp.isfinite(mus)
     mus_f = jnp.where(finite, mus, 0.0)
-    g = jax.vmap(lambda mu: jnp.dot(a, jnp.clip(v0 + mu * a, low, high)))(mus_f)
-    g = jnp.where(finite, g, -jnp.inf)  # [m + 1], nondecreasing over the finite ones
+    g = jax.vmap(lambda mu: jnp.dot(a, jnp.clip(u + mu * a, low, high)))(mus_f)
+    g = jnp.where(finite, g, -jnp.inf)  # nondecreasing over the finite ones
     # First breakpoint k with g_k >= b; the solution lies on segment [k-1, k].
     reached = g >= b
     k = jnp.argmax(reached)
@@ -76,7 +77,7 @@ def project_to_safe_set(u: jax.Array, a: jax.Array, b: jax.Array, low: jax.Array
     # Infeasible: every coordinate that a moves is at its bound (the largest a^T v).
     last = jnp.max(jnp.where(finite, mus_f, 0.0))
     mu_star = jnp.where(jnp.any(reached), mu_star, last)
-    return jnp.clip(v0 + mu_star * a, low, high)
+    return jnp.clip(u + mu_star * a, low, high)
 
 
 class HyperplaneSafetyFilter(SafetyFilter):

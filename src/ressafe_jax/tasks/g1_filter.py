@@ -80,13 +80,17 @@ RESIDUAL_WEIGHTS = {"alive_bonus": 1.6, "min_norm_weight": 0.07, "smoothness_wei
 DH_WEIGHTS = {"alive_bonus": 1.6, "termination_penalty": 60.0, "smoothness_weight": 0.0,
               "bound_bonus": 1.6, "term/base_lin_vel": 2.5, "term/base_ang_vel": 4.0}
 
-# The paper's Table 6; its learning rate 1e-3 is the start of rsl_rl's KL-adaptive
+# The paper's Table 6, but for the initial std: 0.5 is in the paper's action units,
+# and in ours (0.25 effort / kp rad per unit, 0.07-0.55 rad) it wrecks the reference:
+# the Baseline with a N(0, s^2) residual, no payload, 16 clips on the CPU, fell in
+# 0 % (s = 0.1), 0 % (s = 0.3) and 75 % (s = 0.5) of them. 0.3 is also the std the
+# references trained with. Its learning rate 1e-3 is the start of rsl_rl's KL-adaptive
 # schedule (desired KL 0.01, rsl_rl's and HuB's default), which keeps each update
 # from moving the residual far: with a fixed 1e-3, a CPU smoke run's residual
 # reached ||Delta|| = 1.4 in 6 updates and fell in every episode.
 FILTER_PPO = dict(rollout_length=36, num_minibatches=12, num_epochs=5, learning_rate=1e-3,
                   gamma=0.99, gae_lambda=0.95, clip_eps=0.2, entropy_coef=0.001,
-                  max_grad_norm=5.0, value_coef=1.0, init_std=0.5,
+                  max_grad_norm=5.0, value_coef=1.0, init_std=0.3,
                   hidden_sizes=(512, 256, 128), lr_schedule="adaptive", desired_kl=0.01,
                   clip_value_loss=False, reward_scale=0.1)
 PRESETS = {
