@@ -12,11 +12,10 @@ one compile for the whole grid: `jit(vmap(train_chunk))` on an accelerator,
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -25,6 +24,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 from tqdm.auto import tqdm
 
 from ressafe_jax.config import ConfigError
+from ressafe_jax.logs import RunLog
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.ppo.train import PPO, TrainState
 
@@ -121,10 +121,13 @@ class Runner:
               on_chunk: Callable[[int, TrainState], None] | None = None,
               init_fn: Callable[[TrainState], TrainState] | None = None,
               time_limit_s: float | None = None,
+              member_labels: Sequence[str] | None = None,
               ) -> tuple[TrainState, list[dict]]:
         """Trains until `num_chunks` chunks are done (default: `config.num_chunks`).
 
-        run_dir: where checkpoints and metrics.jsonl go (None: keep nothing).
+        run_dir: where checkpoints, metrics.jsonl and TensorBoard events go (None: keep
+                 nothing; see `logs.RunLog`; a resumed run's file keeps each chunk once).
+        member_labels: the members' names in the TensorBoard tags (default: indices).
         resume:  continue from the latest checkpoint in run_dir. Without it, a
                  run_dir that already holds checkpoints is an error, never overwritten.
         on_chunk: called as on_chunk(chunks_done, state, last) after every chunk (e.g.
@@ -160,7 +163,7 @@ class Runner:
             run_dir.mkdir(parents=True, exist_ok=True)
 
         history: list[dict] = []
-        log = (run_dir / "metrics.jsonl").open("a") if run_dir is not None else None
+        log = RunLog(run_dir, start, member_labels) if run_dir is not None else None
         bar = tqdm(total=num_chunks, initial=start, desc=desc, disable=not progress,
                    unit="chunk", dynamic_ncols=True)
         t_start = time.perf_counter()
@@ -183,8 +186,7 @@ class Runner:
                     row["eval"] = _to_python(eval_fn(state))
                 history.append(row)
                 if log is not None:
-                    log.write(json.dumps(row) + "\n")
-                    log.flush()
+                    log.write(row)
                 ret = np.mean(metrics["episode/return"])
                 bar.set_postfix({"steps/s": f"{row['steps_per_second']:,.0f}",
                                  "return": f"{ret:.2f}"}, refresh=False)
