@@ -1,0 +1,294 @@
+"""`python -m ressafe_jax.export POLICY_DIR [--step N] --out policy.onnx|policy.npz`
+
+Exports a trained policy for deployment: the deterministic action of one actor
+observation, exactly as `ppo.networks.make_inference_fn` computes it,
+
+    action = clip(MLP((obs - mean) / std), action_low, action_high)
+
+with the observation normaliser and the action clip inside the export, so a
+robot-side runtime needs neither JAX nor this package. POLICY_DIR is a folder
+the trainers write (`<dir>/checkpoints/<step>/` with the orbax items `policy`
+and `meta`); --step picks a checkpoint (default: the newest).
+
+  .npz   the arrays (obs_mean, obs_std, kernel_<i>, bias_<i>, action_low,
+         action_high) and the activation's name; run it with NumPy alone through
+         `numpy_policy(path)`. Needs no extra package.
+  .onnx  the same computation as an ONNX graph (input "obs" [batch, obs_size],
+         output "action" [batch, action_size], opset 17), built node by node from
+         those arrays; needs the `onnx` package (`pip install 'ressafe_jax[export]'`).
+
+An existing --out file is never replaced unless --overwrite is given.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import sys
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+FORMAT_VERSION = 1
+FORMATS = (".npz", ".onnx")
+ACTIVATIONS = ("elu", "relu", "tanh", "swish")
+ONNX_OPSET = 17
+ONNX_IR_VERSION = 8  # the IR of opset 17: readable by older runtimes too
+
+
+class ExportError(ValueError):
+    """A policy folder, its meta or an export file is unusable; the message names it."""
+
+
+# --- the policy as plain arrays ----------------------------------------------------------
+
+def _field(tree: dict, path: str, source: str):
+    """tree[a][b]... for path "a.b...", or an error naming the missing field."""
+    node = tree
+    for i, part in enumerate(path.split(".")):
+        if not isinstance(node, dict) or part not in node:
+            raise ExportError(f"{source}: missing field {'.'.join(path.split('.')[:i + 1])}")
+        node = node[part]
+    return node
+
+
+def policy_arrays(policy: dict, meta: dict, source: str = "policy") -> dict[str, np.ndarray]:
+    """The export's arrays from restored policy params and the checkpoint meta.
+
+    policy: {"actor": {"params": {"Dense_<i>": {"kernel", "bias"}}}, "normalizer":
+    {"mean", "std"}, ...}; meta: {"ppo": {hidden_sizes, activation, normalize_obs},
+    "obs_size": {"actor": [n]}, "action_size", "action_low", "action_high"}.
+    Without normalize_obs the statistics are stored as 0 and 1, so that one forward
+    function serves both. Shapes are checked layer by layer; errors name the field."""
+    from ressafe_jax.ppo.config import PPOConfig  # its defaults, as evaluate's from_dict
+
+    ppo = _field(meta, "ppo", source)
+    activation = ppo.get("activation", PPOConfig.activation)
+    if activation not in ACTIVATIONS:
+        raise ExportError(f"{source}: meta field ppo.activation: unknown activation "
+                          f"{activation!r} (known: {', '.join(ACTIVATIONS)})")
+    hidden = [int(h) for h in _field(meta, "ppo.hidden_sizes", source)]
+    obs_shape = tuple(_field(meta, "obs_size.actor", source))
+    if len(obs_shape) != 1:
+        raise ExportError(f"{source}: meta field obs_size.actor is {list(obs_shape)}; "
+                          "only a flat observation vector exports")
+    obs_size = int(obs_shape[0])
+    action_size = int(_field(meta, "action_size", source))
+    sizes = [obs_size, *hidden, action_size]
+    layers = _field(policy, "actor.params", source)
+    expected = {f"Dense_{i}" for i in range(len(sizes) - 1)}
+    if set(layers) != expected:
+        raise ExportError(f"{source}: policy field actor.params holds layers "
+                          f"{sorted(layers)}, expected {sorted(expected)} for "
+                          f"ppo.hidden_sizes {hidden}")
+    out = {"format_version": np.asarray(FORMAT_VERSION),
+           "activation": np.asarray(activation)}
+    for i, (n_in, n_out) in enumerate(zip(sizes[:-1], sizes[1:])):
+        for name, shape in (("kernel", (n_in, n_out)), ("bias", (n_out,))):
+            value = np.asarray(_field(layers, f"Dense_{i}.{name}", source), np.float32)
+            if value.shape != shape:
+                hint = (" (a checkpoint of several vmapped members? export one member's "
+                        "policy folder)" if value.shape[1:] == shape else "")
+                raise ExportError(f"{source}: policy field actor.params.Dense_{i}.{name} has "
+                                  f"shape {value.shape}, expected {shape}{hint}")
+            out[f"{name}_{i}"] = value
+    if ppo.get("normalize_obs", PPOConfig.normalize_obs):
+        for name in ("mean", "std"):
+            value = np.asarray(_field(policy, f"normalizer.{name}", source), np.float32)
+            if value.shape != (obs_size,):
+                raise ExportError(f"{source}: policy field normalizer.{name} has shape "
+                                  f"{value.shape}, expected ({obs_size},)")
+            out[f"obs_{name}"] = value
+    else:
+        out["obs_mean"] = np.zeros(obs_size, np.float32)
+        out["obs_std"] = np.ones(obs_size, np.float32)
+    for name in ("action_low", "action_high"):
+        value = np.asarray(_field(meta, name, source), np.float32)
+        try:
+            out[name] = np.broadcast_to(value, (action_size,)).copy()
+        except ValueError:
+            raise ExportError(f"{source}: meta field {name} has shape {value.shape}, "
+                              f"expected ({action_size},)") from None
+    return out
+
+
+def load_arrays(policy_dir: str | Path, step: int | None = None) -> tuple[dict, dict, int]:
+    """(export arrays, meta, step) of a policy folder's checkpoint (default newest)."""
+    from ressafe_jax.ppo import checkpoint  # JAX and orbax only for reading checkpoints
+
+    policy, meta, step = checkpoint.restore_policy(policy_dir, step)
+    return policy_arrays(policy, meta, f"{policy_dir} (step {step})"), meta, step
+
+
+def _num_layers(arrays: dict) -> int:
+    n = 0
+    while f"kernel_{n}" in arrays:
+        n += 1
+    return n
+
+
+# --- NumPy forward -----------------------------------------------------------------------
+
+def _activation(name: str) -> Callable[[np.ndarray], np.ndarray]:
+    """The activations of `ppo.networks.ACTIVATIONS` (flax's definitions) in NumPy;
+    the sigmoid as 0.5 (1 + tanh(x / 2)), which cannot overflow."""
+    return {"elu": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0))),
+            "relu": lambda x: np.maximum(x, 0),
+            "tanh": np.tanh,
+            "swish": lambda x: x * (0.5 * (1.0 + np.tanh(0.5 * x)))}[name]
+
+
+def forward(arrays: dict, obs: np.ndarray) -> np.ndarray:
+    """The deterministic, clipped action of `obs` ([obs_size] or [batch, obs_size]),
+    in float32 as the JAX policy computes it."""
+    act = _activation(str(arrays["activation"]))
+    x = (np.asarray(obs, np.float32) - arrays["obs_mean"]) / arrays["obs_std"]
+    n = _num_layers(arrays)
+    for i in range(n):
+        x = x @ arrays[f"kernel_{i}"] + arrays[f"bias_{i}"]
+        if i < n - 1:
+            x = act(x)
+    return np.clip(x, arrays["action_low"], arrays["action_high"])
+
+
+def read_npz(path: str | Path) -> dict[str, np.ndarray]:
+    """The arrays of an .npz export, checked for what `forward` needs."""
+    path = Path(path)
+    if not path.is_file():
+        raise ExportError(f"npz export: {path} does not exist")
+    with np.load(path, allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files}
+    needed = ["format_version", "activation", "obs_mean", "obs_std", "action_low",
+              "action_high", "kernel_0", "bias_0"]
+    missing = [k for k in needed if k not in arrays]
+    if missing:
+        raise ExportError(f"npz export: {path} lacks {', '.join(missing)}: not a policy export")
+    if int(arrays["format_version"]) != FORMAT_VERSION:
+        raise ExportError(f"npz export: {path} has format_version "
+                          f"{int(arrays['format_version'])}, this reader knows {FORMAT_VERSION}")
+    if str(arrays["activation"]) not in ACTIVATIONS:
+        raise ExportError(f"npz export: {path} field activation: unknown "
+                          f"{str(arrays['activation'])!r}")
+    return arrays
+
+
+def numpy_policy(npz_path: str | Path) -> Callable[[np.ndarray], np.ndarray]:
+    """`policy(obs) -> action` from an .npz export, NumPy only (no JAX needed)."""
+    arrays = read_npz(npz_path)
+    return lambda obs: forward(arrays, obs)
+
+
+# --- ONNX --------------------------------------------------------------------------------
+
+def onnx_model(arrays: dict, metadata: dict[str, str] | None = None):
+    """The export's computation as an `onnx.ModelProto`: Sub, Div, then per layer
+    MatMul, Add and the activation (swish as x * Sigmoid(x)), then Max/Min with
+    the per-dimension bounds (ONNX's Clip takes scalar bounds only)."""
+    try:
+        import onnx
+        from onnx import TensorProto, helper, numpy_helper
+    except ImportError as err:
+        raise ExportError(f"ONNX export needs the onnx package ({err}): pip install "
+                          "'ressafe_jax[export]', or export to .npz") from None
+    names = ["obs_mean", "obs_std", "action_low", "action_high"]
+    n = _num_layers(arrays)
+    names += [f"{k}_{i}" for i in range(n) for k in ("kernel", "bias")]
+    inits = [numpy_helper.from_array(np.asarray(arrays[k], np.float32), k) for k in names]
+    nodes = [helper.make_node("Sub", ["obs", "obs_mean"], ["centred"]),
+             helper.make_node("Div", ["centred", "obs_std"], ["x0"])]
+    activation = str(arrays["activation"])
+    x = "x0"
+    for i in range(n):
+        nodes += [helper.make_node("MatMul", [x, f"kernel_{i}"], [f"matmul_{i}"]),
+                  helper.make_node("Add", [f"matmul_{i}", f"bias_{i}"], [f"dense_{i}"])]
+        x = f"dense_{i}"
+        if i < n - 1:
+            nodes += _onnx_activation(helper, activation, x, f"hidden_{i}")
+            x = f"hidden_{i}"
+    nodes += [helper.make_node("Max", [x, "action_low"], ["above_low"]),
+              helper.make_node("Min", ["above_low", "action_high"], ["action"])]
+    obs_size, action_size = arrays["obs_mean"].shape[0], arrays["action_low"].shape[0]
+    graph = helper.make_graph(
+        nodes, "ressafe_policy",
+        [helper.make_tensor_value_info("obs", TensorProto.FLOAT, ["batch", obs_size])],
+        [helper.make_tensor_value_info("action", TensorProto.FLOAT, ["batch", action_size])],
+        initializer=inits)
+    model = helper.make_model(graph, producer_name="ressafe_jax.export",
+                              opset_imports=[helper.make_opsetid("", ONNX_OPSET)])
+    model.ir_version = ONNX_IR_VERSION
+    helper.set_model_props(model, {"activation": activation,
+                                   "format_version": str(FORMAT_VERSION), **(metadata or {})})
+    onnx.checker.check_model(model)
+    return model
+
+
+def _onnx_activation(helper, name: str, x: str, out: str) -> list:
+    if name == "elu":
+        return [helper.make_node("Elu", [x], [out], alpha=1.0)]
+    if name == "relu":
+        return [helper.make_node("Relu", [x], [out])]
+    if name == "tanh":
+        return [helper.make_node("Tanh", [x], [out])]
+    return [helper.make_node("Sigmoid", [x], [out + "_sigmoid"]),
+            helper.make_node("Mul", [x, out + "_sigmoid"], [out])]
+
+
+# --- writing -----------------------------------------------------------------------------
+
+def _check_out(out: Path, overwrite: bool) -> str:
+    """The export format of --out (its suffix); refuses an existing file unless
+    overwrite, before anything is read or built."""
+    fmt = out.suffix.lower()
+    if fmt not in FORMATS:
+        raise ExportError(f"--out: {out} must end in {' or '.join(FORMATS)}")
+    if out.is_dir():
+        raise ExportError(f"--out: {out} is a folder; name the file to write")
+    if out.exists() and not overwrite:
+        raise FileExistsError(f"--out: {out} exists; pass --overwrite to replace it")
+    return fmt
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_bytes(data)
+    tmp.replace(path)
+
+
+def export(policy_dir: str | Path, out: str | Path, step: int | None = None,
+           overwrite: bool = False) -> Path:
+    """Writes the policy of `policy_dir` (checkpoint `step`, default newest) to `out`
+    (.npz or .onnx, by its suffix); returns `out`."""
+    out = Path(out)
+    fmt = _check_out(out, overwrite)
+    arrays, meta, step = load_arrays(policy_dir, step)
+    if fmt == ".npz":
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+        _write_atomic(out, buf.getvalue())
+    else:
+        props = {"source": str(policy_dir), "step": str(step),
+                 "label": str(meta.get("label", Path(policy_dir).name))}
+        _write_atomic(out, onnx_model(arrays, props).SerializeToString())
+    return out
+
+
+def main(argv: list[str] | None = None) -> Path:
+    parser = argparse.ArgumentParser(prog="python -m ressafe_jax.export", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("policy_dir", type=Path, help="policy folder (holds checkpoints/)")
+    parser.add_argument("--step", type=int, default=None, help="checkpoint step (default newest)")
+    parser.add_argument("--out", type=Path, required=True, help="policy.onnx or policy.npz")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing --out")
+    args = parser.parse_args(argv)
+    out = export(args.policy_dir, args.out, args.step, args.overwrite)
+    print(f"[export] wrote {out}")
+    return out
+
+
+if __name__ == "__main__":
+    try:
+        main()
+    except (ExportError, FileNotFoundError, FileExistsError) as err:  # CheckpointError too
+        sys.exit(f"error: {err}")
