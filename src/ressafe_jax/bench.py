@@ -11,6 +11,7 @@ driven by the same random actions (ctrl = default + scale * a) in the same
 scan/vmap shape. `ratio` = env step time / time of 4 raw mjx.step, i.e. the
 env's cost over the physics it must do (1.0 = a free env). Raw robots fall and
 stay down (no reset); env robots are reset, so contact states differ a little.
+An existing --out file is kept (an error) unless --overwrite is given.
 """
 
 from __future__ import annotations
@@ -150,6 +151,33 @@ def _write(path: Path, device, overrides: list[str], rows: list[dict]) -> None:
     tmp.replace(path)
 
 
+def _positive_sizes(text: str) -> list[int]:
+    """--envs "4096,8192" as [4096, 8192]; anything else is an error naming --envs."""
+    try:
+        sizes = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ValueError(f"--envs: expected comma-separated batch sizes, got {text!r}") from None
+    if not sizes or min(sizes) <= 0:
+        raise ValueError(f"--envs: batch sizes must be positive, got {text!r}")
+    return sizes
+
+
+def _check_args(args) -> list[int]:
+    """The batch sizes, after checking every argument: counts positive, overrides
+    known to G1EnvConfig, --out not an existing file (unless --overwrite)."""
+    from ressafe_jax.config import override
+    from ressafe_jax.envs.g1 import G1EnvConfig
+
+    sizes = _positive_sizes(args.envs)
+    for flag in ("steps", "repeats"):
+        if getattr(args, flag) <= 0:
+            raise ValueError(f"--{flag}: must be positive, got {getattr(args, flag)}")
+    override(G1EnvConfig(), args.overrides)  # ConfigError naming an unknown/bad field
+    if args.out is not None and args.out.exists() and not args.overwrite:
+        raise FileExistsError(f"--out: {args.out} exists; pass --overwrite to replace it")
+    return sizes
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m ressafe_jax.bench", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -161,10 +189,14 @@ def main(argv: list[str] | None = None) -> int:
     g1.add_argument("--motions", default="auto", choices=("auto", "default", "standing"))
     g1.add_argument("--no-raw", action="store_true", help="skip the raw mjx.step baseline")
     g1.add_argument("--out", type=Path, default=None, help="JSON file to write")
+    g1.add_argument("--overwrite", action="store_true", help="replace an existing --out")
     g1.add_argument("overrides", nargs="*", help="G1EnvConfig overrides key=value")
     args = parser.parse_args(argv)
+    try:  # every argument checked before anything compiles (minutes on a GPU)
+        sizes = _check_args(args)
+    except (ValueError, FileExistsError) as err:  # ConfigError is a ValueError
+        g1.error(str(err))  # "error: ...", exit status 2
 
-    sizes = [int(x) for x in args.envs.split(",") if x.strip()]
     device = jax.devices()[0]
     print(f"[bench] g1-env on {device.platform}:{device.device_kind}, jax {jax.__version__}",
           flush=True)
