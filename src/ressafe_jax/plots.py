@@ -128,7 +128,7 @@ def reference_training_figure(history: list[dict], labels: list[str], path: Path
         values = np.array([np.atleast_1d(r[key]) for r in history])  # [chunks, members]
         for m in range(values.shape[1]):
             ax.plot(steps, values[:, m], label=labels[m] if m < len(labels) else str(m))
-        ax.set_title(title)
+        ax.set_title(_panel_title(title, values, key))
         ax.set_xlabel("env steps per member (M)")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
@@ -137,6 +137,29 @@ def reference_training_figure(history: list[dict], labels: list[str], path: Path
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _panel_title(title: str, values: np.ndarray, key: str) -> str:
+    """`title`, saying so when every member's curve is flat: a line at 0 reads as a
+    result, but is a curriculum (or metric) that never moved. One point is no curve."""
+    if values.shape[0] < 2:
+        return title
+    columns = [c[np.isfinite(c)] for c in values.T]
+    columns = [c for c in columns if c.size]
+    if not columns or any(c.min() != c.max() for c in columns):
+        return title
+    lo, hi = min(c[0] for c in columns), max(c[0] for c in columns)
+    level = f"{lo:.2f}" if lo == hi else f"per member, {lo:.2f} to {hi:.2f}"
+    why = ", curriculum did not move" if key.startswith("env_param/") else ""
+    return f"{title}: constant {level}{why}"
+
+
+def _motion_value(per_motion: dict, motion: int, key: str) -> float:
+    """per_motion[motion][key], keyed by int motion ids (rows in memory, as
+    `evaluate.summarize` returns them) or by their strings (rows read from
+    results.json); NaN for a motion the row lacks."""
+    entry = per_motion.get(motion, per_motion.get(str(motion)))
+    return np.nan if entry is None else entry[key]
 
 
 def per_motion_figure(rows: list[dict], path: Path) -> bool:
@@ -158,8 +181,7 @@ def per_motion_figure(rows: list[dict], path: Path) -> bool:
         for row_i, (key, title) in enumerate(panels):
             ax = axes[row_i, col]
             for i, r in enumerate(rows):
-                per = r[cond]["per_motion"]
-                values = [per[str(m)][key] if str(m) in per else np.nan for m in motions]
+                values = [_motion_value(r[cond]["per_motion"], m, key) for m in motions]
                 ax.bar(x - 0.4 + (i + 0.5) * width, values, width, label=r["label"])
             overall = " / ".join(f"{r[cond][key]:.1f}" for r in rows)
             ax.set_title(f"{title}, {cond_title} (overall {overall})", fontsize=9)

@@ -1,0 +1,165 @@
+"""Each figure draws the data it is given (not just axes): the artists of the saved
+figure are read back and compared with the inputs."""
+
+import json
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+
+from ressafe_jax import plots
+
+
+@pytest.fixture
+def figures(monkeypatch):
+    """The figures the plotting functions save, kept for inspection, none written."""
+    drawn = []
+    monkeypatch.setattr(Figure, "savefig", lambda self, *args, **kwargs: drawn.append(self))
+    return drawn
+
+
+def _xy(line):
+    return np.asarray(line.get_xdata(), float), np.asarray(line.get_ydata(), float)
+
+
+# --- per_motion_figure ---------------------------------------------------------------
+
+def _eval_row(label: str, falls: dict, offset: float) -> dict:
+    """An evaluation row with int motion ids, as `evaluate.summarize` returns them."""
+    def cond(scale):
+        return {"fall_rate_pct": 40.0, "e_pos_l_mm_mean": 30.0,
+                "per_motion": {m: {"fall_rate_pct": scale * f,
+                                   "e_pos_l_mm_mean": offset + 10.0 * m}
+                               for m, f in falls.items()}}
+    return {"label": label, "no_payload": cond(1.0), "payload": cond(0.5)}
+
+
+@pytest.mark.parametrize("source", ["memory", "results.json"])
+def test_per_motion_bars_are_the_values(figures, tmp_path, source):
+    rows = [_eval_row("a", {0: 10.0, 1: 90.0, 3: 30.0}, 20.0),
+            _eval_row("b", {0: 50.0, 1: 0.0}, 5.0)]  # b lacks motion 3
+    if source == "results.json":  # keys become "0", "1", ... strings
+        rows = json.loads(json.dumps(rows))
+    assert plots.per_motion_figure(rows, tmp_path / "per_motion.png")
+    (fig,) = figures
+    # Axes row-major: (fall rate, E_pos-l) x (without, with payload); one bar set per row.
+    panels = [("fall_rate_pct", 1.0), ("fall_rate_pct", 0.5),
+              ("e_pos_l_mm_mean", None), ("e_pos_l_mm_mean", None)]
+    expected_falls = {"a": [10.0, 90.0, 30.0], "b": [50.0, 0.0, np.nan]}
+    expected_err = {"a": [20.0, 30.0, 50.0], "b": [5.0, 15.0, np.nan]}
+    for ax, (key, scale) in zip(fig.axes, panels):
+        assert len(ax.containers) == 2
+        for bars, label in zip(ax.containers, "ab"):
+            heights = [patch.get_height() for patch in bars]
+            want = (np.array(expected_falls[label]) * scale if key == "fall_rate_pct"
+                    else expected_err[label])
+            np.testing.assert_allclose(heights, want)
+    assert [t.get_text() for t in fig.axes[0].get_xticklabels()] == ["0", "1", "3"]
+
+
+# --- reference_training_figure -------------------------------------------------------
+
+def _history(vmax):
+    return [{"env_steps": 1e6 * (c + 1), "episode/return": [1.0 * c, 2.0 * c],
+             "env/e_pos_l_mm": [50.0 - c, 60.0 - c],
+             "episode/termination_rate": [0.5 / (c + 1), 0.4 / (c + 1)],
+             "env_param/push_vmax": vmax(c)} for c in range(4)]
+
+
+def test_reference_training_lines_are_the_history(figures, tmp_path):
+    history = _history(lambda c: [0.1 * c, 0.0])
+    plots.reference_training_figure(history, ["s0", "s1"], tmp_path / "training.png")
+    (fig,) = figures
+    steps = np.array([1.0, 2.0, 3.0, 4.0])  # millions
+    keys = ["episode/return", "env/e_pos_l_mm", "episode/termination_rate",
+            "env_param/push_vmax"]
+    for ax, key in zip(fig.axes, keys):
+        assert [line.get_label() for line in ax.lines] == ["s0", "s1"]
+        for m, line in enumerate(ax.lines):
+            x, y = _xy(line)
+            np.testing.assert_allclose(x, steps)
+            np.testing.assert_allclose(y, [r[key][m] for r in history])
+    assert fig.axes[3].get_title() == "push v_max (m/s)"  # it moved for s0
+
+
+def test_flat_panels_say_so_in_their_titles(figures, tmp_path):
+    plots.reference_training_figure(_history(lambda c: [0.0, 0.0]), ["s0", "s1"],
+                                    tmp_path / "a.png")
+    plots.reference_training_figure(_history(lambda c: [0.0, 0.5]), ["s0", "s1"],
+                                    tmp_path / "b.png")
+    flat, per_member = figures
+    assert flat.axes[3].get_title() == ("push v_max (m/s): constant 0.00, "
+                                        "curriculum did not move")
+    assert per_member.axes[3].get_title() == ("push v_max (m/s): constant per member, "
+                                              "0.00 to 0.50, curriculum did not move")
+    assert flat.axes[3].lines and all(np.all(_xy(l)[1] == 0.0) for l in flat.axes[3].lines)
+    assert flat.axes[0].get_title() == "episode return"
+
+
+def test_missing_metrics_hide_their_panel(figures, tmp_path):
+    history = [{k: v for k, v in r.items() if k != "env/e_pos_l_mm"}
+               for r in _history(lambda c: [0.0, 0.0])]
+    plots.reference_training_figure(history, ["s0", "s1"], tmp_path / "training.png")
+    (fig,) = figures
+    assert [ax.get_visible() for ax in fig.axes] == [True, False, True, True]
+
+
+# --- sweep_figure --------------------------------------------------------------------
+
+def test_sweep_lines_are_the_rows(figures, tmp_path):
+    grid = {"min_norm_weight": [0.1, 1.0, 5.0]}
+    rows = [{"min_norm_weight": w, "seed": s, "safety_rate": 0.5 + 0.1 * s - 0.05 * w,
+             "final_position_mean": 0.4 + 0.01 * w + s, "task_cost_mean": w * (s + 1)}
+            for s in (0, 1) for w in (5.0, 0.1, 1.0)]  # unsorted on purpose
+    plots.sweep_figure(rows, grid, tmp_path / "sweep.png")
+    (fig,) = figures
+    metrics = ["safety_rate", "final_position_mean", "task_cost_mean"]
+    assert [ax.get_ylabel() for ax in fig.axes] == metrics
+    for ax, metric in zip(fig.axes, metrics):
+        assert [line.get_label() for line in ax.lines] == ["seed=0", "seed=1"]
+        for seed, line in zip((0, 1), ax.lines):
+            x, y = _xy(line)
+            want = sorted((r["min_norm_weight"], r[metric]) for r in rows if r["seed"] == seed)
+            np.testing.assert_allclose(x, [w for w, _ in want])
+            np.testing.assert_allclose(y, [v for _, v in want])
+    assert fig.axes[0].get_xscale() == "log"  # 5.0 / 0.1 > 20
+
+
+# --- cartpole_figure -----------------------------------------------------------------
+
+def test_cartpole_figure_draws_the_trajectories(figures, tmp_path):
+    T, N = 12, 3
+    rng = np.random.default_rng(0)
+    alive = np.ones((T, N), np.float32)
+    alive[8:, 1] = 0.0  # episode 1 ends early: drawn only while alive
+    traj = {name: {"position": rng.uniform(-0.5, 0.6, (T, N)).astype(np.float32),
+                   "alive": alive} for name in ("reference", "dh", "residual")}
+    traj["dh"]["obs"] = rng.uniform(-2, 2, (T, N, 5)).astype(np.float32)  # [..., a_ref]
+    # Fakes of the filters: the DH policy's (a, b) are the first two obs entries.
+    dh_policy = lambda obs: obs["actor"][:2]
+    res_policy = lambda obs: obs["actor"][2:3]
+    dh_env = SimpleNamespace(filter_action=lambda ab, a_ref: a_ref + 0.1)
+    res_env = SimpleNamespace(filter_action=lambda d, a_ref: a_ref - 0.5 * d)
+    cfg = SimpleNamespace(plot_episodes=2, cartpole=SimpleNamespace(
+        dt=0.1, constraint_position=0.5, target_position=0.6))
+    plots.cartpole_figure(traj, dh_env, dh_policy, res_env, res_policy, cfg,
+                          tmp_path / "figure.png")
+    (fig,) = figures
+    t = np.arange(1, T + 1) * 0.1
+    ref_ax, filtered_ax, action_ax = fig.axes
+    for i in range(2):  # plot_episodes of the 3
+        m = alive[:, i] > 0
+        x, y = _xy(ref_ax.lines[i])
+        np.testing.assert_allclose(x, t[m])
+        np.testing.assert_allclose(y, traj["reference"]["position"][m, i])
+        for j, name in enumerate(("dh", "residual")):
+            x, y = _xy(filtered_ax.lines[2 * i + j])
+            np.testing.assert_allclose(y, traj[name]["position"][m, i])
+    # Panel (c), along DH episode 0: a_ref, the DH- and the residual-filtered action.
+    obs = traj["dh"]["obs"][:, 0]
+    u_ref, u_dh, u_res = (_xy(line)[1] for line in action_ax.lines[:3])
+    np.testing.assert_allclose(u_ref, obs[:, -1])
+    np.testing.assert_allclose(u_dh, np.clip(obs[:, -1] + 0.1, -1, 1), atol=1e-6)
+    np.testing.assert_allclose(u_res, np.clip(obs[:, -1] - 0.5 * obs[:, 2], -1, 1), atol=1e-6)
+    assert action_ax.collections  # DH's safe action set, shaded
