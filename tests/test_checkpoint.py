@@ -1,13 +1,19 @@
 import dataclasses
+import importlib.util
+import json
 import multiprocessing as mp
 import os
+import shutil
 import signal
 import time
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+import orbax.checkpoint as ocp
 import pytest
+from flax import struct
 
 from ressafe_jax.envs.cartpole import CartPole
 from ressafe_jax.filters import ResidualSafetyFilter, constant_policy
@@ -158,3 +164,232 @@ def test_time_limit_ends_the_run_as_its_last_chunk(tmp_path, runner):
     _, hist = runner.train(jax.random.PRNGKey(0), default_hparams(CFG, PARAMS),
                            tmp_path / "run", progress=False, resume=True)
     assert len(hist) == CFG.num_chunks - 1
+
+
+# --- checksums, corrupt files, pre-checksum checkpoints ------------------------------------
+# Plain trees, no training: each kind of checkpoint (`save`, `save_policy`, `save_learner`)
+# round trips, and damage to its files is a short CheckpointError naming the step folder.
+
+@struct.dataclass
+class _Stats:  # a pytree node other than a dict, as the learner's normaliser is
+    mean: jax.Array
+    std: jax.Array
+
+
+def _trees(seed=0):
+    """(state, policy, learner) of float32/int/uint leaves; one big random leaf, so that
+    its data file is the largest of its item, and a zero-size leaf in the state."""
+    rng = np.random.default_rng(seed)
+    big = jnp.asarray(rng.normal(size=(128, 64)), jnp.float32)
+    state = {"w": big, "act": jnp.zeros((0, 3)), "key": jax.random.PRNGKey(seed),
+             "count": jnp.int32(5)}
+    policy = {"actor": {"kernel": big, "bias": jnp.ones(64)}, "log_std": jnp.zeros(3)}
+    learner = {"params": policy, "normalizer": _Stats(jnp.zeros(4), jnp.ones(4)),
+               "learning_rate": jnp.float32(3e-4)}
+    return state, policy, learner
+
+
+KINDS = ("save", "save_policy", "save_learner")
+ITEM = {"save": "state", "save_policy": "policy", "save_learner": "learner"}
+
+
+def _write(kind, run_dir, step=7, seed=0, meta=None):
+    state, policy, learner = _trees(seed)
+    meta = {"note": "x", "step": step} if meta is None else meta
+    if kind == "save":
+        return checkpoint.save(run_dir, step, state, policy, meta)
+    if kind == "save_policy":
+        return checkpoint.save_policy(run_dir, step, policy, meta)
+    return checkpoint.save_learner(run_dir, step, learner, meta)
+
+
+def _restore(kind, run_dir):
+    """Every restore path of a checkpoint of `kind`: ([restored trees], meta)."""
+    state, policy, learner = _trees()
+    if kind == "save":
+        restored, meta, _ = checkpoint.restore_state(run_dir, state)
+        return [restored, checkpoint.restore_policy(run_dir)[0]], meta
+    if kind == "save_policy":
+        restored, meta, _ = checkpoint.restore_policy(run_dir)
+        return [restored], meta
+    restored, meta, _ = checkpoint.restore_learner(run_dir, jax.eval_shape(lambda: learner))
+    return [restored], meta
+
+
+def _expected(kind):
+    state, policy, learner = _trees()
+    return {"save": [state, policy], "save_policy": [policy], "save_learner": [learner]}[kind]
+
+
+def _data_files(item_dir):
+    """The array data files orbax wrote for an item (ocdbt `d/` files), largest first."""
+    files = [p for p in item_dir.rglob("*") if p.is_file() and p.parent.name == "d"]
+    assert files, f"no data files under {item_dir}"
+    return sorted(files, key=lambda p: -p.stat().st_size)
+
+
+def _assert_short_error(err, folder, *words):
+    """One CheckpointError naming the step folder, a few lines at most, no chain."""
+    text = str(err.value)
+    assert isinstance(err.value, checkpoint.CheckpointError)
+    assert str(folder) in text and len(text.splitlines()) <= 3, text
+    assert err.value.__cause__ is None
+    assert err.value.__context__ is None or err.value.__suppress_context__
+    for word in words:
+        assert word in text, (word, text)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_round_trip_verifies_its_checksum(tmp_path, kind):
+    folder = _write(kind, tmp_path)
+    assert folder == tmp_path / "checkpoints" / "7" and (folder / "checksum").is_dir()
+    restored, meta = _restore(kind, tmp_path)
+    assert meta == {"note": "x", "step": 7} == checkpoint.read_meta(tmp_path)
+    for got, want in zip(restored, _expected(kind)):
+        _leaves_equal(got, want)
+    if kind == "save":  # the zero-size leaf comes back from the target, not the files
+        assert restored[0]["act"].shape == (0, 3)
+
+
+# orbax leaves its other reads' coroutines unawaited when one read fails; harmless here.
+_UNAWAITED = pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+
+
+@_UNAWAITED
+@pytest.mark.parametrize("kind", KINDS)
+def test_truncated_array_file_is_a_short_error(tmp_path, kind):
+    folder = _write(kind, tmp_path)
+    data = _data_files(folder / ITEM[kind])[0]
+    data.write_bytes(data.read_bytes()[: data.stat().st_size // 2])
+    with pytest.raises(checkpoint.CorruptCheckpointError) as err:
+        _restore(kind, tmp_path)
+    _assert_short_error(err, folder, ITEM[kind])
+
+
+@_UNAWAITED
+@pytest.mark.parametrize("kind", KINDS)
+def test_flipped_bytes_are_a_short_error(tmp_path, kind):
+    folder = _write(kind, tmp_path)
+    data = _data_files(folder / ITEM[kind])[0]
+    raw = bytearray(data.read_bytes())
+    middle = len(raw) // 2
+    raw[middle:middle + 8] = bytes(b ^ 0xFF for b in raw[middle:middle + 8])
+    data.write_bytes(bytes(raw))
+    with pytest.raises(checkpoint.CorruptCheckpointError) as err:
+        _restore(kind, tmp_path)
+    _assert_short_error(err, folder, ITEM[kind])
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_altered_data_fails_the_checksum(tmp_path, kind):
+    """Files that decode fine but hold other values (another checkpoint's item of the
+    same shapes): only the checksum can tell, and it does."""
+    folder = _write(kind, tmp_path / "a")
+    other = _write(kind, tmp_path / "b", seed=1)
+    shutil.rmtree(folder / ITEM[kind])
+    shutil.copytree(other / ITEM[kind], folder / ITEM[kind])
+    with pytest.raises(checkpoint.CorruptCheckpointError) as err:
+        _restore(kind, tmp_path / "a")
+    _assert_short_error(err, folder, ITEM[kind], "checksum")
+    # A valid but edited meta fails the same way.
+    folder = _write(kind, tmp_path / "c")
+    (folder / "meta" / "metadata").write_text(json.dumps({"note": "y", "step": 7}))
+    with pytest.raises(checkpoint.CorruptCheckpointError) as err:
+        checkpoint.read_meta(tmp_path / "c")
+    _assert_short_error(err, folder, "meta", "checksum")
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_truncated_meta_is_a_short_error(tmp_path, kind):
+    folder = _write(kind, tmp_path)
+    meta = folder / "meta" / "metadata"
+    meta.write_bytes(meta.read_bytes()[:5])
+    for read in (lambda: checkpoint.read_meta(tmp_path), lambda: _restore(kind, tmp_path)):
+        with pytest.raises(checkpoint.CorruptCheckpointError) as err:
+            read()
+        _assert_short_error(err, folder, str(folder / "meta"))
+
+
+def test_missing_item_or_checksum_file_is_named(tmp_path):
+    folder = _write("save_learner", tmp_path)
+    with pytest.raises(checkpoint.CheckpointError) as err:
+        checkpoint.restore_policy(tmp_path)  # a learner export holds no policy
+    _assert_short_error(err, folder, "'policy'", "learner")
+    (folder / "checksum" / "metadata").write_text("{")
+    with pytest.raises(checkpoint.CorruptCheckpointError) as err:
+        checkpoint.read_meta(tmp_path)
+    _assert_short_error(err, folder, str(folder / "checksum"))
+
+
+def _save_unstamped(kind, run_dir, step):
+    """A checkpoint as the code before checksums wrote it: plain orbax, no checksum."""
+    state, policy, learner = _trees()
+    items = {"save": {"state": checkpoint._pack(state), "policy": policy},
+             "save_policy": {"policy": policy}, "save_learner": {"learner": learner}}[kind]
+    options = ocp.CheckpointManagerOptions(max_to_keep=None, create=True,
+                                           enable_async_checkpointing=False)
+    with ocp.CheckpointManager(checkpoint.checkpoint_dir(run_dir).resolve(),
+                               options=options) as mngr:
+        mngr.save(step, args=ocp.args.Composite(
+            **{k: ocp.args.StandardSave(v) for k, v in items.items()},
+            meta=ocp.args.JsonSave({"note": "x", "step": 7})), force=True)
+        mngr.wait_until_finished()
+    return checkpoint.checkpoint_dir(run_dir) / str(step)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_pre_checksum_checkpoint_errors_until_stamped(tmp_path, kind):
+    folder = _save_unstamped(kind, tmp_path, 7)
+    later = _save_unstamped(kind, tmp_path, 9)
+    for read in (lambda: checkpoint.read_meta(tmp_path, 7), lambda: _restore(kind, tmp_path)):
+        with pytest.raises(checkpoint.MissingChecksumError) as err:
+            read()
+        assert "checksum" in str(err.value) and "stamp" in str(err.value)
+    _assert_short_error(err, later, "no checksum")
+
+    assert checkpoint.stamp(tmp_path, 7) == [folder]  # only the step asked for
+    assert checkpoint.read_meta(tmp_path, 7) == {"note": "x", "step": 7}
+    with pytest.raises(checkpoint.MissingChecksumError):
+        checkpoint.read_meta(tmp_path, 9)
+    assert checkpoint.stamp(tmp_path) == [later]  # all steps; step 7 already verifies
+    assert checkpoint.stamp(tmp_path) == [] and checkpoint.all_steps(tmp_path) == [7, 9]
+    restored, meta = _restore(kind, tmp_path)
+    assert meta == {"note": "x", "step": 7}
+    for got, want in zip(restored, _expected(kind)):
+        _leaves_equal(got, want)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoints"]  # no work left
+
+
+def test_stamp_refuses_a_checksum_that_does_not_verify(tmp_path):
+    folder = _write("save_policy", tmp_path)
+    other = _write("save_policy", tmp_path / "other", seed=1)
+    shutil.rmtree(folder / "policy")
+    shutil.copytree(other / "policy", folder / "policy")
+    before = sorted(p.relative_to(folder) for p in folder.rglob("*"))
+    with pytest.raises(checkpoint.CorruptCheckpointError) as err:
+        checkpoint.stamp(tmp_path)
+    _assert_short_error(err, folder, "checksum", "not stamped")
+    assert sorted(p.relative_to(folder) for p in folder.rglob("*")) == before
+
+
+def test_stamp_recovers_from_a_crash_between_its_renames(tmp_path):
+    folder = _save_unstamped("save_policy", tmp_path, 3)
+    work = tmp_path / ".stamp-3"
+    work.mkdir()
+    folder.rename(work / "old")  # killed after parking the old folder
+    assert checkpoint.stamp(tmp_path) == [folder]
+    assert checkpoint.read_meta(tmp_path) == {"note": "x", "step": 7} and not work.exists()
+
+
+def test_stamp_script(tmp_path, capsys):
+    spec = importlib.util.spec_from_file_location(
+        "stamp_checkpoints", Path(__file__).parents[1] / "scripts" / "stamp_checkpoints.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    _save_unstamped("save_policy", tmp_path / "run", 3)
+    _save_unstamped("save_learner", tmp_path / "run" / "learner", 3)
+    assert script.main([str(tmp_path), "--recursive"]) == 0
+    assert "stamped 1 step(s) (3)" in capsys.readouterr().out
+    assert checkpoint.read_meta(tmp_path / "run" / "learner")["step"] == 7
+    assert script.main([str(tmp_path / "missing")]) == 1
+    assert "missing" in capsys.readouterr().err

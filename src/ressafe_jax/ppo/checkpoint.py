@@ -12,10 +12,22 @@ parameters, observation statistics, learning rate) and `meta`: enough to
 warm-start a new run from a finished one (`train.warm_start`), a few MB.
 Orbax writes each step into a temporary folder and renames it when complete,
 so a crash in the middle of a save leaves the previous checkpoint intact.
+
+Every checkpoint also holds `checksum`, a JSON item written in the same atomic
+save: {"algorithm": "sha256", "items": {name: hex digest}} for each other item
+(arrays: every leaf's path, dtype, shape and bytes, sorted by path; meta: its
+canonical JSON). Every restore verifies the items it reads, so a truncated or
+altered file is a `CorruptCheckpointError` naming the folder and the item, not
+a tensorstore traceback or a silently wrong policy. Checkpoints written before
+checksums existed are refused (`MissingChecksumError`) until `stamp` adds one
+(`python scripts/stamp_checkpoints.py RUN_DIR`).
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +38,19 @@ import orbax.checkpoint as ocp
 
 class CheckpointError(FileNotFoundError):
     """A checkpoint path is missing or holds no checkpoint; the message names it."""
+
+
+class CorruptCheckpointError(CheckpointError):
+    """A checkpoint's files are unreadable (truncated, altered) or do not match its
+    checksum; the message names the step folder and the item."""
+
+
+class MissingChecksumError(CheckpointError):
+    """A checkpoint written before checksums existed: `stamp` adds one."""
+
+
+CHECKSUM = "checksum"  # the JSON item holding the digests of the others
+ARRAY_ITEMS = ("state", "policy", "learner")  # items of arrays (StandardSave)
 
 
 def _manager(directory: Path, max_to_keep: int | None = 3, create: bool = True):
@@ -62,58 +87,81 @@ def _unpack(packed: dict, target: Any) -> Any:
 def save(run_dir: str | Path, step: int, state: Any, policy: Any, meta: dict,
          max_to_keep: int | None = 3) -> Path:
     """Saves a checkpoint at `step` atomically; returns its folder."""
-    directory = checkpoint_dir(run_dir)
-    with _manager(directory, max_to_keep) as mngr:
-        mngr.save(step, args=ocp.args.Composite(
-            state=ocp.args.StandardSave(_pack(state)),
-            policy=ocp.args.StandardSave(policy),
-            meta=ocp.args.JsonSave(meta),
-        ), force=True)
-        mngr.wait_until_finished()
-    return directory / str(step)
+    return _save(run_dir, step, {"state": _pack(state), "policy": policy}, meta, max_to_keep)
 
 
 def save_policy(run_dir: str | Path, step: int, policy: Any, meta: dict) -> Path:
     """Saves an inference-only checkpoint (policy + meta, no training state) at `step`,
     atomically, keeping every step: small enough to commit, and what
     `restore_policy` (and so a frozen reference) reads."""
-    directory = checkpoint_dir(run_dir)
-    with _manager(directory, max_to_keep=None) as mngr:
-        mngr.save(step, args=ocp.args.Composite(
-            policy=ocp.args.StandardSave(_host(policy)), meta=ocp.args.JsonSave(meta)),
-            force=True)
-        mngr.wait_until_finished()
-    return directory / str(step)
+    return _save(run_dir, step, {"policy": _host(policy)}, meta, max_to_keep=None)
 
 
 def save_learner(run_dir: str | Path, step: int, learner: Any, meta: dict) -> Path:
     """Saves a learner export (see the module docstring) at `step`, atomically; keeps
     only the newest (a warm start needs no history)."""
+    return _save(run_dir, step, {"learner": _host(learner)}, meta, max_to_keep=1)
+
+
+def _save(run_dir: str | Path, step: int, arrays: dict, meta: dict,
+          max_to_keep: int | None) -> Path:
+    """Writes the array items, `meta` and their checksum in one atomic orbax save, so
+    that no complete checkpoint lacks its checksum or holds a stale one."""
     directory = checkpoint_dir(run_dir)
-    with _manager(directory, max_to_keep=1) as mngr:
+    checksum = {"algorithm": "sha256",
+                "items": {**{name: _array_digest(tree) for name, tree in arrays.items()},
+                          "meta": _meta_digest(meta)}}
+    items = {name: ocp.args.StandardSave(tree) for name, tree in arrays.items()}
+    with _manager(directory, max_to_keep) as mngr:
         mngr.save(step, args=ocp.args.Composite(
-            learner=ocp.args.StandardSave(_host(learner)), meta=ocp.args.JsonSave(meta)),
+            **items, meta=ocp.args.JsonSave(meta), checksum=ocp.args.JsonSave(checksum)),
             force=True)
         mngr.wait_until_finished()
     return directory / str(step)
+
+
+def _array_digest(tree: Any) -> str:
+    """sha256 of every leaf's path, dtype, shape and bytes, leaves sorted by path: the
+    same for a saved tree and its restored copy, whichever containers (dicts, structs)
+    and devices either side uses."""
+    flat, _ = jax.tree_util.tree_flatten_with_path(jax.device_get(tree))
+    digest = hashlib.sha256()
+    for name, x in sorted(((_path_name(p), np.asarray(x)) for p, x in flat),
+                          key=lambda item: item[0]):
+        digest.update(f"{name}|{x.dtype.name}|{x.shape}\n".encode())
+        digest.update(np.ascontiguousarray(x).tobytes())
+    return digest.hexdigest()
+
+
+def _meta_digest(meta: Any) -> str:
+    """sha256 of the canonical JSON of `meta` as it reads back (tuples as lists, keys
+    as strings), so the digest of the saved and of the restored meta agree."""
+    text = json.dumps(json.loads(json.dumps(meta)), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _path_name(path) -> str:
+    """'a/b/0' for a key path, the same for a dict key, a struct field or a list index."""
+    names = []
+    for key in path:
+        attr = next((a for a in ("key", "idx", "name") if hasattr(key, a)), None)
+        names.append(str(getattr(key, attr)) if attr else str(key))
+    return "/".join(names)
 
 
 def restore_learner(run_dir: str | Path, target: Any,
                     step: int | None = None) -> tuple[Any, dict, int]:
     """Restores (learner, meta, step) into `target`'s structure (a learner of the same
     network sizes, e.g. `PPO.learner_state` of a fresh state); another structure or
-    shape (orbax refuses it) is an error naming the path."""
+    shape is an error naming the path."""
     directory = _existing(run_dir)
     abstract = jax.tree_util.tree_map(_abstract, target)
     with _manager(directory, create=False) as mngr:
         step = _resolve_step(mngr, run_dir, step)
-        try:
-            out = mngr.restore(step, args=ocp.args.Composite(
-                learner=ocp.args.StandardRestore(abstract), meta=ocp.args.JsonRestore()))
-        except (ValueError, KeyError, TypeError) as err:
-            raise CheckpointError(f"learner checkpoint: {run_dir} (step {step}) does not fit "
-                                  f"this network: {err}") from None
-    return out["learner"], out["meta"], step
+        reader = _StepReader(mngr, run_dir, step)
+        misfit = f"learner checkpoint: {run_dir} (step {step}) does not fit this network"
+        learner = reader.arrays("learner", abstract, misfit)
+        return learner, reader.meta(), step
 
 
 def _existing(run_dir: str | Path) -> Path:
@@ -158,9 +206,10 @@ def restore_state(run_dir: str | Path, target: Any, step: int | None = None) -> 
     abstract = _pack(jax.tree_util.tree_map(_abstract, target))
     with _manager(directory, create=False) as mngr:
         step = _resolve_step(mngr, run_dir, step)
-        out = mngr.restore(step, args=ocp.args.Composite(
-            state=ocp.args.StandardRestore(abstract), meta=ocp.args.JsonRestore()))
-    return _unpack(out["state"], target), out["meta"], step
+        reader = _StepReader(mngr, run_dir, step)
+        misfit = f"checkpoint: {reader.folder / 'state'} does not fit the state to restore"
+        state = reader.arrays("state", abstract, misfit)
+        return _unpack(state, target), reader.meta(), step
 
 
 def restore_policy(run_dir: str | Path, step: int | None = None) -> tuple[dict, dict, int]:
@@ -168,18 +217,187 @@ def restore_policy(run_dir: str | Path, step: int | None = None) -> tuple[dict, 
     directory = _existing(run_dir)
     with _manager(directory, create=False) as mngr:
         step = _resolve_step(mngr, run_dir, step)
-        out = mngr.restore(step, args=ocp.args.Composite(
-            policy=ocp.args.StandardRestore(), meta=ocp.args.JsonRestore()))
-    policy = jax.tree_util.tree_map(lambda x: jax.numpy.asarray(np.asarray(x)), out["policy"])
-    return policy, out["meta"], step
+        reader = _StepReader(mngr, run_dir, step)
+        policy = reader.arrays("policy")
+        meta = reader.meta()
+    policy = jax.tree_util.tree_map(lambda x: jax.numpy.asarray(np.asarray(x)), policy)
+    return policy, meta, step
 
 
 def read_meta(run_dir: str | Path, step: int | None = None) -> dict:
-    """The JSON meta of a checkpoint (newest step by default), read without its arrays."""
+    """The JSON meta of a checkpoint (newest step by default), read without its arrays
+    (only the meta is verified against the checksum)."""
     directory = _existing(run_dir)
     with _manager(directory, create=False) as mngr:
         step = _resolve_step(mngr, run_dir, step)
-        return mngr.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore()))["meta"]
+        return _StepReader(mngr, run_dir, step).meta()
+
+
+class _StepReader:
+    """Reads the items of one checkpoint step and verifies each against the step's
+    checksum. Every failure (a missing item or checksum, orbax/tensorstore errors on
+    truncated or altered files, bad JSON, a digest mismatch) is a one-line
+    `CheckpointError` naming the step folder and the item, raised without the
+    library's traceback."""
+
+    def __init__(self, mngr, run_dir: str | Path, step: int, verify: bool = True):
+        self.mngr, self.run_dir, self.step = mngr, run_dir, step
+        self.folder = checkpoint_dir(run_dir) / str(step)
+        self.checksum = self._read_checksum() if verify else None  # None: `stamp` reading
+
+    def meta(self) -> dict:
+        meta = self._restore("meta", ocp.args.JsonRestore())
+        self._verify("meta", _meta_digest(meta))
+        return meta
+
+    def arrays(self, name: str, abstract: Any = None, misfit: str = "") -> Any:
+        """Array item `name`, restored into `abstract` (its structure and shardings; the
+        dtypes are the stored ones, cast to the target's after verifying) or, without
+        one, as stored, on this host's first device."""
+        stored = self._stored_leaves(name)
+        if abstract is None:
+            abstract = jax.tree_util.tree_map(
+                lambda m: _abstract(jax.ShapeDtypeStruct(m.shape, m.dtype)), stored)
+            tree = self._restore(name, ocp.args.StandardRestore(abstract))
+            self._verify(name, _array_digest(tree))
+            return tree
+        as_stored = _fit(stored, abstract, misfit)
+        tree = self._restore(name, ocp.args.StandardRestore(as_stored))
+        self._verify(name, _array_digest(tree))
+        return jax.tree_util.tree_map(
+            lambda x, t: x if x.dtype == t.dtype else x.astype(t.dtype), tree, abstract)
+
+    def _read_checksum(self) -> dict:
+        if not (self.folder / CHECKSUM).is_dir():
+            raise MissingChecksumError(
+                f"checkpoint: {self.folder} has no checksum (written before checksums "
+                f"were added); add one with `python scripts/stamp_checkpoints.py "
+                f"{self.run_dir}` (checkpoint.stamp)")
+        checksum = self._restore(CHECKSUM, ocp.args.JsonRestore())
+        if not isinstance(checksum, dict) or not isinstance(checksum.get("items"), dict):
+            raise CorruptCheckpointError(f"checkpoint: {self.folder / CHECKSUM} is not a "
+                                         f"checksum (no 'items' mapping)")
+        return checksum
+
+    def _require(self, name: str) -> None:
+        if not (self.folder / name).is_dir():
+            held = sorted(p.name for p in self.folder.iterdir() if p.is_dir())
+            raise CheckpointError(f"checkpoint: {self.folder} has no '{name}' item "
+                                  f"(it holds {', '.join(held)})")
+
+    def _restore(self, name: str, args) -> Any:
+        self._require(name)
+        try:
+            return self.mngr.restore(self.step, args=ocp.args.Composite(**{name: args}))[name]
+        except Exception as err:  # tensorstore, orbax and JSON errors of damaged files
+            raise CorruptCheckpointError(f"checkpoint: {self.folder / name} is unreadable "
+                                         f"(truncated or corrupt): {_brief(err)}") from None
+
+    def _stored_leaves(self, name: str) -> Any:
+        """The stored tree of array item `name`: ArrayMetadata (shape, dtype) leaves."""
+        self._require(name)
+        handler = ocp.StandardCheckpointHandler()
+        try:
+            return handler.metadata(self.folder / name).tree
+        except Exception as err:
+            raise CorruptCheckpointError(f"checkpoint: {self.folder / name} has unreadable "
+                                         f"metadata (truncated or corrupt): {_brief(err)}") from None
+        finally:
+            handler.close()
+
+    def _verify(self, name: str, digest: str) -> None:
+        if self.checksum is None:
+            return
+        expected = self.checksum["items"].get(name)
+        if expected is None:
+            raise CorruptCheckpointError(f"checkpoint: {self.folder / CHECKSUM} has no "
+                                         f"digest of '{name}'")
+        if digest != expected:
+            raise CorruptCheckpointError(f"checkpoint: {self.folder / name} does not match "
+                                         f"its checksum (its files changed after the save)")
+
+
+def _fit(stored: Any, abstract: Any, misfit: str) -> Any:
+    """`abstract` with the stored dtypes, after checking that the stored leaves are the
+    same paths and shapes (else `CheckpointError(misfit: ...)`)."""
+    have = {_path_name(p): m for p, m in jax.tree_util.tree_flatten_with_path(stored)[0]}
+    flat, treedef = jax.tree_util.tree_flatten_with_path(abstract)
+    want = {_path_name(p): x for p, x in flat}
+    if set(have) != set(want):
+        extra, missing = sorted(set(have) - set(want)), sorted(set(want) - set(have))
+        raise CheckpointError(f"{misfit}: leaves only in the checkpoint {extra[:3]}, only "
+                              f"in the target {missing[:3]}")
+    for name, x in want.items():
+        if tuple(have[name].shape) != tuple(x.shape):
+            raise CheckpointError(f"{misfit}: {name} has shape {tuple(have[name].shape)}, "
+                                  f"the target {tuple(x.shape)}")
+    return jax.tree_util.tree_unflatten(treedef, [
+        jax.ShapeDtypeStruct(x.shape, have[_path_name(p)].dtype, sharding=x.sharding)
+        for p, x in flat])
+
+
+def _brief(err: Exception, limit: int = 200) -> str:
+    """The first `limit` characters of an error, on one line."""
+    text = " ".join(f"{type(err).__name__}: {err}".split())
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def stamp(run_dir: str | Path, step: int | None = None) -> list[Path]:
+    """Adds the checksum to checkpoints written before checksums existed: restores each
+    item as stored, re-saves them (same step, arrays, meta) with their checksum
+    atomically, and swaps the new folder in. `step` None stamps every step. Steps that
+    already verify are left alone; one whose checksum does not verify is refused
+    (`CorruptCheckpointError`): re-stamping would bless damaged files. Returns the
+    folders stamped."""
+    directory = _existing(run_dir)
+    _recover_stamps(run_dir)
+    with _manager(directory, create=False) as mngr:
+        steps = sorted(mngr.all_steps()) if step is None else [_resolve_step(mngr, run_dir, step)]
+        folders = [_stamp_step(mngr, run_dir, s) for s in steps]
+    return [f for f in folders if f is not None]
+
+
+def _stamp_step(mngr, run_dir: str | Path, step: int) -> Path | None:
+    folder = checkpoint_dir(run_dir) / str(step)
+    names = sorted(p.name for p in folder.iterdir() if p.is_dir())
+    unknown = sorted(set(names) - {*ARRAY_ITEMS, "meta", CHECKSUM})
+    if unknown:
+        raise CheckpointError(f"checkpoint: {folder} holds items {unknown} that stamp does "
+                              f"not know; not stamped")
+    arrays = [n for n in names if n in ARRAY_ITEMS]
+    if CHECKSUM in names:  # already stamped: it must verify
+        try:
+            reader = _StepReader(mngr, run_dir, step)
+            for name in arrays:
+                reader.arrays(name)
+            reader.meta()
+        except CorruptCheckpointError as err:
+            raise CorruptCheckpointError(f"{err}; not stamped") from None
+        return None
+    reader = _StepReader(mngr, run_dir, step, verify=False)
+    items = {name: _host(reader.arrays(name)) for name in arrays}
+    work = _stamp_dir(run_dir, step)
+    fresh = _save(work / "new", step, items, reader.meta(), max_to_keep=None)
+    folder.rename(work / "old")  # a crash before the next rename: `_recover_stamps`
+    fresh.rename(folder)
+    shutil.rmtree(work)
+    return folder
+
+
+def _stamp_dir(run_dir: str | Path, step: int) -> Path:
+    """Where `stamp` writes a step's new folder and parks the old one: beside
+    checkpoints/, so orbax never takes either for a step."""
+    return Path(run_dir) / f".stamp-{step}"
+
+
+def _recover_stamps(run_dir: str | Path) -> None:
+    """Cleans up after a stamp that crashed: an old folder parked there whose step
+    is missing goes back; the rest of the work folder is removed."""
+    for work in Path(run_dir).glob(".stamp-*"):
+        folder = checkpoint_dir(run_dir) / work.name[len(".stamp-"):]
+        if (work / "old").is_dir() and not folder.exists():
+            (work / "old").rename(folder)
+        shutil.rmtree(work)
 
 
 def _abstract(x):
