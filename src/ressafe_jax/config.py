@@ -2,13 +2,19 @@
 
 Every config in the project is a frozen dataclass with the paper's defaults in
 one place. `from_dict` rejects unknown keys and `override` parses command-line
-`a.b=value` strings; both raise `ConfigError` naming the offending field.
+`a.b=value` strings; both raise `ConfigError` naming the offending field. Float
+fields (and float items of tuples) must be finite: a `nan` or `inf` typed on the
+command line would otherwise train for hours on NaN rewards. `check_finite`,
+`parse_float` and `float_arg` apply the same rule to numbers read outside a
+dataclass (argparse options, sweep grids).
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
+import math
 import types
 import typing
 from typing import Any, TypeVar
@@ -24,6 +30,41 @@ def check(condition: bool, field: str, message: str) -> None:
     """Raise `ConfigError` for `field` unless `condition` holds."""
     if not condition:
         raise ConfigError(f"{field}: {message}")
+
+
+def check_finite(value: Any, field: str) -> float:
+    """`value` as a float; `ConfigError` naming `field` for nan, inf, -inf or a non-number
+    (a NaN weight or learning rate fails only much later, as a diverged run)."""
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{field}: expected a number, got {value!r}") from None
+    if not math.isfinite(out):
+        raise ConfigError(f"{field}: must be a finite number, got {out!r}")
+    return out
+
+
+def parse_float(text: Any, field: str, low: float | None = None,
+                high: float | None = None) -> float:
+    """A finite float from command-line text (or a number), within [low, high] where
+    given; errors are `ConfigError`s naming `field` (e.g. "--time-limit")."""
+    value = check_finite(text.strip() if isinstance(text, str) else text, field)
+    if low is not None and value < low:
+        raise ConfigError(f"{field}: must be >= {low:g}, got {value:g}")
+    if high is not None and value > high:
+        raise ConfigError(f"{field}: must be <= {high:g}, got {value:g}")
+    return value
+
+
+def float_arg(field: str, low: float | None = None, high: float | None = None):
+    """`parse_float` as an argparse `type=`: argparse prints its message (after the
+    option's name, which it adds itself) instead of a generic "invalid value"."""
+    def parse(text: str) -> float:
+        try:
+            return parse_float(text, field, low, high)
+        except ConfigError as err:
+            raise argparse.ArgumentTypeError(str(err).removeprefix(f"{field}: ")) from None
+    return parse
 
 
 def _field_types(cls) -> dict[str, Any]:
@@ -70,11 +111,11 @@ def _coerce(value: Any, tp: Any, field: str) -> Any:
     if tp in (int, float):
         try:
             out = tp(value)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):  # int(inf): OverflowError
             raise ConfigError(f"{field}: expected {tp.__name__}, got {value!r}") from None
         if tp is int and isinstance(value, float) and out != value:
             raise ConfigError(f"{field}: expected an integer, got {value!r}")
-        return out
+        return check_finite(out, field) if tp is float else out
     if tp is str:
         return str(value)
     return value
