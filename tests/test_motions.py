@@ -138,6 +138,112 @@ def test_cli_refuses_bad_input(tmp_path, capsys):
     assert not (tmp_path / "x.npz").exists() and not (tmp_path / "y.npz").exists()
 
 
+def _motion_arrays(num=2, frames=6, seed=0):
+    """A valid (physically meaningless) motion set's arrays, for the file checks."""
+    qpos = np.random.default_rng(seed).normal(size=(num, frames, 36)).astype(np.float32)
+    return {"qpos": qpos, "length": np.full(num, frames, np.int32),
+            "fps": np.asarray(50.0, np.float32), "meta/support_foot": np.zeros(num, np.int32)}
+
+
+def _refused(path, capsys, *words):
+    """`dataset.load` and `motions info` both refuse `path` with one message that names
+    the file (and `words`), the CLI as `error: ...` with exit status 2."""
+    with pytest.raises(dataset.MotionFileError) as err:
+        dataset.load(path)
+    message = str(err.value)
+    assert str(path) in message and len(message.splitlines()) == 1, message
+    for word in words:
+        assert word in message, (word, message)
+    assert err.value.__cause__ is None
+    assert main(["info", str(path)]) == 2
+    cli = capsys.readouterr().err
+    assert cli.startswith("error: motions: ") and str(path) in cli and "Traceback" not in cli
+    return message
+
+
+def test_load_refuses_unreadable_files(tmp_path, capsys):
+    good = tmp_path / "good.npz"
+    np.savez(good, **_motion_arrays(num=4, frames=50))
+    assert dataset.load(good).num_motions == 4
+    raw = good.read_bytes()
+    cases = {"random.npz": np.random.default_rng(0).bytes(300), "truncated.npz": raw[:len(raw) // 2],
+             "empty_file.npz": b"", "flipped.npz": raw[:len(raw) // 2]
+             + bytes(b ^ 0xFF for b in raw[len(raw) // 2:len(raw) // 2 + 16]) + raw[len(raw) // 2 + 16:]}
+    for name, data in cases.items():
+        (tmp_path / name).write_bytes(data)
+        _refused(tmp_path / name, capsys)
+    np.savez(tmp_path / "no_arrays.npz")
+    _refused(tmp_path / "no_arrays.npz", capsys, "'qpos'")
+    np.save(tmp_path / "single.npy", np.zeros(3))
+    (tmp_path / "single.npy").rename(tmp_path / "single.npz")
+    _refused(tmp_path / "single.npz", capsys, "not an .npz")
+    np.savez(tmp_path / "pickled.npz", **{**_motion_arrays(), "meta/x": np.array([{}, {}])})
+    _refused(tmp_path / "pickled.npz", capsys, "meta/x")
+    (tmp_path / "folder.npz").mkdir()
+    _refused(tmp_path / "folder.npz", capsys, "directory")
+
+
+def _with(**changes):
+    arrays = _motion_arrays()
+    arrays.update(changes)
+    return {k: v for k, v in arrays.items() if v is not None}
+
+
+def _nan_at(motion, frame, value=np.nan):
+    qpos = _motion_arrays()["qpos"]
+    qpos[motion, frame, 9] = value
+    return qpos
+
+
+BAD_CONTENTS = {  # name: (arrays, words the message must hold)
+    "no_qpos": (_with(qpos=None), ["'qpos'"]),
+    "no_length": (_with(length=None), ["'length'"]),
+    "int_qpos": (_with(qpos=np.zeros((2, 6, 36), np.int32)), ["qpos", "dtype"]),
+    "qpos_35": (_with(qpos=np.zeros((2, 6, 35), np.float32)), ["qpos", "shape"]),
+    "qpos_2d": (_with(qpos=np.zeros((6, 36), np.float32)), ["qpos", "shape"]),
+    "no_motions": (_with(qpos=np.zeros((0, 6, 36), np.float32), length=np.zeros(0, np.int32),
+                         **{"meta/support_foot": np.zeros(0, np.int32)}), ["qpos", "shape"]),
+    "nan_qpos": (_with(qpos=_nan_at(1, 3)), ["qpos", "motion 1, frame 3"]),
+    "inf_qpos": (_with(qpos=_nan_at(0, 5, np.inf)), ["qpos", "motion 0, frame 5"]),
+    "zero_length": (_with(length=np.array([6, 0], np.int32)), ["length", "motion 1", "1..6"]),
+    "long_length": (_with(length=np.array([7, 6], np.int32)), ["length", "motion 0", "1..6"]),
+    "fractional_length": (_with(length=np.array([2.5, 6.0])), ["length", "dtype"]),
+    "length_shape": (_with(length=np.array([6, 6, 6], np.int32)), ["length", "shape"]),
+    "zero_fps": (_with(fps=np.asarray(0.0)), ["fps"]),
+    "nan_fps": (_with(fps=np.asarray(np.nan)), ["fps"]),
+    "vector_fps": (_with(fps=np.array([50.0, 50.0])), ["fps"]),
+    "meta_rows": (_with(**{"meta/support_foot": np.zeros(3, np.int32)}),
+                  ["meta/support_foot", "shape"]),
+    "meta_scalar": (_with(**{"meta/seed": np.asarray(0)}), ["meta/seed", "shape"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_CONTENTS))
+def test_load_refuses_bad_contents(tmp_path, capsys, case):
+    arrays, words = BAD_CONTENTS[case]
+    path = tmp_path / f"{case}.npz"
+    np.savez(path, **arrays)
+    _refused(path, capsys, *words)
+
+
+def test_save_refuses_invalid_sets_and_round_trips_valid_ones(tmp_path):
+    arrays = _motion_arrays()
+    valid = dataset.MotionSet(qpos=arrays["qpos"], length=arrays["length"],
+                              meta={"support_foot": arrays["meta/support_foot"]}, fps=50.0)
+    back = dataset.load(dataset.save(tmp_path / "ok.npz", valid), as_jax=False)
+    np.testing.assert_array_equal(back.qpos, valid.qpos)
+    assert back.fps == 50.0 and back.length.dtype == np.int32
+    for name, bad in {"nan": dataclasses.replace(valid, qpos=_nan_at(0, 2)),
+                      "zero_length": dataclasses.replace(valid, length=np.array([0, 6])),
+                      "fractional": dataclasses.replace(valid, length=np.array([5.5, 6.0])),
+                      "fps": dataclasses.replace(valid, fps=float("inf")),
+                      "meta": dataclasses.replace(valid, meta={"x": np.zeros(5)})}.items():
+        path = tmp_path / f"{name}.npz"
+        with pytest.raises(dataset.MotionFileError, match="not writing"):
+            dataset.save(path, bad)
+        assert not path.exists() and not list(tmp_path.glob(f"{name}*"))
+
+
 # -- one generator compile ----------------------------------------------------------------
 
 def test_generate_shapes_determinism_roundtrip(generated, tmp_path):

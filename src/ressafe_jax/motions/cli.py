@@ -5,7 +5,8 @@
   bench --num 256 [--batch 256] [--seed 0] [--set k=v ...]
 
 `--set` overrides config fields by dotted name, e.g. `--set solver.iterations=200
-sampling.float_z=0.1,0.6`. Errors name the offending field.
+sampling.float_z=0.1,0.6`. Errors name the offending field and are printed as
+`error: motions: <message>` (exit status 2), never as a traceback.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import numpy as np
 
 
 class CliError(Exception):
-    """A user error: printed as `motions: <message>` with exit status 2."""
+    """A user error: printed as `error: motions: <message>` with exit status 2."""
 
 
 def _positive_int(name: str):
@@ -138,7 +139,7 @@ def cmd_info(args) -> int:
     for k in sorted(meta):
         if k not in skip and np.issubdtype(np.asarray(meta[k]).dtype, np.number):
             print(_summary(k, meta[k]))
-    if "seed" in meta:
+    if "seed" in meta and "index" in meta:
         seeds = np.unique(np.asarray(meta["seed"]))
         print(f"  seed {', '.join(str(s) for s in seeds[:4])}; candidate index "
               f"{int(np.min(meta['index']))}..{int(np.max(meta['index']))}")
@@ -226,5 +227,6 @@ def main(argv=None) -> int:
         return args.func(args)
     except CliError as e:
         msg = str(e)
-        print(msg if msg.startswith("motions:") else f"motions: {msg}", file=sys.stderr)
+        print(f"error: {msg if msg.startswith('motions:') else f'motions: {msg}'}",
+              file=sys.stderr)
         return 2

@@ -10,6 +10,10 @@ padded to a common length:
           descriptors (e.g. support_foot, target, pelvis_height, com_margin, ...)
 
 Files are compressed `.npz`: `qpos`, `length`, `fps`, and `meta/<name>` entries.
+`load` and `save` check all of the above (no pickles, dtypes, shapes, finite qpos,
+lengths in 1..F, a positive finite fps, meta of M rows): a bad file is a
+`MotionFileError` naming the file and the field, never a zip/pickle traceback or a
+NaN that surfaces hours later in training.
 """
 
 from __future__ import annotations
@@ -20,6 +24,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
+
+from ressafe_jax.config import ConfigError
+
+NQ = 36  # qpos per frame: root position (3), root quaternion (4), 29 joints
+ZIP_HEADERS = (b"PK\x03\x04", b"PK\x05\x06")  # a zip's first entry; an empty zip
+
+
+class MotionFileError(ConfigError):
+    """A motion file is unreadable or holds an invalid motion set (or `save` was given
+    one); the message names the file and the field. A `ConfigError` (`ValueError`),
+    as the CLIs that take a motion path report it."""
 
 
 @struct.dataclass
@@ -46,13 +61,17 @@ class MotionSet:
 
 def save(path: str | Path, motions: MotionSet) -> Path:
     """Writes a motion set atomically (temp file + rename); the bytes depend only on the
-    contents (fixed zip timestamps)."""
+    contents (fixed zip timestamps). An invalid set is refused, nothing written."""
     path = Path(path)
+    qpos, length = np.asarray(motions.qpos), np.asarray(motions.length)
+    meta = {k: np.asarray(v) for k, v in motions.meta.items()}
+    problem = find_problem(qpos, length, np.asarray(motions.fps), meta)
+    if problem:
+        raise MotionFileError(f"motions: not writing {path}: {problem}")
     path.parent.mkdir(parents=True, exist_ok=True)
-    arrays = {"qpos": np.asarray(motions.qpos, np.float32),
-              "length": np.asarray(motions.length, np.int32),
+    arrays = {"qpos": qpos.astype(np.float32), "length": length.astype(np.int32),
               "fps": np.asarray(motions.fps, np.float32)}
-    arrays.update({f"meta/{k}": np.asarray(v) for k, v in motions.meta.items()})
+    arrays.update({f"meta/{k}": v for k, v in meta.items()})
     tmp = path.with_name(path.name + ".tmp.npz")
     _savez_deterministic(tmp, arrays)
     tmp.replace(path)
@@ -74,25 +93,94 @@ def _savez_deterministic(path: Path, arrays: dict) -> None:
 
 
 def load(path: str | Path, as_jax: bool = True) -> MotionSet:
-    """Reads a motion set written by `save`; errors name the path and the field."""
+    """Reads a motion set written by `save`; a missing path is a FileNotFoundError, any
+    other problem a `MotionFileError` naming the path and the field."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"motions: {path} does not exist")
-    with np.load(path) as f:
-        for field in ("qpos", "length"):
-            if field not in f:
-                raise ValueError(f"motions: {path} has no '{field}' array")
-        qpos, length = f["qpos"], f["length"]
-        fps = float(f["fps"]) if "fps" in f else 50.0
-        meta = {k[len("meta/"):]: f[k] for k in f.files if k.startswith("meta/")}
-    if qpos.ndim != 3 or qpos.shape[-1] != 36:
-        raise ValueError(f"motions: {path} qpos has shape {qpos.shape}, expected [M, F, 36]")
-    if length.shape != (qpos.shape[0],):
-        raise ValueError(f"motions: {path} length has shape {length.shape}, "
-                         f"expected [{qpos.shape[0]}]")
+    arrays = _read_npz(path)
+    for field in ("qpos", "length"):
+        if field not in arrays:
+            raise MotionFileError(f"motions: {path} has no '{field}' array "
+                                  f"(it holds {sorted(arrays) or 'none'})")
+    qpos, length = arrays["qpos"], arrays["length"]
+    fps = arrays.get("fps", np.asarray(50.0))
+    meta = {k[len("meta/"):]: v for k, v in arrays.items() if k.startswith("meta/")}
+    problem = find_problem(qpos, length, fps, meta)
+    if problem:
+        raise MotionFileError(f"motions: {path} {problem}")
     conv = jnp.asarray if as_jax else np.asarray
     return MotionSet(qpos=conv(qpos), length=conv(length),
-                     meta={k: conv(v) for k, v in meta.items()}, fps=fps)
+                     meta={k: conv(v) for k, v in meta.items()}, fps=float(fps))
+
+
+def _read_npz(path: Path) -> dict[str, np.ndarray]:
+    """Every array of an .npz file, read now (a truncated entry fails here, not later),
+    without pickles; unreadable files and entries are `MotionFileError`s."""
+    if path.is_dir():
+        raise MotionFileError(f"motions: {path} is a directory, not an .npz file")
+    try:
+        with open(path, "rb") as fh:
+            header = fh.read(4)
+        if header not in ZIP_HEADERS:  # np.load would take it for a pickle
+            raise MotionFileError(f"motions: {path} is not an .npz file (no zip header: "
+                                  f"another format, or random bytes)")
+        archive = np.load(path, allow_pickle=False)
+    except MotionFileError:
+        raise
+    except Exception as err:  # a truncated or damaged zip, no permission
+        raise MotionFileError(f"motions: {path} is unreadable (a truncated or damaged "
+                              f".npz? {_brief(err)})") from None
+    with archive:
+        arrays = {}
+        for name in archive.files:
+            try:
+                arrays[name] = archive[name]
+            except Exception as err:  # a damaged entry, an object (pickled) array
+                raise MotionFileError(f"motions: {path} array '{name}' is unreadable "
+                                      f"({_brief(err)})") from None
+    return arrays
+
+
+def _brief(err: Exception, limit: int = 160) -> str:
+    """The first `limit` characters of an error, on one line."""
+    text = " ".join(f"{type(err).__name__}: {err}".split())
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def find_problem(qpos: np.ndarray, length: np.ndarray, fps: np.ndarray,
+                 meta: dict[str, np.ndarray]) -> str | None:
+    """What is wrong with a motion set's arrays ("<field> ..."), or None: the checks
+    `load` and `save` share. Bad values name the motion (and frame) they are in."""
+    if not np.issubdtype(qpos.dtype, np.floating):
+        return f"qpos has dtype {qpos.dtype}, expected floats"
+    if qpos.ndim != 3 or qpos.shape[-1] != NQ or 0 in qpos.shape:
+        return f"qpos has shape {list(qpos.shape)}, expected [M, F, {NQ}] with M, F >= 1"
+    num, frames = qpos.shape[:2]
+    finite = np.isfinite(qpos)
+    if not finite.all():
+        m, f, j = np.argwhere(~finite)[0]
+        return f"qpos is not finite at motion {m}, frame {f} (entry {j} is {qpos[m, f, j]})"
+    if not np.issubdtype(length.dtype, np.integer):
+        return f"length has dtype {length.dtype}, expected integers (frames per motion)"
+    if length.shape != (num,):
+        return f"length has shape {list(length.shape)}, expected [{num}]"
+    bad = np.flatnonzero((length < 1) | (length > frames))
+    if bad.size:
+        return (f"length of motion {bad[0]} is {length[bad[0]]}, expected 1..{frames} "
+                f"(the frames in qpos)")
+    kind = np.asarray(fps).dtype
+    if np.ndim(fps) != 0 or not (np.issubdtype(kind, np.integer)
+                                 or np.issubdtype(kind, np.floating)):
+        return f"fps is {fps!r}, expected one real number"
+    if not np.isfinite(fps) or fps <= 0:
+        return f"fps is {float(fps)}, expected a positive finite number"
+    for name, value in meta.items():
+        if value.dtype.hasobject:
+            return f"meta/{name} has dtype object, expected numbers or strings"
+        if value.ndim == 0 or value.shape[0] != num:
+            return f"meta/{name} has shape {list(value.shape)}, expected [{num}, ...]"
+    return None
 
 
 def standing_motions(home_qpos: np.ndarray, num_motions: int = 2, num_frames: int = 100,
