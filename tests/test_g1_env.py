@@ -206,6 +206,32 @@ def test_nan_is_contained(stack, first):
     assert (np.asarray(again.metrics["nan"]) == 0).all()
 
 
+def test_nan_reference_frame_is_contained(env, motions, first):
+    """A NaN in one frame of an in-memory motion set (no file check on that path) is
+    flagged like a physics blow-up, in the envs whose reference reads it, and
+    reaches no obs, reward or info. `first` (4 envs of `env`) steps in an env that
+    differs from `env` only in that frame."""
+    motion, frame = int(first.info["motion"][0]), int(first.info["frame"][0]) + 1
+    qpos = np.array(motions.qpos)
+    qpos[motion, frame, 7 + C.JOINTS.index("left_knee_joint")] = np.nan
+    bad = G1TrackingEnv(motions.replace(qpos=jnp.asarray(qpos)), env.config,
+                        params={"push_vmax": 0.2})
+    nxt = jax.jit(jax.vmap(bad.step))(first, jnp.zeros((NUM_ENVS, 29)))
+    # Flagged: the envs whose next frame or its finite-difference neighbours hold the NaN.
+    ref = [K.motion_state(jnp.asarray(qpos), motions.length, motions.fps, m, f + 1)
+           for m, f in zip(np.asarray(first.info["motion"]), np.asarray(first.info["frame"]))]
+    expected = np.array([not (np.isfinite(q).all() and np.isfinite(v).all()) for q, v in ref])
+    assert expected[0]
+    np.testing.assert_array_equal(np.asarray(nxt.metrics["nan"]) == 1, expected)
+    np.testing.assert_array_equal(np.asarray(nxt.done) == 1, expected | (
+        np.asarray(nxt.metrics["time_out"]) == 1))
+    np.testing.assert_array_equal(np.asarray(nxt.info["unsafe"]), expected)
+    for leaf in jax.tree_util.tree_leaves((nxt.obs, nxt.data, nxt.info, nxt.metrics,
+                                           nxt.reward)):
+        if jnp.issubdtype(leaf.dtype, jnp.floating):
+            assert np.isfinite(np.asarray(leaf)).all()
+
+
 def test_lying_robot_is_a_fall(stack, first, system, fk):
     _, _, step = stack
     # Lay the robot on its back, 1 cm above the floor at its lowest point.

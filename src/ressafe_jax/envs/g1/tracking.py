@@ -208,6 +208,12 @@ class G1TrackingEnv(Env):
         frame = info["frame"] + 1
         ref_qpos, ref_qvel = motion_state(self.motion_qpos, self.motion_length, self.fps,
                                           info["motion"], frame)
+        # A non-finite reference frame (a MotionSet that bypassed the file checks) ends
+        # the step like a blow-up; the robot's last pose stands in for it, so no NaN
+        # reaches the targets, the reward or the obs.
+        ref_ok = jnp.all(jnp.isfinite(ref_qpos)) & jnp.all(jnp.isfinite(ref_qvel))
+        ref_qpos = jnp.where(ref_ok, ref_qpos, state.data.qpos)
+        ref_qvel = jnp.where(ref_ok, ref_qvel, 0.0)
         base = ref_qpos[7:] if cfg.action_offset == "reference" else self.default_pose
         target = jnp.clip(base + rand["joint_offset"] + self.action_scale * action,
                           self._range[:, 0], self._range[:, 1])
@@ -225,7 +231,7 @@ class G1TrackingEnv(Env):
         # Blow-up guard: a non-finite or absurd state is replaced by the reference
         # frame on the clean template data, so no NaN reaches obs, info or the batch.
         ok = (jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
-              & jnp.all(jnp.abs(data.qvel) < MAX_QVEL))
+              & jnp.all(jnp.abs(data.qvel) < MAX_QVEL) & ref_ok)
         safe = sys_.data.replace(qpos=ref_qpos, qvel=ref_qvel, ctrl=self.default_pose)
         data = _tree_where(ok, data, safe)
         action = jnp.where(ok, action, 0.0)
