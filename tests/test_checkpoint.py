@@ -319,6 +319,11 @@ def test_missing_item_or_checksum_file_is_named(tmp_path):
     with pytest.raises(checkpoint.CorruptCheckpointError) as err:
         checkpoint.read_meta(tmp_path)
     _assert_short_error(err, folder, str(folder / "checksum"))
+    policy = _write("save_policy", tmp_path / "p")
+    (policy / "policy" / "_METADATA").write_text("{")  # orbax's tree of the arrays
+    with pytest.raises(checkpoint.CorruptCheckpointError) as err:
+        checkpoint.restore_policy(tmp_path / "p")
+    _assert_short_error(err, policy, str(policy / "policy"), "metadata")
 
 
 def _save_unstamped(kind, run_dir, step):

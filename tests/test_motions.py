@@ -165,10 +165,10 @@ def test_load_refuses_unreadable_files(tmp_path, capsys):
     good = tmp_path / "good.npz"
     np.savez(good, **_motion_arrays(num=4, frames=50))
     assert dataset.load(good).num_motions == 4
-    raw = good.read_bytes()
-    cases = {"random.npz": np.random.default_rng(0).bytes(300), "truncated.npz": raw[:len(raw) // 2],
-             "empty_file.npz": b"", "flipped.npz": raw[:len(raw) // 2]
-             + bytes(b ^ 0xFF for b in raw[len(raw) // 2:len(raw) // 2 + 16]) + raw[len(raw) // 2 + 16:]}
+    raw, half = good.read_bytes(), good.stat().st_size // 2
+    flipped = raw[:half] + bytes(b ^ 0xFF for b in raw[half:half + 16]) + raw[half + 16:]
+    cases = {"random.npz": np.random.default_rng(0).bytes(300), "truncated.npz": raw[:half],
+             "empty_file.npz": b"", "flipped.npz": flipped}
     for name, data in cases.items():
         (tmp_path / name).write_bytes(data)
         _refused(tmp_path / name, capsys)

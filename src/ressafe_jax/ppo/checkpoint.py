@@ -300,8 +300,9 @@ class _StepReader:
         try:
             return handler.metadata(self.folder / name).tree
         except Exception as err:
-            raise CorruptCheckpointError(f"checkpoint: {self.folder / name} has unreadable "
-                                         f"metadata (truncated or corrupt): {_brief(err)}") from None
+            raise CorruptCheckpointError(
+                f"checkpoint: {self.folder / name} has unreadable metadata (truncated or "
+                f"corrupt): {_brief(err)}") from None
         finally:
             handler.close()
 
