@@ -25,11 +25,12 @@ from ressafe_jax.ppo.train import default_hparams, make_ppo, warm_start
 CFG = PPOConfig(num_envs=16, rollout_length=8, num_minibatches=2, num_epochs=2,
                 hidden_sizes=(16, 16), updates_per_chunk=2, total_env_steps=16 * 8 * 2 * 4,
                 lr_schedule="adaptive")
-PARAMS = {"alive_bonus": 1.0, "min_norm_weight": 0.2}
+PARAMS = {"filter": {"alive_bonus": 1.0, "min_norm_weight": 0.2}}
 
 
 def _ppo():
-    env_fn = lambda p: ResidualSafetyFilter(CartPole(), constant_policy(jnp.array([0.7])), p)
+    env_fn = lambda p: ResidualSafetyFilter(CartPole(), constant_policy(jnp.array([0.7])),
+                                            p["filter"])
     return make_ppo(env_fn, CFG, PARAMS, episode_length=50)
 
 
@@ -145,7 +146,8 @@ def test_learner_export_warm_starts_a_fresh_run(tmp_path, runner):
     assert np.isfinite(hist[0]["loss/value"]) and int(state.update_step) == CFG.updates_per_chunk
 
     # A learner of other network sizes is refused with the path named.
-    env_fn = lambda p: ResidualSafetyFilter(CartPole(), constant_policy(jnp.array([0.7])), p)
+    env_fn = lambda p: ResidualSafetyFilter(CartPole(), constant_policy(jnp.array([0.7])),
+                                            p["filter"])
     small = make_ppo(env_fn, dataclasses.replace(CFG, hidden_sizes=(8,)), PARAMS,
                      episode_length=50)
     other = jax.eval_shape(lambda k: small.learner_state(small.init(k, hp)), jax.random.PRNGKey(1))
@@ -398,3 +400,25 @@ def test_stamp_script(tmp_path, capsys):
     assert checkpoint.read_meta(tmp_path / "run" / "learner")["step"] == 7
     assert script.main([str(tmp_path / "missing")]) == 1
     assert "missing" in capsys.readouterr().err
+
+
+def test_relative_paths_save_stamp_and_restore(tmp_path, monkeypatch):
+    """Run folders are usually given relative to the repository root."""
+    import orbax.checkpoint as ocp
+    monkeypatch.chdir(tmp_path)
+    policy = {"w": np.arange(6, dtype=np.float32).reshape(2, 3)}
+    checkpoint.save_policy("runs/p", 1, policy, {"kind": "test"})
+    out, meta, step = checkpoint.restore_policy("runs/p")
+    np.testing.assert_array_equal(np.asarray(out["w"]), policy["w"])
+    # A checkpoint written without a checksum (plain orbax) stamps with a relative path.
+    folder = (tmp_path / "runs/old/checkpoints").resolve()
+    with ocp.CheckpointManager(folder, options=ocp.CheckpointManagerOptions(
+            enable_async_checkpointing=False)) as mngr:
+        mngr.save(3, args=ocp.args.Composite(policy=ocp.args.StandardSave(policy),
+                                             meta=ocp.args.JsonSave({"kind": "old"})))
+        mngr.wait_until_finished()
+    with pytest.raises(checkpoint.MissingChecksumError):
+        checkpoint.restore_policy("runs/old")
+    checkpoint.stamp("runs/old")
+    out, meta, _ = checkpoint.restore_policy("runs/old")
+    assert meta == {"kind": "old"}

@@ -253,7 +253,7 @@ def train_members(task: Task, members: list[Member], run_dir: Path,
         meta={"task": task.name, "members": [m.label for m in members]},
         checkpoint_every=options.checkpoint_every, desc=task.name,
         progress=options.progress, on_chunk=export, init_fn=init_fn,
-        time_limit_s=options.time_limit)
+        time_limit_s=options.time_limit, member_labels=[m.label for m in members])
     summary = _summary(state, history, members, sources, time.perf_counter() - t0)
     print(f"[{task.name}] trained in {summary['train_seconds']:.0f} s, "
           f"{summary['env_steps_per_second']:,.0f} env-steps/s (all members, compile "

@@ -298,7 +298,7 @@ class _StepReader:
         self._require(name)
         handler = ocp.StandardCheckpointHandler()
         try:
-            return handler.metadata(self.folder / name).tree
+            return handler.metadata((self.folder / name).resolve()).tree
         except Exception as err:
             raise CorruptCheckpointError(
                 f"checkpoint: {self.folder / name} has unreadable metadata (truncated or "
