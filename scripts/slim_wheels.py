@@ -1,10 +1,10 @@
 """Shrinks the GPU machine's MuJoCo/MJX wheels in .whl/ (from ../shared/device/wheels.sh)
 so that more of the 64 MiB a device call carries is left for checkpoints: drops
 MuJoCo's experimental viewer ("studio", 16 MB) and MJX's test models (6 MB), which
-training never imports, and PyOpenGL/tensorboardX/ml_collections/jaxopt, which
+training never imports, and PyOpenGL/ml_collections/jaxopt, which
 nothing here imports. Rewrites the wheels in place (RECORD updated).
 
-    python experiments/reference/slim_wheels.py .whl
+    python scripts/slim_wheels.py .whl
 """
 
 import sys
@@ -12,7 +12,7 @@ import zipfile
 from pathlib import Path
 
 DROP_DIRS = ("mujoco/experimental/", "mujoco/mjx/test_data/")
-DROP_WHEELS = ("pyopengl-", "tensorboardx-", "ml_collections-", "jaxopt-")
+DROP_WHEELS = ("pyopengl-", "ml_collections-", "jaxopt-")
 
 
 def slim(path: Path) -> None:

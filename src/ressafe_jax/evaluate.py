@@ -144,6 +144,17 @@ def evaluate_policies(motions: MotionSet, env_config: G1EnvConfig, apply_fn, par
              for ci, c in enumerate(CONDITIONS)} for p in range(len(motion_ids))]
 
 
+def with_zero_policy(params):
+    """`params` (stacked [P]) and one more policy whose actor weights are all 0 (its
+    observation statistics those of the first, so it stays finite): a residual
+    that never corrects, a hyperplane (a, b) = 0 that allows every input. Around a
+    reference it is that reference alone, on the filters' own episodes (same keys),
+    in the same compiled program."""
+    first = jax.tree_util.tree_map(lambda x: x[:1], params)
+    zero = {**first, "actor": jax.tree_util.tree_map(jnp.zeros_like, first["actor"])}
+    return jax.tree_util.tree_map(lambda x, z: jnp.concatenate([x, z]), params, zero)
+
+
 def evaluate_filters(make_filter, act, params, ref_indices: list[int], motions: MotionSet,
                      motion_ids: list[int | None], num_episodes: int, key: jax.Array,
                      env_params: dict, payload_max: float = 3.0,
@@ -329,15 +340,17 @@ def _evaluate_filter_group(items, references, with_reference, threshold, **commo
                            meta0["task_meta"]["references"]]
     setup = filter_setup(specs, meta0["task_meta"]["filter_env_overrides"],
                          dynamics=common["dynamics"])
-    kind = meta0["kind"]
+    kind = meta0["task_meta"]["filter"]  # "residual" or "dh"
     actor_obs = meta0["task_meta"]["actor_obs"]
     act = policy_fn(meta0)
     stacked = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *[it[0] for it in items])
-    ids = [setup["motion_id"]] * len(items)
+    ids = [setup["motion_id"]] * (len(items) + with_reference)
     refs = list(range(setup["reference"].num_checkpoints))
     build = lambda p_env: make_filter(kind, setup, {"env": p_env}, actor_obs, evaluation=True)
     args = (setup["motions"], ids, common["num_episodes"], common["key"],
             common["env_params"], common["payload_max"], threshold)
+    if with_reference:
+        stacked = with_zero_policy(stacked)
     t0 = time.perf_counter()
     results = evaluate_filters(build, act, stacked, refs, *args)
     seconds = time.perf_counter() - t0
@@ -349,7 +362,7 @@ def _evaluate_filter_group(items, references, with_reference, threshold, **commo
                          "motion_id": setup["motion_id"], **res})
             rows[-1]["label"] = f"{meta.get('label')} + {_short(setup, r)}"
     if with_reference:
-        rows += _reference_alone(setup, refs, args, common)
+        rows += [reference_row(setup, r, res, common) for r, res in zip(refs, results[-1])]
     return rows
 
 
@@ -357,21 +370,13 @@ def _short(setup, r) -> str:
     return setup["short_names"][r]
 
 
-def _reference_alone(setup, refs, args, common) -> list[dict]:
-    """Each reference alone, on the episodes of the filters (a residual that never
-    corrects: the same keys, so the same episodes)."""
-    from ressafe_jax.tasks.g1_filter import make_filter
-
-    zero = lambda params, obs: jnp.zeros(29, jnp.float32)
-    build = lambda p_env: make_filter("residual", setup, {"env": p_env}, "safety",
-                                      evaluation=True)
-    results = evaluate_filters(build, zero, jnp.zeros((1,)), refs, *args)[0]
-    return [{"policy": setup["reference"].names[r], "label": f"{_short(setup, r)} alone",
-             "kind": "g1-reference", "reference": setup["reference"].names[r],
-             "reference_index": r, "motion_id": setup["motion_id"],
-             "push_vmax": common["env_params"]["push_vmax"],
-             "payload_max_kg": common["payload_max"], "dynamics": common["dynamics"], **res}
-            for r, res in zip(refs, results)]
+def reference_row(setup, r, res, common) -> dict:
+    """A result row of reference checkpoint r alone (`with_zero_policy`)."""
+    return {"policy": setup["reference"].names[r], "label": f"{_short(setup, r)} alone",
+            "kind": "g1-reference", "reference": setup["reference"].names[r],
+            "reference_index": r, "motion_id": setup["motion_id"],
+            "push_vmax": common["env_params"]["push_vmax"],
+            "payload_max_kg": common["payload_max"], "dynamics": common["dynamics"], **res}
 
 
 # --- CLI -------------------------------------------------------------------------------

@@ -97,7 +97,9 @@ PRESETS = {
     # one member, a few minutes: a smoke run that learns little
     "cpu": {"num_envs": 24, "total_env_steps": 24 * 36 * 2 * 3, "updates_per_chunk": 2,
             "eval_episodes": 4, "stages": 1},
-    "gpu": {"num_envs": 6144, "total_env_steps": 100_000_000, "updates_per_chunk": 5,
+    # 12288 envs: the env alone runs at ~200 k env-steps/s there on an H100
+    # (BENCHMARKS.md), 36 steps x 12288 = 442 k samples per update
+    "gpu": {"num_envs": 12288, "total_env_steps": 100_000_000, "updates_per_chunk": 5,
             "eval_episodes": 1000, "stages": 4},
 }
 
@@ -161,7 +163,7 @@ def _check_reference_fits(setup: dict, meta: dict) -> None:
 
 def make_filter(kind: str, setup: dict, params: dict, actor_obs: str,
                 evaluation: bool = False):
-    """The filter env of `kind` around the setup's references, for the traced
+    """The filter env of `kind` ("residual" or "dh") around the setup's references, for the traced
     `params` {"env", "filter", "curriculum"} (missing parts take defaults).
     evaluation: full clips from frame 0; the DH projects a_ref."""
     from ressafe_jax.evaluate import evaluation_config
@@ -170,6 +172,8 @@ def make_filter(kind: str, setup: dict, params: dict, actor_obs: str,
     env_params = {**params.get("env", {}), **params.get("curriculum", {})}
     base = G1TrackingEnv(setup["motions"], cfg, env_params)
     weights = params.get("filter")
+    if kind not in ("residual", "dh"):
+        raise ValueError(f"kind: 'residual' or 'dh', got {kind!r}")
     if kind == "residual":
         return ResidualSafetyFilter(base, setup["reference"], weights, actor_obs=actor_obs)
     mode = "reference" if evaluation else "random"
@@ -211,26 +215,21 @@ def evaluate_members(kind, setup, actor_obs, ppo, policies, members: list[Member
                      episodes: int) -> list[dict]:
     """The trained members around their own references, with the references alone on
     the same episodes (`evaluate.evaluate_filters`), pushes off."""
-    from ressafe_jax.evaluate import evaluate_filters
+    from ressafe_jax.evaluate import evaluate_filters, with_zero_policy
 
     refs = list(range(setup["reference"].num_checkpoints))
     act = lambda params, obs: ppo.policy(params, obs)
     build_env = lambda p_env: make_filter(kind, setup, {"env": p_env}, actor_obs, True)
-    args = (setup["motions"], [setup["motion_id"]] * len(members), episodes,
-            jax.random.PRNGKey(12345), {"push_vmax": 0.0})
-    results = evaluate_filters(build_env, act, policies, refs, *args)
-    alone = evaluate_filters(
-        lambda p_env: make_filter("residual", setup, {"env": p_env}, "safety", True),
-        lambda params, obs: jnp.zeros(29, jnp.float32), jnp.zeros((1,)), refs,
-        setup["motions"], [setup["motion_id"]], episodes, jax.random.PRNGKey(12345),
-        {"push_vmax": 0.0})[0]
+    results = evaluate_filters(build_env, act, with_zero_policy(policies), refs,
+                               setup["motions"], [setup["motion_id"]] * (len(members) + 1),
+                               episodes, jax.random.PRNGKey(12345), {"push_vmax": 0.0})
     rows = []
     for m, per_ref in zip(members, results):
         for r, res in enumerate(per_ref):
             rows.append({"label": f"{m.label} + {setup['short_names'][r]}", "member": m.label,
                          "seed": m.seed, "reference_index": r, **m.info, **res})
     rows += [{"label": f"{setup['short_names'][r]} alone", "member": None,
-              "reference_index": r, **res} for r, res in enumerate(alone)]
+              "reference_index": r, **res} for r, res in enumerate(results[-1])]
     return rows
 
 
