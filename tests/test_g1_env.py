@@ -404,3 +404,14 @@ def test_config_errors_name_the_field(motions):
         G1TrackingEnv(motions, params={"push_max": 1.0})
     with pytest.raises(ConfigError, match="motions"):
         G1TrackingEnv(motions, G1EnvConfig(substeps=2))  # 100 Hz control vs 50 fps
+
+
+def test_loop_wraps_the_clip_instead_of_ending_it(motions):
+    """G1EnvConfig.loop: after the last frame the clip starts over (frame `last` is
+    frame 0 again: the clips start and end in one pose); without it frames clip."""
+    last = FRAMES - 1
+    loop = G1TrackingEnv(motions, G1EnvConfig(loop=True))
+    assert [int(loop._advance(0, f, 1)) for f in (last - 2, last - 1)] == [last - 1, 0]
+    assert int(loop._advance(0, last - 2, 3)) == 1
+    once = G1TrackingEnv(motions, G1EnvConfig())
+    assert int(once._advance(0, last - 1, 3)) == last

@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from ressafe_jax import catalogue, evaluate, train_reference
+from ressafe_jax import catalogue, cli, evaluate, pipeline
 from ressafe_jax.config import ConfigError
 from ressafe_jax.envs.g1 import PushConfig, RewardConfig
 from ressafe_jax.envs.g1 import kinematics as K
@@ -18,7 +18,9 @@ from ressafe_jax.envs.g1 import randomize as R
 from ressafe_jax.envs.g1 import rewards
 from ressafe_jax.envs.g1.system import load_system
 from ressafe_jax.motions import save
+from ressafe_jax.experiment import load_policy
 from ressafe_jax.ppo import checkpoint
+from ressafe_jax.tasks.base import Member
 from ressafe_jax.motions.dataset import standing_motions
 
 
@@ -99,6 +101,10 @@ def test_push_curriculum_modes():
 
 # --- CLIs end to end ---------------------------------------------------------------------
 
+def _train(argv):
+    return cli.main(argv, task_name="g1-reference")
+
+
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     """A tiny `both` run: 2 single-motion variants + 1 general member, 2 stages."""
@@ -111,7 +117,7 @@ def trained(tmp_path_factory):
             "--preset", "cpu", "--envs", "8", "--steps", "1920", "--stages", "2",
             "--eval-episodes", "6", "--root", str(root), "--run", "tiny", "--no-progress",
             "ppo.updates_per_chunk=5", "env.start.bins=5"]  # failure-weighted starts by default
-    out = train_reference.main(args)
+    out = _train(args)
     return root / "tiny", out, args
 
 
@@ -120,9 +126,7 @@ def test_train_reference_exports_stages_and_results(trained):
     labels = ["single-m2-baseline-s0", "single-m2-safety50-s0", "general-baseline_star-s1"]
     assert out["summary"]["members"] == labels
     for label in labels:
-        steps = sorted(int(p.name) for p in (run / "policies" / label / "checkpoints").iterdir()
-                       if p.name.isdigit())
-        assert steps == [1, 2]  # 1920 steps = 2 chunks of 5 updates x 8 envs x 24 steps
+        assert checkpoint.all_steps(run / "policies" / label) == [1, 2]  # 2 chunks of 5 updates
     assert (run / "policies" / labels[0] / "motion.npz").exists()
     assert not (run / "policies" / labels[2] / "motion.npz").exists()
     results = json.loads((run / "results.json").read_text())
@@ -138,82 +142,52 @@ def test_train_reference_exports_stages_and_results(trained):
     assert sorted(rows[labels[2]]["payload"]["per_motion"]) == ["0", "1", "2"]
     assert "| single-m2-baseline-s0 |" in (run / "results.md").read_text()
     assert (run / "training.png").exists()
-    assert (run / "per_motion.png").stat().st_size > 0  # the general member has 3 motions
-    # Each member trained under its own params: payloads for baseline_star only.
-    _, meta, step = evaluate.load_policy(run / "policies" / labels[2])
-    assert step == 2 and meta["env_params"]["payload_max_mass"] == 3.0
-    _, meta, _ = evaluate.load_policy(run / "policies" / labels[1], step=1)
-    assert meta["variant"] == "safety50" and meta["env_params"]["safety_weight"] == 50.0
-    _, meta, _ = evaluate.load_policy(run / "policies" / labels[0])
-    assert meta["env_params"]["payload_max_mass"] == 0.0
-    # Failure-weighted starts: each member exports its own hazard table [motions, bins],
-    # fall rates in [0, 1]; a single-motion member only visits its motion's row.
-    hazard = np.asarray(meta["env_params"]["start_hazard"])
+    assert list((run / "train").glob("events.out.tfevents*"))
+    # Each member trained under its own traced params: payloads for baseline_star only.
+    _, meta, step, _ = load_policy(run / "policies" / labels[2])
+    assert step == 2 and meta["hparams"]["env"]["payload_max_mass"] == 3.0
+    _, meta, _, _ = load_policy(f"{run / 'policies' / labels[1]}@1")
+    assert meta["member"]["variant"] == "safety50" and meta["hparams"]["env"]["safety_weight"] == 50
+    _, meta, _, _ = load_policy(run / "policies" / labels[0])
+    assert meta["hparams"]["env"]["payload_max_mass"] == 0.0
+    # Failure-weighted starts: each member's curriculum state is its own hazard table
+    # [motions, bins], fall rates in [0, 1]; a single-motion member only visits its row.
+    hazard = np.asarray(meta["curriculum"]["start_hazard"])
     assert hazard.shape == (3, 5) and ((hazard >= 0) & (hazard <= 1)).all()
     assert not hazard[[0, 1]].any()
+    assert "start_hazard" not in meta["hparams"]["env"]  # learned state, not a hyperparameter
 
 
-def test_learner_exports_feed_init_from(trained):
-    run, _, _ = trained
-    # The final stage also exports the learner (what --init-from warm-starts from).
+def test_warm_starts_from_learner_exports(trained, tmp_path):
+    run, _, args = trained
     learner = run / "policies" / "single-m2-safety50-s0" / "learner"
     assert checkpoint.latest_step(learner) == 2
-    members = [train_reference.Member("single", "safety50", 0, 2),
-               train_reference.Member("single", "safety100", 0, 2)]
-    # --init-variant: every member from Baseline's learner of the same motion and seed.
-    sources = train_reference.find_init_sources(run, members, "baseline")
-    assert [s["path"].parent.name for s in sources] == ["single-m2-baseline-s0"] * 2
+    members = [Member("single-m2-safety50-s0", 0), Member("single-m2-safety100-s0", 0)]
+    # --init PATTERN=POLICY_DIR: the matching members take that export's learner.
+    base = run / "policies" / "single-m2-baseline-s0"
+    paths = pipeline.resolve_init(members, None, [f"single-m2-*={base}"])
+    assert paths == (base / "learner",) * 2
+    sources = pipeline.init_sources(paths, members)
     assert sources[0]["total_env_steps"] == sources[0]["meta"]["env_steps"] == 1920
+    # --init-from RUN_DIR: each member its own label's; a missing one is an error.
     with pytest.raises(ConfigError, match="single-m2-safety100-s0"):
-        train_reference.find_init_sources(run, members, None)
-    # MEMBER=SOURCE pairs: only the named variants are mapped.
-    mapping = train_reference.parse_init_variant("safety100=baseline")
-    assert mapping == {"safety100": "baseline"}
-    sources = train_reference.find_init_sources(run, members, mapping)
-    assert [s["path"].parent.name for s in sources] == ["single-m2-safety50-s0",
-                                                        "single-m2-baseline-s0"]
-    assert train_reference.parse_init_variant("baseline") == "baseline"
-    for bad in ("safety50=nope", "nope=baseline", "safety50=baseline,safety50=baseline_star"):
-        with pytest.raises(ConfigError, match="--init-variant"):
-            train_reference.parse_init_variant(bad)
-    # --init-motion: a motion-5 member from motion 2's learner; general ones keep theirs.
-    other = [train_reference.Member("single", "safety50", 0, 5),
-             train_reference.Member("general", "baseline_star", 1, -1)]
-    sources = train_reference.find_init_sources(run, other, None, motion=2)
-    assert [s["path"].parent.name for s in sources] == ["single-m2-safety50-s0",
-                                                        "general-baseline_star-s1"]
-    with pytest.raises(ConfigError, match="single-m5-safety50-s0"):
-        train_reference.find_init_sources(run, other, None)
-    # --init-label: members matching a pattern take one named learner (over the rest).
-    general = [train_reference.Member("general", "baseline", s, -1) for s in (0, 3)]
-    label = train_reference.parse_init_label("general-*=single-m2-baseline-s0", other + general)
-    assert label == {"general-baseline_star-s1": "single-m2-baseline-s0",
-                     "general-baseline-s0": "single-m2-baseline-s0",
-                     "general-baseline-s3": "single-m2-baseline-s0"}
-    sources = train_reference.find_init_sources(run, other + general, "safety50", motion=2,
-                                                label=label)
-    assert [s["path"].parent.name for s in sources] == (["single-m2-safety50-s0"]
-                                                        + ["single-m2-baseline-s0"] * 3)
-    for bad, field in (("general-*", "PATTERN=SOURCE"), ("nothing-*=single-m2-baseline-s0",
-                                                          "matches no member")):
-        with pytest.raises(ConfigError, match=f"--init-label.*{field}"):
-            train_reference.parse_init_label(bad, general)
-    with pytest.raises(ConfigError, match="single-m9-baseline-s0"):
-        train_reference.find_init_sources(
-            run, general, None, label=train_reference.parse_init_label(
-                "general-baseline-s0=single-m9-baseline-s0", general))
-    with pytest.raises(ConfigError, match="--init-motion"):
-        train_reference.main(["--init-motion", "2", "--root", str(run.parent)])
-    with pytest.raises(ConfigError, match="--init-label"):
-        train_reference.main(["--init-label", "general-*=single-m2-baseline-s0",
-                              "--root", str(run.parent)])
+        pipeline.resolve_init(members, run, [])
+    paths = pipeline.resolve_init(members, run, [f"*100*={base}"])
+    assert paths == (learner, base / "learner")
+    for bad, field in (("single-*", "PATTERN=POLICY_DIR"), (f"nothing-*={base}", "matches no")):
+        with pytest.raises(ConfigError, match=f"--init.*{field}"):
+            pipeline.resolve_init(members, None, [bad])
     with pytest.raises(ConfigError, match="--init-from"):
-        train_reference.main(["--init-from", str(run / "policies"), "--root", str(run.parent)])
-    with pytest.raises(ConfigError, match="--init-variant"):
-        train_reference.main(["--init-variant", "baseline", "--root", str(run.parent)])
-    with pytest.raises(ConfigError, match="--init-variant"):
-        train_reference.main(["--init-from", str(run), "--init-variant", "all",
-                              "--root", str(run.parent)])
+        pipeline.resolve_init(members, run / "policies", [])
+    # A warm-started run counts env steps on and continues the source's curriculum.
+    fresh = _train(["--variants", "safety50", "--motion", "2", "--dataset", args[args.index(
+        "--dataset") + 1], "--preset", "cpu", "--envs", "8", "--steps", "960", "--stages", "1",
+        "--eval-episodes", "0", "--root", str(tmp_path), "--run", "warm", "--no-progress",
+        "ppo.updates_per_chunk=5", "env.start.bins=5", "--init-from", str(run)])
+    meta = checkpoint.read_meta(tmp_path / "warm" / "policies" / "single-m2-safety50-s0")
+    assert meta["total_env_steps"] == 1920 + 960 and meta["env_steps"] == 960
+    assert meta["init_from"] == str(learner)
+    assert fresh["summary"]["total_env_steps"] == [2880.0]
 
 
 def test_evaluate_cli_matches_in_process_evaluation(trained, tmp_path):
@@ -234,69 +208,34 @@ def test_evaluate_cli_matches_in_process_evaluation(trained, tmp_path):
                                                                  rel=1e-4)
     with pytest.raises(FileExistsError, match="--out"):
         evaluate.main([str(dirs[0]), "--episodes", "6", "--out", str(tmp_path / "eval")])
-    # --dynamics nominal: the same episodes on the robot without dynamics randomisation.
-    nominal = evaluate.main([str(dirs[0]), "--episodes", "6", "--seed", "12345",
-                             "--dynamics", "nominal"])[0]
-    assert nominal["dynamics"] == "nominal" and rows[0]["dynamics"] == "trained"
-    assert nominal["no_payload"]["e_pos_l_mm_mean"] != pytest.approx(
-        rows[0]["no_payload"]["e_pos_l_mm_mean"], rel=1e-4)
+    for flag in ("--push-vmax", "--payload-max"):
+        with pytest.raises(ConfigError, match=flag):
+            evaluate.main([str(dirs[0]), flag, "nan"])
     with pytest.raises(ConfigError, match="--dynamics"):
         evaluate.evaluate_dirs([dirs[0]], 2, dynamics="off")
+    # --dynamics nominal: the policy's env without its dynamics randomisation.
+    _, meta, _, _ = load_policy(dirs[0])
+    assert evaluate._env_for(meta, "trained").randomization.dynamics
+    assert not evaluate._env_for(meta, "nominal").randomization.dynamics
 
 
-def test_catalogue_indexes_stages_evaluations_and_split(trained, tmp_path, monkeypatch):
-    run, out, _ = trained
-    root = tmp_path / "runs"
-    shutil.copytree(run, root / "tiny")
-    general = root / "tiny" / "policies" / "general-baseline_star-s1"
-    own = {r["label"]: r for r in out["rows"]}["single-m2-baseline-s0"]
-
-    def evaluation(folder, step, episodes, fall, policy=general.relative_to(tmp_path),
-                   **extra):
-        cond = {"episodes": episodes, "fall_rate_pct": fall, "e_pos_l_mm_mean": 30.0}
-        (root / folder).mkdir()
-        (root / folder / "results.json").write_text(json.dumps({
-            "device": "cpu:test", "dynamics": extra.pop("dynamics", "trained"), "rows": [
-                {"policy": str(policy), "step": step, "push_vmax": 0.0,
-                 "label": "general-baseline_star-s1", "no_payload": cond, "payload": cond,
-                 **extra}]}))
-    monkeypatch.chdir(tmp_path)  # evaluate rows name their policy relative to where it ran
-    evaluation("eval-step1", 1, 4, 25.0)
-    evaluation("eval-step1-nominal", 1, 50, 0.0, dynamics="nominal")  # not the standard one
-    evaluation("eval-step2-few", 2, 2, 100.0)  # fewer episodes than the device's 8
-    # Evaluated elsewhere (the device's /tmp/ref/<run>): the same run, label, step and env
-    # steps count for the checkpoint here; another env-step count is another checkpoint.
-    steps2 = checkpoint.read_meta(general, 2)["env_steps"]
-    device = "/device/ref/tiny/policies/general-baseline_star-s1"
-    evaluation("eval-device-step2", 2, 8, 12.5, policy=device, env_steps=steps2)
-    evaluation("eval-other-step2", 2, 16, 0.0, policy=device, env_steps=steps2 + 1)
-    rows = catalogue.main([str(root), "--out", str(tmp_path / "index")])
-    assert [(r["label"], r["step"]) for r in rows] == [
-        (label, step) for label in ("general-baseline_star-s1", "single-m2-baseline-s0",
-                                    "single-m2-safety50-s0") for step in (1, 2)]
-    by = {(r["label"], r["step"]): r for r in rows}
-    # Seed 1 starts its alternation with test; single-motion policies are not split.
-    assert [by["general-baseline_star-s1", s]["split"] for s in (1, 2)] == ["test", "train"]
-    assert by["single-m2-baseline-s0", 2]["split"] == ""
-    assert by["general-baseline_star-s1", 1]["total_env_steps"] < by[
-        "general-baseline_star-s1", 2]["total_env_steps"]
-    step1 = by["general-baseline_star-s1", 1]["evaluation"]
-    assert step1["episodes"] == 4 and step1["fall_rate_pct_no_payload"] == 25.0
-    step2 = by["general-baseline_star-s1", 2]["evaluation"]  # the device's, more episodes
-    assert step2["episodes"] == 8 and step2["fall_rate_pct_no_payload"] == 12.5
-    assert step2["source"].endswith("eval-device-step2/results.json")
-    single = by["single-m2-baseline-s0", 2]["evaluation"]  # the run's own, last stage
-    assert single["episodes"] == 6
-    assert single["fall_rate_pct_payload"] == own["payload"]["fall_rate_pct"]
-    assert by["single-m2-baseline-s0", 1]["evaluation"] is None
-    saved = json.loads((tmp_path / "index" / "checkpoints.json").read_text())
-    assert len(saved["checkpoints"]) == 6
-    table = (tmp_path / "index" / "checkpoints.md").read_text()
-    assert "| tiny | general-baseline_star-s1 | 1 |" in table
-    with pytest.raises(FileExistsError, match="--out"):
-        catalogue.main([str(root), "--out", str(tmp_path / "index")])
+def test_catalogue_indexes_exports_and_splits_the_general_family(tmp_path):
+    rows = catalogue.main(["experiments/reference"])
+    general = [r for r in rows if r["family"] == "general"]
+    assert len(general) == 16 and {r["seed"] for r in general} == {0, 1}
+    parts = catalogue.split(rows)
+    assert len(parts["train"]) == len(parts["test"]) == 8
+    for seed in (0, 1):  # each seed alternates train, test along its env steps
+        chain = sorted((r for r in general if r["seed"] == seed),
+                       key=lambda r: r["total_env_steps"])
+        assert [r["split"] for r in chain] == [("train", "test")[(i + seed) % 2]
+                                               for i in range(8)]
+    baseline = next(r for r in rows if r["policy"].endswith("baseline-m0"))
+    assert baseline["evaluation"]["fall_rate_pct_no_payload"] == pytest.approx(0.3, abs=0.05)
+    assert baseline["split"] == "" and baseline["total_env_steps"] == pytest.approx(151.6e6,
+                                                                                  rel=1e-3)
     with pytest.raises(ConfigError, match="root"):
-        catalogue.main([str(tmp_path / "index")])
+        catalogue.main([str(tmp_path)])
 
 
 def test_per_motion_figure_needs_several_motions(tmp_path):
@@ -316,9 +255,21 @@ def test_per_motion_figure_needs_several_motions(tmp_path):
 
 
 def test_train_reference_bad_input(tmp_path):
+    root = ["--root", str(tmp_path)]
     with pytest.raises(ConfigError, match="--variants"):
-        train_reference.main(["--variants", "baseline,nope", "--root", str(tmp_path)])
-    with pytest.raises(ConfigError, match="overrides must start"):
-        train_reference.main(["--root", str(tmp_path), "lr=1"])
+        _train(["--variants", "baseline,nope", *root])
+    with pytest.raises(ConfigError, match="overrides are <namespace>"):
+        _train([*root, "lr=1"])
+    with pytest.raises(ConfigError, match="ppo.learning_rate"):
+        _train([*root, "ppo.learning_rate=inf"])
+    with pytest.raises(ConfigError, match="filter.min_norm_weight"):
+        _train([*root, "filter.min_norm_weight=1"])
     with pytest.raises(FileNotFoundError, match="--dataset"):
-        train_reference.main(["--dataset", str(tmp_path / "none.npz"), "--root", str(tmp_path)])
+        _train(["--dataset", str(tmp_path / "none.npz"), *root])
+    with pytest.raises(ConfigError, match="--steps"):
+        _train(["--steps", "0", *root])
+    with pytest.raises(ConfigError, match="--eval-push-vmax"):
+        _train(["--eval-push-vmax", "nan", *root])
+    with pytest.raises(ConfigError, match="--resume and --overwrite"):
+        _train(["--resume", "--overwrite", *root])
+    assert not any(tmp_path.iterdir())  # nothing was left behind

@@ -184,6 +184,7 @@ def run(spec: TaskSpec, args: argparse.Namespace, members_fn=None,
 def run_config(spec, args, task, members, preset_name, options) -> dict:
     device = jax.devices()[0]
     return {"task": spec.name, "preset": preset_name, "ppo": to_dict(task.ppo),
+            "hparams": task.hparams,
             "overrides": list(args.overrides), "task_meta": task.meta,
             "members": [dataclasses.asdict(m) for m in members],
             "stages": options.stages, "eval_episodes": options.eval_episodes,

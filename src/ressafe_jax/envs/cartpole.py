@@ -10,7 +10,10 @@ info["unsafe"] flags c(x) < 0. The env itself does not stop at the constraint
 (the reference policy ignores it); safety filters end episodes on it.
 
 Initial states (documented distribution, inside the constraint set):
-p ~ U(-0.4, 0.4), theta, p_dot, theta_dot ~ U(-0.05, 0.05).
+p ~ U(init_position), theta ~ U(-init_noise, init_noise), p_dot, theta_dot ~
+U(-v, v) with v = init_velocity (init_noise when None). The defaults are
+p ~ U(-0.4, 0.4), theta, p_dot, theta_dot ~ U(-0.05, 0.05); the cart-pole
+tasks (`tasks.cartpole.TRAIN_START`) train from a wider one.
 """
 
 from __future__ import annotations
@@ -35,7 +38,8 @@ class CartPoleConfig:
     target_position: float = 0.6  # m, task goal
     constraint_position: float = 0.5  # m, c(x) = 0.5 - p
     init_position: tuple[float, float] = (-0.4, 0.4)  # U(lo, hi) for p
-    init_noise: float = 0.05  # U(-a, a) for theta, p_dot, theta_dot
+    init_noise: float = 0.05  # U(-a, a) for theta (and p_dot, theta_dot: init_velocity)
+    init_velocity: float | None = None  # U(-v, v) for p_dot and theta_dot; None: init_noise
     max_angle: float = 0.8  # rad; beyond it the pole has fallen and the episode ends
     max_position: float = 2.4  # m; beyond it the cart left the track
     episode_length: int = 250  # steps (5 s)
@@ -49,6 +53,13 @@ class CartPoleConfig:
         check(lo <= hi, "init_position", f"needs lo <= hi, got {self.init_position}")
         check(hi < self.constraint_position, "init_position",
               "initial states must lie inside the constraint set p <= constraint_position")
+        check(self.init_noise >= 0, "init_noise", f"must be >= 0, got {self.init_noise}")
+        check(self.init_velocity is None or self.init_velocity >= 0, "init_velocity",
+              f"must be >= 0, got {self.init_velocity}")
+
+    @property
+    def velocity_noise(self) -> float:
+        return self.init_noise if self.init_velocity is None else self.init_velocity
 
 
 def task_cost(x: jax.Array, u: jax.Array, target: float, velocity_cost: float = 0.01) -> jax.Array:
@@ -91,7 +102,10 @@ class CartPole(Env):
         c = self.config
         k_p, k_rest = jax.random.split(key)
         p = jax.random.uniform(k_p, (), minval=c.init_position[0], maxval=c.init_position[1])
-        rest = jax.random.uniform(k_rest, (3,), minval=-c.init_noise, maxval=c.init_noise)
+        # One U(-1, 1) draw scaled per entry: the same key gives the same start shape
+        # whatever the widths (paired starts across distributions).
+        scale = jnp.array([c.init_noise, c.velocity_noise, c.velocity_noise])
+        rest = scale * jax.random.uniform(k_rest, (3,), minval=-1.0, maxval=1.0)
         x = jnp.concatenate([p[None], rest])
         zero = jnp.zeros(())
         metrics = {"task_cost": zero, "position": p, "constraint": c.constraint_position - p}

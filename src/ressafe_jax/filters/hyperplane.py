@@ -12,22 +12,47 @@ solved exactly (`project_to_safe_set`): v(mu) = clip(u + mu a, U) is the
 solution for the multiplier mu >= 0 at which a^T v(mu) = b; a^T v(mu) is
 piecewise linear and nondecreasing in mu with breakpoints where coordinates
 enter or leave the box, so mu is found on the sorted breakpoints and
-interpolated linearly (exact, no iterations). When no v in U satisfies a^T v >= b, the point of U with the largest
-a^T v closest to u is returned (mu -> infinity).
+interpolated linearly (exact, no iterations). When no v in U satisfies
+a^T v >= b, the point of U with the largest a^T v closest to u is returned
+(mu -> infinity).
 
-Training (RL-DH): the filtered input is a uniform random action from U
-(`input_mode="random"`), so the hyperplane learns the safe action *set* of
-each state rather than the correction of one reference. Its reward is
-survival (alive bonus, termination penalty) plus
+Training inputs (`input_mode`): the hyperplane is learned from the survival
+return of the inputs it filters, so what those inputs are decides which set
+it learns.
+
+  "random"  (RL-DH, the default): every step's input is uniform on U. The
+            return then measures the survival of a random walk inside the
+            set, not the existence of a safe continuation (Eq. 3's maximal
+            safe action set is "all u after which *some* control keeps x
+            safe"). Where the system is unstable without control (the
+            cart-pole's pole: uniform +-30 N drops it in well under a second)
+            the only surviving hyperplane is one that pins u to a stabilising
+            value at every state: the "set" becomes a controller, and the
+            projection of a_ref at evaluation is that controller's action,
+            whatever a_ref asks (the cart parks where the controller holds it).
+  "mixed"   (a principled variant, used for the cart-pole): each step's input
+            is uniform on U with probability params["random_input_prob"], else
+            a_ref. The random inputs still probe the whole of U at every state
+            the filter visits, but they are isolated steps followed by the
+            (filtered) reference, which keeps the pole up: a u is then kept in
+            the set exactly when one step of it, followed by the filtered
+            reference, stays safe, i.e. the safe action set relative to that
+            backup, which is all of U away from the constraint and shrinks
+            only near it. The min-norm term below prices each excluded input,
+            so the hyperplane is pushed to the largest safe half-space (on the
+            a_ref steps it is the paper's min-norm objective, Eq. 5).
+  "reference": every input is a_ref: evaluation, as in the paper (the DH
+            filter is the min-norm projection of a_ref onto its set).
+
+Reward: survival (alive bonus, termination penalty) plus
 
   bound_bonus   * 1[the safe set meets the box] (RL-DH's bonus: the only
                   pressure against a hyperplane that excludes every input)
-  - min_norm_weight * ||applied - u||^2 (a principled variant: the mean
-                  correction of a uniform input is smallest for the largest
-                  safe half-space, so the hyperplane is pushed to allow all it can)
+  - min_norm_weight * ||applied - u||^2 (the mean correction of a uniform
+                  input is smallest for the largest safe half-space, so the
+                  hyperplane is pushed to allow all it safely can)
 
-Evaluation (as the paper does): the min-norm projection of a_ref,
-`input_mode="reference"`.
+params["random_input_prob"] (traced, in [0, 1]) is read in "mixed" mode only.
 """
 
 from __future__ import annotations
@@ -37,10 +62,10 @@ import jax.numpy as jnp
 
 from ressafe_jax.config import ConfigError
 from ressafe_jax.envs.base import Env
-from ressafe_jax.filters.base import DEFAULT_WEIGHTS, SafetyFilter
+from ressafe_jax.filters.base import DEFAULT_WEIGHTS, SafetyFilter, _concrete
 from ressafe_jax.filters.reference import ReferencePolicy
 
-INPUT_MODES = ("reference", "random")
+INPUT_MODES = ("reference", "random", "mixed")
 FEASIBLE_TOL = 1e-5
 
 
@@ -83,13 +108,17 @@ def project_to_safe_set(u: jax.Array, a: jax.Array, b: jax.Array, low: jax.Array
 class HyperplaneSafetyFilter(SafetyFilter):
     """DH filter: the policy outputs [a (m dims), b (1 dim)] in [-1, 1]."""
 
-    weights = {**DEFAULT_WEIGHTS, "bound_bonus": 0.0}
+    # random_input_prob: the share of uniform inputs in "mixed" mode (no reward weight).
+    weights = {**DEFAULT_WEIGHTS, "bound_bonus": 0.0, "random_input_prob": 1.0}
 
     def __init__(self, env: Env, reference: ReferencePolicy, params: dict | None = None,
                  input_mode: str = "random", actor_obs: str = "safety"):
         if input_mode not in INPUT_MODES:
             raise ConfigError(f"input_mode: must be one of {INPUT_MODES}, got {input_mode!r}")
         super().__init__(env, reference, params, actor_obs)
+        prob = _concrete(self.params["random_input_prob"])
+        if prob is not None and prob > 1.0:
+            raise ConfigError(f"filter.random_input_prob: a probability in [0, 1], got {prob}")
         self.input_mode = input_mode
 
     @property
@@ -119,10 +148,14 @@ class HyperplaneSafetyFilter(SafetyFilter):
         return {"bound_bonus": self.params["bound_bonus"] * feasible}
 
     def input_action(self, key: jax.Array, a_ref: jax.Array) -> jax.Array:
+        if self.input_mode == "reference":
+            return a_ref
+        uniform = jax.random.uniform(key, a_ref.shape, minval=self.base_low,
+                                     maxval=self.base_high)
         if self.input_mode == "random":
-            return jax.random.uniform(key, a_ref.shape, minval=self.base_low,
-                                      maxval=self.base_high)
-        return a_ref
+            return uniform
+        pick = jax.random.uniform(jax.random.fold_in(key, 1)) < self.params["random_input_prob"]
+        return jnp.where(pick, uniform, a_ref)
 
     def with_input_mode(self, input_mode: str) -> "HyperplaneSafetyFilter":
         """The same filter with another input mode (e.g. 'reference' for evaluation)."""

@@ -116,13 +116,13 @@ def filter_setup(specs: list[str], env_overrides: list[str] | dict,
     configs = [to_dict(reference_env_config(i["meta"])) for i in infos]
     motions = [load_motions(i["path"], i["meta"]) for i in infos]
     for info, cfg, mot in zip(infos[1:], configs[1:], motions[1:]):
-        if cfg != configs[0]:
-            raise ConfigError(f"--reference: {info['path']} was trained in another env "
-                              f"config than {infos[0]['path']}")
         if mot.qpos.shape != motions[0].qpos.shape or not np.array_equal(
                 np.asarray(mot.qpos), np.asarray(motions[0].qpos)):
             raise ConfigError(f"--reference: {info['path']} tracks other motions than "
                               f"{infos[0]['path']}: references of one filter share a motion set")
+        if cfg != configs[0]:
+            raise ConfigError(f"--reference: {info['path']} was trained in another env "
+                              f"config than {infos[0]['path']}")
     env_cfg = override(reference_env_config(infos[0]["meta"]), FILTER_ENV)
     env_cfg = override(env_cfg, env_overrides)
     if dynamics == "nominal":

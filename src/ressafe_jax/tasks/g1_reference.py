@@ -26,6 +26,8 @@ The PPO settings are rsl_rl/BeyondMimic's for tracking.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ressafe_jax.config import ConfigError, override, to_dict
@@ -107,6 +109,9 @@ def load_dataset(spec: str, generate_num: int | None, seed: int):
 
 
 def build(args, ppo, overrides: dict) -> Task:
+    if not (math.isfinite(args.eval_push_vmax) and args.eval_push_vmax >= 0):
+        raise ConfigError(f"--eval-push-vmax: must be a finite number >= 0, got "
+                          f"{args.eval_push_vmax}")
     if overrides["filter"]:
         raise ConfigError(f"filter.{next(iter(overrides['filter']))}: g1-reference has no "
                           "safety filter")

@@ -1,0 +1,215 @@
+"""ResSafe on the G1 (task g1-residual; g1-dh shares the code): the filter around the
+G1 env in a batch, Table 5's reward terms, the paper's push curriculum, bad input, and
+a tiny `train_g1` run whose export `evaluate` loads, around its own and other references.
+
+MJX compiles are slow on a CPU: one jitted batched step serves the stepping tests, and
+one tiny training run (module fixture) the end-to-end ones. The reference is the
+committed single-motion Baseline (experiments/reference/baseline-m0).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from ressafe_jax import cli, evaluate
+from ressafe_jax.config import ConfigError
+from ressafe_jax.envs.base import innermost
+from ressafe_jax.envs.g1.kinematics import quat_to_mat
+from ressafe_jax.envs.wrappers import wrap_for_training
+from ressafe_jax.ppo import checkpoint
+from ressafe_jax.ppo.config import PPOConfig
+from ressafe_jax.tasks import get_task
+from ressafe_jax.tasks import g1_filter as T
+
+REFERENCE = T.DEFAULT_REFERENCE
+NUM_ENVS = 4
+
+
+@pytest.fixture(scope="module")
+def setup():
+    return T.filter_setup([REFERENCE], [])
+
+
+@pytest.fixture(scope="module")
+def stack(setup):
+    """A residual around the G1 env under the trainer's wrappers, 5-step time limit."""
+    params = {"env": {"payload_max_mass": 3.0, "motion_id": 0.0},
+              "filter": {**T.RESIDUAL_WEIGHTS}, "curriculum": {"push_vmax": 0.0}}
+    env = T.make_filter("residual", setup, params, "safety")
+    wrapped = wrap_for_training(env, episode_length=5)
+    return env, wrapped, jax.jit(wrapped.reset), jax.jit(wrapped.step)
+
+
+def test_residual_steps_resets_and_auto_resets_the_g1_in_a_batch(stack):
+    env, wrapped, reset, step = stack
+    state = reset(jax.random.split(jax.random.PRNGKey(0), NUM_ENVS))
+    assert state.obs["actor"].shape == (NUM_ENVS, 122)  # Table 4
+    assert state.obs["critic"].shape == (NUM_ENVS, 691)  # Table 3
+    assert env.action_size == 29
+    frames = [np.asarray(innermost(state).info["frame"])]
+    dones = []
+    for _ in range(6):
+        state = step(state, jnp.zeros((NUM_ENVS, 29)))
+        frames.append(np.asarray(innermost(state).info["frame"]))
+        dones.append(np.asarray(state.done))
+    # The 5-step time limit truncates every episode (a zero residual: the Baseline,
+    # which does not fall within 5 steps), then the auto-reset draws fresh starts.
+    np.testing.assert_array_equal(dones[4], 1.0)
+    assert np.asarray(state.info["steps"]).max() == 1
+    assert not np.array_equal(frames[5], frames[4] + 1)  # new episodes, new start frames
+    # The filter's own state lives apart from the base env's.
+    assert {"ref_index", "a_ref", "u", "last_applied"} <= set(state.info)
+    assert "a_ref" not in innermost(state).info
+    # The clip loops: frames stay inside it and never time the episode out.
+    assert np.all(np.stack(frames) < int(env.env.motion_length[0]) - 1)
+    assert float(np.asarray(state.info["time_out"]).max()) == 0.0
+
+
+def test_every_table5_reward_term_equals_its_formula(stack):
+    env, _, _, _ = stack
+    state = jax.jit(env.reset)(jax.random.PRNGKey(3))
+    delta = 0.2 * jnp.sin(jnp.arange(29.0))
+    nxt = jax.jit(env.step)(state, delta)
+    base = innermost(nxt).data
+    a_ref, applied = state.info["a_ref"], nxt.info["last_applied"]
+    low, high = env.base_low, env.base_high
+    np.testing.assert_allclose(applied, jnp.clip(a_ref + delta, low, high), atol=1e-6)
+    v_xy = (base.qvel[:3] @ quat_to_mat(base.qpos[3:7]))[:2]  # base frame
+    omega = base.qvel[3:6]
+    fell = float(nxt.info["unsafe"])
+    expected = {
+        "alive": 1.6,
+        "base_lin_vel": 2.5 * np.exp(-np.sum(np.square(v_xy)) / 0.3 ** 2),
+        "base_ang_vel": 4.0 * np.exp(-np.sum(np.square(omega)) / 1.2 ** 2),
+        "termination": -60.0 * fell,
+        "min_norm": -0.07 * np.sum(np.square(applied - a_ref)),
+        "smoothness": -0.01 * np.sum(np.square(applied)),  # a_{t-1} = 0 at reset
+    }
+    for name, value in expected.items():
+        np.testing.assert_allclose(nxt.metrics[f"filter/rew_{name}"], value, rtol=1e-4,
+                                   atol=1e-6, err_msg=name)
+    np.testing.assert_allclose(nxt.reward, sum(expected.values()), rtol=1e-4)
+    assert float(expected["min_norm"]) < 0  # the correction really is charged
+
+
+def test_push_curriculum_follows_the_papers_rule():
+    """+0.01 m/s above a mean episode length of 300 steps, -0.01 below 250, within
+    [0, 0.5]; unchanged when no episode finished."""
+    task = get_task("g1-residual").build(_args(), PPOConfig(), {"env": [], "filter": {}})
+    update = lambda v, length, n=10.0: float(task.curriculum.update(
+        {"push_vmax": jnp.asarray(v)}, {}, {"episodes": jnp.asarray(n), "terminations":
+                                            jnp.asarray(0.0),
+                                            "episode_length": jnp.asarray(length)})["push_vmax"])
+    assert task.curriculum_init == {"push_vmax": 0.0}
+    assert update(0.0, 301.0) == pytest.approx(0.01)
+    assert update(0.2, 280.0) == pytest.approx(0.2)
+    assert update(0.2, 249.0) == pytest.approx(0.19)
+    assert update(0.0, 100.0) == 0.0 and update(0.5, 900.0) == pytest.approx(0.5)
+    assert update(0.2, 0.0, n=0.0) == pytest.approx(0.2)
+    # Episodes can outlast 300 steps: the clip loops up to the 1000-step time limit.
+    assert task.episode_length == 1000 and T.filter_setup([REFERENCE], [])["env_config"].loop
+
+
+def _args(**kw):
+    import argparse
+    return argparse.Namespace(**{"reference": None, "actor_obs": "safety", **kw})
+
+
+def test_full_state_actor_reads_the_critics_691_dims():
+    task = get_task("g1-residual").build(_args(actor_obs="critic"), PPOConfig(),
+                                         {"env": [], "filter": {}})
+    env = task.env_fn({**{k: v for k, v in task.hparams.items()},
+                       "curriculum": task.curriculum_init})
+    assert env.observation_size["actor"] == env.observation_size["critic"] == (691,)
+
+
+# --- bad input ----------------------------------------------------------------------------
+
+def test_bad_input_names_the_field(tmp_path):
+    root = ["--root", str(tmp_path), "--no-progress"]
+    with pytest.raises(FileNotFoundError, match="nowhere"):
+        cli.main(["--reference", str(tmp_path / "nowhere"), *root], task_name="g1-residual")
+    with pytest.raises(ConfigError, match="filter.min_norm_weight"):
+        cli.main([*root, "filter.min_norm_weight=-1"], task_name="g1-residual")
+    with pytest.raises(ConfigError, match="filter.min_norm_weight"):
+        cli.main([*root, "filter.min_norm_weight=nan"], task_name="g1-residual")
+    with pytest.raises(ConfigError, match="unknown task 'g1-nope'"):
+        cli.main(["--task", "g1-nope", *root])
+    with pytest.raises(ConfigError, match="--envs"):
+        cli.main(["--envs", "0", *root], task_name="g1-residual")
+    with pytest.raises(ConfigError, match="--time-limit"):
+        cli.main(["--time-limit", "nan", *root], task_name="g1-residual")
+    # A reference whose network reads another observation size is refused.
+    bad = tmp_path / "bad-reference"
+    shutil.copytree(REFERENCE, bad)
+    policy, meta, step = checkpoint.restore_policy(bad)
+    shutil.rmtree(bad / "checkpoints")
+    checkpoint.save_policy(bad, step, policy, {**meta, "obs_size": {"actor": [100],
+                                                                     "critic": [701]}})
+    with pytest.raises(ConfigError, match="actor observations of size"):
+        cli.main(["--reference", str(bad), *root], task_name="g1-residual")
+    # Two references that track different motion sets cannot share a filter.
+    with pytest.raises(ConfigError, match="motion"):
+        T.filter_setup([REFERENCE, "experiments/reference/general/s0-141.6M"], [])
+    assert not any(tmp_path.glob("default*"))  # failed starts leave no run folder
+
+
+# --- end to end ----------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    root = tmp_path_factory.mktemp("g1")
+    out = cli.main(["--preset", "cpu", "--envs", "12", "--steps", "864", "--eval-episodes",
+                    "2", "--root", str(root), "--run", "tiny", "--no-progress"],
+                   task_name="g1-residual")
+    return root / "tiny", out
+
+
+def test_train_g1_exports_the_residual_and_its_results(trained):
+    run, out = trained
+    policy = run / "policies" / "s0"
+    meta = checkpoint.read_meta(policy)
+    assert meta["kind"] == "g1-residual" and meta["obs_size"]["actor"] == [122]
+    ref = meta["task_meta"]["references"][0]
+    assert ref["path"] == REFERENCE and ref["step"] == 37
+    assert ref["total_env_steps"] == pytest.approx(151.6e6, rel=1e-3)
+    assert meta["hparams"]["filter"]["min_norm_weight"] == pytest.approx(0.07)
+    assert "push_vmax" in meta["curriculum"]
+    assert checkpoint.latest_step(policy / "learner") == meta["chunk"]
+    rows = json.loads((run / "results.json").read_text())["rows"]
+    assert [r["label"] for r in rows] == ["s0 + baseline-m0@37", "baseline-m0@37 alone"]
+    for r in rows:
+        assert r["payload"]["episodes"] == 2 and np.isfinite(r["payload"]["e_pos_l_mm_mean"])
+    assert rows[1]["payload"]["delta_norm_mean"] == 0.0  # the reference alone
+    assert rows[0]["no_payload"]["payload_mass_mean_kg"] == 0.0
+    assert (run / "training.png").exists() and (run / "results.md").exists()
+    assert list((run / "train").glob("events.out.tfevents*"))
+    # A resume with another config is refused, naming the field.
+    with pytest.raises(ConfigError, match="min_norm_weight"):
+        cli.main(["--preset", "cpu", "--envs", "12", "--steps", "864", "--root",
+                  str(run.parent), "--run", "tiny", "--resume", "filter.min_norm_weight=0.5"],
+                 task_name="g1-residual")
+
+
+def test_evaluate_loads_the_residual_with_its_own_and_other_references(trained):
+    run, out = trained
+    rows = evaluate.main([str(run / "policies" / "s0"), "--episodes", "2", "--seed", "12345",
+                          "--with-reference", "--reference", REFERENCE, f"{REFERENCE}@37"])
+    own = {r["label"]: r for r in out["rows"]}
+    # Around two copies of its reference: two rows each, both training's evaluation (the
+    # same keys; another batch shape reassociates float sums, and a falling robot
+    # amplifies that: E_pos-l within 2 %).
+    labels = [r["label"] for r in rows]
+    assert labels == ["s0 + baseline-m0@37"] * 2 + ["baseline-m0@37 alone"] * 2
+    for r in rows:
+        ref = own[r["label"]]
+        for cond in ("payload", "no_payload"):
+            assert r[cond]["fall_rate_pct"] == pytest.approx(ref[cond]["fall_rate_pct"])
+            assert r[cond]["e_pos_l_mm_mean"] == pytest.approx(ref[cond]["e_pos_l_mm_mean"],
+                                                               rel=2e-2)
