@@ -58,22 +58,22 @@ def test_per_motion_bars_are_the_values(figures, tmp_path, source):
     assert [t.get_text() for t in fig.axes[0].get_xticklabels()] == ["0", "1", "3"]
 
 
-# --- reference_training_figure -------------------------------------------------------
+# --- training_figure -------------------------------------------------------
 
 def _history(vmax):
     return [{"env_steps": 1e6 * (c + 1), "episode/return": [1.0 * c, 2.0 * c],
              "env/e_pos_l_mm": [50.0 - c, 60.0 - c],
              "episode/termination_rate": [0.5 / (c + 1), 0.4 / (c + 1)],
-             "env_param/push_vmax": vmax(c)} for c in range(4)]
+             "curriculum/push_vmax": vmax(c)} for c in range(4)]
 
 
 def test_reference_training_lines_are_the_history(figures, tmp_path):
     history = _history(lambda c: [0.1 * c, 0.0])
-    plots.reference_training_figure(history, ["s0", "s1"], tmp_path / "training.png")
+    plots.training_figure(history, ["s0", "s1"], tmp_path / "training.png")
     (fig,) = figures
     steps = np.array([1.0, 2.0, 3.0, 4.0])  # millions
     keys = ["episode/return", "env/e_pos_l_mm", "episode/termination_rate",
-            "env_param/push_vmax"]
+            "curriculum/push_vmax"]
     for ax, key in zip(fig.axes, keys):
         assert [line.get_label() for line in ax.lines] == ["s0", "s1"]
         for m, line in enumerate(ax.lines):
@@ -84,9 +84,9 @@ def test_reference_training_lines_are_the_history(figures, tmp_path):
 
 
 def test_flat_panels_say_so_in_their_titles(figures, tmp_path):
-    plots.reference_training_figure(_history(lambda c: [0.0, 0.0]), ["s0", "s1"],
+    plots.training_figure(_history(lambda c: [0.0, 0.0]), ["s0", "s1"],
                                     tmp_path / "a.png")
-    plots.reference_training_figure(_history(lambda c: [0.0, 0.5]), ["s0", "s1"],
+    plots.training_figure(_history(lambda c: [0.0, 0.5]), ["s0", "s1"],
                                     tmp_path / "b.png")
     flat, per_member = figures
     assert flat.axes[3].get_title() == ("push v_max (m/s): constant 0.00, "
@@ -100,30 +100,30 @@ def test_flat_panels_say_so_in_their_titles(figures, tmp_path):
 def test_missing_metrics_hide_their_panel(figures, tmp_path):
     history = [{k: v for k, v in r.items() if k != "env/e_pos_l_mm"}
                for r in _history(lambda c: [0.0, 0.0])]
-    plots.reference_training_figure(history, ["s0", "s1"], tmp_path / "training.png")
+    plots.training_figure(history, ["s0", "s1"], tmp_path / "training.png")
     (fig,) = figures
     assert [ax.get_visible() for ax in fig.axes] == [True, False, True, True]
 
 
-# --- sweep_figure --------------------------------------------------------------------
+# --- pareto_figure -------------------------------------------------------------------
 
-def test_sweep_lines_are_the_rows(figures, tmp_path):
-    grid = {"min_norm_weight": [0.1, 1.0, 5.0]}
-    rows = [{"min_norm_weight": w, "seed": s, "safety_rate": 0.5 + 0.1 * s - 0.05 * w,
-             "final_position_mean": 0.4 + 0.01 * w + s, "task_cost_mean": w * (s + 1)}
-            for s in (0, 1) for w in (5.0, 0.1, 1.0)]  # unsorted on purpose
-    plots.sweep_figure(rows, grid, tmp_path / "sweep.png")
+def test_pareto_points_front_and_overlay_are_the_rows(figures, tmp_path):
+    cond = lambda fall, err: {"fall_rate_pct": fall, "e_pos_l_mm_mean": err}
+    rows = [{"member": m, "payload": cond(f, e)}
+            for m, f, e in (("a", 5.0, 40.0), ("b", 2.0, 50.0), ("c", 6.0, 60.0),
+                            ("d", 1.0, 70.0))]
+    overlay = [{"label": "Baseline*", "payload": cond(3.3, 85.0)}]
+    plots.pareto_figure(rows, overlay, tmp_path / "pareto.png")
     (fig,) = figures
-    metrics = ["safety_rate", "final_position_mean", "task_cost_mean"]
-    assert [ax.get_ylabel() for ax in fig.axes] == metrics
-    for ax, metric in zip(fig.axes, metrics):
-        assert [line.get_label() for line in ax.lines] == ["seed=0", "seed=1"]
-        for seed, line in zip((0, 1), ax.lines):
-            x, y = _xy(line)
-            want = sorted((r["min_norm_weight"], r[metric]) for r in rows if r["seed"] == seed)
-            np.testing.assert_allclose(x, [w for w, _ in want])
-            np.testing.assert_allclose(y, [v for _, v in want])
-    assert fig.axes[0].get_xscale() == "log"  # 5.0 / 0.1 > 20
+    ax = fig.axes[0]
+    points = np.asarray(ax.collections[0].get_offsets())
+    np.testing.assert_allclose(points, [[5, 40], [2, 50], [6, 60], [1, 70]])
+    # c (6 %, 60 mm) is dominated by a (5 %, 40 mm); the front runs d, b, a.
+    x, y = _xy(next(l for l in ax.lines if l.get_label() == "Pareto front"))
+    np.testing.assert_allclose(x, [1, 2, 5])
+    np.testing.assert_allclose(y, [70, 50, 40])
+    np.testing.assert_allclose(np.asarray(ax.collections[1].get_offsets()), [[3.3, 85.0]])
+    assert "Baseline*" in [t.get_text() for t in ax.texts]
 
 
 # --- cartpole_figure -----------------------------------------------------------------

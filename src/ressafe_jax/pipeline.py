@@ -84,7 +84,24 @@ def member_hparams(task: Task, member: Member) -> dict:
                 raise ConfigError(f"{ns}.{name}: not a traced hyperparameter of task "
                                   f"{task.name} (known: {', '.join(traced_names(task))})")
             out[ns][name] = value
+    check_hparams(task, out)
     return out
+
+
+def check_hparams(task: Task, hparams: dict) -> None:
+    """Every value finite; the PPO values valid for PPOConfig; the task's own checks
+    (reward weights >= 0, masses >= 0): errors name `<namespace>.<name>`."""
+    for ns, values in hparams.items():
+        for name, value in values.items():
+            if not np.all(np.isfinite(np.asarray(value, np.float64))):
+                raise ConfigError(f"{ns}.{name}: must be finite, got {value}")
+    try:
+        dataclasses.replace(task.ppo, **{k: type(getattr(task.ppo, k))(v)
+                                         for k, v in hparams["ppo"].items()})
+    except ConfigError as err:
+        raise ConfigError(f"ppo.{err}") from None
+    if task.check_hparams is not None:
+        task.check_hparams(hparams)
 
 
 def traced_names(task: Task) -> list[str]:
@@ -363,8 +380,10 @@ def write_results(run_dir: Path, task: Task, result: dict, config: dict) -> None
         (run_dir / "results.md").write_text(task.table(rows))
         print(task.table(rows))
     try:
-        from ressafe_jax.plots import training_figure
+        from ressafe_jax.plots import per_motion_figure, training_figure
         training_figure(result["history"], result["summary"]["members"],
                         run_dir / "training.png", task.training_panels)
-    except (ImportError, ValueError, KeyError, OSError) as err:
-        print(f"[{task.name}] training.png not written: {err}", file=sys.stderr)
+        if rows and "payload" in rows[0]:  # G1 rows: per motion, where several were played
+            per_motion_figure(rows, run_dir / "per_motion.png")
+    except (ImportError, ValueError, KeyError, OSError) as err:  # the results are written
+        print(f"[{task.name}] figures not all written: {err}", file=sys.stderr)

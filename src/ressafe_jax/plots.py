@@ -84,49 +84,29 @@ def _bounds(ax, cfg) -> None:
     ax.set_ylabel("cart position p (m)")
 
 
-def sweep_figure(rows: list[dict], grid: dict, path: Path) -> None:
-    """Safety rate and final position against the first grid axis, one line per seed
-    (and per value of the other axes)."""
-    axis = next(iter(grid))
-    others = [k for k in rows[0] if k in grid and k != axis] + ["seed"]
-    groups: dict[tuple, list[dict]] = {}
-    for r in rows:
-        groups.setdefault(tuple(r[k] for k in others), []).append(r)
-    metrics = [k for k in ("safety_rate", "final_position_mean", "task_cost_mean") if k in rows[0]]
-    fig, axes = plt.subplots(1, len(metrics), figsize=(4.5 * len(metrics), 3.6), squeeze=False)
-    for ax, metric in zip(axes[0], metrics):
-        for key, rs in groups.items():
-            rs = sorted(rs, key=lambda r: r[axis])
-            label = ", ".join(f"{k}={v:g}" for k, v in zip(others, key))
-            ax.plot([r[axis] for r in rs], [r[metric] for r in rs], "o-", label=label)
-        ax.set_xlabel(axis)
-        ax.set_ylabel(metric)
-        if min(r[axis] for r in rows) > 0 and max(r[axis] for r in rows) / min(r[axis] for r in rows) > 20:
-            ax.set_xscale("log")
-    axes[0][0].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+REFERENCE_PANELS = (("episode/return", "episode return"), ("env/e_pos_l_mm", "E_pos-l (mm)"),
+                    ("episode/termination_rate", "fall rate of finished episodes"),
+                    ("curriculum/push_vmax", "push v_max (m/s)"))
 
 
-def reference_training_figure(history: list[dict], labels: list[str], path: Path) -> None:
-    """Training curves of vmapped tracking policies: return, E_pos-l, fall
-    (termination) rate and the push curriculum's v_max against env steps."""
+def training_figure(history: list[dict], labels: list[str], path: Path,
+                    panels=REFERENCE_PANELS) -> None:
+    """Training curves of a pipeline run, one line per member: each (metric, title)
+    panel against env steps; a metric no chunk logged hides its panel, a flat one
+    says so in its title (`_panel_title`)."""
     if not history:
         return
     steps = np.array([r["env_steps"] for r in history]) / 1e6
-    panels = [("episode/return", "episode return"), ("env/e_pos_l_mm", "E_pos-l (mm)"),
-              ("episode/termination_rate", "fall rate of finished episodes"),
-              ("env_param/push_vmax", "push v_max (m/s)")]
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4))
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
+    axes = axes[0]
     for ax, (key, title) in zip(axes, panels):
         if key not in history[0]:
             ax.set_visible(False)
             continue
-        values = np.array([np.atleast_1d(r[key]) for r in history])  # [chunks, members]
+        values = np.array([np.atleast_1d(r[key]) for r in history], float)  # [chunks, members]
         for m in range(values.shape[1]):
             ax.plot(steps, values[:, m], label=labels[m] if m < len(labels) else str(m))
-        ax.set_title(_panel_title(title, values, key))
+        ax.set_title(_panel_title(title, values, key), fontsize=9)
         ax.set_xlabel("env steps per member (M)")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
@@ -148,7 +128,7 @@ def _panel_title(title: str, values: np.ndarray, key: str) -> str:
         return title
     lo, hi = min(c[0] for c in columns), max(c[0] for c in columns)
     level = f"{lo:.2f}" if lo == hi else f"per member, {lo:.2f} to {hi:.2f}"
-    why = ", curriculum did not move" if key.startswith("env_param/") else ""
+    why = ", curriculum did not move" if key.startswith("curriculum/") else ""
     return f"{title}: constant {level}{why}"
 
 
@@ -199,35 +179,6 @@ def per_motion_figure(rows: list[dict], path: Path) -> bool:
     return True
 
 
-def training_figure(history: list[dict], labels: list[str], path: Path,
-                    panels) -> plt.Figure | None:
-    """Training curves of a pipeline run, one line per member: each (metric, title)
-    panel against env steps. A metric no chunk logged is left out; a constant one is
-    drawn and says so in its title (a curriculum that never moved must not look like
-    a result)."""
-    if not history:
-        return None
-    panels = [(k, t) for k, t in panels if k in history[0]]
-    steps = np.array([r["env_steps"] for r in history]) / 1e6
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
-    for ax, (key, title) in zip(axes[0], panels):
-        values = np.array([np.atleast_1d(r[key]) for r in history], float)  # [chunks, members]
-        for m in range(values.shape[1]):
-            ax.plot(steps, values[:, m], label=labels[m] if m < len(labels) else str(m))
-        if np.allclose(values, values.flat[0]):
-            title = f"{title}: constant {values.flat[0]:.3g}"
-        ax.set_title(title, fontsize=9)
-        ax.set_xlabel("env steps per member (M)")
-        ax.grid(alpha=0.3)
-    axes[0][0].legend(fontsize=7)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return fig
-
-
 def pareto_front(points: np.ndarray) -> np.ndarray:
     """Indices of the non-dominated points of [N, 2] (both coordinates minimised),
     sorted by the first coordinate."""
@@ -265,5 +216,51 @@ def pareto_figure(rows: list[dict], overlay: list[dict], path: Path,
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return fig
+
+
+def generalisation_figure(summary: dict, path: Path) -> plt.Figure:
+    """Fig. 4: fall rate per reference checkpoint, (a) of the single-checkpoint filters
+    (the checkpoint they trained with marked) and (b) of the multi-checkpoint ones
+    (train checkpoints, then the unseen test ones), each beside the checkpoint alone;
+    rows: with and without payload. `summary`: `generalisation.summarize`'s."""
+    table, train, test = summary["fall_rate_pct"], summary["train"], summary["test"]
+    order = list(train) + list(test)
+    series = {"a": [("reference", "reference alone", REF_COLOR),
+                    ("residual-single", "residual", RES_COLOR), ("dh-single", "DH", DH_COLOR)],
+              "b": [("reference", "reference alone", REF_COLOR),
+                    ("residual-multi", "residual", RES_COLOR), ("dh-multi", "DH", DH_COLOR)]}
+    conditions = [("payload", "with payload"), ("no_payload", "without payload")]
+    fig, axes = plt.subplots(2, 2, figsize=(14, 7), squeeze=False)
+    x = np.arange(len(order))
+    for row, (cond, cond_title) in enumerate(conditions):
+        for col, panel in enumerate(("a", "b")):
+            ax = axes[row, col]
+            shown = [s for s in series[panel] if s[0] in table]
+            width = 0.8 / max(len(shown), 1)
+            for i, (name, label, color) in enumerate(shown):
+                values = [table[name][cond][j] for j in order]
+                ax.bar(x - 0.4 + (i + 0.5) * width, values, width, color=color, label=label)
+            ax.axvline(len(train) - 0.5, color="k", lw=0.8)
+            if panel == "a":
+                for j in summary["trained_on"].get("residual-single", []):
+                    ax.axvspan(order.index(j) - 0.45, order.index(j) + 0.45, color="gold",
+                               alpha=0.3, label="trained with")
+                title = "(a) trained with one checkpoint"
+            else:
+                title = "(b) trained with the 8 train checkpoints"
+            ax.set_title(f"{title}, {cond_title}: train | unseen test", fontsize=9)
+            ax.set_xticks(x, [str(j) for j in order], fontsize=7)
+            ax.set_ylim(0, 100)
+            ax.set_ylabel("fall rate (%)")
+            ax.grid(axis="y", alpha=0.3)
+    axes[0, 0].legend(fontsize=7)
+    axes[1, 0].set_xlabel("reference checkpoint (catalogue index)")
+    axes[1, 1].set_xlabel("reference checkpoint (catalogue index)")
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
     plt.close(fig)
     return fig

@@ -53,6 +53,7 @@ class Task:
     evaluate:        (PPO, stacked policy params, members, episodes) -> one row per member
     table:           rows -> markdown
     on_export:       (member, policy folder) -> None, after each export (e.g. the clip)
+    check_hparams:   (a member's hparams) -> None, raising ConfigError on a bad value
     training_panels: [(metric, title)] of training.png
     """
 
@@ -67,6 +68,7 @@ class Task:
     evaluate: Evaluate | None = None
     table: Callable[[list[dict]], str] | None = None
     on_export: Callable[[Member, Path], None] | None = None
+    check_hparams: Callable[[dict], None] | None = None
     training_panels: tuple = (("episode/return", "episode return"),
                               ("episode/length", "episode length (steps)"),
                               ("episode/termination_rate", "failures / finished episodes"))

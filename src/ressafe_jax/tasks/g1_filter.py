@@ -205,10 +205,23 @@ def build(kind: str, args, ppo, overrides: dict) -> Task:
     task = Task(name=f"g1-{kind}", ppo=ppo, hparams=hparams, episode_length=EPISODE_LENGTH,
                 env_fn=lambda p: make_filter(kind, setup, p, args.actor_obs),
                 curriculum=curriculum, curriculum_init={"push_vmax": env_cfg.push.vmax_init},
-                meta=meta, table=_table, training_panels=TRAINING_PANELS)
+                meta=meta, table=_table, training_panels=TRAINING_PANELS,
+                check_hparams=lambda hp: _check_hparams(hp, known))
     task.evaluate = lambda ppo_, policies, members, episodes: evaluate_members(
         kind, setup, args.actor_obs, ppo_, policies, members, episodes)
     return task
+
+
+def _check_hparams(hparams: dict, known: dict) -> None:
+    validate_weights(hparams["filter"], known)
+    check_env_hparams(hparams["env"])
+
+
+def check_env_hparams(env: dict) -> None:
+    """The G1 env's traced params a member may set: masses and weights >= 0."""
+    for name in ("payload_max_mass", "safety_weight", "push_vmax"):
+        if name in env and float(env[name]) < 0:
+            raise ConfigError(f"env.{name}: must be >= 0, got {float(env[name])}")
 
 
 def evaluate_members(kind, setup, actor_obs, ppo, policies, members: list[Member],

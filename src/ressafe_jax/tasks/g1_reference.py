@@ -37,6 +37,7 @@ from ressafe_jax.envs.g1 import randomize as R
 from ressafe_jax.envs.g1 import start
 from ressafe_jax.ppo.train import Curriculum
 from ressafe_jax.tasks.base import Member, Task, TaskSpec
+from ressafe_jax.tasks.g1_filter import check_env_hparams
 
 VARIANTS = {
     "baseline": {"payload_max_mass": 0.0, "safety_weight": 0.0},
@@ -147,6 +148,7 @@ def build(args, ppo, overrides: dict) -> Task:
                 curriculum_init=curriculum_init, table=_table,
                 meta={"env_config": to_dict(env_cfg), "dataset": dataset},
                 on_export=lambda m, out: _save_clip(m, out, clip),
+                check_hparams=lambda hp: check_env_hparams(hp["env"]),
                 training_panels=TRAINING_PANELS)
     task.evaluate = lambda ppo_, policies, ms, episodes: _evaluate(
         motions, env_cfg, ppo_, policies, ms, episodes, args.eval_push_vmax)
