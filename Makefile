@@ -24,6 +24,12 @@ test: $(STAMP)
 cartpole-demo: $(STAMP)
 	$(PY) -m ressafe_jax.cartpole_demo --run $(RUN) $(ARGS)
 
+# ResSafe's residual safety filter on the G1 around the committed Baseline: a CPU
+# smoke run of a few minutes here, the full setting on a GPU (--preset auto).
+# E.g. ARGS="--actor-obs critic" or ARGS="--reference DIR@STEP ...".
+train-g1: $(STAMP)
+	$(PY) -m ressafe_jax.train_g1 --run $(RUN) $(ARGS)
+
 # One tracking-policy variant end to end (data, train, evaluate, save); small on a
 # CPU, full on a GPU. E.g. ARGS="--variants all --family both".
 train-reference: $(STAMP)
