@@ -107,9 +107,13 @@ def test_side_by_side_video_of_reference_and_filter_on_one_episode(tmp_path):
     assert all(f.std() > 10 for f in frames)  # not blank
     assert np.abs(frames[-1] - frames[0]).mean() > 1.0  # the frames change
     # Below the text, the panels start on one pose and part as the filter corrects.
-    left, right = frames[:, HEIGHT // 2:, :WIDTH], frames[:, HEIGHT // 2:, WIDTH:]
-    start, end = np.abs(left[0] - right[0]).mean(), np.abs(left[-1] - right[-1]).mean()
-    assert start < 1.5 and end > 3 * start + 1.0, (start, end)
+    # (columns 0 and WIDTH - 1 of each panel: the line between them)
+    left = frames[:, HEIGHT // 2:, 1:WIDTH - 1]
+    right = frames[:, HEIGHT // 2:, WIDTH + 1:2 * WIDTH - 1]
+    # (the share of pixels off by > 25 levels: H.264 noise stays below that; measured
+    # 0 at the start, 5 % after the 8 steps)
+    start, end = ((np.abs(left[i] - right[i]) > 25).mean() for i in (0, -1))
+    assert start < 0.002 and end > 0.02, (start, end)
 
     again = _run(REFERENCE, "--max-steps", "2", "--out", str(out))
     assert again.returncode != 0 and "--overwrite" in again.stderr

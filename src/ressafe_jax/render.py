@@ -31,10 +31,11 @@ first (`python -m` does). Encoding: imageio-ffmpeg, which bundles an ffmpeg
 binary (`pip install -e ".[video]"`); H.264 in yuv420p, so --width and --height
 must be even.
 
-Cost on the 2-core CPU machine (measured, 640x480): the compile ~1 min, the
-7 s clip's rollout a few s, rendering ~0.15 s a frame a panel: the 7 s clip at
-50 fps (351 frames) ~1.5 min alone, ~2.5 min side by side (`--fps 25` halves
-the rendering).
+Cost on the 2-core CPU machine, shared (load ~4), measured on baseline-m0's
+7 s clip (351 frames at 50 fps, 640x480 a panel): alone 1 min 52 s (compile
+and rollout 38 s, render and encode 72 s, ~0.2 s a frame); side by side 4 min
+53 s (76 s, 212 s). Rendering dominates: `--fps 25` halves it, a smaller
+--width/--height cuts it too.
 
 The committed videos (once the trained ResSafe residual is exported to
 experiments/ressafe/table1-residual; payloads U(0, 3) kg per link):
@@ -398,19 +399,26 @@ def write_video(episodes: list[Episode], scene: Scene, out: Path, fps: int = CON
                 ) -> int:
     """The panels side by side, one frame every 50/fps control steps, to `out`
     (written to a temporary name first, so an interrupted run leaves no file at
-    `out`). A panel whose episode ended holds its last frame. Returns the frames."""
+    `out`). A panel whose episode ended holds its last frame (rendered once); a
+    dark line parts the panels. Returns the number of frames."""
     every = CONTROL_HZ // fps
     length = max(ep.steps for ep in episodes)
     tmp = out.with_name(f".{out.stem}.partial{out.suffix}")
     writer = open_writer(tmp, scene.width * len(episodes), scene.height, fps)
+    held: dict[int, tuple[int, np.ndarray]] = {}
     count = 0
     try:
         for t in range(0, length + 1, every):
             panels = []
-            for ep in episodes:
+            for i, ep in enumerate(episodes):
                 k = min(t, ep.steps)
-                panels.append(scene.frame(ep.qpos[k], ep.payload_kg, panel_lines(ep, k)))
-            writer.send(np.ascontiguousarray(np.concatenate(panels, axis=1)))
+                if i not in held or held[i][0] != k:
+                    held[i] = (k, scene.frame(ep.qpos[k], ep.payload_kg, panel_lines(ep, k)))
+                panels.append(held[i][1])
+            frame = np.concatenate(panels, axis=1)
+            for i in range(1, len(episodes)):
+                frame[:, i * scene.width - 1:i * scene.width + 1] = 30
+            writer.send(np.ascontiguousarray(frame))
             count += 1
         writer.close()
     except BaseException:
