@@ -47,7 +47,11 @@ experiments/ressafe/table1-residual; payloads U(0, 3) kg per link):
         --out experiments/videos/baseline-vs-ressafe-payload3.mp4
 
 (add `--episode I` to show another episode of `evaluate ... --payload-max 3`,
-e.g. one where the Baseline falls).
+e.g. one where the Baseline falls). The left panel of the second is the
+Baseline on the filter's episode (`evaluate FILTER --with-reference`'s episode
+I): the filter splits the key before the base env draws, so that is another
+draw than the first video's (`evaluate experiments/reference/baseline-m0`'s
+episode I); seed 0, episode 0 of the first is a fall at step 146 (3 s).
 """
 
 from __future__ import annotations
@@ -474,6 +478,7 @@ def main(argv: list[str] | None = None) -> dict:
                         help="with --filter: POLICY alone (left) and + filter (right), "
                         "same episode")
     parser.add_argument("--payload", type=float_arg("--payload", low=0.0), default=3.0,
+                        metavar="KG",
                         help="payloads U(0, KG) kg on each of the six arm links (default 3)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--episode", type=int, default=0,
