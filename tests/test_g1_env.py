@@ -16,13 +16,13 @@ import pytest
 from ressafe_jax.config import ConfigError, override, replace
 from ressafe_jax.envs.g1 import (G1EnvConfig, G1TrackingEnv, PushConfig, RandomizationConfig,
                                  TerminationConfig, obs_dims, update_push_curriculum)
-from ressafe_jax.envs.g1 import constants as C
-from ressafe_jax.envs.g1 import kinematics as K
 from ressafe_jax.envs.g1 import randomize as R
 from ressafe_jax.envs.g1 import rewards
 from ressafe_jax.envs.g1.system import load_system
 from ressafe_jax.envs.wrappers import wrap_for_training
 from ressafe_jax.motions.dataset import standing_motions
+from ressafe_jax.robot import constants as C
+from ressafe_jax.robot import kinematics as K
 
 NUM_ENVS = 4
 FRAMES = 12  # short motions: every episode times out within 11 steps

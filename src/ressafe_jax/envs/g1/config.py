@@ -30,7 +30,7 @@ from __future__ import annotations
 import dataclasses
 
 from ressafe_jax.config import check
-from ressafe_jax.envs.g1 import constants as C
+from ressafe_jax.robot import constants as C
 
 
 def _check_range(rng: tuple[float, float], name: str, low: float | None = None) -> None:

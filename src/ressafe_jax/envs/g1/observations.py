@@ -34,7 +34,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from ressafe_jax.envs.g1.kinematics import BodyState, heading_mat, mat_to_6d, projected_gravity
+from ressafe_jax.robot.kinematics import BodyState
+from ressafe_jax.robot.rotations import heading_mat, mat_to_6d, projected_gravity
 
 PROPRIO_DIM = 93
 BODY_DIM = 87 + 180 + 90 + 90  # 447

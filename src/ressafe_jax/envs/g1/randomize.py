@@ -28,8 +28,8 @@ import numpy as np
 from mujoco import mjx
 
 from ressafe_jax.envs.g1.config import PushConfig, RandomizationConfig
-from ressafe_jax.envs.g1.kinematics import quat_to_mat
 from ressafe_jax.envs.g1.system import G1System
+from ressafe_jax.robot.rotations import quat_to_mat
 
 Fields = dict[str, jax.Array]
 

@@ -10,7 +10,8 @@ import jax
 import jax.numpy as jnp
 
 from ressafe_jax.envs.g1.config import RewardConfig, TerminationConfig
-from ressafe_jax.envs.g1.kinematics import BodyState, quat_to_mat
+from ressafe_jax.robot.kinematics import BodyState
+from ressafe_jax.robot.rotations import quat_to_mat
 
 
 def local_positions(bodies: BodyState) -> jax.Array:

@@ -1,5 +1,9 @@
 """The compiled G1 model and everything looked up from it by name, once, on the host.
 
+The kinematic tree and the bodies and geoms the kinematics needs are read by
+`robot.kinematics.G1Kinematics` (shared with the motion generator); this module adds what
+the env needs besides (actuators, payload links, contact pairs, the mjx.Model).
+
 `load_system(path)` is cached: envs are rebuilt inside traces (the trainer's
 `env_fn(hparams["env"])`), and parsing the MJCF each time would be slow. The
 cached `mjx.Model` is made under `jax.ensure_compile_time_eval()`, so that a
@@ -18,14 +22,9 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from ressafe_jax.envs.g1 import constants as C
-
-
-def _id(m: mujoco.MjModel, obj: mujoco.mjtObj, name: str) -> int:
-    i = mujoco.mj_name2id(m, obj, name)
-    if i < 0:
-        raise ValueError(f"g1 model: no {obj.name[6:].lower()} named {name!r}")
-    return int(i)
+from ressafe_jax.robot import constants as C
+from ressafe_jax.robot.kinematics import G1Kinematics
+from ressafe_jax.robot.kinematics import model_id as _id
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -40,6 +39,7 @@ class G1System:
     mj_model: mujoco.MjModel
     model: mjx.Model
     data: mjx.Data                 # template mjx.Data of the nominal model
+    kinematics: G1Kinematics       # the kinematic tree and its forward kinematics
     home_qpos: np.ndarray          # [36] home keyframe qpos
     default_pose: np.ndarray       # [29] nominal joint pose (home.qpos[7:])
     joint_range: np.ndarray        # [29, 2] rad (= actuator ctrlrange)
@@ -47,26 +47,12 @@ class G1System:
     kv: np.ndarray                 # [29] N m s/rad
     effort: np.ndarray             # [29] N m, actuator force limit
     body_ids: np.ndarray           # [30] model ids of constants.BODIES
-    ancestors: np.ndarray          # [30, 29] 1 where hinge j moves body b (on b's root path)
-    levels: tuple                  # ((bodies [n], parents [n]), ...) by depth, indices into BODIES
-    body_pos: np.ndarray           # [30, 3] body frame offsets in the parent frame
-    body_quat: np.ndarray          # [30, 4]
-    jnt_axis: np.ndarray           # [29, 3] hinge axes in their body frame
-    jnt_pos: np.ndarray            # [29, 3] hinge anchors in their body frame
-    qpos0: np.ndarray              # [29] hinge reference angles
     payload_body_ids: np.ndarray   # [P] body ids of the payload links
     payload_points: np.ndarray     # [P, 3] payload site positions in their body's frame
     com_body_ids: np.ndarray       # body ids whose CoM is randomised
     foot_pair_ids: np.ndarray      # [8] contact pairs of the sole spheres with the floor
-    fall_geom_ids: np.ndarray      # [G] fall-detector geoms
-    fall_geom_body: np.ndarray     # [G] their body (index into BODIES)
-    fall_geom_pos: np.ndarray      # [G, 3] centre in the body frame
-    fall_geom_axis: np.ndarray     # [G, 3] capsule axis (local z) in the body frame
-    fall_geom_radius: np.ndarray   # [G] sphere/capsule radius
-    fall_geom_half: np.ndarray     # [G] capsule half length (0 for spheres)
+    fall_geom_ids: np.ndarray      # [G] fall-detector geoms (constants.FALL_GEOMS)
     foot_geom_ids: np.ndarray      # [2, 4] sole spheres (left, right)
-    foot_geom_body: np.ndarray     # [2, 4] index into BODIES
-    foot_geom_pos: np.ndarray      # [2, 4, 3] centre in the body frame
     foot_geom_radius: np.ndarray   # [2, 4]
     tilt_body: int                 # index into BODIES of the termination's tilt body
 
@@ -91,28 +77,12 @@ def _load(path: str, payload_bodies: tuple[str, ...], com_bodies: tuple[str, ...
         raise ValueError(f"g1 model {path}: expected <position> actuators "
                          "(fixed gain, affine bias)")
 
-    body_ids = np.array([_id(m, B, b) for b in C.BODIES])
-    index = {int(b): k for k, b in enumerate(body_ids)}  # model id -> index into BODIES
+    kin = G1Kinematics(m)  # the tree; raises on a model it cannot handle
+    body_ids = kin.body_ids
     # BODIES[k] (k >= 1) carries exactly hinge k-1; the root carries the free joint.
     if not (np.array_equal(m.jnt_bodyid[1:], body_ids[1:]) and m.jnt_bodyid[0] == body_ids[0]
             and (m.body_jntnum[body_ids] == 1).all()):
         raise ValueError(f"g1 model {path}: expected one joint per body, in BODIES order")
-    parent = np.array([index.get(int(m.body_parentid[b]), -1) for b in body_ids])
-    depth = np.zeros(len(body_ids), np.int64)
-    for k in range(1, len(body_ids)):
-        node = k
-        while parent[node] >= 0:
-            depth[k] += 1
-            node = parent[node]
-    levels = tuple((np.flatnonzero(depth == d), parent[depth == d])
-                   for d in range(1, depth.max() + 1))
-    # ancestors[b, j]: hinge j (on body j+1) lies on the path from body b to the root.
-    ancestors = np.zeros((len(C.BODIES), C.NUM_JOINTS), np.float32)
-    for k in range(len(body_ids)):
-        node = k
-        while node > 0:
-            ancestors[k, node - 1] = 1.0
-            node = parent[node]
 
     site_body = {int(m.site_bodyid[i]): i for i in range(m.nsite)
                  if mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SITE, i).endswith("_payload")}
@@ -127,53 +97,26 @@ def _load(path: str, payload_bodies: tuple[str, ...], com_bodies: tuple[str, ...
     foot_pairs = np.array([_id(m, P, f"{g}_floor") for side in ("left", "right")
                            for g in C.FOOT_GEOMS[side]])
 
-    G = mujoco.mjtObj.mjOBJ_GEOM
-    fall_ids = np.array([_id(m, G, g) for g in C.FALL_GEOMS])
-    kinds = m.geom_type[fall_ids]
-    ok = np.isin(kinds, [mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_CAPSULE])
-    if not ok.all():
-        raise ValueError(f"g1 model {path}: fall geoms must be spheres or capsules")
-    half = np.where(kinds == mujoco.mjtGeom.mjGEOM_CAPSULE, m.geom_size[fall_ids, 1], 0.0)
-    foot_ids = np.array([[_id(m, G, g) for g in C.FOOT_GEOMS[s]] for s in ("left", "right")])
-    geom_body = np.vectorize(lambda g: index[int(m.geom_bodyid[g])])
-    axis = np.zeros((len(fall_ids), 3))
-    for i, g in enumerate(fall_ids):
-        mat = np.zeros(9)
-        mujoco.mju_quat2Mat(mat, m.geom_quat[g])
-        axis[i] = mat.reshape(3, 3)[:, 2]
-
     key = m.key("home")
     with jax.ensure_compile_time_eval(), warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
         model = mjx.put_model(m, impl="jax")
         data = mjx.make_data(model, impl="jax")
     return G1System(
-        mj_model=m, model=model, data=data,
+        mj_model=m, model=model, data=data, kinematics=kin,
         home_qpos=np.array(key.qpos, np.float32),
         default_pose=np.array(key.qpos[7:], np.float32),
         joint_range=np.array(m.jnt_range[1:], np.float32),
         kp=np.array(m.actuator_gainprm[:, 0], np.float32),
         kv=np.array(-m.actuator_biasprm[:, 2], np.float32),
         effort=np.array(m.actuator_forcerange[:, 1], np.float32),
-        body_ids=body_ids, ancestors=ancestors, levels=levels,
-        body_pos=np.array(m.body_pos[body_ids], np.float32),
-        body_quat=np.array(m.body_quat[body_ids], np.float32),
-        jnt_axis=np.array(m.jnt_axis[1:], np.float32),
-        jnt_pos=np.array(m.jnt_pos[1:], np.float32),
-        qpos0=np.array(m.qpos0[7:], np.float32),
+        body_ids=body_ids,
         payload_body_ids=payload_ids, payload_points=payload_points,
         com_body_ids=np.array([_id(m, B, b) for b in com_bodies], np.int64),
         foot_pair_ids=foot_pairs,
-        fall_geom_ids=fall_ids,
-        fall_geom_body=geom_body(fall_ids),
-        fall_geom_pos=np.array(m.geom_pos[fall_ids], np.float32),
-        fall_geom_axis=np.array(axis, np.float32),
-        fall_geom_radius=np.array(m.geom_size[fall_ids, 0], np.float32),
-        fall_geom_half=np.array(half, np.float32),
-        foot_geom_ids=foot_ids,
-        foot_geom_body=geom_body(foot_ids),
-        foot_geom_pos=np.array(m.geom_pos[foot_ids], np.float32),
-        foot_geom_radius=np.array(m.geom_size[foot_ids, 0], np.float32),
+        fall_geom_ids=kin.fall_geoms,
+        foot_geom_ids=kin.sole_geoms,
+        foot_geom_radius=np.array(m.geom_size[kin.sole_geoms, 0], np.float32),
         tilt_body=C.BODIES.index(tilt_body),
     )
 

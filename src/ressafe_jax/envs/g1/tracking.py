@@ -57,15 +57,15 @@ from mujoco import mjx
 
 from ressafe_jax.config import ConfigError, check
 from ressafe_jax.envs.base import Env, State
-from ressafe_jax.envs.g1 import constants as C
 from ressafe_jax.envs.g1 import observations as O
 from ressafe_jax.envs.g1 import randomize as R
 from ressafe_jax.envs.g1 import rewards, start
 from ressafe_jax.envs.g1.config import PARAM_NAMES, G1EnvConfig, default_params
-from ressafe_jax.envs.g1.kinematics import (BodyState, body_state, center_of_mass, motion_state,
-                                            quat_to_mat)
 from ressafe_jax.envs.g1.system import load_system
 from ressafe_jax.motions.dataset import MotionSet
+from ressafe_jax.robot import constants as C
+from ressafe_jax.robot.kinematics import BodyState, body_state, center_of_mass, motion_state
+from ressafe_jax.robot.rotations import quat_to_mat
 
 FOOT_CONTACT_HEIGHT = 0.005  # m: a sole sphere this close to the floor counts as contact
 MAX_QVEL = 1e4  # |qvel| above this (m/s, rad/s) counts as a blow-up, like NaN
