@@ -105,6 +105,33 @@ def test_lean_kinematics_matches_mjx():
         np.testing.assert_allclose(anchored(q, jnp.int32(side))[0], r.qpos_home, atol=2e-6)
 
 
+def test_one_robot_module_for_generator_and_env():
+    """The generator and the env share ressafe_jax.robot: one G1Kinematics, the same poses;
+    neither ressafe_jax.robot nor the generator imports ressafe_jax.envs (no cycle)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, ressafe_jax.robot.kinematics, ressafe_jax.motions.generator, "
+            "ressafe_jax.motions.checks; "
+            "print(sorted(m for m in sys.modules if m.startswith('ressafe_jax.envs')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == "[]"
+
+    from ressafe_jax.envs.g1.system import load_system
+    from ressafe_jax.motions.robot import load_robot
+    from ressafe_jax.robot.kinematics import G1Kinematics, body_state
+    r, system = load_robot(), load_system()
+    assert type(r.tree) is G1Kinematics and type(system.kinematics) is G1Kinematics
+    # the generator's home frame (support foot anchored) is the env's home keyframe
+    q = jnp.asarray(r.q_home, jnp.float32)
+    f = r.kinematics(q, jnp.int32(0))
+    bodies = body_state(system, jnp.asarray(r.qpos_home, jnp.float32), jnp.zeros(35))
+    np.testing.assert_allclose(f.xpos[system.body_ids], bodies.pos, atol=2e-6)
+    np.testing.assert_allclose(f.xmat[system.body_ids], bodies.mat, atol=2e-6)
+
+
 def test_load_default():
     m = load_default()
     assert DEFAULT_PATH.exists() and DEFAULT_PATH.stat().st_size <= 5e6
@@ -306,7 +333,7 @@ def test_rejection_of_hand_made_violations(generated, replay):
     hold = make_timeline(TINY.timing).phase_start[3]
     bad = q.copy()
     # motion 0: left knee past its upper limit during the hold
-    from ressafe_jax.envs.g1.constants import JOINTS
+    from ressafe_jax.robot.constants import JOINTS
     from ressafe_jax.motions.robot import load_robot
     r = load_robot()
     j = JOINTS.index("left_knee_joint")

@@ -33,6 +33,7 @@ import numpy as np
 from mujoco import mjx
 
 from ressafe_jax.motions.robot import Frame, Robot, full_precision
+from ressafe_jax.robot.rotations import quat_to_mat
 
 REASONS = ("nonfinite", "joint_limit", "penetration", "body_low", "self_collision",
            "support_moved", "com_outside", "feet_down", "no_lift", "target_error", "pelvis_error",
@@ -249,7 +250,7 @@ def _check_jit(robot: Robot, impl: str, frames_per_step: int, fps: float):
     def kin(qpos):
         if impl == "mjx":
             return world_frame(robot, qpos)
-        d = robot.tree(qpos[:3], quat_to_mat(qpos[3:7]), qpos[7:])
+        d = robot.tree.forward(qpos[:3], quat_to_mat(qpos[3:7]), qpos[7:])
         mass = jnp.asarray(robot.body_mass, qpos.dtype)
         com = (mass[:, None] * d["xipos"]).sum(0) / robot.total_mass
         return Frame(root_pos=qpos[:3], root_rot=d["xmat"][robot.pelvis], com=com,
@@ -284,12 +285,3 @@ def _check_jit(robot: Robot, impl: str, frames_per_step: int, fps: float):
     fn = jax.jit(run)
     return lambda *a: jax.device_get(fn(*a))
 
-
-def quat_to_mat(q: jax.Array) -> jax.Array:
-    """Rotation matrix of a quaternion (w, x, y, z), normalised first."""
-    q = q / jnp.linalg.norm(q)
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    return jnp.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])

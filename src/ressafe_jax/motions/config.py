@@ -60,7 +60,7 @@ class TimingConfig:
     """Clip shape at `fps` (issue): stand -> shift weight -> reach -> hold -> return ->
     shift back -> stand. The return is the approach played backwards. Durations in s."""
 
-    fps: float = 50.0  # control rate of the environments (envs.g1.constants.CONTROL_DT)
+    fps: float = 50.0  # control rate of the environments (robot.constants.CONTROL_DT)
     stand: float = 0.5  # still at `home`, at the start and at the end
     shift: float = 1.0  # CoM from between the feet to over the support foot, both feet down
     reach: float = 1.5  # floating foot from the ground to the target
@@ -179,9 +179,10 @@ class GeneratorConfig:
     # +-0.027 m (sole spheres at y +-0.027, g1_mjcf/README.md), so 0.03 would admit a CoM
     # outside the support polygon.
     support_box: Range = (0.06, 0.02)
-    # Kinematics inside the generator: "lean" (robot.TreeKinematics on the model's arrays,
-    # equal to mjx.kinematics to 1e-6; the generator compiles in 14 s on a 2-core CPU) or
-    # "mjx" (mjx.kinematics itself; 48 s, and 1.6x slower per IK iteration on that CPU).
+    # Kinematics inside the generator: "lean" (ressafe_jax.robot.kinematics.G1Kinematics on
+    # the model's arrays, equal to mjx.kinematics to 1e-6; the generator compiles in 14 s on
+    # a 2-core CPU) or "mjx" (mjx.kinematics itself; 48 s, and 1.6x slower per IK iteration
+    # on that CPU).
     kinematics: str = "lean"
     # Candidates per motion asked for before giving up (oversampling guard).
     max_candidates_factor: float = 20.0

@@ -4,7 +4,7 @@ A `MotionSet` holds M clips of F frames at `fps` (50 Hz, the control rate),
 padded to a common length:
 
   qpos    [M, F, 36] float32  root position (3, world), root quaternion (4, wxyz),
-                              29 joint angles in `envs.g1.constants.JOINTS` order
+                              29 joint angles in `robot.constants.JOINTS` order
   length  [M] int32           valid frames of each clip (frames past it repeat the last)
   meta    dict of [M] or [M, k] arrays: per-motion metadata and difficulty
           descriptors (e.g. support_foot, target, pelvis_height, com_margin, ...)
@@ -190,7 +190,7 @@ def standing_motions(home_qpos: np.ndarray, num_motions: int = 2, num_frames: in
     home_qpos: [36]. Motion i swings both shoulder-pitch joints by
     sway * sin(2 pi t / 2 s + i) rad; the legs and root stay put.
     """
-    from ressafe_jax.envs.g1.constants import JOINTS
+    from ressafe_jax.robot.constants import JOINTS
 
     t = np.arange(num_frames) / fps
     qpos = np.repeat(np.asarray(home_qpos, np.float32)[None, None], num_motions, 0)

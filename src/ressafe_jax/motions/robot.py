@@ -1,11 +1,14 @@
 """The G1 as the motion generator sees it: kinematics with the root pose solved from
 the support foot, CoM, geom lowest points, capsule proxies, static holding torques.
 
+The model's constants, kinematic tree and forward kinematics are `ressafe_jax.robot`'s
+(shared with the env); this module adds the generator's view of them.
+
 Support-foot anchoring: the IK variables are the 29 joint angles only. For given
-angles, forward kinematics (`TreeKinematics` on the model's arrays, or
-`mjx.kinematics` itself) runs with the root at the origin (identity orientation),
-which gives every body, geom and site in the pelvis frame. The root pose is then
-the one that puts the support-foot site exactly at its pose in the `home`
+angles, forward kinematics (`robot.kinematics.G1Kinematics.forward` on the model's
+arrays, or `mjx.kinematics` itself) runs with the root at the origin (identity
+orientation), which gives every body, geom and site in the pelvis frame. The root pose
+is then the one that puts the support-foot site exactly at its pose in the `home`
 keyframe:
 
     R_root = R_home_site @ R_site^T,   p_root = p_home_site - R_root @ p_site
@@ -15,7 +18,7 @@ and flat" holds exactly for every frame, also between IK knots), and the root
 quaternion is unit by construction. World = pelvis-frame quantities mapped by
 (R_root, p_root). Frame 0 of every clip is therefore the `home` keyframe itself.
 
-All ids are looked up by name from the compiled model (envs.g1.constants).
+All ids are looked up by name from the compiled model (robot.constants).
 """
 
 from __future__ import annotations
@@ -31,7 +34,9 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from ressafe_jax.envs.g1 import constants as C
+from ressafe_jax.robot import constants as C
+from ressafe_jax.robot.kinematics import LOWEST_POINT_TYPES, G1Kinematics, model_id
+from ressafe_jax.robot.rotations import mat_to_quat
 
 SIDES = ("left", "right")  # support_foot index: 0 left, 1 right
 
@@ -107,14 +112,11 @@ class Robot:
         self.mj_model = m
         self._mx = None
         self._data0 = None
-        self.tree = TreeKinematics(m)
-        name2id = lambda obj, n: _checked_id(m, obj, n)  # noqa: E731
+        self.tree = G1Kinematics(m)  # checks qpos = [root 7, constants.JOINTS]
+        name2id = lambda obj, n: model_id(m, obj, n)  # noqa: E731
         key = name2id(mujoco.mjtObj.mjOBJ_KEY, "home")
         self.qpos_home = m.key_qpos[key].astype(np.float64)
         jnt = [name2id(mujoco.mjtObj.mjOBJ_JOINT, j) for j in C.JOINTS]
-        self.qadr = np.array([m.jnt_qposadr[j] for j in jnt])
-        if not np.array_equal(self.qadr, 7 + np.arange(C.NUM_JOINTS)):
-            raise ValueError("motions: expected qpos = [root 7, joints in constants.JOINTS order]")
         self.q_home = self.qpos_home[7:].copy()
         self.q_lo = m.jnt_range[jnt, 0].copy()
         self.q_hi = m.jnt_range[jnt, 1].copy()
@@ -156,15 +158,9 @@ class Robot:
 
         # Robot geoms for the floor check: everything but the floor; lowest point by type.
         self.geom_ids = np.array([g for g in range(m.ngeom) if g != floor])
-        gtype = m.geom_type[self.geom_ids]
-        known = {int(mujoco.mjtGeom.mjGEOM_SPHERE), int(mujoco.mjtGeom.mjGEOM_CAPSULE),
-                 int(mujoco.mjtGeom.mjGEOM_BOX), int(mujoco.mjtGeom.mjGEOM_CYLINDER),
-                 int(mujoco.mjtGeom.mjGEOM_ELLIPSOID)}
-        bad = sorted(set(gtype.tolist()) - known)
+        bad = sorted(set(m.geom_type[self.geom_ids].tolist()) - LOWEST_POINT_TYPES)
         if bad:
             raise ValueError(f"motions: geom types {bad} have no lowest-point rule")
-        self.geom_type = gtype
-        self.geom_size = m.geom_size[self.geom_ids].copy()
         self.geom_body = m.geom_bodyid[self.geom_ids].copy()
         # floating-foot geoms (per support side: the other foot's body geoms); all foot geoms
         self.float_geom_mask = np.stack([self.geom_body == self.foot_body[1 - s] for s in range(2)])
@@ -204,11 +200,9 @@ class Robot:
             pair_idx.append(rows)
         self.pair_idx = np.array(pair_idx)  # [2, npairs, 2]
 
-        # Static holding torques (robot.static_torques): per hinge its body, axis, peak torque
-        # and, per support side, which bodies' weight it carries.
-        self.jnt_body = np.array([m.jnt_bodyid[j] for j in jnt])
-        self.jnt_axis_local = m.jnt_axis[jnt].copy()
-        self.jnt_pos_local = m.jnt_pos[jnt].copy()
+        # Static holding torques (robot.static_torques): per hinge its peak torque and, per
+        # support side, which bodies' weight it carries (the hinge axes: self.tree).
+        self.jnt_body = self.tree.jnt_body
         act_of_joint = {int(m.actuator_trnid[a, 0]): a for a in range(m.nu)}
         self.peak_torque = np.array([m.actuator_forcerange[act_of_joint[j], 1]
                                      if j in act_of_joint else np.inf for j in jnt])
@@ -256,7 +250,7 @@ class Robot:
 
     def local_kinematics(self, q: jax.Array, impl: str = "lean") -> dict:
         """Bodies, geoms and sites in the pelvis frame (root at the origin, identity
-        orientation) for joint angles q [29]. impl: "lean" (TreeKinematics, the default of
+        orientation) for joint angles q [29]. impl: "lean" (G1Kinematics, the default of
         the generator: same numbers as MJX, 3x faster to compile) or "mjx"
         (mjx.kinematics itself)."""
         if impl == "mjx":
@@ -265,7 +259,7 @@ class Robot:
             return {k: getattr(d, k) for k in ("xpos", "xmat", "xipos", "geom_xpos", "geom_xmat",
                                                "site_xpos", "site_xmat")}
         if impl == "lean":
-            return self.tree(jnp.zeros(3, q.dtype), jnp.eye(3, dtype=q.dtype), q)
+            return self.tree.forward(jnp.zeros(3, q.dtype), jnp.eye(3, dtype=q.dtype), q)
         raise ValueError(f"kinematics: unknown impl '{impl}' (lean, mjx)")
 
     def kinematics(self, q: jax.Array, support: jax.Array, impl: str = "lean") -> Frame:
@@ -292,9 +286,7 @@ class Robot:
         """[29] joint torques (N m) that hold the pose still against gravity with the support
         foot as the base (quasi-static single support, no contact at the other foot)."""
         dt = f.xpos.dtype
-        axis = jnp.einsum("jik,jk->ji", f.xmat[self.jnt_body], jnp.asarray(self.jnt_axis_local, dt))
-        anchor = f.xpos[self.jnt_body] + jnp.einsum("jik,jk->ji", f.xmat[self.jnt_body],
-                                                    jnp.asarray(self.jnt_pos_local, dt))
+        anchor, axis = self.tree.hinge_axes(f.xpos, f.xmat)
         w = jnp.asarray(self.body_mass, dt)[:, None] * jnp.array([0.0, 0.0, -9.81], dt)  # [nb, 3]
         arm = f.xipos[None] - anchor[:, None]  # [29, nb, 3]
         mom = jnp.cross(arm, w[None])  # moment of each body's weight about each joint
@@ -308,20 +300,9 @@ class Robot:
     # -- geometry on a Frame -------------------------------------------------------------
 
     def geom_lowest(self, f: Frame) -> jax.Array:
-        """[ngeom_robot] lowest world z of every robot geom."""
+        """[ngeom_robot] lowest world z of every robot geom (robot.kinematics.geom_lowest)."""
         pos, rot = f.geom_pos[self.geom_ids], f.geom_rot[self.geom_ids]
-        size = jnp.asarray(self.geom_size, pos.dtype)
-        rz = jnp.abs(rot[:, 2, :])  # |z component of each local axis|
-        t = self.geom_type
-        sphere = size[:, 0]
-        capsule = rz[:, 2] * size[:, 1] + size[:, 0]
-        box = (rz * size).sum(-1)
-        cylinder = rz[:, 2] * size[:, 1] + size[:, 0] * jnp.sqrt(jnp.clip(1 - rz[:, 2] ** 2, 1e-12))
-        ellipsoid = size.max(-1)  # conservative
-        ext = jnp.select([t == mujoco.mjtGeom.mjGEOM_SPHERE, t == mujoco.mjtGeom.mjGEOM_CAPSULE,
-                          t == mujoco.mjtGeom.mjGEOM_BOX, t == mujoco.mjtGeom.mjGEOM_CYLINDER],
-                         [sphere, capsule, box, cylinder], ellipsoid)
-        return pos[:, 2] - ext
+        return self.tree.lowest(self.geom_ids, pos[:, 2], rot[:, 2, :])
 
     def proxy_clearance(self, f: Frame, support: jax.Array) -> jax.Array:
         """[npairs] surface distance between the proxy capsules of each checked pair
@@ -335,136 +316,6 @@ class Robot:
         dist = segment_distance(a[i], b[i], a[j], b[j])
         r = jnp.asarray(self.proxy_radius, x.dtype)
         return dist - r[i] - r[j]
-
-
-class TreeKinematics:
-    """Forward kinematics of a tree of hinge joints under one free root, from the model's
-    own arrays (body_pos, body_quat, jnt_axis, jnt_pos, body_ipos, geom/site pos and quat).
-
-    It computes the same xpos, xmat, xipos, geom and site poses as `mjx.kinematics`
-    (float32 differences ~4e-7; tests compare them) with a much smaller program: the
-    bodies of one tree depth are processed together, each depth with a single batched 3x4
-    matrix product [R | x] = R_parent @ [R_body(q) | pos]; the hinge rotation enters
-    elementwise (R_body(q) = Rb + sin(a) Rb K + (1 - cos(a)) Rb K^2, K = skew(axis)).
-    On a 2-core CPU the generator compiles in 14 s instead of 48 s with mjx.kinematics'
-    generic tree scan (which XLA compiles into many small matrix products), and a pose's
-    kinematics + gradient takes 50 instead of 80 us; on GPU it is fewer kernels per IK
-    iteration.
-    """
-
-    def __init__(self, m: mujoco.MjModel):
-        nb = m.nbody
-        self.nbody = nb
-        parent = m.body_parentid.copy()
-        joint = np.full(nb, -1)
-        for b in range(1, nb):
-            (jids,) = np.nonzero(m.jnt_bodyid == b)
-            if len(jids) > 1:
-                raise ValueError(f"TreeKinematics: body {b} has {len(jids)} joints (max 1)")
-            if len(jids):
-                joint[b] = int(jids[0])
-        free, hinge = int(mujoco.mjtJoint.mjJNT_FREE), int(mujoco.mjtJoint.mjJNT_HINGE)
-        if nb < 2 or joint[1] < 0 or m.jnt_type[joint[1]] != free or parent[1] != 0:
-            raise ValueError("TreeKinematics: expected body 1 to be the free-floating root")
-        for b in range(2, nb):
-            if parent[b] == 0:
-                raise ValueError("TreeKinematics: only the root may attach to the world")
-            if joint[b] >= 0 and m.jnt_type[joint[b]] != hinge:
-                raise ValueError(f"TreeKinematics: joint {joint[b]} is not a hinge")
-        if m.nq != 7 + int(np.sum(joint[2:] >= 0)):
-            raise ValueError("TreeKinematics: qpos must be [root 7, one angle per hinge]")
-        depth = np.zeros(nb, int)
-        for b in range(2, nb):
-            depth[b] = depth[parent[b]] + 1
-        body_rot = _quats_to_mats(m.body_quat)
-        axis = m.jnt_axis / np.maximum(np.linalg.norm(m.jnt_axis, axis=1, keepdims=True), 1e-12)
-        self.levels = []  # per depth >= 1: bodies, parent rows in the previous level, constants
-        prev = np.array([1])
-        order = [1]
-        for dpt in range(1, depth.max() + 1):
-            bodies = np.array([b for b in range(2, nb) if depth[b] == dpt])
-            prow = np.array([int(np.nonzero(prev == parent[b])[0][0]) for b in bodies])
-            Rb = body_rot[bodies]
-            K = np.zeros((len(bodies), 3, 3))
-            qidx = np.zeros(len(bodies), int)
-            has = np.zeros(len(bodies))
-            jpos = np.zeros((len(bodies), 3))
-            for i, b in enumerate(bodies):
-                j = joint[b]
-                if j >= 0:
-                    a = axis[j]
-                    K[i] = [[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]]
-                    qidx[i] = m.jnt_qposadr[j] - 7
-                    has[i] = 1.0
-                    jpos[i] = m.jnt_pos[j]
-            self.levels.append(dict(
-                bodies=bodies, prow=prow, qidx=qidx, has=has,
-                Rb=Rb, RbK=Rb @ K, RbK2=Rb @ K @ K, pos=m.body_pos[bodies],
-                qpos0=m.qpos0[7 + qidx] * has, jpos=jpos, any_jpos=bool(np.any(jpos != 0))))
-            order.extend(bodies.tolist())
-            prev = bodies
-        # stacked level rows -> body order (world body 0 at row -1, see __call__)
-        rows = np.empty(nb, int)
-        rows[np.array(order)] = np.arange(len(order))
-        rows[0] = len(order)
-        self.rows = rows
-        self.ipos = m.body_ipos.copy()
-        self.geom_body, self.geom_pos = m.geom_bodyid.copy(), m.geom_pos.copy()
-        self.geom_rot = _quats_to_mats(m.geom_quat)
-        self.site_body, self.site_pos = m.site_bodyid.copy(), m.site_pos.copy()
-        self.site_rot = _quats_to_mats(m.site_quat)
-
-    def bodies(self, root_pos: jax.Array, root_rot: jax.Array, q: jax.Array):
-        """xpos [nbody, 3], xmat [nbody, 3, 3] (world body at the origin)."""
-        dt = q.dtype
-        c = lambda a: jnp.asarray(a, dt)  # noqa: E731
-        xs, Rs = [root_pos[None]], [root_rot[None]]
-        for lv in self.levels:
-            angle = (q[lv["qidx"]] - c(lv["qpos0"])) * c(lv["has"])
-            sn, cs = jnp.sin(angle)[:, None, None], (1.0 - jnp.cos(angle))[:, None, None]
-            M = c(lv["Rb"]) + sn * c(lv["RbK"]) + cs * c(lv["RbK2"])  # local rotation
-            if lv["any_jpos"]:  # hinge off the body origin: x = anchor - R jpos
-                t = c(lv["pos"]) + jnp.einsum("nij,nj->ni", c(lv["Rb"]) - M, c(lv["jpos"]))
-            else:
-                t = c(lv["pos"])
-            Rp, xp = Rs[-1][lv["prow"]], xs[-1][lv["prow"]]
-            out = jnp.einsum("nij,njk->nik", Rp, jnp.concatenate([M, t[:, :, None]], -1))
-            Rs.append(out[..., :3])
-            xs.append(xp + out[..., 3])
-        xs.append(jnp.zeros((1, 3), dt))
-        Rs.append(jnp.eye(3, dtype=dt)[None])
-        xpos, xmat = jnp.concatenate(xs)[self.rows], jnp.concatenate(Rs)[self.rows]
-        return xpos, xmat
-
-    def __call__(self, root_pos: jax.Array, root_rot: jax.Array, q: jax.Array) -> dict:
-        """Root pose (world) and hinge angles q [nq - 7] -> dict like mjx.Data's fields."""
-        dt = q.dtype
-        c = lambda a: jnp.asarray(a, dt)  # noqa: E731
-        xpos, xmat = self.bodies(root_pos, root_rot, q)
-        # all attached points with one product, all attached frames with another
-        pbody = np.concatenate([np.arange(self.nbody), self.geom_body, self.site_body])
-        plocal = np.concatenate([self.ipos, self.geom_pos, self.site_pos])
-        pts = xpos[pbody] + jnp.einsum("nij,nj->ni", xmat[pbody], c(plocal))
-        fbody = np.concatenate([self.geom_body, self.site_body])
-        flocal = np.concatenate([self.geom_rot, self.site_rot])
-        frames = jnp.einsum("nij,njk->nik", xmat[fbody], c(flocal))
-        nb, ng = self.nbody, len(self.geom_body)
-        return {"xpos": xpos, "xmat": xmat, "xipos": pts[:nb], "geom_xpos": pts[nb:nb + ng],
-                "geom_xmat": frames[:ng], "site_xpos": pts[nb + ng:], "site_xmat": frames[ng:]}
-
-
-def _quats_to_mats(quat: np.ndarray) -> np.ndarray:
-    out = np.zeros((len(quat), 9))
-    for i, qv in enumerate(quat):
-        mujoco.mju_quat2Mat(out[i], qv / np.linalg.norm(qv))
-    return out.reshape(-1, 3, 3)
-
-
-def _checked_id(m, obj, name: str) -> int:
-    i = mujoco.mj_name2id(m, obj, name)
-    if i < 0:
-        raise ValueError(f"motions: {obj.name} '{name}' not found in the G1 model")
-    return i
 
 
 def _pelvis_height_np(m, robot: Robot, q: np.ndarray) -> float:
@@ -494,25 +345,6 @@ def full_precision():
 
 
 # -- small geometry helpers (pure jnp) ----------------------------------------------------
-
-def mat_to_quat(R: jax.Array) -> jax.Array:
-    """Unit quaternion (w, x, y, z), w >= 0, of a rotation matrix [3, 3]. Branches on the
-    largest diagonal term (numerically stable everywhere)."""
-    tr = R[0, 0] + R[1, 1] + R[2, 2]
-    cands = jnp.stack([
-        jnp.stack([1 + tr, R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]),
-        jnp.stack([R[2, 1] - R[1, 2], 1 + R[0, 0] - R[1, 1] - R[2, 2], R[0, 1] + R[1, 0],
-                   R[0, 2] + R[2, 0]]),
-        jnp.stack([R[0, 2] - R[2, 0], R[0, 1] + R[1, 0], 1 - R[0, 0] + R[1, 1] - R[2, 2],
-                   R[1, 2] + R[2, 1]]),
-        jnp.stack([R[1, 0] - R[0, 1], R[0, 2] + R[2, 0], R[1, 2] + R[2, 1],
-                   1 - R[0, 0] - R[1, 1] + R[2, 2]]),
-    ])
-    k = jnp.argmax(jnp.stack([tr, R[0, 0], R[1, 1], R[2, 2]]))
-    qv = cands[k]
-    qv = qv / jnp.linalg.norm(qv)
-    return jnp.where(qv[0] < 0, -qv, qv)
-
 
 def segment_distance(p1, q1, p2, q2, eps: float = 1e-9):
     """Distance between segments p1-q1 and p2-q2 ([..., 3] each), closed form:
