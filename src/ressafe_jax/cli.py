@@ -32,7 +32,7 @@ from pathlib import Path
 import jax
 
 from ressafe_jax import pipeline
-from ressafe_jax.config import ConfigError, override, to_dict
+from ressafe_jax.config import ConfigError, override_in, to_dict
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.ppo.config import PPOConfig
 from ressafe_jax.tasks import get_task, task_names
@@ -124,7 +124,7 @@ def ppo_config(spec: TaskSpec, preset: dict, args, ppo_overrides: list[str]) -> 
         sizes["num_envs"] = args.envs
     if args.steps is not None:
         sizes["total_env_steps"] = args.steps
-    return override(PPOConfig(**{**spec.ppo, **sizes}), ppo_overrides)
+    return override_in("ppo", PPOConfig(**{**spec.ppo, **sizes}), ppo_overrides)
 
 
 def parse_seeds(text: str) -> list[int]:

@@ -168,3 +168,14 @@ def override(cfg: T, changes: dict[str, Any] | list[str]) -> T:
             raise ConfigError(f"{dotted}: unknown config key for {type(cfg).__name__}")
         node[parts[-1]] = val
     return from_dict(type(cfg), values)
+
+
+def override_in(namespace: str, cfg: T, changes: dict[str, Any] | list[str]) -> T:
+    """`override` of the config behind a CLI namespace (`ppo.`, `env.`): its errors name
+    the field as the user wrote it (`ppo.learning_rate: ...`)."""
+    try:
+        return override(cfg, changes)
+    except ConfigError as err:
+        text = str(err)
+        raise ConfigError(text if text.startswith(f"{namespace}.")
+                          else f"{namespace}.{text}") from None

@@ -120,7 +120,7 @@ def stacked_inputs(task: Task, members: list[Member], sources: list[dict | None]
         curriculum = {**task.curriculum_init, **m.curriculum}
         if src is not None:  # the curricula go on where the source left them
             have = src["meta"].get("curriculum", {})
-            curriculum.update({k: have[k] for k in curriculum
+            curriculum.update({k: np.asarray(have[k], np.float32) for k in curriculum
                                if k in have and np.shape(have[k]) == np.shape(curriculum[k])})
         curricula.append(as_arrays(curriculum))
     keys = jnp.stack([jax.random.PRNGKey(m.seed) for m in members])

@@ -53,7 +53,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ressafe_jax.config import ConfigError, override, to_dict
+from ressafe_jax.config import ConfigError, override, override_in, to_dict
 from ressafe_jax.envs.g1 import G1TrackingEnv, default_params
 from ressafe_jax.envs.g1 import randomize as R
 from ressafe_jax.filters import HyperplaneSafetyFilter, ResidualSafetyFilter
@@ -124,7 +124,7 @@ def filter_setup(specs: list[str], env_overrides: list[str] | dict,
             raise ConfigError(f"--reference: {info['path']} was trained in another env "
                               f"config than {infos[0]['path']}")
     env_cfg = override(reference_env_config(infos[0]["meta"]), FILTER_ENV)
-    env_cfg = override(env_cfg, env_overrides)
+    env_cfg = override_in("env", env_cfg, env_overrides)
     if dynamics == "nominal":
         env_cfg = override(env_cfg, {"randomization.dynamics": False})
     own_clip = (Path(infos[0]["path"]) / "motion.npz").exists()

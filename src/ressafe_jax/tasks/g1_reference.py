@@ -30,7 +30,7 @@ import math
 
 import numpy as np
 
-from ressafe_jax.config import ConfigError, override, to_dict
+from ressafe_jax.config import ConfigError, override_in, to_dict
 from ressafe_jax.envs.base import innermost
 from ressafe_jax.envs.g1 import G1EnvConfig, G1TrackingEnv, PushConfig, StartConfig
 from ressafe_jax.envs.g1 import randomize as R
@@ -116,7 +116,7 @@ def build(args, ppo, overrides: dict) -> Task:
     if overrides["filter"]:
         raise ConfigError(f"filter.{next(iter(overrides['filter']))}: g1-reference has no "
                           "safety filter")
-    env_cfg = override(REFERENCE_ENV, overrides["env"])
+    env_cfg = override_in("env", REFERENCE_ENV, overrides["env"])
     motions, dataset = load_dataset(args.dataset, args.generate, args.dataset_seed)
     if not 0 <= args.motion < motions.num_motions:
         raise ConfigError(f"--motion: {args.motion} not in [0, {motions.num_motions})")
