@@ -7,15 +7,21 @@ STAMP  := $(VENV)/.installed
 RUN    ?= default
 ARGS   ?=
 
-.PHONY: install test cartpole-demo train-g1 train-reference sweep bench clean-venv
+.PHONY: install lock test cartpole-demo train-g1 train-reference sweep bench clean-venv
 
 install: $(STAMP)
 
-$(STAMP): pyproject.toml
+# constraints.txt pins every package's version, so that a fresh machine resolves
+# what the results were measured with.
+$(STAMP): pyproject.toml constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e ".[test]"
+	$(PY) -m pip install -q -e ".[test]" -c constraints.txt
 	touch $(STAMP)
+
+lock: $(STAMP)
+	{ sed -n '1,3p' constraints.txt; $(PY) -m pip freeze --exclude-editable | grep -v '^-e'; } > constraints.txt.new
+	mv constraints.txt.new constraints.txt
 
 # Two workers, one test file each (module fixtures are built once): ~10 min on 2 cores.
 test: $(STAMP)

@@ -20,7 +20,7 @@ import pytest
 from ressafe_jax import cli, evaluate
 from ressafe_jax.config import ConfigError
 from ressafe_jax.envs.base import innermost
-from ressafe_jax.envs.g1.kinematics import quat_to_mat
+from ressafe_jax.robot.rotations import quat_to_mat
 from ressafe_jax.envs.wrappers import wrap_for_training
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.ppo.config import PPOConfig

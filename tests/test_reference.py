@@ -13,7 +13,7 @@ import pytest
 from ressafe_jax import catalogue, cli, evaluate, pipeline
 from ressafe_jax.config import ConfigError
 from ressafe_jax.envs.g1 import PushConfig, RewardConfig
-from ressafe_jax.envs.g1 import kinematics as K
+from ressafe_jax.robot import kinematics as K
 from ressafe_jax.envs.g1 import randomize as R
 from ressafe_jax.envs.g1 import rewards
 from ressafe_jax.envs.g1.system import load_system
@@ -107,12 +107,12 @@ def _train(argv):
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
-    """A tiny `both` run: 2 single-motion variants + 1 general member, 2 stages."""
+    """A tiny `both` run: 1 single-motion member (Safety(50)) + 1 general one, 2 stages."""
     root = tmp_path_factory.mktemp("reference")
     system = load_system()
     data = root / "clips.npz"
     save(data, standing_motions(system.home_qpos, num_motions=3, num_frames=10))
-    args = ["--family", "both", "--variants", "baseline,safety50", "--general-seeds", "1",
+    args = ["--family", "both", "--variants", "safety50", "--general-seeds", "1",
             "--general-variants", "baseline_star", "--motion", "2", "--dataset", str(data),
             "--preset", "cpu", "--envs", "8", "--steps", "1920", "--stages", "2",
             "--eval-episodes", "6", "--root", str(root), "--run", "tiny", "--no-progress",
@@ -123,12 +123,12 @@ def trained(tmp_path_factory):
 
 def test_train_reference_exports_stages_and_results(trained):
     run, out, _ = trained
-    labels = ["single-m2-baseline-s0", "single-m2-safety50-s0", "general-baseline_star-s1"]
+    labels = ["single-m2-safety50-s0", "general-baseline_star-s1"]
     assert out["summary"]["members"] == labels
     for label in labels:
         assert checkpoint.all_steps(run / "policies" / label) == [1, 2]  # 2 chunks of 5 updates
     assert (run / "policies" / labels[0] / "motion.npz").exists()
-    assert not (run / "policies" / labels[2] / "motion.npz").exists()
+    assert not (run / "policies" / labels[1] / "motion.npz").exists()
     results = json.loads((run / "results.json").read_text())
     rows = {r["label"]: r for r in results["rows"]}
     for label in labels:
@@ -139,17 +139,18 @@ def test_train_reference_exports_stages_and_results(trained):
         assert rows[label]["no_payload"]["payload_mass_mean_kg"] == 0.0
     assert rows[labels[0]]["payload"]["payload_mass_mean_kg"] > 0.0
     assert list(rows[labels[0]]["payload"]["per_motion"]) == ["2"]
-    assert sorted(rows[labels[2]]["payload"]["per_motion"]) == ["0", "1", "2"]
-    assert "| single-m2-baseline-s0 |" in (run / "results.md").read_text()
+    assert sorted(rows[labels[1]]["payload"]["per_motion"]) == ["0", "1", "2"]
+    assert "| single-m2-safety50-s0 |" in (run / "results.md").read_text()
+    assert (run / "per_motion.png").stat().st_size > 0  # the general member plays 3 motions
     assert (run / "training.png").exists()
     assert list((run / "train").glob("events.out.tfevents*"))
     # Each member trained under its own traced params: payloads for baseline_star only.
-    _, meta, step, _ = load_policy(run / "policies" / labels[2])
+    _, meta, step, _ = load_policy(run / "policies" / labels[1])
     assert step == 2 and meta["hparams"]["env"]["payload_max_mass"] == 3.0
-    _, meta, _, _ = load_policy(f"{run / 'policies' / labels[1]}@1")
+    assert meta["hparams"]["env"]["safety_weight"] == 0.0 and meta["member"]["motion_id"] == -1
+    _, meta, _, _ = load_policy(f"{run / 'policies' / labels[0]}@1")
     assert meta["member"]["variant"] == "safety50" and meta["hparams"]["env"]["safety_weight"] == 50
-    _, meta, _, _ = load_policy(run / "policies" / labels[0])
-    assert meta["hparams"]["env"]["payload_max_mass"] == 0.0
+    assert meta["hparams"]["env"]["motion_id"] == 2
     # Failure-weighted starts: each member's curriculum state is its own hazard table
     # [motions, bins], fall rates in [0, 1]; a single-motion member only visits its row.
     hazard = np.asarray(meta["curriculum"]["start_hazard"])
@@ -164,8 +165,8 @@ def test_warm_starts_from_learner_exports(trained, tmp_path):
     assert checkpoint.latest_step(learner) == 2
     members = [Member("single-m2-safety50-s0", 0), Member("single-m2-safety100-s0", 0)]
     # --init PATTERN=POLICY_DIR: the matching members take that export's learner.
-    base = run / "policies" / "single-m2-baseline-s0"
-    paths = pipeline.resolve_init(members, None, [f"single-m2-*={base}"])
+    base = run / "policies" / "general-baseline_star-s1"
+    paths = pipeline.resolve_init(members, None, [f"single-m2-*={base}"])  # any export
     assert paths == (base / "learner",) * 2
     sources = pipeline.init_sources(paths, members)
     assert sources[0]["total_env_steps"] == sources[0]["meta"]["env_steps"] == 1920

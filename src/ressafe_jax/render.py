@@ -256,7 +256,7 @@ class Scene:
                  payload_bodies: tuple[str, ...] | None = None):
         import mujoco
 
-        from ressafe_jax.envs.g1 import constants as C
+        from ressafe_jax.robot import constants as C
 
         self.mujoco = mujoco
         path = str(Path(scene_xml).resolve()) if scene_xml else str(C.SCENE_XML)

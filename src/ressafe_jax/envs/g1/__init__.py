@@ -1,7 +1,7 @@
 """The Unitree G1 (29 DoF) in MJX: motion-tracking env, its config and randomisation.
 
-Exports resolve lazily, so `import ressafe_jax.envs.g1.constants` stays light
-(no MuJoCo import) for code that only needs the names.
+Exports resolve lazily, so importing one module of the package does not import
+MuJoCo; the robot's names and kinematics live in `ressafe_jax.robot`.
 """
 
 import importlib
