@@ -144,27 +144,10 @@ class Runner:
                  checkpoint already holds it), e.g. `train.warm_start` from an earlier
                  run's learner export.
         """
-        cfg = self.ppo.config
-        num_chunks = cfg.num_chunks if num_chunks is None else num_chunks
+        num_chunks = self.ppo.config.num_chunks if num_chunks is None else num_chunks
         meta = dict(meta or {})
         run_dir = Path(run_dir) if run_dir is not None else None
-        state = self.init(key, hparams, curriculum)
-        if init_fn is not None and not resume:
-            state = jax.device_put(init_fn(state),
-                                   state_shardings(state, self.mesh, self.env_axis))
-        start = 0
-        if run_dir is not None:
-            have = checkpoint.latest_step(run_dir)
-            if resume:
-                if have is None:
-                    raise checkpoint.CheckpointError(
-                        f"checkpoint path: {run_dir} holds no checkpoint to resume from")
-                state, _, start = checkpoint.restore_state(run_dir, state)
-            elif have is not None:
-                raise FileExistsError(
-                    f"run_dir: {run_dir} already holds checkpoints (step {have}); pass "
-                    "resume=True (--resume) to continue it or choose a new run name")
-            run_dir.mkdir(parents=True, exist_ok=True)
+        state, start = self._start(key, hparams, curriculum, run_dir, resume, init_fn)
 
         history: list[dict] = []
         log = RunLog(run_dir, start, member_labels) if run_dir is not None else None
@@ -175,14 +158,8 @@ class Runner:
             for i in range(start, num_chunks):
                 t0 = time.perf_counter()
                 state, metrics = self.chunk(state)
-                metrics = jax.device_get(metrics)
-                dt = time.perf_counter() - t0
-                row = {"chunk": i + 1, "env_steps": float(np.mean(state.env_steps)),
-                       "chunk_seconds": dt, "steps_per_second": self.steps_per_chunk / dt,
-                       **_to_python(metrics)}
-                if not np.all(np.isfinite(np.asarray(metrics["loss/value"]))):
-                    raise TrainingDiverged(
-                        f"non-finite loss at chunk {i + 1}; last checkpoint kept in {run_dir}")
+                row = self._row(i + 1, state, jax.device_get(metrics), time.perf_counter() - t0,
+                                run_dir)
                 out_of_time = (time_limit_s is not None
                                and time.perf_counter() - t_start >= time_limit_s)
                 last = i + 1 == num_chunks or out_of_time
@@ -191,7 +168,7 @@ class Runner:
                 history.append(row)
                 if log is not None:
                     log.write(row)
-                ret = np.mean(metrics["episode/return"])
+                ret = np.mean(row["episode/return"])
                 bar.set_postfix({"steps/s": f"{row['steps_per_second']:,.0f}",
                                  "return": f"{ret:.2f}"}, refresh=False)
                 bar.update(1)
@@ -207,6 +184,40 @@ class Runner:
             if log is not None:
                 log.close()
         return state, history
+
+    def _start(self, key, hparams, curriculum, run_dir: Path | None, resume: bool, init_fn):
+        """(the state training starts from, chunks already done): fresh (warm-started by
+        init_fn) or, with resume, the run's latest checkpoint; a run_dir holding
+        checkpoints without resume is an error, never overwritten."""
+        state = self.init(key, hparams, curriculum)
+        if init_fn is not None and not resume:
+            state = jax.device_put(init_fn(state),
+                                   state_shardings(state, self.mesh, self.env_axis))
+        if run_dir is None:
+            return state, 0
+        have = checkpoint.latest_step(run_dir)
+        start = 0
+        if resume:
+            if have is None:
+                raise checkpoint.CheckpointError(
+                    f"checkpoint path: {run_dir} holds no checkpoint to resume from")
+            state, _, start = checkpoint.restore_state(run_dir, state)
+        elif have is not None:
+            raise FileExistsError(
+                f"run_dir: {run_dir} already holds checkpoints (step {have}); pass "
+                "resume=True (--resume) to continue it or choose a new run name")
+        run_dir.mkdir(parents=True, exist_ok=True)
+        return state, start
+
+    def _row(self, chunk: int, state, metrics: dict, seconds: float, run_dir) -> dict:
+        """One chunk's metrics row; a non-finite loss stops training (TrainingDiverged):
+        no NaN reaches a checkpoint, and the last good one is kept."""
+        if not np.all(np.isfinite(np.asarray(metrics["loss/value"]))):
+            raise TrainingDiverged(
+                f"non-finite loss at chunk {chunk}; last checkpoint kept in {run_dir}")
+        return {"chunk": chunk, "env_steps": float(np.mean(state.env_steps)),
+                "chunk_seconds": seconds, "steps_per_second": self.steps_per_chunk / seconds,
+                **_to_python(metrics)}
 
     def policy_params(self, state: TrainState) -> dict:
         return self._per_member(self.ppo.policy_params)(state)

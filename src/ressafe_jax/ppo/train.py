@@ -32,6 +32,7 @@ metrics "curriculum/<name>".
 
 from __future__ import annotations
 
+import functools
 from typing import Any, Callable, NamedTuple
 
 import jax
@@ -119,6 +120,22 @@ def env_params(hparams: dict, curriculum: dict) -> dict:
     return {**{k: v for k, v in hparams.items() if k != "ppo"}, "curriculum": curriculum}
 
 
+class _Setup(NamedTuple):
+    """What the pure functions close over: static, built once by `make_ppo`."""
+
+    cfg: PPOConfig
+    net: ActorCritic
+    low: jax.Array
+    high: jax.Array
+    env_fn: EnvFn
+    episode_length: int
+    curriculum: Curriculum | None
+
+    def training_env(self, hparams: dict, curriculum_state: dict) -> Env:
+        return wrap_for_training(self.env_fn(env_params(hparams, curriculum_state)),
+                                 self.episode_length)
+
+
 def make_ppo(env_fn: EnvFn, cfg: PPOConfig, task_hparams: dict[str, dict] | None,
              episode_length: int, curriculum: Curriculum | None = None,
              curriculum_init: dict | None = None) -> PPO:
@@ -127,182 +144,196 @@ def make_ppo(env_fn: EnvFn, cfg: PPOConfig, task_hparams: dict[str, dict] | None
     used here only to probe the env's shapes."""
     probe = env_fn(env_params(default_hparams(cfg, task_hparams),
                               as_arrays(dict(curriculum_init or {}))))
-    obs_size = probe.observation_size
-    net = ActorCritic(obs_size, probe.action_size, cfg.hidden_sizes, cfg.activation, cfg.init_std)
-    low, high = probe.action_bounds
-    low, high = jnp.asarray(low, jnp.float32), jnp.asarray(high, jnp.float32)
+    net = ActorCritic(probe.observation_size, probe.action_size, cfg.hidden_sizes,
+                      cfg.activation, cfg.init_std)
+    low, high = (jnp.asarray(b, jnp.float32) for b in probe.action_bounds)
+    setup = _Setup(cfg, net, low, high, env_fn, episode_length, curriculum)
+    return PPO(init=functools.partial(_init, setup),
+               train_chunk=functools.partial(_train_chunk, setup),
+               policy=make_inference_fn(net, cfg.normalize_obs, low, high),
+               policy_params=_policy_params, learner_state=_learner_state, net=net,
+               env_fn=env_fn, config=cfg, action_bounds=(low, high))
+
+
+def _init(setup: _Setup, key: jax.Array, hparams: dict,
+          curriculum_state: dict | None = None) -> TrainState:
+    cfg, net = setup.cfg, setup.net
+    key_net, key_env, key_train = jax.random.split(key, 3)
+    curriculum_state = as_arrays(dict(curriculum_state or {}))
+    params = net.init(key_net)
+    hp = hparams["ppo"]
+    opt_state = _make_optimizer(cfg, hp["learning_rate"], hp["max_grad_norm"]).init(params)
+    env_state = setup.training_env(hparams, curriculum_state).reset(
+        jax.random.split(key_env, cfg.num_envs))
+    return TrainState(params=params, opt_state=opt_state, normalizer=net.init_normalizer(),
+                      env_state=env_state, key=key_train,
+                      update_step=jnp.zeros((), jnp.int32),
+                      env_steps=jnp.zeros((), jnp.float32), hparams=hparams,
+                      curriculum=curriculum_state)
+
+
+def _act(setup: _Setup, params, normalizer, obs, key):
+    """Samples an action; returns (clipped action, raw action, mean, std, value)."""
+    net = setup.net
+    nobs = net.normalize(normalizer, obs, setup.cfg.normalize_obs)
+    mean, std = net.mean_std(params, nobs["actor"])
+    raw = mean + std * jax.random.normal(key, mean.shape)
+    return jnp.clip(raw, setup.low, setup.high), raw, mean, std, net.value(params, nobs["critic"])
+
+
+def _rollout(setup: _Setup, state: TrainState, env: Env):
+    """`rollout_length` steps of every env: (env state, key, transitions [T, N],
+    finished-episode sums, per-step metric means, the curriculum's per-step records)."""
+    curriculum = setup.curriculum
+
+    def step(carry, _):
+        env_state, key = carry
+        key, key_act = jax.random.split(key)
+        obs = policy_obs(env_state.obs)
+        action, raw, mean, std, value = _act(setup, state.params, state.normalizer, obs,
+                                             key_act)
+        nxt = env.step(env_state, action)
+        done, truncated = nxt.done, nxt.info["truncation"]
+        tr = Transition(obs=obs, action=raw, log_prob=setup.net.log_prob(mean, std, raw),
+                        mean=mean, std=std, value=value, reward=nxt.reward, done=done,
+                        truncation=truncated)
+        episode = {"episodes": done.sum(), "terminations": (done * (1.0 - truncated)).sum(),
+                   "episode_return": (done * nxt.metrics["episode_return"]).sum(),
+                   "episode_length": (done * nxt.metrics["episode_length"]).sum()}
+        step_metrics = {k: v.mean() for k, v in nxt.metrics.items()
+                        if k not in ("episode_return", "episode_length")}
+        per_step = {}
+        if curriculum is not None and curriculum.record is not None:
+            per_step = {**curriculum.record(env_state), "terminated": done * (1.0 - truncated)}
+        return (nxt, key), (tr, episode, step_metrics, per_step)
+
+    key, key_roll = jax.random.split(state.key)
+    (env_state, _), (traj, episodes, step_metrics, per_step) = jax.lax.scan(
+        step, (state.env_state, key_roll), None, length=setup.cfg.rollout_length)
+    return env_state, key, traj, episodes, step_metrics, per_step
+
+
+def _learn(setup: _Setup, state: TrainState, data, hp: dict, key: jax.Array):
+    """`num_epochs` x `num_minibatches` Adam steps on the flattened batch `data`
+    (transitions, advantages, targets): (params, opt_state, loss metrics)."""
+    cfg, net = setup.cfg, setup.net
     batch_size = cfg.num_envs * cfg.rollout_length
     minibatch_size = batch_size // cfg.num_minibatches
+    tx = _make_optimizer(cfg, hp["learning_rate"], hp["max_grad_norm"])
+    grad_fn = jax.value_and_grad(ppo_loss, has_aux=True)
 
-    def training_env(hparams, curriculum_state) -> Env:
-        return wrap_for_training(env_fn(env_params(hparams, curriculum_state)), episode_length)
+    def minibatch_step(carry, mb):
+        params, opt_state = carry
+        batch, adv, tgt = mb
+        (_, metrics), grads = grad_fn(params, state.normalizer, batch, adv, tgt, hp, net,
+                                      cfg.normalize_obs, cfg.clip_value_loss)
+        if cfg.lr_schedule == "adaptive":
+            # rsl_rl's rule: shrink the step when the policy moved too far.
+            lr, kl, target = _get_lr(opt_state), metrics["loss/approx_kl"], hp["desired_kl"]
+            lr = jnp.where(kl > 2.0 * target, jnp.maximum(1e-5, lr / 1.5), lr)
+            lr = jnp.where((kl < 0.5 * target) & (kl > 0.0), jnp.minimum(1e-2, lr * 1.5), lr)
+            opt_state = _set_lr(opt_state, lr)
+        updates, opt_state = tx.update(grads, opt_state, params)
+        params = optax.apply_updates(params, updates)
+        metrics["optim/grad_norm"] = jnp.sqrt(
+            sum(jnp.sum(jnp.square(g)) for g in jax.tree_util.tree_leaves(grads)))
+        return (params, opt_state), metrics
 
-    def init(key: jax.Array, hparams: dict, curriculum_state: dict | None = None) -> TrainState:
-        key_net, key_env, key_train = jax.random.split(key, 3)
-        curriculum_state = as_arrays(dict(curriculum_state or {}))
-        params = net.init(key_net)
-        hp = hparams["ppo"]
-        opt_state = _make_optimizer(cfg, hp["learning_rate"], hp["max_grad_norm"]).init(params)
-        env_state = training_env(hparams, curriculum_state).reset(
-            jax.random.split(key_env, cfg.num_envs))
-        return TrainState(
-            params=params,
-            opt_state=opt_state,
-            normalizer=net.init_normalizer(),
-            env_state=env_state,
-            key=key_train,
-            update_step=jnp.zeros((), jnp.int32),
-            env_steps=jnp.zeros((), jnp.float32),
-            hparams=hparams,
-            curriculum=curriculum_state,
-        )
+    def epoch(carry, key_perm):
+        perm = jax.random.permutation(key_perm, batch_size)
+        shuffled = jax.tree_util.tree_map(
+            lambda x: x[perm].reshape((cfg.num_minibatches, minibatch_size) + x.shape[1:]),
+            data)
+        return jax.lax.scan(minibatch_step, carry, shuffled)
 
-    def act(params, normalizer, obs, key):
-        """Samples an action; returns (clipped action, transition fields)."""
-        nobs = net.normalize(normalizer, obs, cfg.normalize_obs)
-        mean, std = net.mean_std(params, nobs["actor"])
-        raw = mean + std * jax.random.normal(key, mean.shape)
-        return jnp.clip(raw, low, high), raw, mean, std, net.value(params, nobs["critic"])
+    (params, opt_state), loss_metrics = jax.lax.scan(
+        epoch, (state.params, state.opt_state), jax.random.split(key, cfg.num_epochs))
+    return params, opt_state, {k: v.mean() for k, v in loss_metrics.items()}
 
-    def rollout(state: TrainState, env: Env):
-        def step(carry, _):
-            env_state, key = carry
-            key, key_act = jax.random.split(key)
-            obs = policy_obs(env_state.obs)
-            action, raw, mean, std, value = act(state.params, state.normalizer, obs, key_act)
-            nxt = env.step(env_state, action)
-            tr = Transition(
-                obs=obs, action=raw, log_prob=net.log_prob(mean, std, raw), mean=mean, std=std,
-                value=value, reward=nxt.reward, done=nxt.done,
-                truncation=nxt.info["truncation"],
-            )
-            done = nxt.done
-            episode = {
-                "episodes": done.sum(),
-                "terminations": (done * (1.0 - nxt.info["truncation"])).sum(),
-                "episode_return": (done * nxt.metrics["episode_return"]).sum(),
-                "episode_length": (done * nxt.metrics["episode_length"]).sum(),
-            }
-            step_metrics = {k: v.mean() for k, v in nxt.metrics.items()
-                            if k not in ("episode_return", "episode_length")}
-            per_step = {}
-            if curriculum is not None and curriculum.record is not None:
-                per_step = {**curriculum.record(env_state),
-                            "terminated": done * (1.0 - nxt.info["truncation"])}
-            return (nxt, key), (tr, episode, step_metrics, per_step)
 
-        key, key_roll = jax.random.split(state.key)
-        (env_state, _), (traj, episodes, step_metrics, per_step) = jax.lax.scan(
-            step, (state.env_state, key_roll), None, length=cfg.rollout_length)
-        return env_state, key, traj, episodes, step_metrics, per_step
+def _update(setup: _Setup, state: TrainState, _):
+    """One PPO update: rollout, GAE, learning, observation statistics, curriculum."""
+    cfg, net = setup.cfg, setup.net
+    hp = state.hparams["ppo"]
+    env = setup.training_env(state.hparams, state.curriculum)
+    env_state, key, traj, episodes, step_metrics, per_step = _rollout(setup, state, env)
 
-    def update(state: TrainState, _):
-        hp = state.hparams["ppo"]
-        env = training_env(state.hparams, state.curriculum)
-        env_state, key, traj, episodes, step_metrics, per_step = rollout(state, env)
+    # The loss sees the observations through the statistics the rollout acted
+    # with, so that the ratio and KL compare the same function (0 before the first
+    # step; the adaptive lr reacts to parameter changes only). The statistics take
+    # in this rollout afterwards, for the next one.
+    last_obs = net.normalize(state.normalizer, policy_obs(env_state.obs), cfg.normalize_obs)
+    bootstrap = net.value(state.params, last_obs["critic"])
+    # The critic learns the scaled return (PPOConfig.reward_scale); the policy
+    # gradient, with normalised advantages, is the same either way.
+    advantages, targets = compute_gae(
+        traj.reward * hp["reward_scale"], traj.value, bootstrap, traj.done,
+        traj.truncation, hp["gamma"], hp["gae_lambda"])
+    batch_size = cfg.num_envs * cfg.rollout_length
+    flat = lambda x: x.reshape((batch_size,) + x.shape[2:])
+    key, key_epochs = jax.random.split(key)
+    params, opt_state, metrics = _learn(
+        setup, state, jax.tree_util.tree_map(flat, (traj, advantages, targets)), hp, key_epochs)
 
-        # The loss sees the observations through the statistics the rollout acted
-        # with, so that the ratio and KL compare the same function (0 before the first
-        # step; the adaptive lr reacts to parameter changes only). The statistics take
-        # in this rollout afterwards, for the next one.
-        normalizer = state.normalizer
-        last_obs = net.normalize(normalizer, policy_obs(env_state.obs), cfg.normalize_obs)
-        bootstrap = net.value(state.params, last_obs["critic"])
-        # The critic learns the scaled return (PPOConfig.reward_scale); the policy
-        # gradient, with normalised advantages, is the same either way.
-        advantages, targets = compute_gae(
-            traj.reward * hp["reward_scale"], traj.value, bootstrap, traj.done,
-            traj.truncation, hp["gamma"], hp["gae_lambda"])
+    normalizer = state.normalizer
+    if cfg.normalize_obs:
+        normalizer = running_statistics.update(normalizer, traj.obs,
+                                               std_min_value=cfg.obs_std_min)
+    metrics.update({f"env/{k}": v.mean() for k, v in step_metrics.items()})
+    metrics["optim/learning_rate"] = _get_lr(opt_state)
+    metrics["reward/mean"] = traj.reward.mean()
+    metrics.update({f"sum/{k}": v.sum() for k, v in episodes.items()})
+    curriculum_state = _next_curriculum(setup, state, episodes, per_step)
+    metrics.update({f"curriculum/{k}": v for k, v in curriculum_state.items()
+                    if jnp.ndim(v) == 0})
+    new_state = state.replace(
+        params=params, opt_state=opt_state, normalizer=normalizer, env_state=env_state,
+        key=key, update_step=state.update_step + 1,
+        env_steps=state.env_steps + batch_size, curriculum=curriculum_state)
+    return new_state, metrics
 
-        tx = _make_optimizer(cfg, hp["learning_rate"], hp["max_grad_norm"])
-        grad_fn = jax.value_and_grad(ppo_loss, has_aux=True)
-        flat = lambda x: x.reshape((batch_size,) + x.shape[2:])
-        data = jax.tree_util.tree_map(flat, (traj, advantages, targets))
 
-        def minibatch_step(carry, mb):
-            params, opt_state = carry
-            batch, adv, tgt = mb
-            (_, metrics), grads = grad_fn(params, normalizer, batch, adv, tgt, hp, net,
-                                          cfg.normalize_obs, cfg.clip_value_loss)
-            if cfg.lr_schedule == "adaptive":
-                # rsl_rl's rule: shrink the step when the policy moved too far.
-                lr, kl, target = _get_lr(opt_state), metrics["loss/approx_kl"], hp["desired_kl"]
-                lr = jnp.where(kl > 2.0 * target, jnp.maximum(1e-5, lr / 1.5), lr)
-                lr = jnp.where((kl < 0.5 * target) & (kl > 0.0), jnp.minimum(1e-2, lr * 1.5), lr)
-                opt_state = _set_lr(opt_state, lr)
-            updates, opt_state = tx.update(grads, opt_state, params)
-            params = optax.apply_updates(params, updates)
-            metrics["optim/grad_norm"] = jnp.sqrt(
-                sum(jnp.sum(jnp.square(g)) for g in jax.tree_util.tree_leaves(grads)))
-            return (params, opt_state), metrics
+def _next_curriculum(setup: _Setup, state: TrainState, episodes: dict, per_step: dict):
+    """The curriculum state after one update (module docstring: `Curriculum`)."""
+    if setup.curriculum is None:
+        return state.curriculum
+    count = episodes["episodes"].sum()
+    stats = {"episodes": count, "terminations": episodes["terminations"].sum(),
+             "episode_length": episodes["episode_length"].sum() / jnp.maximum(count, 1.0)}
+    if per_step:
+        stats["steps"] = per_step
+    return setup.curriculum.update(state.curriculum, state.hparams, stats)
 
-        def epoch(carry, key_perm):
-            perm = jax.random.permutation(key_perm, batch_size)
-            shuffled = jax.tree_util.tree_map(
-                lambda x: x[perm].reshape((cfg.num_minibatches, minibatch_size) + x.shape[1:]),
-                data)
-            return jax.lax.scan(minibatch_step, carry, shuffled)
 
-        key, key_epochs = jax.random.split(key)
-        (params, opt_state), loss_metrics = jax.lax.scan(
-            epoch, (state.params, state.opt_state), jax.random.split(key_epochs, cfg.num_epochs))
+def _train_chunk(setup: _Setup, state: TrainState) -> tuple[TrainState, dict]:
+    """`updates_per_chunk` PPO updates; metrics averaged over them."""
+    state, metrics = jax.lax.scan(functools.partial(_update, setup), state, None,
+                                  length=setup.cfg.updates_per_chunk)
+    out = {k: v.mean() for k, v in metrics.items()
+           if not k.startswith(("sum/", "curriculum/"))}
+    episodes = metrics["sum/episodes"].sum()
+    denom = jnp.maximum(episodes, 1.0)
+    out["episode/count"] = episodes
+    out["episode/return"] = metrics["sum/episode_return"].sum() / denom
+    out["episode/length"] = metrics["sum/episode_length"].sum() / denom
+    out["episode/termination_rate"] = metrics["sum/terminations"].sum() / denom
+    out.update({k: v[-1] for k, v in metrics.items() if k.startswith("curriculum/")})
+    return state, out
 
-        if cfg.normalize_obs:
-            normalizer = running_statistics.update(normalizer, traj.obs,
-                                                   std_min_value=cfg.obs_std_min)
-        metrics = {k: v.mean() for k, v in loss_metrics.items()}
-        metrics.update({f"env/{k}": v.mean() for k, v in step_metrics.items()})
-        metrics["optim/learning_rate"] = _get_lr(opt_state)
-        metrics["reward/mean"] = traj.reward.mean()
-        metrics.update({f"sum/{k}": v.sum() for k, v in episodes.items()})
-        curriculum_state = state.curriculum
-        if curriculum is not None:
-            count = episodes["episodes"].sum()
-            stats = {"episodes": count, "terminations": episodes["terminations"].sum(),
-                     "episode_length": episodes["episode_length"].sum() / jnp.maximum(count, 1.0)}
-            if per_step:
-                stats["steps"] = per_step
-            curriculum_state = curriculum.update(curriculum_state, state.hparams, stats)
-        metrics.update({f"curriculum/{k}": v for k, v in curriculum_state.items()
-                        if jnp.ndim(v) == 0})
-        new_state = state.replace(
-            params=params, opt_state=opt_state, normalizer=normalizer, env_state=env_state,
-            key=key, update_step=state.update_step + 1,
-            env_steps=state.env_steps + batch_size, curriculum=curriculum_state)
-        return new_state, metrics
 
-    def train_chunk(state: TrainState) -> tuple[TrainState, dict]:
-        """`updates_per_chunk` PPO updates; metrics averaged over them."""
-        state, metrics = jax.lax.scan(update, state, None, length=cfg.updates_per_chunk)
-        out = {k: v.mean() for k, v in metrics.items()
-               if not k.startswith(("sum/", "curriculum/"))}
-        episodes = metrics["sum/episodes"].sum()
-        denom = jnp.maximum(episodes, 1.0)
-        out["episode/count"] = episodes
-        out["episode/return"] = metrics["sum/episode_return"].sum() / denom
-        out["episode/length"] = metrics["sum/episode_length"].sum() / denom
-        out["episode/termination_rate"] = metrics["sum/terminations"].sum() / denom
-        out.update({k: v[-1] for k, v in metrics.items() if k.startswith("curriculum/")})
-        return state, out
+def _policy_params(state: TrainState) -> dict:
+    """What inference needs: the actor, its log-std and the normaliser."""
+    norm = state.normalizer
+    return {"actor": state.params["actor"], "log_std": state.params["log_std"],
+            "normalizer": {"mean": norm.mean["actor"], "std": norm.std["actor"]}}
 
-    def policy_params(state: TrainState) -> dict:
-        """What inference needs: the actor, its log-std and the normaliser."""
-        norm = state.normalizer
-        return {"actor": state.params["actor"], "log_std": state.params["log_std"],
-                "normalizer": {"mean": norm.mean["actor"], "std": norm.std["actor"]}}
 
-    def learner_state(state: TrainState) -> dict:
-        """What a warm start needs (`warm_start`): all network parameters, the
-        observation statistics and the current learning rate (Adam's moments are
-        left out: a warm start restarts them)."""
-        return {"params": state.params, "normalizer": state.normalizer,
-                "learning_rate": _get_lr(state.opt_state)}
-
-    policy = make_inference_fn(net, cfg.normalize_obs, low, high)
-
-    return PPO(init=init, train_chunk=train_chunk, policy=policy, policy_params=policy_params,
-               learner_state=learner_state, net=net, env_fn=env_fn, config=cfg,
-               action_bounds=(low, high))
+def _learner_state(state: TrainState) -> dict:
+    """What a warm start needs (`warm_start`): all network parameters, the
+    observation statistics and the current learning rate (Adam's moments are
+    left out: a warm start restarts them)."""
+    return {"params": state.params, "normalizer": state.normalizer,
+            "learning_rate": _get_lr(state.opt_state)}
 
 
 def warm_start(state: TrainState, learner: dict) -> TrainState:
