@@ -93,6 +93,66 @@ def geom_lowest(geom_type: np.ndarray, geom_size: np.ndarray, z: jax.Array,
     return z - ext
 
 
+def _check_tree(m: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    """(parent [nbody], joint [nbody], -1 where none) of a free-floating root with one
+    hinge per body and qpos = [root 7, one angle per hinge]; anything else is an error."""
+    nb = m.nbody
+    parent = m.body_parentid.copy()
+    joint = np.full(nb, -1)
+    for b in range(1, nb):
+        (jids,) = np.nonzero(m.jnt_bodyid == b)
+        if len(jids) > 1:
+            raise ValueError(f"G1Kinematics: body {b} has {len(jids)} joints (max 1)")
+        if len(jids):
+            joint[b] = int(jids[0])
+    free, hinge = int(mujoco.mjtJoint.mjJNT_FREE), int(mujoco.mjtJoint.mjJNT_HINGE)
+    if nb < 2 or joint[1] < 0 or m.jnt_type[joint[1]] != free or parent[1] != 0:
+        raise ValueError("G1Kinematics: expected body 1 to be the free-floating root")
+    for b in range(2, nb):
+        if parent[b] == 0:
+            raise ValueError("G1Kinematics: only the root may attach to the world")
+        if joint[b] >= 0 and m.jnt_type[joint[b]] != hinge:
+            raise ValueError(f"G1Kinematics: joint {joint[b]} is not a hinge")
+    if m.nq != 7 + int(np.sum(joint[2:] >= 0)):
+        raise ValueError("G1Kinematics: qpos must be [root 7, one angle per hinge]")
+    return parent, joint
+
+
+def _levels(m: mujoco.MjModel, parent: np.ndarray, joint: np.ndarray) -> tuple[list, list]:
+    """The tree by depth (>= 1): per level its bodies, their parents' rows in the level
+    before and the constant matrices of the pass; and the bodies in level order."""
+    nb = m.nbody
+    depth = np.zeros(nb, int)
+    for b in range(2, nb):
+        depth[b] = depth[parent[b]] + 1
+    body_rot = quats_to_mats(m.body_quat)
+    axis = m.jnt_axis / np.maximum(np.linalg.norm(m.jnt_axis, axis=1, keepdims=True), 1e-12)
+    levels, prev, order = [], np.array([1]), [1]
+    for dpt in range(1, depth.max() + 1):
+        bodies = np.array([b for b in range(2, nb) if depth[b] == dpt])
+        prow = np.array([int(np.nonzero(prev == parent[b])[0][0]) for b in bodies])
+        Rb = body_rot[bodies]
+        K = np.zeros((len(bodies), 3, 3))
+        qidx = np.zeros(len(bodies), int)
+        has = np.zeros(len(bodies))
+        jpos = np.zeros((len(bodies), 3))
+        for i, b in enumerate(bodies):
+            j = joint[b]
+            if j >= 0:
+                a = axis[j]
+                K[i] = [[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]]
+                qidx[i] = m.jnt_qposadr[j] - 7
+                has[i] = 1.0
+                jpos[i] = m.jnt_pos[j]
+        levels.append(dict(
+            bodies=bodies, prow=prow, qidx=qidx, has=has,
+            Rb=Rb, RbK=Rb @ K, RbK2=Rb @ K @ K, pos=m.body_pos[bodies],
+            qpos0=m.qpos0[7 + qidx] * has, jpos=jpos, any_jpos=bool(np.any(jpos != 0))))
+        order.extend(bodies.tolist())
+        prev = bodies
+    return levels, order
+
+
 class G1Kinematics:
     """The G1's kinematic tree (numpy, host side: static data baked into jitted functions)
     and its forward kinematics. Ids are looked up by name (constants)."""
@@ -100,54 +160,8 @@ class G1Kinematics:
     def __init__(self, m: mujoco.MjModel):
         nb = m.nbody
         self.nbody, self.ngeom, self.nsite = nb, m.ngeom, m.nsite
-        parent = m.body_parentid.copy()
-        joint = np.full(nb, -1)
-        for b in range(1, nb):
-            (jids,) = np.nonzero(m.jnt_bodyid == b)
-            if len(jids) > 1:
-                raise ValueError(f"G1Kinematics: body {b} has {len(jids)} joints (max 1)")
-            if len(jids):
-                joint[b] = int(jids[0])
-        free, hinge = int(mujoco.mjtJoint.mjJNT_FREE), int(mujoco.mjtJoint.mjJNT_HINGE)
-        if nb < 2 or joint[1] < 0 or m.jnt_type[joint[1]] != free or parent[1] != 0:
-            raise ValueError("G1Kinematics: expected body 1 to be the free-floating root")
-        for b in range(2, nb):
-            if parent[b] == 0:
-                raise ValueError("G1Kinematics: only the root may attach to the world")
-            if joint[b] >= 0 and m.jnt_type[joint[b]] != hinge:
-                raise ValueError(f"G1Kinematics: joint {joint[b]} is not a hinge")
-        if m.nq != 7 + int(np.sum(joint[2:] >= 0)):
-            raise ValueError("G1Kinematics: qpos must be [root 7, one angle per hinge]")
-        depth = np.zeros(nb, int)
-        for b in range(2, nb):
-            depth[b] = depth[parent[b]] + 1
-        body_rot = quats_to_mats(m.body_quat)
-        axis = m.jnt_axis / np.maximum(np.linalg.norm(m.jnt_axis, axis=1, keepdims=True), 1e-12)
-        self.levels = []  # per depth >= 1: bodies, parent rows in the previous level, constants
-        prev = np.array([1])
-        order = [1]
-        for dpt in range(1, depth.max() + 1):
-            bodies = np.array([b for b in range(2, nb) if depth[b] == dpt])
-            prow = np.array([int(np.nonzero(prev == parent[b])[0][0]) for b in bodies])
-            Rb = body_rot[bodies]
-            K = np.zeros((len(bodies), 3, 3))
-            qidx = np.zeros(len(bodies), int)
-            has = np.zeros(len(bodies))
-            jpos = np.zeros((len(bodies), 3))
-            for i, b in enumerate(bodies):
-                j = joint[b]
-                if j >= 0:
-                    a = axis[j]
-                    K[i] = [[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]]
-                    qidx[i] = m.jnt_qposadr[j] - 7
-                    has[i] = 1.0
-                    jpos[i] = m.jnt_pos[j]
-            self.levels.append(dict(
-                bodies=bodies, prow=prow, qidx=qidx, has=has,
-                Rb=Rb, RbK=Rb @ K, RbK2=Rb @ K @ K, pos=m.body_pos[bodies],
-                qpos0=m.qpos0[7 + qidx] * has, jpos=jpos, any_jpos=bool(np.any(jpos != 0))))
-            order.extend(bodies.tolist())
-            prev = bodies
+        parent, joint = _check_tree(m)
+        self.levels, order = _levels(m, parent, joint)
         # stacked level rows -> body order (world body 0 at row -1, see bodies())
         rows = np.empty(nb, int)
         rows[np.array(order)] = np.arange(len(order))
@@ -159,10 +173,13 @@ class G1Kinematics:
         self.site_body, self.site_pos = m.site_bodyid.copy(), m.site_pos.copy()
         self.site_rot = quats_to_mats(m.site_quat)
         self.geom_type, self.geom_size = m.geom_type.copy(), m.geom_size.copy()
+        self._hinges(m, parent)
+        self._named_sets(m)
 
-        # Hinges in qpos order (constants.JOINTS): their body, axis and anchor (body frame).
-        J, B, G = mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_GEOM
-        jnt = np.array([model_id(m, J, j) for j in C.JOINTS])
+    def _hinges(self, m: mujoco.MjModel, parent: np.ndarray) -> None:
+        """Hinges in qpos order (constants.JOINTS): their body, axis and anchor (body
+        frame), and ancestors[b - 1, j]: hinge j lies on the path from body b to the root."""
+        jnt = np.array([model_id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in C.JOINTS])
         if not (np.array_equal(m.jnt_qposadr[jnt], 7 + np.arange(C.NUM_JOINTS))
                 and np.array_equal(m.jnt_dofadr[jnt], 6 + np.arange(C.NUM_JOINTS))):
             raise ValueError("G1Kinematics: expected qpos = [root 7, joints in constants.JOINTS"
@@ -170,10 +187,9 @@ class G1Kinematics:
         self.jnt_body = m.jnt_bodyid[jnt].copy()
         self.jnt_axis = m.jnt_axis[jnt].copy()
         self.jnt_pos = m.jnt_pos[jnt].copy()
-        # ancestors[b - 1, j]: hinge j lies on the path from body b (>= 1) to the root.
-        anc = np.zeros((nb - 1, len(jnt)))
+        anc = np.zeros((m.nbody - 1, len(jnt)))
         hinge_of = {int(b): k for k, b in enumerate(self.jnt_body)}
-        for b in range(1, nb):
+        for b in range(1, m.nbody):
             node = b
             while node > 1:
                 if node in hinge_of:
@@ -181,10 +197,12 @@ class G1Kinematics:
                 node = parent[node]
         self.ancestors = anc
 
-        # Named sets: the env's bodies (constants.BODIES), its floor-clearance geoms.
+    def _named_sets(self, m: mujoco.MjModel) -> None:
+        """The env's bodies (constants.BODIES) and its floor-clearance geoms."""
+        B, G = mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_GEOM
         self.body_ids = np.array([model_id(m, B, b) for b in C.BODIES])
-        contiguous = np.array_equal(self.body_ids, np.arange(1, nb))
-        self.body_index = slice(1, nb) if contiguous else self.body_ids
+        contiguous = np.array_equal(self.body_ids, np.arange(1, m.nbody))
+        self.body_index = slice(1, m.nbody) if contiguous else self.body_ids
         self.fall_geoms = np.array([model_id(m, G, g) for g in C.FALL_GEOMS])
         self.sole_geoms = np.array([[model_id(m, G, g) for g in C.FOOT_GEOMS[s]]
                                     for s in ("left", "right")])  # [2, 4]
