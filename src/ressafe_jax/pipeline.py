@@ -38,6 +38,7 @@ from ressafe_jax.ppo.train import as_arrays, default_hparams, make_ppo, warm_sta
 from ressafe_jax.tasks.base import Member, Task
 
 NAMESPACES = ("ppo", "env", "filter")
+MACHINE_FIELDS = ("device",)  # config.json fields a resume may change
 
 
 @dataclasses.dataclass(frozen=True)
@@ -193,7 +194,9 @@ def prepare_run_dir(root: Path, run: str, config: dict, resume: bool,
             raise FileNotFoundError(f"--resume: {path} holds no run to resume "
                                     "(no config.json)")
         saved = json.loads((path / "config.json").read_text())
-        diff = config_diff(saved, _jsonable(config))
+        # Where it runs is no part of what it trains: a run may go on on other hardware.
+        diff = [d for d in config_diff(saved, _jsonable(config))
+                if d.split(".")[0] not in MACHINE_FIELDS]
         if diff:
             raise ConfigError(f"--resume: the config differs from {path}/config.json in "
                               f"{', '.join(diff[:8])}{' ...' if len(diff) > 8 else ''}; "

@@ -1,0 +1,86 @@
+"""The training pipeline's pieces that compile nothing: run folders and resume checks,
+members' traced hparams, stage chunks, the registry's errors."""
+
+import json
+
+import numpy as np
+import pytest
+
+from ressafe_jax import pipeline
+from ressafe_jax.config import ConfigError
+from ressafe_jax.ppo.config import PPOConfig
+from ressafe_jax.tasks import get_task, task_names
+from ressafe_jax.tasks.base import Member, Task
+
+
+def test_run_folders_are_never_reused_silently(tmp_path):
+    config = {"task": "t", "ppo": {"learning_rate": 1e-3}, "device": "cpu:cpu"}
+    run, created = pipeline.prepare_run_dir(tmp_path, "r", config, resume=False,
+                                            overwrite=False)
+    assert created and json.loads((run / "config.json").read_text()) == config
+    (run / "results.json").write_text("{}")
+    with pytest.raises(FileExistsError, match="--resume"):
+        pipeline.prepare_run_dir(tmp_path, "r", config, resume=False, overwrite=False)
+    with pytest.raises(ConfigError, match="--resume and --overwrite"):
+        pipeline.prepare_run_dir(tmp_path, "r", config, resume=True, overwrite=True)
+    # A resume must match the config, naming what differs; the machine may change.
+    changed = {**config, "ppo": {"learning_rate": 3e-4}, "overrides": ["x=1"]}
+    with pytest.raises(ConfigError, match="overrides, ppo.learning_rate"):
+        pipeline.prepare_run_dir(tmp_path, "r", changed, resume=True, overwrite=False)
+    moved = {**config, "device": "gpu:NVIDIA H100"}
+    assert pipeline.prepare_run_dir(tmp_path, "r", moved, resume=True, overwrite=False) == (
+        run, False)
+    assert (run / "results.json").exists()  # nothing the user made is lost
+    with pytest.raises(FileNotFoundError, match="no run to resume"):
+        pipeline.prepare_run_dir(tmp_path, "other", config, resume=True, overwrite=False)
+    pipeline.prepare_run_dir(tmp_path, "r", config, resume=False, overwrite=True)
+    assert not (run / "results.json").exists()  # --overwrite replaced it, on request
+
+
+def _nonnegative_w(hparams: dict) -> None:
+    if hparams["filter"]["w"] < 0:
+        raise ConfigError("filter.w: must be >= 0")
+
+
+def _task() -> Task:
+    return Task(name="t", env_fn=lambda p: None, ppo=PPOConfig(), episode_length=10,
+                hparams={"env": {"mass": 1.0}, "filter": {"w": 0.5, "mask": np.ones(3)}},
+                check_hparams=_nonnegative_w)
+
+
+def test_member_hparams_override_only_traced_names():
+    task = _task()
+    hp = pipeline.member_hparams(task, Member("a", 0, hparams={"filter": {"w": 2.0}}))
+    assert hp["filter"]["w"] == 2.0 and hp["env"]["mass"] == 1.0
+    assert hp["ppo"]["learning_rate"] == PPOConfig().learning_rate
+    assert "ppo.learning_rate" in pipeline.traced_names(task)
+    for hparams, message in (({"filter": {"bogus": 1.0}}, "filter.bogus: not a traced"),
+                             ({"env": {"mass": float("nan")}}, "env.mass: must be finite"),
+                             ({"ppo": {"learning_rate": -1.0}}, "ppo.learning_rate"),
+                             ({"ppo": {"gamma": 2.0}}, "ppo.gamma"),
+                             ({"filter": {"w": -1.0}}, "filter.w: must be >= 0")):
+        with pytest.raises(ConfigError, match=message):
+            pipeline.member_hparams(task, Member("a", 0, hparams=hparams))
+    with pytest.raises(ConfigError, match="repeated label"):
+        pipeline.check_members([Member("a", 0), Member("a", 1)])
+
+
+def test_stage_chunks_are_evenly_spaced_and_end_with_the_last():
+    assert pipeline.stage_chunks(10, 1) == [10]
+    assert pipeline.stage_chunks(10, 4) == [2, 5, 8, 10]
+    assert pipeline.stage_chunks(3, 5) == [1, 2, 3]
+    with pytest.raises(ConfigError, match="--stages"):
+        pipeline.RunOptions(stages=0)
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ConfigError, match="--time-limit"):
+            pipeline.RunOptions(time_limit=bad)
+
+
+def test_registry_names_every_task_and_refuses_unknown_ones():
+    assert task_names() == ["cartpole-reference", "cartpole-residual", "cartpole-dh",
+                            "g1-reference", "g1-residual", "g1-dh"]
+    for name in task_names():
+        spec = get_task(name)
+        assert spec.name == name and {"cpu", "gpu"} <= set(spec.presets)
+    with pytest.raises(ConfigError, match="unknown task 'nope' .*g1-residual"):
+        get_task("nope")
