@@ -19,8 +19,9 @@ def test_run_folders_are_never_reused_silently(tmp_path):
                                             overwrite=False)
     assert created and json.loads((run / "config.json").read_text()) == config
     (run / "results.json").write_text("{}")
-    with pytest.raises(FileExistsError, match="--resume"):
-        pipeline.prepare_run_dir(tmp_path, "r", config, resume=False, overwrite=False)
+    # A taken name is never reused: the run goes to the first free suffix.
+    other, _ = pipeline.prepare_run_dir(tmp_path, "r", config, resume=False, overwrite=False)
+    assert other == tmp_path / "r-1" and (run / "results.json").exists()
     with pytest.raises(ConfigError, match="--resume and --overwrite"):
         pipeline.prepare_run_dir(tmp_path, "r", config, resume=True, overwrite=True)
     # A resume must match the config, naming what differs; the machine may change.

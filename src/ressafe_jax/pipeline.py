@@ -185,7 +185,8 @@ def prepare_run_dir(root: Path, run: str, config: dict, resume: bool,
                     overwrite: bool) -> tuple[Path, bool]:
     """The run folder, and whether this call created it. Never reuses a user's results
     silently: --resume needs the folder and an identical config (the differing fields
-    are named); --overwrite replaces it; else a taken name is an error."""
+    are named); --overwrite replaces it; else a taken name gets the first free
+    suffix (run-1, run-2, ...), said on stdout."""
     if resume and overwrite:
         raise ConfigError("--resume and --overwrite: choose one")
     path = Path(root) / run
@@ -203,10 +204,15 @@ def prepare_run_dir(root: Path, run: str, config: dict, resume: bool,
                               "resume with the same settings, or start a new --run")
         return path, False
     if path.exists() and any(path.iterdir()):
-        if not overwrite:
-            raise FileExistsError(f"--run: {path} exists; pass --resume to continue it, "
-                                  "--overwrite to replace it, or choose another name")
-        shutil.rmtree(path)
+        if overwrite:
+            shutil.rmtree(path)
+        else:
+            taken, i = path, 1
+            while (path.parent / f"{run}-{i}").exists():
+                i += 1
+            path = path.parent / f"{run}-{i}"
+            print(f"[ressafe_jax] {taken} exists; writing this run to {path} instead "
+                  "(--resume continues it, --overwrite replaces it)")
     path.mkdir(parents=True, exist_ok=True)
     write_json(path / "config.json", config)
     return path, True
