@@ -230,7 +230,7 @@ def load_motions(policy_dir: Path, meta: dict) -> MotionSet:
     own = Path(policy_dir) / "motion.npz"
     if own.exists():
         return load(own)
-    data = meta.get("task_meta", {}).get("dataset") or meta.get("dataset")
+    data = meta.get("task_meta", {}).get("dataset")
     if not data:
         raise ConfigError(f"{policy_dir}: meta has no 'dataset' entry")
     return load_or_generate(data["path"], data.get("generate"), field="dataset.path")
@@ -238,7 +238,7 @@ def load_motions(policy_dir: Path, meta: dict) -> MotionSet:
 
 def reference_env_config(meta: dict) -> G1EnvConfig:
     """The env config a tracking policy was trained in (its export's meta)."""
-    cfg = meta.get("task_meta", {}).get("env_config") or meta.get("env_config")
+    cfg = meta.get("task_meta", {}).get("env_config")
     if cfg is None:
         raise ConfigError(f"policy {meta.get('label')}: meta has no env_config")
     return from_dict(G1EnvConfig, cfg)
