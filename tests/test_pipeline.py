@@ -85,3 +85,27 @@ def test_registry_names_every_task_and_refuses_unknown_ones():
         assert spec.name == name and {"cpu", "gpu"} <= set(spec.presets)
     with pytest.raises(ConfigError, match="unknown task 'nope' .*g1-residual"):
         get_task("nope")
+
+
+def test_pipeline_trains_exports_and_evaluates_the_initial_policies_too(tmp_path):
+    """A tiny cart-pole reference run through the pipeline: stage exports with meta,
+    the evaluation of the policies it started from and of the trained ones."""
+    from ressafe_jax.envs.cartpole import CartPoleConfig
+    from ressafe_jax.ppo import checkpoint
+    from ressafe_jax.tasks import cartpole
+
+    ppo = PPOConfig(**{**cartpole.SMALL, "num_envs": 16, "hidden_sizes": (8,),
+                       "updates_per_chunk": 1, "total_env_steps": 16 * 32 * 2})
+    task = cartpole.reference_task(CartPoleConfig(episode_length=20), ppo)
+    members = [Member("s0", 0), Member("s1", 1)]
+    out = pipeline.train_members(task, members, tmp_path, pipeline.RunOptions(
+        stages=2, eval_episodes=8, eval_initial=True, progress=False))
+    for m in members:
+        assert checkpoint.all_steps(tmp_path / "policies" / m.label) == [1, 2]
+        meta = checkpoint.read_meta(tmp_path / "policies" / m.label)
+        assert meta["kind"] == "cartpole-reference" and meta["seed"] == m.seed
+        assert meta["env_steps"] == meta["total_env_steps"] == 16 * 32 * 2
+    initial, final = out["summary"]["initial_rows"], out["rows"]
+    assert [r["label"] for r in initial] == [r["label"] for r in final] == ["s0", "s1"]
+    assert all(r["episodes"] == 8 for r in initial + final)
+    assert initial != final  # two updates changed the policies

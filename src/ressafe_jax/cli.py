@@ -52,6 +52,9 @@ def add_common_arguments(parser: argparse.ArgumentParser, spec: TaskSpec) -> Non
                         help="policy exports per member, evenly spaced")
     parser.add_argument("--eval-episodes", type=int, default=None,
                         help="evaluation episodes per condition (0: none)")
+    parser.add_argument("--eval-initial", action="store_true",
+                        help="also evaluate the policies training starts from "
+                        "(results.json summary.initial_rows)")
     parser.add_argument("--time-limit", type=float, default=None,
                         help="end training after the chunk that ends this many seconds in "
                         "(compile included), exported as the final stage")
@@ -153,6 +156,7 @@ def run(spec: TaskSpec, args: argparse.Namespace, members_fn=None,
         stages=args.stages if args.stages is not None else preset.get("stages", 1),
         time_limit=args.time_limit, checkpoint_every=args.checkpoint_every,
         member_mode=args.member_mode, progress=not args.no_progress, resume=args.resume,
+        eval_initial=args.eval_initial,
         eval_episodes=(args.eval_episodes if args.eval_episodes is not None
                        else preset.get("eval_episodes", 0)))
     task = spec.build(args, ppo_cfg, {"env": overrides["env"],

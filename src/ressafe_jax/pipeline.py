@@ -49,6 +49,9 @@ class RunOptions:
     time_limit:  seconds; training ends after the chunk that ends past it, exported
                  as the final stage (a run that must fit a GPU call)
     init:        per member, a learner export to warm-start from (None: fresh)
+    eval_initial: also evaluate the policies training starts from (fresh or warm-started;
+                 results.json "initial_rows"): a residual starts at Delta ~ 0, so its
+                 first evaluation is its reference's own
     """
 
     stages: int = 1
@@ -59,6 +62,7 @@ class RunOptions:
     progress: bool = True
     init: tuple[Path | None, ...] | None = None
     resume: bool = False
+    eval_initial: bool = False
 
     def __post_init__(self):
         if self.stages < 1:
@@ -273,6 +277,12 @@ def train_members(task: Task, members: list[Member], run_dir: Path,
     init_fn = _warm_start_fn(ppo, sources, keys[0], first) if any(sources) else None
     stages = stage_chunks(task.ppo.num_chunks, options.stages)
     export = _exporter(task, ppo, runner, members, sources, run_dir, stages)
+    initial_rows = []
+    if options.eval_initial and options.eval_episodes and task.evaluate is not None:
+        start = runner.init(keys, hparams, curricula)
+        start = init_fn(start) if init_fn is not None else start
+        initial_rows = task.evaluate(ppo, jax.device_get(runner.policy_params(start)),
+                                     members, options.eval_episodes)
     t0 = time.perf_counter()
     state, history = runner.train(
         keys, hparams, run_dir / "train", curriculum=curricula, resume=options.resume,
@@ -290,6 +300,8 @@ def train_members(task: Task, members: list[Member], run_dir: Path,
         t1 = time.perf_counter()
         rows = task.evaluate(ppo, policies, members, options.eval_episodes)
         summary["eval_seconds"] = time.perf_counter() - t1
+    if initial_rows:
+        summary["initial_rows"] = initial_rows
     return {"summary": summary, "rows": rows, "history": history, "policies": policies,
             "state": state, "ppo": ppo}
 
