@@ -17,6 +17,15 @@ RES_COLOR = "tab:brown"
 REF_COLOR = "tab:gray"
 
 
+def save_figure(fig: plt.Figure, path: Path, dpi: int = 110) -> None:
+    """Lays out, writes (making its folder) and closes a figure."""
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+
+
 def _valid(traj: dict, i: int):
     alive = traj["alive"][:, i] > 0
     return alive
@@ -110,11 +119,7 @@ def training_figure(history: list[dict], labels: list[str], path: Path,
         ax.set_xlabel("env steps per member (M)")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def _panel_title(title: str, values: np.ndarray, key: str) -> str:
@@ -171,11 +176,7 @@ def per_motion_figure(rows: list[dict], path: Path) -> bool:
             if row_i == len(panels) - 1:
                 ax.set_xlabel("motion")
     axes[0, 0].legend(fontsize=7)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
     return True
 
 
@@ -212,11 +213,7 @@ def pareto_figure(rows: list[dict], overlay: list[dict], path: Path,
     ax.set_ylabel(f"E_pos-l, {condition.replace('_', ' ')} (mm)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
     return fig
 
 
@@ -258,9 +255,5 @@ def generalisation_figure(summary: dict, path: Path) -> plt.Figure:
     axes[0, 0].legend(fontsize=7)
     axes[1, 0].set_xlabel("reference checkpoint (catalogue index)")
     axes[1, 1].set_xlabel("reference checkpoint (catalogue index)")
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
     return fig
