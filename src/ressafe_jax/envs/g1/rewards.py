@@ -23,9 +23,12 @@ def tracking_errors(robot: BodyState, ref: BodyState, q: jax.Array,
                     q_ref: jax.Array) -> dict[str, jax.Array]:
     """Scalar errors (m, rad) of robot vs reference.
 
-    e_pos_l:  mean over the 30 bodies of |local_b - local_b^ref| (root-relative
-              positions in each one's root frame; the root's own term is 0, as
-              in PHC/HuB's mpjpe-l), the paper's E_pos-l.
+    e_pos_l:  mean over the 30 bodies of |local_b - local_b^ref|, local_b =
+              R_root^T (p_b - p_root): each body relative to the root in that
+              skeleton's own root frame (root translation and rotation removed;
+              the root's own term is 0). Our E_pos-l in every table. HuB's and
+              PHC's local MPJPE subtracts the root position only (world
+              orientation kept) and averages over the non-root bodies.
     e_pos_g:  mean over the 30 bodies of the world-frame position error.
     e_joint:  mean |q - q_ref| over the 29 joints.
     """
