@@ -71,6 +71,30 @@ def test_residual_steps_resets_and_auto_resets_the_g1_in_a_batch(stack):
     assert float(np.asarray(state.info["time_out"]).max()) == 0.0
 
 
+def test_dh_steps_the_g1_in_a_batch(setup):
+    """The hyperplane filter around the G1: state-only actor, (a, b) for 29 dims,
+    applied actions in the box, the reference's action left alone by a hyperplane
+    that allows it, and random inputs (RL-DH) in training."""
+    params = {"env": {"payload_max_mass": 3.0, "motion_id": 0.0},
+              "filter": {**T.DH_WEIGHTS}, "curriculum": {"push_vmax": 0.0}}
+    env = T.make_filter("dh", setup, params, "safety")
+    assert env.action_size == 30 and env.action_bounds[0].shape == (30,)
+    wrapped = wrap_for_training(env, episode_length=5)
+    state = jax.jit(wrapped.reset)(jax.random.split(jax.random.PRNGKey(1), NUM_ENVS))
+    assert state.obs["actor"].shape == (NUM_ENVS, 93)  # (a(x), b(x)): the state only
+    assert state.obs["critic"].shape == (NUM_ENVS, 691)
+    u = np.asarray(state.info["u"])
+    assert not np.allclose(u, np.asarray(state.info["a_ref"]))  # random inputs
+    # a = 0, b = -1: every input allowed, the applied action is the input.
+    allow = jnp.zeros((NUM_ENVS, 30)).at[:, -1].set(-1.0)
+    nxt = jax.jit(wrapped.step)(state, allow)
+    np.testing.assert_allclose(nxt.info["last_applied"], u, atol=1e-5)
+    assert np.asarray(nxt.metrics["filter/delta_norm"]).max() < 1e-4
+    low, high = env.base_low, env.base_high
+    assert np.all((np.asarray(nxt.info["last_applied"]) >= low - 1e-5)
+                  & (np.asarray(nxt.info["last_applied"]) <= high + 1e-5))
+
+
 def test_every_table5_reward_term_equals_its_formula(stack):
     env, _, _, _ = stack
     state = jax.jit(env.reset)(jax.random.PRNGKey(3))
@@ -154,6 +178,8 @@ def test_bad_input_names_the_field(tmp_path):
                                                                      "critic": [701]}})
     with pytest.raises(ConfigError, match="actor observations of size"):
         cli.main(["--reference", str(bad), *root], task_name="g1-residual")
+    with pytest.raises(ConfigError, match="share observations"):  # a mixed list
+        T.filter_setup([REFERENCE, str(bad)], [])
     # Two references that track different motion sets cannot share a filter.
     with pytest.raises(ConfigError, match="motion"):
         T.filter_setup([REFERENCE, "experiments/reference/general/s0-141.6M"], [])
