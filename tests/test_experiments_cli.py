@@ -1,62 +1,82 @@
-"""Smoke tests of the experiment CLIs with tiny budgets (outputs, not quality)."""
+"""Smoke tests of the cart-pole demo with tiny budgets (outputs and their plumbing, not
+quality: the demo's quality targets are measured by `make cartpole-demo` itself and
+reported in its metrics.json, see experiments/cartpole/README.md)."""
 
 import json
 
 import pytest
 
-from ressafe_jax import cartpole_demo, sweep
+from ressafe_jax import cartpole_demo
 from ressafe_jax.config import ConfigError
-from ressafe_jax.experiment import choose_run_dir
 
 TINY = ["reference.total_env_steps=8192", "dh.total_env_steps=8192",
-        "residual.total_env_steps=8192", "eval_episodes=32", "cartpole.episode_length=40"]
+        "residual.total_env_steps=8192", "eval_episodes=32", "cartpole.episode_length=40",
+        "seeds=0,1"]
 
 
-def test_cartpole_demo_writes_metrics_figure_and_checkpoints(tmp_path):
-    metrics = cartpole_demo.main(["--root", str(tmp_path), "--run", "tiny", "--no-progress",
-                                  *TINY])
-    run = tmp_path / "tiny"
+@pytest.fixture(scope="module")
+def tiny_demo(tmp_path_factory):
+    root = tmp_path_factory.mktemp("demo")
+    metrics = cartpole_demo.main(["--root", str(root), "--run", "tiny", "--no-progress", *TINY])
+    return root, metrics
+
+
+def test_demo_writes_metrics_figure_and_policies(tiny_demo):
+    root, metrics = tiny_demo
+    run = root / "tiny"
     saved = json.loads((run / "metrics.json").read_text())
+    assert set(saved["sets"]) == {"train", "wide"}
+    for set_name in ("train", "wide"):
+        for name in ("reference", "dh", "residual"):
+            rows = saved["sets"][set_name][name]["per_seed"]
+            assert [r["seed"] for r in rows] == [0, 1]
+            for r in rows:
+                assert 0.0 <= r["safety_rate"] <= 1.0
+                assert r["episodes"] == 32
+        gaps = saved["sets"][set_name]["residual_vs_dh_abs_action_gap"]["per_seed"]
+        assert len(gaps) == 2 and all(0.0 <= g <= 2.0 for g in gaps)
     for name in ("reference", "dh", "residual"):
-        assert 0.0 <= saved[name]["safety_rate"] <= 1.0
-        assert {"final_position_mean", "task_cost_mean"} <= set(saved[name])
-        assert (run / name / "checkpoints").is_dir()
+        assert (run / name / "policies" / "s0").is_dir()
+        assert (run / name / "policies" / "s1").is_dir()
         assert saved["stages"][name]["env_steps_per_second"] > 0
-    assert "residual_vs_dh_abs_action_gap" in saved
+    # The acceptance table: one value and one verdict per seed, and all_ok their AND.
+    acc = saved["acceptance"]
+    for name in cartpole_demo.TARGETS:
+        assert len(acc[name]["values"]) == len(acc[name]["ok"]) == 2
+    assert acc["all_ok"] == all(all(acc[n]["ok"]) for n in cartpole_demo.TARGETS)
+    wide = saved["start_distributions"]["wide"]
+    train = saved["start_distributions"]["train"]
+    assert wide["init_position"][0] < train["init_position"][0]  # wider than training
     assert (run / "figure.png").stat().st_size > 10_000
-    assert metrics["reference"]["episodes"] == 32
-    # Resuming a finished run reuses its stages.
-    again = cartpole_demo.main(["--root", str(tmp_path), "--run", "tiny", "--resume",
+    assert metrics["sets"]["train"]["reference"]["per_seed"][0]["episodes"] == 32
+
+
+def test_resume_reuses_finished_stages(tiny_demo):
+    root, _ = tiny_demo
+    saved = json.loads((root / "tiny" / "metrics.json").read_text())
+    again = cartpole_demo.main(["--root", str(root), "--run", "tiny", "--resume",
                                 "--no-progress", *TINY])
-    assert again["residual"] == saved["residual"]
+    assert again["sets"]["train"]["residual"] == saved["sets"]["train"]["residual"]
+    assert again["stages"] == saved["stages"]
 
 
-def test_existing_runs_are_never_overwritten(tmp_path):
-    (tmp_path / "tiny").mkdir()
-    (tmp_path / "tiny" / "metrics.json").write_text("{}")
-    assert choose_run_dir(tmp_path, "tiny", resume=False, overwrite=False) == tmp_path / "tiny-1"
-    assert (tmp_path / "tiny" / "metrics.json").read_text() == "{}"
-    assert choose_run_dir(tmp_path, "tiny", resume=True, overwrite=False) == tmp_path / "tiny"
-    with pytest.raises(FileNotFoundError, match="other"):
-        choose_run_dir(tmp_path, "other", resume=True, overwrite=False)
-    assert choose_run_dir(tmp_path, "tiny", resume=False, overwrite=True) == tmp_path / "tiny"
-    assert not (tmp_path / "tiny").exists()  # --overwrite replaced it, on request only
+def test_resume_with_a_changed_config_is_refused_naming_the_field(tiny_demo):
+    root, _ = tiny_demo
+    before = (root / "tiny" / "config.json").read_text()
+    with pytest.raises(ConfigError, match="min_norm_weight"):
+        cartpole_demo.main(["--root", str(root), "--run", "tiny", "--resume", "--no-progress",
+                            *TINY, "min_norm_weight=0.5"])
+    assert (root / "tiny" / "config.json").read_text() == before
+    with pytest.raises(ConfigError, match="--resume and --overwrite"):
+        cartpole_demo.main(["--root", str(root), "--run", "tiny", "--resume", "--overwrite",
+                            *TINY])
 
 
 def test_demo_rejects_bad_config(tmp_path):
-    with pytest.raises(ConfigError, match="min_norm_weight"):
-        cartpole_demo.main(["--root", str(tmp_path), "min_norm_weight=-1"])
-    with pytest.raises(ConfigError, match="not_a_key"):
-        cartpole_demo.main(["--root", str(tmp_path), "not_a_key=3"])
-
-
-def test_sweep_trains_a_lambda_grid_in_one_run(tmp_path):
-    res = sweep.main(["--root", str(tmp_path), "--run", "grid", "--no-progress",
-                      "--grid", "min_norm_weight=0.0,1.0", "--seeds", "0,1",
-                      "--eval-episodes", "16", *TINY])
-    assert len(res["rows"]) == 4
-    assert {r["min_norm_weight"] for r in res["rows"]} == {0.0, 1.0}
-    assert (tmp_path / "grid" / "sweep.png").exists()
-    assert json.loads((tmp_path / "grid" / "results.json").read_text())["rows"] == res["rows"]
-    with pytest.raises(ConfigError, match="bogus"):
-        sweep.main(["--root", str(tmp_path), "--grid", "bogus=1,2", *TINY])
+    for bad, field in (("min_norm_weight=-1", "min_norm_weight"), ("not_a_key=3", "not_a_key"),
+                       ("dh_random_input_prob=2", "dh_random_input_prob"),
+                       ("dh_plane=tilted", "dh_plane"), ("alive_bonus=nan", "alive_bonus"),
+                       ("wide_init_position=0.3,0.6", "wide_init_position")):
+        with pytest.raises(ConfigError, match=field):
+            cartpole_demo.main(["--root", str(tmp_path), bad])
+    assert not any(tmp_path.iterdir())  # refused before any folder was made

@@ -135,16 +135,13 @@ def test_cartpole_figure_draws_the_trajectories(figures, tmp_path):
     alive[8:, 1] = 0.0  # episode 1 ends early: drawn only while alive
     traj = {name: {"position": rng.uniform(-0.5, 0.6, (T, N)).astype(np.float32),
                    "alive": alive} for name in ("reference", "dh", "residual")}
-    traj["dh"]["obs"] = rng.uniform(-2, 2, (T, N, 5)).astype(np.float32)  # [..., a_ref]
-    # Fakes of the filters: the DH policy's (a, b) are the first two obs entries.
-    dh_policy = lambda obs: obs["actor"][:2]
-    res_policy = lambda obs: obs["actor"][2:3]
-    dh_env = SimpleNamespace(filter_action=lambda ab, a_ref: a_ref + 0.1)
-    res_env = SimpleNamespace(filter_action=lambda d, a_ref: a_ref - 0.5 * d)
     cfg = SimpleNamespace(plot_episodes=2, cartpole=SimpleNamespace(
         dt=0.1, constraint_position=0.5, target_position=0.6))
-    plots.cartpole_figure(traj, dh_env, dh_policy, res_env, res_policy, cfg,
-                          tmp_path / "figure.png")
+    u_ref = rng.uniform(-1, 1, T)
+    u_dh, u_res = np.minimum(u_ref, 0.2), np.minimum(u_ref, 0.3)
+    # Panel (c)'s set: u <= 0.2 (a < 0) on the first half, u >= -0.5 (a > 0) after.
+    hyperplane = np.array([[-1.0, -0.2]] * 6 + [[2.0, -1.0]] * 6)
+    plots.cartpole_figure(traj, cfg, tmp_path / "figure.png", u_ref, u_dh, u_res, hyperplane)
     (fig,) = figures
     t = np.arange(1, T + 1) * 0.1
     ref_ax, filtered_ax, action_ax = fig.axes
@@ -156,10 +153,11 @@ def test_cartpole_figure_draws_the_trajectories(figures, tmp_path):
         for j, name in enumerate(("dh", "residual")):
             x, y = _xy(filtered_ax.lines[2 * i + j])
             np.testing.assert_allclose(y, traj[name]["position"][m, i])
-    # Panel (c), along DH episode 0: a_ref, the DH- and the residual-filtered action.
-    obs = traj["dh"]["obs"][:, 0]
-    u_ref, u_dh, u_res = (_xy(line)[1] for line in action_ax.lines[:3])
-    np.testing.assert_allclose(u_ref, obs[:, -1])
-    np.testing.assert_allclose(u_dh, np.clip(obs[:, -1] + 0.1, -1, 1), atol=1e-6)
-    np.testing.assert_allclose(u_res, np.clip(obs[:, -1] - 0.5 * obs[:, 2], -1, 1), atol=1e-6)
-    assert action_ax.collections  # DH's safe action set, shaded
+    # Panel (c): a_ref, the DH- and the residual-filtered action, as given.
+    for line, want in zip(action_ax.lines[:3], (u_ref, u_dh, u_res)):
+        np.testing.assert_allclose(_xy(line)[1], want)
+    # The shaded set: [-1, 0.2] where a < 0, [-0.5, 1] where a > 0.
+    (band,) = action_ax.collections
+    ys = np.concatenate([p.vertices[:, 1] for p in band.get_paths()])
+    assert np.isclose(ys.min(), -1.0) and np.isclose(ys.max(), 1.0)
+    assert np.any(np.isclose(ys, 0.2)) and np.any(np.isclose(ys, -0.5))

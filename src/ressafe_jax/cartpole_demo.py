@@ -7,6 +7,17 @@ reference), then all three evaluated on the same initial states, and Fig. 3.
 
     python -m ressafe_jax.cartpole_demo --run default [--resume|--overwrite] [key=value ...]
 
+Evaluation sets (same initial states for every policy of a set):
+  "train"  the training start distribution (tasks.cartpole.TRAIN_START):
+           p ~ U(-0.6, 0.4), theta ~ U(-0.05, 0.05), p_dot, theta_dot ~ U(-0.2, 0.2)
+  "wide"   wider than training (tasks.cartpole.WIDE_START): p ~ U(-0.8, 0.4),
+           p_dot, theta_dot ~ U(-0.3, 0.3), theta as in training
+DH is evaluated as the paper does: the min-norm projection of a_ref onto its set.
+metrics.json holds per seed and set the safety rate, final position and task cost
+of the three policies, mean |u_residual - u_DH| over the states along the
+residual's trajectories, and "acceptance": the issue's targets, each measured per
+seed with its value and whether it holds (reported, never asserted).
+
 Writes experiments/cartpole/<run>/{metrics.json, figure.png, config.json,
 reference/, dh/, residual/} (each stage folder is a pipeline run folder: its
 policies, metrics.jsonl and TensorBoard events).
@@ -17,6 +28,8 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
+import platform
 import sys
 import time
 from pathlib import Path
@@ -30,15 +43,18 @@ from ressafe_jax.config import ConfigError, check, override, to_dict
 from ressafe_jax.envs.cartpole import CartPole, CartPoleConfig
 from ressafe_jax.experiment import load_policy, load_reference, policy_fn
 from ressafe_jax.filters import HyperplaneSafetyFilter, ResidualSafetyFilter
+from ressafe_jax.filters.hyperplane import INPUT_MODES, PLANES
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.ppo.config import PPOConfig
 from ressafe_jax.tasks import cartpole as tasks
 from ressafe_jax.tasks.base import Member
 
+KINDS = ("reference", "dh", "residual")
+
 
 @dataclasses.dataclass(frozen=True)
 class CartPoleDemoConfig:
-    cartpole: CartPoleConfig = CartPoleConfig()
+    cartpole: CartPoleConfig = tasks.task_config()
     reference: PPOConfig = PPOConfig(**tasks.REFERENCE_PPO)
     dh: PPOConfig = PPOConfig(**tasks.DH_PPO)
     residual: PPOConfig = PPOConfig(**tasks.RESIDUAL_PPO)
@@ -47,14 +63,33 @@ class CartPoleDemoConfig:
     min_norm_weight: float = tasks.RESIDUAL_WEIGHTS["min_norm_weight"]
     alive_bonus: float = tasks.RESIDUAL_WEIGHTS["alive_bonus"]
     termination_penalty: float = tasks.RESIDUAL_WEIGHTS["termination_penalty"]
+    dh_min_norm_weight: float = tasks.DH_WEIGHTS["min_norm_weight"]
     dh_bound_bonus: float = tasks.DH_WEIGHTS["bound_bonus"]
+    dh_coverage_weight: float = tasks.DH_WEIGHTS["coverage_weight"]
+    dh_input_mode: str = tasks.DH_INPUT_MODE  # training inputs (filters/hyperplane.py)
+    dh_random_input_prob: float = tasks.DH_WEIGHTS["random_input_prob"]
+    dh_plane: str = tasks.DH_PLANE  # how b is read (filters/hyperplane.py)
+    # The "wide" evaluation set (tasks.cartpole.WIDE_START).
+    wide_init_position: tuple[float, float] = tasks.WIDE_START["init_position"]
+    wide_init_noise: float = tasks.WIDE_START["init_noise"]
+    wide_init_velocity: float = tasks.WIDE_START["init_velocity"]
     eval_episodes: int = 1000
     eval_seed: int = 123
     plot_episodes: int = 6
 
     def __post_init__(self):
-        for name in ("min_norm_weight", "termination_penalty", "dh_bound_bonus"):
+        for name in ("min_norm_weight", "termination_penalty", "dh_bound_bonus",
+                     "dh_min_norm_weight", "dh_coverage_weight", "wide_init_noise", "wide_init_velocity"):
             check(getattr(self, name) >= 0, name, f"must be >= 0, got {getattr(self, name)}")
+        check(0.0 <= self.dh_random_input_prob <= 1.0, "dh_random_input_prob",
+              f"must be in [0, 1], got {self.dh_random_input_prob}")
+        check(self.dh_input_mode in INPUT_MODES[1:], "dh_input_mode",
+              f"training inputs: one of {INPUT_MODES[1:]}, got {self.dh_input_mode!r}")
+        check(self.dh_plane in PLANES, "dh_plane", f"one of {PLANES}, got {self.dh_plane!r}")
+        lo, hi = self.wide_init_position
+        check(lo <= hi < self.cartpole.constraint_position, "wide_init_position",
+              f"needs lo <= hi < {self.cartpole.constraint_position}, got "
+              f"{self.wide_init_position}")
         check(self.eval_episodes > 0, "eval_episodes", "must be positive")
         check(len(self.seeds) > 0, "seeds", "needs at least one seed")
         check(len(set(self.seeds)) == len(self.seeds), "seeds", f"repeated in {self.seeds}")
@@ -64,10 +99,19 @@ class CartPoleDemoConfig:
                   "termination_penalty": self.termination_penalty}
         if kind == "residual":
             return {**common, "min_norm_weight": self.min_norm_weight}
-        return {**common, "bound_bonus": self.dh_bound_bonus}
+        return {**common, "bound_bonus": self.dh_bound_bonus,
+                "min_norm_weight": self.dh_min_norm_weight,
+                "coverage_weight": self.dh_coverage_weight,
+                "random_input_prob": self.dh_random_input_prob}
+
+    def eval_sets(self) -> dict[str, CartPoleConfig]:
+        wide = dataclasses.replace(self.cartpole, init_position=self.wide_init_position,
+                                   init_noise=self.wide_init_noise,
+                                   init_velocity=self.wide_init_velocity)
+        return {"train": self.cartpole, "wide": wide}
 
 
-def _stage(name: str, task, members, run_dir: Path, cfg, options) -> dict:
+def _stage(name: str, task, members, run_dir: Path, options) -> dict:
     """One stage: trained into run_dir/name, or reused when it already finished."""
     stage_dir = run_dir / name
     done = stage_dir / "results.json"
@@ -83,24 +127,32 @@ def _stage(name: str, task, members, run_dir: Path, cfg, options) -> dict:
     return summary
 
 
-def run_stages(cfg: CartPoleDemoConfig, run_dir: Path, progress: bool) -> dict:
-    """Trains the three stages (or reuses finished ones); returns their summaries."""
+def filter_members(cfg: CartPoleDemoConfig, reference) -> list[Member]:
+    """Filter member k filters seed k's reference only (the traced reference_mask)."""
+    return [Member(f"s{s}", s, hparams={"filter": {"reference_mask": np.asarray(
+                reference.mask([i]))}}, info={"reference": f"s{s}"})
+            for i, s in enumerate(cfg.seeds)]
+
+
+def filter_task(kind: str, cfg: CartPoleDemoConfig, reference, env_cfg=None):
+    return tasks.filter_task(kind, env_cfg or cfg.cartpole, cfg.dh if kind == "dh"
+                             else cfg.residual, reference, cfg.weights(kind), cfg.eval_seed,
+                             dh_input_mode=cfg.dh_input_mode, dh_plane=cfg.dh_plane)
+
+
+def run_stages(cfg: CartPoleDemoConfig, run_dir: Path, progress: bool):
+    """Trains the three stages (or reuses finished ones); returns their summaries and
+    the frozen references."""
     options = pipeline.RunOptions(eval_episodes=cfg.eval_episodes, progress=progress)
-    seeds = list(cfg.seeds)
-    ref_members = [Member(f"s{s}", s) for s in seeds]
+    ref_members = [Member(f"s{s}", s) for s in cfg.seeds]
     out = {"reference": _stage("reference", tasks.reference_task(cfg.cartpole, cfg.reference,
                                                                  cfg.eval_seed),
-                               ref_members, run_dir, cfg, options)}
+                               ref_members, run_dir, options)}
     reference = load_reference([run_dir / "reference" / "policies" / m.label
                                 for m in ref_members])
     for kind in ("dh", "residual"):
-        ppo = cfg.dh if kind == "dh" else cfg.residual
-        task = tasks.filter_task(kind, cfg.cartpole, ppo, reference, cfg.weights(kind),
-                                 cfg.eval_seed)
-        members = [Member(f"s{s}", s, hparams={"filter": {"reference_mask": np.asarray(
-                              reference.mask([i]))}}, info={"reference": f"s{s}"})
-                   for i, s in enumerate(seeds)]
-        out[kind] = _stage(kind, task, members, run_dir, cfg, options)
+        out[kind] = _stage(kind, filter_task(kind, cfg, reference),
+                           filter_members(cfg, reference), run_dir, options)
     return out, reference
 
 
@@ -119,52 +171,98 @@ def main(argv=None) -> dict:
                                           args.overwrite)
     t_all = time.perf_counter()
     stages, reference = run_stages(cfg, run_dir, not args.no_progress)
+    t_eval = time.perf_counter()
     metrics = compare(cfg, run_dir, reference)
     metrics["stages"] = {k: {"train_seconds": v["summary"]["train_seconds"],
                              "env_steps": v["summary"]["env_steps"],
                              "env_steps_per_second": v["summary"]["env_steps_per_second"]}
                          for k, v in stages.items()}
-    metrics["total_wall_seconds"] = time.perf_counter() - t_all
-    metrics["device"] = str(jax.devices()[0].device_kind)
+    metrics["compare_seconds"] = time.perf_counter() - t_eval
+    metrics["total_wall_seconds"] = time.perf_counter() - t_all  # this call's (reuse: less)
+    metrics["machine"] = machine()
     pipeline.write_json(run_dir / "metrics.json", metrics)
     _print_table(metrics, run_dir)
     return metrics
 
 
-def compare(cfg: CartPoleDemoConfig, run_dir: Path, reference) -> dict:
-    """All three policies of every seed on the same initial states; the gap between
-    the residual's and DH's filtered actions along the residual's trajectories; Fig. 3."""
-    metrics, trajs, envs, acts = {"seeds": list(cfg.seeds)}, {}, {}, {}
-    for kind in ("reference", "dh", "residual"):
-        policies = [load_policy(run_dir / kind / "policies" / f"s{s}") for s in cfg.seeds]
-        act = policy_fn(policies[0][1])
-        stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *[p[0] for p in policies])
-        members = [Member(f"s{s}", s) for s in cfg.seeds]
-        if kind == "reference":
-            env_fn, hps = (lambda p: CartPole(cfg.cartpole)), [{} for _ in members]
-        else:
-            task = tasks.filter_task(kind, cfg.cartpole, cfg.dh, reference, cfg.weights(kind))
-            env_fn = _eval_env_fn(kind, cfg, reference)
-            hps = [{"filter": {**task.hparams["filter"],
-                               "reference_mask": np.asarray(reference.mask([i]))}}
-                   for i in range(len(members))]
-        rows, traj = tasks.evaluate_rollouts(env_fn, act, stacked, members, hps,
-                                             cfg.eval_episodes, cfg.cartpole.episode_length,
-                                             cfg.eval_seed)
-        metrics[kind] = {"per_seed": rows, **_mean_rows(rows)}
-        trajs[kind], envs[kind], acts[kind] = traj, (env_fn, hps), (act, stacked)
-    metrics["residual_vs_dh_abs_action_gap"] = _action_gaps(cfg, trajs, envs, acts)
-    from ressafe_jax.plots import cartpole_figure  # matplotlib only when plotting
-    cartpole_figure({k: v[0] for k, v in trajs.items()}, cfg, run_dir / "figure.png",
-                    **_figure_actions(cfg, trajs["residual"][0], envs, acts))
-    return metrics
+def machine() -> dict:
+    """What the numbers were measured on (reproducibility: XLA CPU code depends on the
+    CPU's instruction sets and on XLA_FLAGS)."""
+    import jaxlib
+    cpu = platform.processor()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"device": str(jax.devices()[0].device_kind), "cpu": cpu,
+            "cpu_count": os.cpu_count(), "jax": jax.__version__, "jaxlib": jaxlib.__version__,
+            "xla_flags": os.environ.get("XLA_FLAGS", ""), "python": platform.python_version()}
 
 
-def _eval_env_fn(kind, cfg, reference):
-    base = CartPole(cfg.cartpole)
+# --- evaluation --------------------------------------------------------------------------
+
+def _policies(run_dir: Path, kind: str, seeds):
+    loaded = [load_policy(run_dir / kind / "policies" / f"s{s}") for s in seeds]
+    act = policy_fn(loaded[0][1])
+    stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *[p[0] for p in loaded])
+    return act, stacked
+
+
+def _env_fn(kind: str, env_cfg: CartPoleConfig, reference, cfg: CartPoleDemoConfig):
+    """The evaluation env of `kind`: DH projects a_ref (input_mode "reference")."""
+    base = CartPole(env_cfg)
+    if kind == "reference":
+        return lambda p: base
     if kind == "residual":
         return lambda p: ResidualSafetyFilter(base, reference, p["filter"])
-    return lambda p: HyperplaneSafetyFilter(base, reference, p["filter"], input_mode="reference")
+    return lambda p: HyperplaneSafetyFilter(base, reference, p["filter"], input_mode="reference",
+                                            plane=cfg.dh_plane)
+
+
+def compare(cfg: CartPoleDemoConfig, run_dir: Path, reference) -> dict:
+    """All three policies of every seed on the same initial states of each evaluation
+    set; the gap between the residual's and DH's filtered actions along the residual's
+    trajectories; the acceptance table; Fig. 3 (train set, seed 0)."""
+    members = [Member(f"s{s}", s) for s in cfg.seeds]
+    acts = {kind: _policies(run_dir, kind, cfg.seeds) for kind in KINDS}
+    hps = {"reference": [{} for _ in members]}
+    for kind in ("dh", "residual"):
+        params = filter_task(kind, cfg, reference).hparams["filter"]
+        hps[kind] = [{"filter": {**params, "reference_mask": np.asarray(reference.mask([i]))}}
+                     for i in range(len(members))]
+    metrics = {"seeds": list(cfg.seeds), "sets": {}}
+    figure_trajs = None
+    for set_name, env_cfg in cfg.eval_sets().items():
+        out, trajs = {}, {}
+        for kind in KINDS:
+            act, stacked = acts[kind]
+            rows, traj = tasks.evaluate_rollouts(_env_fn(kind, env_cfg, reference, cfg), act,
+                                                 stacked, members, hps[kind],
+                                                 cfg.eval_episodes, env_cfg.episode_length,
+                                                 cfg.eval_seed)
+            out[kind] = {"per_seed": rows, **_mean_rows(rows)}
+            trajs[kind] = traj
+        filters = {k: (_env_fn(k, env_cfg, reference, cfg), hps[k], acts[k])
+                   for k in ("dh", "residual")}
+        out["residual_vs_dh_abs_action_gap"] = _action_gaps(trajs["residual"], filters)
+        metrics["sets"][set_name] = out
+        if set_name == "train":
+            figure_trajs, figure_filters = trajs, filters
+    metrics["start_distributions"] = {k: {"init_position": v.init_position,
+                                          "init_noise": v.init_noise,
+                                          "init_velocity": v.velocity_noise}
+                                      for k, v in cfg.eval_sets().items()}
+    metrics["acceptance"] = acceptance(cfg, metrics["sets"])
+    # The train set's results at the top level too (what readers of the old file use).
+    metrics.update({k: metrics["sets"]["train"][k]
+                    for k in (*KINDS, "residual_vs_dh_abs_action_gap")})
+    from ressafe_jax.plots import cartpole_figure  # matplotlib only when plotting
+    cartpole_figure({k: v[0] for k, v in figure_trajs.items()}, cfg, run_dir / "figure.png",
+                    **_figure_actions(figure_trajs["residual"][0], figure_filters))
+    return metrics
 
 
 def _mean_rows(rows: list[dict]) -> dict:
@@ -172,11 +270,10 @@ def _mean_rows(rows: list[dict]) -> dict:
     return {k: float(np.mean([r[k] for r in rows])) for k in keys}
 
 
-def _filtered_actions(kind, envs, acts, seed_index, obs):
-    """The applied action of filter `kind` (seed_index) at actor observations obs [N, O],
-    whose last entry is a_ref (the residual's observation; DH reads the state part)."""
-    env_fn, hps = envs[kind]
-    act, stacked = acts[kind]
+def _filtered_actions(kind, filters, seed_index, obs):
+    """The applied action of filter `kind` (member seed_index) at residual actor
+    observations obs [N, 5] = [state, a_ref] (DH reads the state part)."""
+    env_fn, hps, (act, stacked) = filters[kind]
     env = env_fn({**hps[seed_index], "curriculum": {}})
     params = jax.tree_util.tree_map(lambda x: x[seed_index], stacked)
     u = obs[:, -1:]
@@ -185,43 +282,103 @@ def _filtered_actions(kind, envs, acts, seed_index, obs):
     return jax.vmap(lambda o, uu: env.applied_action(act(params, {"actor": o}), uu))(obs, u)
 
 
-def _action_gaps(cfg, trajs, envs, acts) -> dict:
-    """Per seed, mean |u_residual - u_DH| over the states of the residual's trajectories."""
-    gaps = []
-    for i, t in enumerate(trajs["residual"]):
+def _action_gaps(residual_trajs, filters) -> dict:
+    """Per seed, mean |u_residual - u_DH| over the states of the residual's
+    trajectories (while the episode runs), and the same restricted to the states
+    where either filter corrects a_ref by more than 0.01."""
+    gaps, active = [], []
+    for i, t in enumerate(residual_trajs):
         obs = jnp.asarray(t["obs"]).reshape(-1, t["obs"].shape[-1])
-        u_res = _filtered_actions("residual", envs, acts, i, obs)
-        u_dh = _filtered_actions("dh", envs, acts, i, obs)
-        alive = np.asarray(t["alive"]).reshape(-1)
-        gap = np.abs(np.asarray(u_res - u_dh))[:, 0]
-        gaps.append(float((gap * alive).sum() / alive.sum()))
-    return {"per_seed": gaps, "mean": float(np.mean(gaps))}
+        u_res = np.asarray(_filtered_actions("residual", filters, i, obs))[:, 0]
+        u_dh = np.asarray(_filtered_actions("dh", filters, i, obs))[:, 0]
+        a_ref = np.asarray(obs[:, -1])
+        alive = np.asarray(t["alive"]).reshape(-1) > 0
+        gap = np.abs(u_res - u_dh)
+        gaps.append(float(gap[alive].mean()))
+        acting = alive & ((np.abs(u_res - a_ref) > 0.01) | (np.abs(u_dh - a_ref) > 0.01))
+        active.append(float(gap[acting].mean()) if acting.any() else 0.0)
+    return {"per_seed": gaps, "mean": float(np.mean(gaps)),
+            "where_a_filter_acts_per_seed": active}
 
 
-def _figure_actions(cfg, traj, envs, acts) -> dict:
+def _figure_actions(traj, filters) -> dict:
     """Panel (c) along the first residual trajectory of seed 0: a_ref, both filtered
     actions and DH's safe action set."""
     alive = np.asarray(traj["alive"][:, 0]) > 0
     obs = jnp.asarray(traj["obs"][alive, 0])
-    act, stacked = acts["dh"]
+    env_fn, hps, (act, stacked) = filters["dh"]
+    env = env_fn({**hps[0], "curriculum": {}})
     params = jax.tree_util.tree_map(lambda x: x[0], stacked)
-    ab = np.asarray(jax.vmap(lambda o: jnp.clip(act(params, {"actor": o[:-1]}), -1, 1))(obs))
+    ab = np.asarray(jax.vmap(lambda o: jnp.concatenate(
+        [x.reshape(-1) for x in env.split(act(params, {"actor": o[:-1]}))]))(obs))
     return {"u_ref": np.asarray(obs[:, -1]),
-            "u_dh": np.asarray(_filtered_actions("dh", envs, acts, 0, obs))[:, 0],
-            "u_res": np.asarray(_filtered_actions("residual", envs, acts, 0, obs))[:, 0],
+            "u_dh": np.asarray(_filtered_actions("dh", filters, 0, obs))[:, 0],
+            "u_res": np.asarray(_filtered_actions("residual", filters, 0, obs))[:, 0],
             "hyperplane": ab}
+
+
+# --- the issue's targets ------------------------------------------------------------------
+
+TARGETS = {
+    "dh_safety_rate": ">= 0.99 (train set)",
+    "dh_final_position": ">= 0.40 (train set, mean over episodes)",
+    "residual_as_safe_as_dh": "residual safety rate >= DH's (train set)",
+    "residual_final_position": "within 0.1 below DH's (train set): p_res >= p_dh - 0.1",
+    "action_gap": "mean |u_res - u_DH| along the residual's trajectories <= 0.15 (train set)",
+    "reference_final_position": "|p_ref - 0.6| <= 0.05 (train set)",
+    "wide_dh_safety_rate": ">= 0.95 (wide set)",
+    "wide_residual_safety_rate": ">= 0.95 (wide set)",
+}
+
+
+def acceptance(cfg: CartPoleDemoConfig, sets: dict) -> dict:
+    """Each target of TARGETS per seed: {"values": [...], "ok": [...]} and "all_ok"."""
+    tr, wide = sets["train"], sets["wide"]
+    col = lambda s, kind, key: [r[key] for r in s[kind]["per_seed"]]
+    dh_p, res_p = col(tr, "dh", "final_position_mean"), col(tr, "residual", "final_position_mean")
+    dh_s, res_s = col(tr, "dh", "safety_rate"), col(tr, "residual", "safety_rate")
+    target = cfg.cartpole.target_position
+    checks = {
+        "dh_safety_rate": (dh_s, [v >= 0.99 for v in dh_s]),
+        "dh_final_position": (dh_p, [v >= 0.40 for v in dh_p]),
+        "residual_as_safe_as_dh": ([r - d for r, d in zip(res_s, dh_s)],
+                                   [r >= d for r, d in zip(res_s, dh_s)]),
+        "residual_final_position": ([r - d for r, d in zip(res_p, dh_p)],
+                                    [r >= d - 0.1 for r, d in zip(res_p, dh_p)]),
+        "action_gap": (tr["residual_vs_dh_abs_action_gap"]["per_seed"],
+                       [v <= 0.15 for v in tr["residual_vs_dh_abs_action_gap"]["per_seed"]]),
+        "reference_final_position": (
+            [p - target for p in col(tr, "reference", "final_position_mean")],
+            [abs(p - target) <= 0.05 for p in col(tr, "reference", "final_position_mean")]),
+        "wide_dh_safety_rate": (col(wide, "dh", "safety_rate"),
+                                [v >= 0.95 for v in col(wide, "dh", "safety_rate")]),
+        "wide_residual_safety_rate": (col(wide, "residual", "safety_rate"),
+                                      [v >= 0.95 for v in col(wide, "residual", "safety_rate")]),
+    }
+    out = {name: {"target": TARGETS[name], "values": [float(v) for v in values],
+                  "ok": [bool(o) for o in ok]} for name, (values, ok) in checks.items()}
+    out["all_ok"] = all(all(v["ok"]) for v in out.values())
+    return out
 
 
 def _print_table(metrics: dict, run_dir: Path) -> None:
     print(f"\nCart-pole demo -> {run_dir} (seeds {metrics['seeds']})")
-    print(f"{'policy':<10} {'seed':>4} {'safety rate':>11} {'final p':>8} {'task cost':>9}")
-    for name in ("reference", "dh", "residual"):
-        for r in metrics[name]["per_seed"]:
-            print(f"{name:<10} {r['seed']:>4} {r['safety_rate']:>11.3f} "
-                  f"{r['final_position_mean']:>8.3f} {r['task_cost_mean']:>9.3f}")
-    gaps = metrics["residual_vs_dh_abs_action_gap"]
-    print("mean |u_residual - u_DH| per seed: " + ", ".join(f"{g:.3f}" for g in gaps["per_seed"]))
-    print(f"total wall time {metrics['total_wall_seconds']:.0f} s")
+    for set_name, s in metrics["sets"].items():
+        print(f"[{set_name} set] {'policy':<10} {'seed':>4} {'safety rate':>11} "
+              f"{'final p':>8} {'task cost':>9}")
+        for name in KINDS:
+            for r in s[name]["per_seed"]:
+                print(f"{'':12}{name:<10} {r['seed']:>4} {r['safety_rate']:>11.3f} "
+                      f"{r['final_position_mean']:>8.3f} {r['task_cost_mean']:>9.3f}")
+        gaps = s["residual_vs_dh_abs_action_gap"]
+        print(f"{'':12}mean |u_residual - u_DH| per seed: "
+              + ", ".join(f"{g:.3f}" for g in gaps["per_seed"]))
+    acc = metrics["acceptance"]
+    for name, v in acc.items():
+        if name != "all_ok":
+            print(f"  {'ok ' if all(v['ok']) else 'NOT'} {name}: "
+                  + ", ".join(f"{x:.3f}" for x in v["values"]) + f"  ({v['target']})")
+    print(f"all targets met: {acc['all_ok']}; wall time {metrics['total_wall_seconds']:.0f} s")
 
 
 if __name__ == "__main__":

@@ -44,15 +44,26 @@ class CartPoleConfig:
     max_position: float = 2.4  # m; beyond it the cart left the track
     episode_length: int = 250  # steps (5 s)
     velocity_cost: float = 0.01  # weight of p_dot^2 + theta_dot^2 in the task cost
+    # A narrow well at the target, w * (1 - exp(-(e / width)^2)) with e = p - target:
+    # the L1 term's slope is the same at 0.3 m and at 0.03 m from the goal, and PPO
+    # settles wherever its noise hides that last slope; the well makes the final
+    # centimetres worth as much as the approach (0 here; the cart-pole tasks set it).
+    precision_cost: float = 0.0
+    precision_width: float = 0.05  # m
+    # reward = alive_reward - cost: it must exceed the cost of every state a start can
+    # reach, else ending the episode (dropping the pole) pays more than going on.
+    alive_reward: float = 1.0
 
     def __post_init__(self):
         for name in ("cart_mass", "pole_mass", "pole_half_length", "max_force", "dt",
-                     "max_angle", "max_position", "episode_length"):
+                     "max_angle", "max_position", "episode_length", "precision_width"):
             check(getattr(self, name) > 0, name, f"must be positive, got {getattr(self, name)}")
         lo, hi = self.init_position
         check(lo <= hi, "init_position", f"needs lo <= hi, got {self.init_position}")
         check(hi < self.constraint_position, "init_position",
               "initial states must lie inside the constraint set p <= constraint_position")
+        check(self.precision_cost >= 0, "precision_cost",
+              f"must be >= 0, got {self.precision_cost}")
         check(self.init_noise >= 0, "init_noise", f"must be >= 0, got {self.init_noise}")
         check(self.init_velocity is None or self.init_velocity >= 0, "init_velocity",
               f"must be >= 0, got {self.init_velocity}")
@@ -62,11 +73,14 @@ class CartPoleConfig:
         return self.init_noise if self.init_velocity is None else self.init_velocity
 
 
-def task_cost(x: jax.Array, u: jax.Array, target: float, velocity_cost: float = 0.01) -> jax.Array:
-    """Running cost g(x, u): distance to the goal, pole tilt, speed and effort."""
+def task_cost(x: jax.Array, u: jax.Array, target: float, velocity_cost: float = 0.01,
+              precision_cost: float = 0.0, precision_width: float = 0.05) -> jax.Array:
+    """Running cost g(x, u): distance to the goal (and the well at it), pole tilt,
+    speed and effort."""
     p, theta, p_dot, theta_dot = x[0], x[1], x[2], x[3]
-    return (jnp.abs(p - target) + theta**2 + velocity_cost * (p_dot**2 + theta_dot**2)
-            + 0.01 * jnp.sum(u**2))
+    well = precision_cost * (1.0 - jnp.exp(-jnp.square((p - target) / precision_width)))
+    return (jnp.abs(p - target) + well + theta**2
+            + velocity_cost * (p_dot**2 + theta_dot**2) + 0.01 * jnp.sum(u**2))
 
 
 class CartPole(Env):
@@ -121,10 +135,11 @@ class CartPole(Env):
         vel = x[2:] + c.dt * acc
         pos = x[:2] + c.dt * vel
         x_next = jnp.concatenate([pos, vel])
-        cost = task_cost(x_next, u, c.target_position, c.velocity_cost)
+        cost = task_cost(x_next, u, c.target_position, c.velocity_cost, c.precision_cost,
+                         c.precision_width)
         fallen = (jnp.abs(x_next[1]) > c.max_angle) | (jnp.abs(x_next[0]) > c.max_position)
         metrics = {"task_cost": cost, "position": x_next[0],
                    "constraint": c.constraint_position - x_next[0]}
         info = {**state.info, "unsafe": self._unsafe(x_next)}
-        return state.replace(data=x_next, obs=self._obs(x_next), reward=1.0 - cost,
+        return state.replace(data=x_next, obs=self._obs(x_next), reward=c.alive_reward - cost,
                              done=fallen.astype(jnp.float32), metrics=metrics, info=info)

@@ -16,6 +16,20 @@ interpolated linearly (exact, no iterations). When no v in U satisfies
 a^T v >= b, the point of U with the largest a^T v closest to u is returned
 (mu -> infinity).
 
+Plane parametrisation (`plane`): the policy's b in [-1, 1] is read as
+
+  "raw"   (RL-DH, the default): b itself. The set {a^T v >= b} is invariant to
+          scaling (a, b), so its threshold b / |a| is a ratio of two noisy policy
+          outputs: near the initial (a, b) ~ (0, 0) it is Cauchy-distributed, and
+          whatever the exploration std, about half of the sampled planes cut U
+          near its middle (the untrained DH blocks half of U at every step).
+  "box"   (used for the cart-pole): the level of the threshold along a within
+          the box, b_eff = m(a) + max(b, 0) (M(a) - m(a)) with m(a), M(a) the
+          least and largest a^T v over U: b <= 0 allows all of U, b = 1 only the
+          box's corner furthest along a. Scale-free in |a|, never empty (the
+          bound bonus is then constant), and exploration noise around a policy
+          that allows everything excludes only slivers of U.
+
 Training inputs (`input_mode`): the hyperplane is learned from the survival
 return of the inputs it filters, so what those inputs are decides which set
 it learns.
@@ -51,6 +65,12 @@ Reward: survival (alive bonus, termination penalty) plus
   - min_norm_weight * ||applied - u||^2 (the mean correction of a uniform
                   input is smallest for the largest safe half-space, so the
                   hyperplane is pushed to allow all it safely can)
+  - coverage_weight * mean_k ||Pi(v_k) - v_k||^2 over `coverage_samples` fixed
+                  virtual inputs v_k spread uniformly over U (never applied):
+                  the same min-norm price of the excluded inputs, but without
+                  putting random inputs into the system, so a plane that pins u
+                  (a set shrunk to a point: a controller) costs what it
+                  excludes whatever input the step filters
 
 params["random_input_prob"] (traced, in [0, 1]) is read in "mixed" mode only.
 """
@@ -66,6 +86,7 @@ from ressafe_jax.filters.base import DEFAULT_WEIGHTS, SafetyFilter, _concrete
 from ressafe_jax.filters.reference import ReferencePolicy
 
 INPUT_MODES = ("reference", "random", "mixed")
+PLANES = ("raw", "box")
 FEASIBLE_TOL = 1e-5
 
 
@@ -109,17 +130,31 @@ class HyperplaneSafetyFilter(SafetyFilter):
     """DH filter: the policy outputs [a (m dims), b (1 dim)] in [-1, 1]."""
 
     # random_input_prob: the share of uniform inputs in "mixed" mode (no reward weight).
-    weights = {**DEFAULT_WEIGHTS, "bound_bonus": 0.0, "random_input_prob": 1.0}
+    weights = {**DEFAULT_WEIGHTS, "bound_bonus": 0.0, "coverage_weight": 0.0,
+               "random_input_prob": 1.0}
 
     def __init__(self, env: Env, reference: ReferencePolicy, params: dict | None = None,
-                 input_mode: str = "random", actor_obs: str = "safety"):
+                 input_mode: str = "random", actor_obs: str = "safety", plane: str = "raw",
+                 coverage_samples: int = 16):
         if input_mode not in INPUT_MODES:
             raise ConfigError(f"input_mode: must be one of {INPUT_MODES}, got {input_mode!r}")
+        if plane not in PLANES:
+            raise ConfigError(f"plane: must be one of {PLANES}, got {plane!r}")
+        self.plane = plane
         super().__init__(env, reference, params, actor_obs)
         prob = _concrete(self.params["random_input_prob"])
         if prob is not None and prob > 1.0:
             raise ConfigError(f"filter.random_input_prob: a probability in [0, 1], got {prob}")
         self.input_mode = input_mode
+        if coverage_samples < 1:
+            raise ConfigError(f"coverage_samples: must be >= 1, got {coverage_samples}")
+        self.coverage_samples = coverage_samples
+        # Fixed virtual inputs (stratified along each dimension, shuffled per dimension).
+        m = self.base_low.shape[0]
+        keys = jax.random.split(jax.random.PRNGKey(0), m)
+        strata = (jnp.arange(coverage_samples) + 0.5) / coverage_samples
+        frac = jnp.stack([jax.random.permutation(k, strata) for k in keys], axis=-1)
+        self._virtual = self.base_low + frac * (self.base_high - self.base_low)  # [K, m]
 
     @property
     def action_size(self) -> int:
@@ -131,8 +166,15 @@ class HyperplaneSafetyFilter(SafetyFilter):
         return -ones, ones
 
     def split(self, action: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """The hyperplane (a, b) of the set {a^T v >= b} that a policy action means
+        (`plane`, module docstring)."""
         action = jnp.clip(action, -1.0, 1.0)
-        return action[:-1], action[-1]
+        a, b = action[:-1], action[-1]
+        if self.plane == "box":
+            lo = jnp.sum(jnp.minimum(a * self.base_low, a * self.base_high))
+            hi = jnp.sum(jnp.maximum(a * self.base_low, a * self.base_high))
+            b = lo + jnp.maximum(b, 0.0) * (hi - lo)
+        return a, b
 
     def filter_action(self, action: jax.Array, u: jax.Array) -> jax.Array:
         a, b = self.split(action)
@@ -145,7 +187,18 @@ class HyperplaneSafetyFilter(SafetyFilter):
     def extra_reward(self, action, u, applied) -> dict[str, jax.Array]:
         a, b = self.split(action)
         feasible = (jnp.dot(a, applied) >= b - FEASIBLE_TOL).astype(jnp.float32)
-        return {"bound_bonus": self.params["bound_bonus"] * feasible}
+        out = {"bound_bonus": self.params["bound_bonus"] * feasible}
+        if _concrete(self.params["coverage_weight"]) != 0.0:  # traced, or nonzero
+            out["coverage"] = -self.params["coverage_weight"] * self.excluded(action)
+        return out
+
+    def excluded(self, action: jax.Array) -> jax.Array:
+        """Mean squared min-norm correction of the fixed virtual inputs spread over U:
+        how much of U the plane of `action` excludes (0 when it allows all of U)."""
+        a, b = self.split(action)
+        proj = jax.vmap(lambda v: project_to_safe_set(v, a, b, self.base_low,
+                                                      self.base_high))(self._virtual)
+        return jnp.mean(jnp.sum(jnp.square(proj - self._virtual), axis=-1))
 
     def input_action(self, key: jax.Array, a_ref: jax.Array) -> jax.Array:
         if self.input_mode == "reference":
@@ -160,4 +213,4 @@ class HyperplaneSafetyFilter(SafetyFilter):
     def with_input_mode(self, input_mode: str) -> "HyperplaneSafetyFilter":
         """The same filter with another input mode (e.g. 'reference' for evaluation)."""
         return HyperplaneSafetyFilter(self.env, self.reference, self.params, input_mode,
-                                      self.actor_obs)
+                                      self.actor_obs, self.plane, self.coverage_samples)

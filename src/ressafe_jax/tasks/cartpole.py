@@ -10,6 +10,8 @@ these entries let `python -m ressafe_jax.train` and the sweep train each alone.
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -23,21 +25,68 @@ from ressafe_jax.filters.base import validate_weights
 from ressafe_jax.ppo.config import PPOConfig
 from ressafe_jax.tasks.base import Member, Task, TaskSpec
 
+# Where episodes start (CartPoleConfig fields), for every stage's training and the
+# "train" evaluation set: from up to 1.3 m behind the constraint and already moving
+# (what a user may reasonably start from; filters trained from U(-0.4, 0.4) at rest
+# kept only 72-76 % of such episodes safe). WIDE_START is the second evaluation set,
+# wider than training in p and in both velocities (theta as in training): the filters
+# must hold off the distribution they were trained on.
+# Both stop at p = 0.2: a start must be recoverable. The pole makes the cart-pole
+# non-minimum-phase (to brake, the cart must first move further to tilt the pole
+# back): over ~300 LQR gains the least overshoot past the start, from
+# theta = +0.05 and p_dot = theta_dot = v toward the boundary, is 0.09 / 0.19 / 0.25
+# / 0.32 m at v = 0.05 / 0.2 / 0.3 / 0.4 m/s, so starts at p = 0.4 moving at 0.3 m/s
+# (the issue's example) cross p = 0.5 whatever a filter does.
+TRAIN_START = {"init_position": (-0.8, 0.2), "init_noise": 0.05, "init_velocity": 0.3}
+WIDE_START = {"init_position": (-1.0, 0.2), "init_noise": 0.05, "init_velocity": 0.4}
+# The reference's reward (alive_reward - cost): the precision well at the target
+# (CartPoleConfig.precision_cost) makes the last centimetres worth learning (without
+# it three seeds settled anywhere in 0.51-0.66 m); alive_reward 3 keeps the reward
+# positive from the farthest starts (|p - 0.6| + well ~ 2.6), else dropping the pole
+# early pays (measured: 55 % falls with a well and alive_reward 1).
+TASK_ENV = {"precision_cost": 1.0, "precision_width": 0.1, "alive_reward": 3.0}
+
 # Small networks and batches: the running example must train in minutes on a CPU.
+# All three stages: the critic unclipped and learning returns scaled by 0.1 (PPO's
+# absolute value clip of +-0.2 per update held value targets of ~100-200 back for
+# hundreds of updates), and rsl_rl's KL-adaptive learning rate (with the fixed 1e-3
+# the reference drifted away from its best return once its std had collapsed).
 SMALL = dict(num_envs=256, rollout_length=32, num_minibatches=4, num_epochs=5,
-             hidden_sizes=(64, 64), updates_per_chunk=10)
-# No entropy bonus for the reference: it must settle precisely at p = 0.6.
-REFERENCE_PPO = {**SMALL, "total_env_steps": 3_000_000, "entropy_coef": 0.0}
-DH_PPO = {**SMALL, "total_env_steps": 1_500_000}
+             hidden_sizes=(64, 64), updates_per_chunk=10, clip_value_loss=False,
+             lr_schedule="adaptive", reward_scale=0.1)
+# A small entropy bonus keeps the reference's std from collapsing (with none it fell
+# to ~0.01 and a late PPO step of KL 0.1 wrecked a seed's policy); measured over
+# seeds 0-2: entropy_coef 0 / 0.002 / 0.005 -> final p within 0.06 / 0.07 / 0.012 of 0.6.
+REFERENCE_PPO = {**SMALL, "total_env_steps": 3_000_000, "entropy_coef": 0.005}
+# DH's initial std 0.2: exploration noise on b excludes slivers of U, not halves.
+DH_PPO = {**SMALL, "total_env_steps": 1_500_000, "init_std": 0.2}
 # A smaller initial std than the G1's 0.5: the cart-pole's whole input is one
 # 30 N force, and noise of +-15 N near the boundary teaches a large margin.
 RESIDUAL_PPO = {**SMALL, "total_env_steps": 2_500_000, "init_std": 0.1}
 # lambda (Eq. 10) relative to the alive bonus: large enough that holding the cart
 # far from the boundary costs visibly more than holding it at the boundary. The
 # termination penalty keeps a violation's return below survival's.
-RESIDUAL_WEIGHTS = {"alive_bonus": 1.0, "min_norm_weight": 5.0, "termination_penalty": 50.0}
-DH_WEIGHTS = {"alive_bonus": 1.0, "termination_penalty": 50.0, "bound_bonus": 1.0}
+RESIDUAL_WEIGHTS = {"alive_bonus": 1.0, "min_norm_weight": 1.0, "termination_penalty": 50.0}
+# DH (filters/hyperplane.py): trained on "mixed" inputs, a uniform input on a share
+# random_input_prob of the steps and a_ref on the others, with the min-norm term on
+# both (see the module docstring of filters/hyperplane.py for why not RL-DH's
+# all-random inputs here), RL-DH's bound bonus and the residual's survival terms.
+DH_INPUT_MODE = "mixed"
+DH_PLANE = "box"  # b as the threshold's level within the box (filters/hyperplane.py)
+DH_WEIGHTS = {"alive_bonus": 1.0, "termination_penalty": 50.0, "bound_bonus": 1.0,
+              "min_norm_weight": 1.0, "coverage_weight": 0.0, "random_input_prob": 0.1}
 PRESETS = {"cpu": {"eval_episodes": 1000}, "gpu": {"eval_episodes": 1000}}
+
+
+def task_config(**overrides) -> CartPoleConfig:
+    """The cart-pole of the tasks: TRAIN_START and TASK_ENV over CartPoleConfig's
+    defaults, then `overrides` (fields)."""
+    return CartPoleConfig(**{**TRAIN_START, **TASK_ENV, **overrides})
+
+
+def wide_config(cfg: CartPoleConfig) -> CartPoleConfig:
+    """`cfg` with the wide evaluation set's starts (WIDE_START)."""
+    return dataclasses.replace(cfg, **WIDE_START)
 
 
 def _record(state) -> dict:
@@ -103,9 +152,11 @@ def reference_task(env_cfg: CartPoleConfig, ppo: PPOConfig, seed: int = 123) -> 
 
 
 def filter_task(kind: str, env_cfg: CartPoleConfig, ppo: PPOConfig,
-                reference: ReferencePolicy, weights: dict, seed: int = 123) -> Task:
-    """cartpole-residual or cartpole-dh around `reference`. DH trains on random inputs
-    (RL-DH) and is evaluated, as in the paper, as the projection of a_ref."""
+                reference: ReferencePolicy, weights: dict, seed: int = 123,
+                dh_input_mode: str = DH_INPUT_MODE, dh_plane: str = DH_PLANE) -> Task:
+    """cartpole-residual or cartpole-dh around `reference`. DH trains on
+    `dh_input_mode` inputs (DH_WEIGHTS) and is evaluated, as in the paper, as the
+    projection of a_ref."""
     base = CartPole(env_cfg)
     known = (ResidualSafetyFilter if kind == "residual" else HyperplaneSafetyFilter).weights
     defaults = RESIDUAL_WEIGHTS if kind == "residual" else DH_WEIGHTS
@@ -113,13 +164,15 @@ def filter_task(kind: str, env_cfg: CartPoleConfig, ppo: PPOConfig,
               "reference_mask": np.ones(reference.num_checkpoints, np.float32)}
     validate_weights(params, known)
 
-    def make(p, mode="random"):
+    def make(p, mode=dh_input_mode):
         if kind == "residual":
             return ResidualSafetyFilter(base, reference, p["filter"])
-        return HyperplaneSafetyFilter(base, reference, p["filter"], input_mode=mode)
+        return HyperplaneSafetyFilter(base, reference, p["filter"], input_mode=mode,
+                                      plane=dh_plane)
 
     task = Task(name=f"cartpole-{kind}", env_fn=make, ppo=ppo, hparams={"filter": params},
                 episode_length=env_cfg.episode_length, table=table,
+                check_hparams=lambda hp: validate_weights(hp["filter"], known),
                 meta={"cartpole": _cfg_dict(env_cfg), "references": reference.names})
 
     def evaluate(ppo, policies, members, episodes):
@@ -149,7 +202,7 @@ def table(rows: list[dict]) -> str:
 # --- registry entries -------------------------------------------------------------------
 
 def _env_config(overrides: list[str]) -> CartPoleConfig:
-    return override(CartPoleConfig(), overrides)
+    return override(task_config(), overrides)
 
 
 def _build_reference(args, ppo, overrides) -> Task:
