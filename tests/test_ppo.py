@@ -54,6 +54,21 @@ def test_loss_sees_the_rollout_policy():
         assert row["loss/clip_fraction"] == 0.0
 
 
+def test_linear_schedule_anneals_the_learning_rate_to_zero():
+    """lr_schedule="linear": update k of n learns at learning_rate * (1 - k / n)."""
+    env = CartPole(CartPoleConfig(target_position=0.0, init_noise=0.1))
+    cfg = PPOConfig(num_envs=32, rollout_length=16, num_minibatches=1, num_epochs=1,
+                    hidden_sizes=(16,), updates_per_chunk=1, total_env_steps=32 * 16 * 4,
+                    learning_rate=1e-3, lr_schedule="linear")
+    ppo = make_ppo(lambda p: env, cfg, {}, episode_length=200)
+    _, history = Runner(ppo).train(jax.random.PRNGKey(0), default_hparams(cfg, {}),
+                                   progress=False)
+    np.testing.assert_allclose([r["optim/learning_rate"] for r in history],
+                               [1e-3, 0.75e-3, 0.5e-3, 0.25e-3], rtol=1e-5)
+    with pytest.raises(ConfigError, match="lr_schedule"):
+        PPOConfig(lr_schedule="cosine")
+
+
 def test_curriculum_sees_per_step_info():
     """A `Curriculum` gets the pre-step values it records and the failure flags per
     step, consistent with the episode counts; its state is the member's own, apart from

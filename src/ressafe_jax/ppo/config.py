@@ -12,6 +12,8 @@ import math
 
 from ressafe_jax.config import check
 
+LR_SCHEDULES = ("fixed", "adaptive", "linear")
+
 NUMERIC_FIELDS = (
     "learning_rate",
     "gamma",
@@ -42,7 +44,9 @@ class PPOConfig:
     # value per update, an absolute bound; tasks with large returns (the G1
     # residual's values reach hundreds) turn it off or scale the reward.
     clip_value_loss: bool = True
-    lr_schedule: str = "fixed"  # "fixed" or "adaptive" (rsl_rl KL-adaptive)
+    # "fixed", "adaptive" (rsl_rl's KL-adaptive) or "linear" (annealed from
+    # learning_rate to 0 at total_env_steps, cleanrl's anneal_lr)
+    lr_schedule: str = "fixed"
     adam_b1: float = 0.9  # Table 6
     adam_b2: float = 0.999  # Table 6
     # --- schedule (static) ---
@@ -75,8 +79,8 @@ class PPOConfig:
               "hidden_sizes", f"must be positive layer widths, got {self.hidden_sizes}")
         check(self.activation in ("elu", "relu", "tanh", "swish"), "activation",
               f"unknown activation {self.activation!r}")
-        check(self.lr_schedule in ("fixed", "adaptive"), "lr_schedule",
-              f"must be 'fixed' or 'adaptive', got {self.lr_schedule!r}")
+        check(self.lr_schedule in LR_SCHEDULES, "lr_schedule",
+              f"must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}")
         check(self.obs_std_min > 0, "obs_std_min",
               f"must be positive, got {self.obs_std_min}")
         check(self.init_std > 0, "init_std", f"must be positive, got {self.init_std}")

@@ -246,8 +246,12 @@ def _learn(setup: _Setup, state: TrainState, data, hp: dict, key: jax.Array):
             data)
         return jax.lax.scan(minibatch_step, carry, shuffled)
 
+    opt_state = state.opt_state
+    if cfg.lr_schedule == "linear":  # annealed to 0 at total_env_steps (cleanrl's anneal_lr)
+        frac = jnp.clip(1.0 - state.env_steps / cfg.total_env_steps, 0.0, 1.0)
+        opt_state = _set_lr(opt_state, hp["learning_rate"] * frac)
     (params, opt_state), loss_metrics = jax.lax.scan(
-        epoch, (state.params, state.opt_state), jax.random.split(key, cfg.num_epochs))
+        epoch, (state.params, opt_state), jax.random.split(key, cfg.num_epochs))
     return params, opt_state, {k: v.mean() for k, v in loss_metrics.items()}
 
 
