@@ -59,22 +59,29 @@ SMALL = dict(num_envs=256, rollout_length=32, num_minibatches=4, num_epochs=5,
 # seeds 0-2: entropy_coef 0 / 0.002 / 0.005 -> final p within 0.06 / 0.07 / 0.012 of 0.6.
 REFERENCE_PPO = {**SMALL, "total_env_steps": 3_000_000, "entropy_coef": 0.005}
 # DH's initial std 0.2: exploration noise on b excludes slivers of U, not halves.
-DH_PPO = {**SMALL, "total_env_steps": 1_500_000, "init_std": 0.2}
+# A fixed learning rate of 3e-4 and 9 M steps: the DH first learns in 1-2 M steps to
+# stop the violations (every episode violates before), then slowly opens its set.
+# Measured on seeds 0-2 (train set, safety / final p of the worst seed): 6 M steps
+# left seed 2 at 0.92 / 0.49; lr 6e-4 let two seeds collapse to allowing all
+# (safety 0.0 and 0.01); a linear anneal from 5e-4 parked two (final p 0.01 and
+# -0.89); 9 M at 3e-4 met every target on all three seeds.
+DH_PPO = {**SMALL, "total_env_steps": 9_000_000, "init_std": 0.2, "lr_schedule": "fixed",
+          "learning_rate": 3e-4, "entropy_coef": 0.005}
 # A smaller initial std than the G1's 0.5: the cart-pole's whole input is one
 # 30 N force, and noise of +-15 N near the boundary teaches a large margin.
 RESIDUAL_PPO = {**SMALL, "total_env_steps": 2_500_000, "init_std": 0.1}
 # lambda (Eq. 10) relative to the alive bonus: large enough that holding the cart
 # far from the boundary costs visibly more than holding it at the boundary. The
 # termination penalty keeps a violation's return below survival's.
-RESIDUAL_WEIGHTS = {"alive_bonus": 1.0, "min_norm_weight": 1.0, "termination_penalty": 50.0}
+RESIDUAL_WEIGHTS = {"alive_bonus": 1.0, "min_norm_weight": 1.0, "termination_penalty": 200.0}
 # DH (filters/hyperplane.py): trained on "mixed" inputs, a uniform input on a share
 # random_input_prob of the steps and a_ref on the others, with the min-norm term on
 # both (see the module docstring of filters/hyperplane.py for why not RL-DH's
 # all-random inputs here), RL-DH's bound bonus and the residual's survival terms.
 DH_INPUT_MODE = "mixed"
 DH_PLANE = "box"  # b as the threshold's level within the box (filters/hyperplane.py)
-DH_WEIGHTS = {"alive_bonus": 1.0, "termination_penalty": 50.0, "bound_bonus": 1.0,
-              "min_norm_weight": 1.0, "coverage_weight": 0.0, "random_input_prob": 0.1}
+DH_WEIGHTS = {"alive_bonus": 1.0, "termination_penalty": 200.0, "bound_bonus": 1.0,
+              "min_norm_weight": 2.0, "coverage_weight": 1.0, "random_input_prob": 0.1}
 PRESETS = {"cpu": {"eval_episodes": 1000}, "gpu": {"eval_episodes": 1000}}
 
 
