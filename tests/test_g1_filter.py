@@ -74,17 +74,27 @@ def test_residual_steps_resets_and_auto_resets_the_g1_in_a_batch(stack):
 def test_dh_steps_the_g1_in_a_batch(setup):
     """The hyperplane filter around the G1: state-only actor, (a, b) for 29 dims,
     applied actions in the box, the reference's action left alone by a hyperplane
-    that allows it, and random inputs (RL-DH) in training."""
+    that allows it, and "mixed" inputs in training (uniform ones with the traced
+    probability random_input_prob, a_ref otherwise)."""
+    assert T.DH_INPUT_MODE == "mixed" and T.DH_PLANE == "box"
     params = {"env": {"payload_max_mass": 3.0, "motion_id": 0.0},
-              "filter": {**T.DH_WEIGHTS}, "curriculum": {"push_vmax": 0.0}}
+              "filter": {**T.DH_WEIGHTS, "random_input_prob": 1.0},
+              "curriculum": {"push_vmax": 0.0}}
     env = T.make_filter("dh", setup, params, "safety")
+    assert env.input_mode == "mixed" and env.plane == "box"
     assert env.action_size == 30 and env.action_bounds[0].shape == (30,)
     wrapped = wrap_for_training(env, episode_length=5)
     state = jax.jit(wrapped.reset)(jax.random.split(jax.random.PRNGKey(1), NUM_ENVS))
     assert state.obs["actor"].shape == (NUM_ENVS, 93)  # (a(x), b(x)): the state only
     assert state.obs["critic"].shape == (NUM_ENVS, 691)
     u = np.asarray(state.info["u"])
-    assert not np.allclose(u, np.asarray(state.info["a_ref"]))  # random inputs
+    assert not np.any(np.all(np.isclose(u, np.asarray(state.info["a_ref"])), -1))  # random
+    never = T.make_filter("dh", setup, {**params, "filter": {**T.DH_WEIGHTS,
+                                                             "random_input_prob": 0.0}},
+                          "safety")
+    state0 = jax.jit(wrap_for_training(never, episode_length=5).reset)(
+        jax.random.split(jax.random.PRNGKey(1), NUM_ENVS))
+    np.testing.assert_allclose(state0.info["u"], state0.info["a_ref"])  # a_ref only
     # a = 0, b = -1: every input allowed, the applied action is the input.
     allow = jnp.zeros((NUM_ENVS, 30)).at[:, -1].set(-1.0)
     nxt = jax.jit(wrapped.step)(state, allow)

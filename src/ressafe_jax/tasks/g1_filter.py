@@ -75,10 +75,19 @@ FILTER_ENV = {"loop": True, "random_start": True, "start.sampling": "uniform",
 RESIDUAL_WEIGHTS = {"alive_bonus": 1.6, "min_norm_weight": 0.07, "smoothness_weight": 0.01,
                     "termination_penalty": 60.0, "term/base_lin_vel": 2.5,
                     "term/base_ang_vel": 4.0}
-# DH (RL-DH): survival, the bound bonus and the same stabilisation terms; it is not
-# charged for correcting the random inputs it trains on.
+# DH: the formulation the cart-pole study arrived at (filters/hyperplane.py,
+# experiments/cartpole/README.md), not RL-DH's all-random inputs: uniform actions on
+# all 29 joints drop the G1 within a fraction of a second, more surely than they drop
+# the pole, so the only hyperplane that survives them pins u (a controller, not a set).
+# "mixed" inputs (uniform on 10 % of the steps, a_ref on the others), the "box" plane,
+# the min-norm price of the projection's correction at the residual's lambda, the same
+# price on 16 fixed virtual inputs (coverage), the bound bonus and the residual's
+# survival and stabilisation terms. Not yet trained on a GPU (experiments/RESULTS.md).
+DH_INPUT_MODE = "mixed"
+DH_PLANE = "box"
 DH_WEIGHTS = {"alive_bonus": 1.6, "termination_penalty": 60.0, "smoothness_weight": 0.0,
-              "bound_bonus": 1.6, "term/base_lin_vel": 2.5, "term/base_ang_vel": 4.0}
+              "bound_bonus": 1.6, "term/base_lin_vel": 2.5, "term/base_ang_vel": 4.0,
+              "min_norm_weight": 0.07, "coverage_weight": 0.07, "random_input_prob": 0.1}
 
 # The paper's Table 6, but for the initial std: 0.5 is in the paper's action units,
 # and in ours (0.25 effort / kp rad per unit, 0.07-0.55 rad) it wrecks the reference:
@@ -176,9 +185,9 @@ def make_filter(kind: str, setup: dict, params: dict, actor_obs: str,
         raise ValueError(f"kind: 'residual' or 'dh', got {kind!r}")
     if kind == "residual":
         return ResidualSafetyFilter(base, setup["reference"], weights, actor_obs=actor_obs)
-    mode = "reference" if evaluation else "random"
+    mode = "reference" if evaluation else DH_INPUT_MODE
     return HyperplaneSafetyFilter(base, setup["reference"], weights, input_mode=mode,
-                                  actor_obs=actor_obs)
+                                  actor_obs=actor_obs, plane=DH_PLANE)
 
 
 def build(kind: str, args, ppo, overrides: dict) -> Task:
