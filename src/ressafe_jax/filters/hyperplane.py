@@ -23,8 +23,8 @@ Plane parametrisation (`plane`): the policy's b in [-1, 1] is read as
           outputs: near the initial (a, b) ~ (0, 0) it is Cauchy-distributed, and
           whatever the exploration std, about half of the sampled planes cut U
           near its middle (the untrained DH blocks half of U at every step).
-  "box"   (used for the cart-pole): the level of the threshold along a within
-          the box, b_eff = m(a) + max(b, 0) (M(a) - m(a)) with m(a), M(a) the
+  "box"   (the cart-pole's and the G1's tasks): the threshold's level along a
+          within the box, b_eff = m(a) + max(b, 0) (M(a) - m(a)) with m(a), M(a) the
           least and largest a^T v over U: b <= 0 allows all of U, b = 1 only the
           box's corner furthest along a. Scale-free in |a|, never empty (the
           bound bonus is then constant), and exploration noise around a policy
@@ -44,9 +44,9 @@ it learns.
             value at every state: the "set" becomes a controller, and the
             projection of a_ref at evaluation is that controller's action,
             whatever a_ref asks (the cart parks where the controller holds it).
-  "mixed"   (a principled variant, used for the cart-pole): each step's input
-            is uniform on U with probability params["random_input_prob"], else
-            a_ref. The random inputs still probe the whole of U at every state
+  "mixed"   (a principled variant; the cart-pole's and the G1's tasks): each
+            step's input is uniform on U with probability
+            params["random_input_prob"], else a_ref. The random inputs still probe the whole of U at every state
             the filter visits, but they are isolated steps followed by the
             (filtered) reference, which keeps the pole up: a u is then kept in
             the set exactly when one step of it, followed by the filtered
