@@ -71,8 +71,9 @@ DH_PPO = {**SMALL, "total_env_steps": 9_000_000, "init_std": 0.2, "lr_schedule":
 # references and DHs, seeds 0-2: with 0.1 seed 0 settled into a limit cycle around
 # p = -0.1 (final p 0.55 below DH's); with 0.2 every seed met every target (final p
 # 0.00-0.06 below DH's, |u_res - u_DH| 0.12-0.14, 100 % safe on the wide set). The
-# G1's 0.5 is in other units (filters/g1 tasks) and too much here: +-15 N near the
-# boundary teaches a large margin.
+# G1's 0.5 is in other units (tasks/g1_filter.py) and too much here: +-15 N near
+# the boundary teaches a large margin. Seeds 3-5 do not all meet the targets yet
+# (experiments/cartpole/README.md).
 RESIDUAL_PPO = {**SMALL, "total_env_steps": 2_500_000, "init_std": 0.2}
 # lambda (Eq. 10) relative to the alive bonus: large enough that holding the cart
 # far from the boundary costs visibly more than holding it at the boundary. The
