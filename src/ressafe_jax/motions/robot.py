@@ -113,6 +113,19 @@ class Robot:
         self._mx = None
         self._data0 = None
         self.tree = G1Kinematics(m)  # checks qpos = [root 7, constants.JOINTS]
+        jnt = self._read_ids_and_limits(m)
+        floor = self._check_floor(m)
+        self._read_home_pose(m)
+        self._read_floor_check_geoms(m, floor)
+        self._build_proxies(m)
+        self._build_holding_torques(m, jnt)
+        # Highest reachable pelvis: both legs straight (all leg joints 0), feet flat at home.
+        q = self.q_home.copy()
+        q[:12] = 0.0
+        self.pelvis_height_max = float(_pelvis_height_np(m, self, q))
+
+    def _read_ids_and_limits(self, m: mujoco.MjModel) -> list[int]:
+        """Home pose, joint limits, masses, body/site/geom ids; returns the joint ids."""
         name2id = lambda obj, n: model_id(m, obj, n)  # noqa: E731
         key = name2id(mujoco.mjtObj.mjOBJ_KEY, "home")
         self.qpos_home = m.key_qpos[key].astype(np.float64)
@@ -130,11 +143,19 @@ class Robot:
         self.foot_body = np.array([name2id(mujoco.mjtObj.mjOBJ_BODY, C.FEET[s]) for s in SIDES])
         self.sole_geoms = np.array([[name2id(mujoco.mjtObj.mjOBJ_GEOM, g) for g in C.FOOT_GEOMS[s]]
                                     for s in SIDES])
-        floor = name2id(mujoco.mjtObj.mjOBJ_GEOM, C.FLOOR_GEOM)
+        return jnt
+
+    def _check_floor(self, m: mujoco.MjModel) -> int:
+        """The floor geom's id; the floor must be the world plane through the origin."""
+        floor = model_id(m, mujoco.mjtObj.mjOBJ_GEOM, C.FLOOR_GEOM)
         self.floor_z = 0.0  # the floor plane of scene.xml passes through the origin
         if m.geom_bodyid[floor] != 0 or np.any(m.geom_pos[floor] != 0):
             raise ValueError("motions: expected the floor plane at the world origin")
 
+        return floor
+
+    def _read_home_pose(self, m: mujoco.MjModel) -> None:
+        """Foot poses, CoM and the soles' support rectangles at the home keyframe."""
         # Home keyframe, CPU MuJoCo: foot poses, CoM.
         d = mujoco.MjData(m)
         d.qpos[:] = self.qpos_home
@@ -156,6 +177,8 @@ class Robot:
         self.sole_rect = np.stack([sphere_local[..., 0].min(1), sphere_local[..., 0].max(1),
                                    sphere_local[..., 1].min(1), sphere_local[..., 1].max(1)], 1)
 
+
+    def _read_floor_check_geoms(self, m: mujoco.MjModel, floor: int) -> None:
         # Robot geoms for the floor check: everything but the floor; lowest point by type.
         self.geom_ids = np.array([g for g in range(m.ngeom) if g != floor])
         bad = sorted(set(m.geom_type[self.geom_ids].tolist()) - LOWEST_POINT_TYPES)
@@ -165,19 +188,21 @@ class Robot:
         # floating-foot geoms (per support side: the other foot's body geoms); all foot geoms
         self.float_geom_mask = np.stack([self.geom_body == self.foot_body[1 - s] for s in range(2)])
         # fall detectors (pelvis, torso, head, hands, knees): their floor contact is a fall
-        fall = [name2id(mujoco.mjtObj.mjOBJ_GEOM, g) for g in C.FALL_GEOMS]
+        fall = [model_id(m, mujoco.mjtObj.mjOBJ_GEOM, g) for g in C.FALL_GEOMS]
         self.fall_geom_mask = np.isin(self.geom_ids, fall)
 
+
+    def _build_proxies(self, m: mujoco.MjModel) -> None:
         # Proxies and the pair table per support side.
         names, bodies, p0, p1, rad = [], [], [], [], []
         for part, (body, a, b, r) in _LIMB_PROXIES.items():
             for s in SIDES:
                 names.append(f"{s[0].upper()}_{part}")
-                bodies.append(name2id(mujoco.mjtObj.mjOBJ_BODY, body.format(s=s)))
+                bodies.append(model_id(m, mujoco.mjtObj.mjOBJ_BODY, body.format(s=s)))
                 p0.append(a), p1.append(b), rad.append(r)
         for part, (body, a, b, r) in _BODY_PROXIES.items():
             names.append(part)
-            bodies.append(name2id(mujoco.mjtObj.mjOBJ_BODY, body))
+            bodies.append(model_id(m, mujoco.mjtObj.mjOBJ_BODY, body))
             p0.append(a), p1.append(b), rad.append(r)
         self.proxy_names = tuple(names)
         self.proxy_body = np.array(bodies)
@@ -200,6 +225,8 @@ class Robot:
             pair_idx.append(rows)
         self.pair_idx = np.array(pair_idx)  # [2, npairs, 2]
 
+
+    def _build_holding_torques(self, m: mujoco.MjModel, jnt: list[int]) -> None:
         # Static holding torques (robot.static_torques): per hinge its peak torque and, per
         # support side, which bodies' weight it carries (the hinge axes: self.tree).
         self.jnt_body = self.tree.jnt_body
@@ -223,10 +250,6 @@ class Robot:
         carried[..., 0] = False  # world body
         self.torque_mask = carried  # [2, 29, nbody]
 
-        # Highest reachable pelvis: both legs straight (all leg joints 0), feet flat at home.
-        q = self.q_home.copy()
-        q[:12] = 0.0
-        self.pelvis_height_max = float(_pelvis_height_np(m, self, q))
 
     # -- kinematics ----------------------------------------------------------------------
 
