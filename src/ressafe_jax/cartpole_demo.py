@@ -9,9 +9,9 @@ reference), then all three evaluated on the same initial states, and Fig. 3.
 
 Evaluation sets (same initial states for every policy of a set):
   "train"  the training start distribution (tasks.cartpole.TRAIN_START):
-           p ~ U(-0.6, 0.4), theta ~ U(-0.05, 0.05), p_dot, theta_dot ~ U(-0.2, 0.2)
-  "wide"   wider than training (tasks.cartpole.WIDE_START): p ~ U(-0.8, 0.4),
-           p_dot, theta_dot ~ U(-0.3, 0.3), theta as in training
+           p ~ U(-0.8, 0.2), theta ~ U(-0.05, 0.05), p_dot, theta_dot ~ U(-0.3, 0.3)
+  "wide"   wider than training (tasks.cartpole.WIDE_START): p ~ U(-1.0, 0.2),
+           p_dot, theta_dot ~ U(-0.4, 0.4), theta as in training
 DH is evaluated as the paper does: the min-norm projection of a_ref onto its set.
 metrics.json holds per seed and set the safety rate, final position and task cost
 of the three policies, mean |u_residual - u_DH| over the states along the
@@ -40,9 +40,8 @@ import numpy as np
 
 from ressafe_jax import pipeline
 from ressafe_jax.config import ConfigError, check, override, to_dict
-from ressafe_jax.envs.cartpole import CartPole, CartPoleConfig
+from ressafe_jax.envs.cartpole import CartPoleConfig
 from ressafe_jax.experiment import load_policy, load_reference, policy_fn
-from ressafe_jax.filters import HyperplaneSafetyFilter, ResidualSafetyFilter
 from ressafe_jax.filters.hyperplane import INPUT_MODES, PLANES
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.ppo.config import PPOConfig
@@ -212,14 +211,12 @@ def _policies(run_dir: Path, kind: str, seeds):
 
 
 def _env_fn(kind: str, env_cfg: CartPoleConfig, reference, cfg: CartPoleDemoConfig):
-    """The evaluation env of `kind`: DH projects a_ref (input_mode "reference")."""
-    base = CartPole(env_cfg)
+    """The evaluation env of `kind` on env_cfg's starts: the task's own env, with DH
+    projecting a_ref (input mode "reference"), as the tasks' evaluate does."""
     if kind == "reference":
-        return lambda p: base
-    if kind == "residual":
-        return lambda p: ResidualSafetyFilter(base, reference, p["filter"])
-    return lambda p: HyperplaneSafetyFilter(base, reference, p["filter"], input_mode="reference",
-                                            plane=cfg.dh_plane)
+        return tasks.reference_task(env_cfg, cfg.reference).env_fn
+    make = filter_task(kind, cfg, reference, env_cfg).env_fn
+    return lambda p: make(p, "reference")
 
 
 def compare(cfg: CartPoleDemoConfig, run_dir: Path, reference) -> dict:
@@ -229,24 +226,23 @@ def compare(cfg: CartPoleDemoConfig, run_dir: Path, reference) -> dict:
     members = [Member(f"s{s}", s) for s in cfg.seeds]
     acts = {kind: _policies(run_dir, kind, cfg.seeds) for kind in KINDS}
     hps = {"reference": [{} for _ in members]}
-    for kind in ("dh", "residual"):
-        params = filter_task(kind, cfg, reference).hparams["filter"]
-        hps[kind] = [{"filter": {**params, "reference_mask": np.asarray(reference.mask([i]))}}
-                     for i in range(len(members))]
+    for kind in ("dh", "residual"):  # each member's own traced filter params
+        task = filter_task(kind, cfg, reference)
+        hps[kind] = [{"filter": pipeline.member_hparams(task, m)["filter"]}
+                     for m in filter_members(cfg, reference)]
     metrics = {"seeds": list(cfg.seeds), "sets": {}}
     figure_trajs = None
     for set_name, env_cfg in cfg.eval_sets().items():
         out, trajs = {}, {}
+        env_fns = {kind: _env_fn(kind, env_cfg, reference, cfg) for kind in KINDS}
         for kind in KINDS:
             act, stacked = acts[kind]
-            rows, traj = tasks.evaluate_rollouts(_env_fn(kind, env_cfg, reference, cfg), act,
-                                                 stacked, members, hps[kind],
-                                                 cfg.eval_episodes, env_cfg.episode_length,
-                                                 cfg.eval_seed)
+            rows, traj = tasks.evaluate_rollouts(env_fns[kind], act, stacked, members,
+                                                 hps[kind], cfg.eval_episodes,
+                                                 env_cfg.episode_length, cfg.eval_seed)
             out[kind] = {"per_seed": rows, **_mean_rows(rows)}
             trajs[kind] = traj
-        filters = {k: (_env_fn(k, env_cfg, reference, cfg), hps[k], acts[k])
-                   for k in ("dh", "residual")}
+        filters = {k: (env_fns[k], hps[k], acts[k]) for k in ("dh", "residual")}
         out["residual_vs_dh_abs_action_gap"] = _action_gaps(trajs["residual"], filters)
         metrics["sets"][set_name] = out
         if set_name == "train":

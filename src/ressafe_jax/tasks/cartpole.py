@@ -10,8 +10,6 @@ these entries let `python -m ressafe_jax.train` and the sweep train each alone.
 
 from __future__ import annotations
 
-import dataclasses
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -94,11 +92,6 @@ def task_config(**overrides) -> CartPoleConfig:
     """The cart-pole of the tasks: TRAIN_START and TASK_ENV over CartPoleConfig's
     defaults, then `overrides` (fields)."""
     return CartPoleConfig(**{**TRAIN_START, **TASK_ENV, **overrides})
-
-
-def wide_config(cfg: CartPoleConfig) -> CartPoleConfig:
-    """`cfg` with the wide evaluation set's starts (WIDE_START)."""
-    return dataclasses.replace(cfg, **WIDE_START)
 
 
 def _record(state) -> dict:
