@@ -149,12 +149,14 @@ class HyperplaneSafetyFilter(SafetyFilter):
         if coverage_samples < 1:
             raise ConfigError(f"coverage_samples: must be >= 1, got {coverage_samples}")
         self.coverage_samples = coverage_samples
-        # Fixed virtual inputs (stratified along each dimension, shuffled per dimension).
-        m = self.base_low.shape[0]
-        keys = jax.random.split(jax.random.PRNGKey(0), m)
-        strata = (jnp.arange(coverage_samples) + 0.5) / coverage_samples
-        frac = jnp.stack([jax.random.permutation(k, strata) for k in keys], axis=-1)
-        self._virtual = self.base_low + frac * (self.base_high - self.base_low)  # [K, m]
+        # Fixed virtual inputs (stratified along each dimension, shuffled per dimension):
+        # constants, computed when the filter is built, not ops of the step that builds it.
+        with jax.ensure_compile_time_eval():
+            m = self.base_low.shape[0]
+            keys = jax.random.split(jax.random.PRNGKey(0), m)
+            strata = (jnp.arange(coverage_samples) + 0.5) / coverage_samples
+            frac = jnp.stack([jax.random.permutation(k, strata) for k in keys], axis=-1)
+            self._virtual = self.base_low + frac * (self.base_high - self.base_low)  # [K, m]
 
     @property
     def action_size(self) -> int:
@@ -189,13 +191,12 @@ class HyperplaneSafetyFilter(SafetyFilter):
         feasible = (jnp.dot(a, applied) >= b - FEASIBLE_TOL).astype(jnp.float32)
         out = {"bound_bonus": self.params["bound_bonus"] * feasible}
         if _concrete(self.params["coverage_weight"]) != 0.0:  # traced, or nonzero
-            out["coverage"] = -self.params["coverage_weight"] * self.excluded(action)
+            out["coverage"] = -self.params["coverage_weight"] * self.excluded(a, b)
         return out
 
-    def excluded(self, action: jax.Array) -> jax.Array:
+    def excluded(self, a: jax.Array, b: jax.Array) -> jax.Array:
         """Mean squared min-norm correction of the fixed virtual inputs spread over U:
-        how much of U the plane of `action` excludes (0 when it allows all of U)."""
-        a, b = self.split(action)
+        how much of U the plane {a^T v >= b} excludes (0 when it allows all of U)."""
         proj = jax.vmap(lambda v: project_to_safe_set(v, a, b, self.base_low,
                                                       self.base_high))(self._virtual)
         return jnp.mean(jnp.sum(jnp.square(proj - self._virtual), axis=-1))
