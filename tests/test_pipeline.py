@@ -1,6 +1,7 @@
 """The training pipeline's pieces that compile nothing: run folders and resume checks,
 members' traced hparams, stage chunks, the registry's errors."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -109,3 +110,64 @@ def test_pipeline_trains_exports_and_evaluates_the_initial_policies_too(tmp_path
     assert [r["label"] for r in initial] == [r["label"] for r in final] == ["s0", "s1"]
     assert all(r["episodes"] == 8 for r in initial + final)
     assert initial != final  # two updates changed the policies
+
+
+def test_checkpoint_selection_exports_and_evaluates_each_members_best(tmp_path):
+    """With select_every, a member's policy is exported only when its validation score
+    is within the task's tolerance of its best so far, so its newest export is the
+    latest of its best; the evaluation and the returned policies are those, also
+    after a resume; learners are the last."""
+    import jax
+
+    from ressafe_jax.envs.cartpole import CartPoleConfig
+    from ressafe_jax.ppo import checkpoint
+    from ressafe_jax.tasks import cartpole
+
+    ppo = PPOConfig(**{**cartpole.SMALL, "num_envs": 16, "hidden_sizes": (8,),
+                       "updates_per_chunk": 1, "total_env_steps": 16 * 32 * 4})
+    task = cartpole.reference_task(CartPoleConfig(episode_length=20), ppo)
+    members = [Member("s0", 0), Member("s1", 1)]
+    scripted = {"s0": [0.1, 0.9, 0.5, 0.2], "s1": [0.3, 0.3, 0.8, 0.76]}
+    seen = []  # the policies each validation saw
+
+    def validate(ppo, policies, members):
+        seen.append(jax.tree_util.tree_map(np.array, policies))
+        return [scripted[m.label][len(seen) - 1] for m in members]
+
+    with pytest.raises(ConfigError, match="--select-every: task cartpole-reference"):
+        pipeline.train_members(task, members, tmp_path / "x",
+                               pipeline.RunOptions(select_every=1, progress=False))
+    task.validate, task.select_tolerance = validate, 0.05
+    options = pipeline.RunOptions(select_every=1, eval_episodes=4, progress=False)
+    out = pipeline.train_members(task, members, tmp_path, options)
+    best = {"s0": 2, "s1": 4}  # s1: 0.76 is within 0.05 of 0.8, a tie the later wins
+    assert checkpoint.all_steps(tmp_path / "policies" / "s0") == [1, 2]
+    assert checkpoint.all_steps(tmp_path / "policies" / "s1") == [1, 2, 3, 4]
+    for i, m in enumerate(members):
+        folder = tmp_path / "policies" / m.label
+        restored, meta, step = checkpoint.restore_policy(folder)
+        expected = jax.tree_util.tree_map(lambda x: x[i], seen[best[m.label] - 1])
+        assert step == best[m.label]
+        assert meta["selection"]["score"] == scripted[m.label][best[m.label] - 1]
+        for got, want in zip(jax.tree_util.tree_leaves(restored),
+                             jax.tree_util.tree_leaves(expected)):
+            np.testing.assert_array_equal(np.asarray(got), want)
+        for got, want in zip(jax.tree_util.tree_leaves(out["policies"]),
+                             jax.tree_util.tree_leaves(seen[best[m.label] - 1])):
+            np.testing.assert_array_equal(np.asarray(got)[i], want[i])
+        assert checkpoint.latest_step(folder / "learner") == 4
+        saved = json.loads((folder / "selection.json").read_text())
+        assert [h["score"] for h in saved["history"]] == scripted[m.label]
+    assert out["summary"]["selection"] == [
+        {"label": "s0", "best_chunk": 2, "best_score": 0.9},
+        {"label": "s1", "best_chunk": 4, "best_score": 0.76}]
+    # The evaluation is the selected policies': the last ones (seen[-1]) differ.
+    assert out["rows"] == task.evaluate(out["ppo"], out["policies"], members, 4)
+    assert out["rows"] != task.evaluate(out["ppo"], seen[-1], members, 4)
+    again = pipeline.train_members(task, members, tmp_path,
+                                   dataclasses.replace(options, resume=True))
+    assert len(seen) == 4  # nothing was validated again
+    assert again["summary"]["selection"] == out["summary"]["selection"]
+    for got, want in zip(jax.tree_util.tree_leaves(again["policies"]),
+                         jax.tree_util.tree_leaves(out["policies"])):
+        np.testing.assert_array_equal(np.asarray(got), np.asarray(want))

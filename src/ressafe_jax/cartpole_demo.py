@@ -75,6 +75,9 @@ class CartPoleDemoConfig:
     eval_episodes: int = 1000
     eval_seed: int = 123
     plot_episodes: int = 6
+    # The filters' checkpoint selection: validate every this many chunks, keep each
+    # seed's best (tasks.cartpole.VALIDATION, selection_score); 0: the last policy.
+    select_every: int = 2
 
     def __post_init__(self):
         for name in ("min_norm_weight", "termination_penalty", "dh_bound_bonus",
@@ -90,6 +93,7 @@ class CartPoleDemoConfig:
               f"needs lo <= hi < {self.cartpole.constraint_position}, got "
               f"{self.wide_init_position}")
         check(self.eval_episodes > 0, "eval_episodes", "must be positive")
+        check(self.select_every >= 0, "select_every", f"must be >= 0, got {self.select_every}")
         check(len(self.seeds) > 0, "seeds", "needs at least one seed")
         check(len(set(self.seeds)) == len(self.seeds), "seeds", f"repeated in {self.seeds}")
 
@@ -149,6 +153,7 @@ def run_stages(cfg: CartPoleDemoConfig, run_dir: Path, progress: bool):
                                ref_members, run_dir, options)}
     reference = load_reference([run_dir / "reference" / "policies" / m.label
                                 for m in ref_members])
+    options = dataclasses.replace(options, select_every=cfg.select_every)
     for kind in ("dh", "residual"):
         out[kind] = _stage(kind, filter_task(kind, cfg, reference),
                            filter_members(cfg, reference), run_dir, options)

@@ -60,6 +60,9 @@ def add_common_arguments(parser: argparse.ArgumentParser, spec: TaskSpec) -> Non
                         "(compile included), exported as the final stage")
     parser.add_argument("--checkpoint-every", type=int, default=0,
                         help="full training-state checkpoint every N chunks (0: at the end)")
+    parser.add_argument("--select-every", type=int, default=0,
+                        help="checkpoint selection: validate every N chunks and export each "
+                        "member's best (tasks with a validation; 0: the last policy)")
     parser.add_argument("--member-mode", default="auto", choices=("auto", "vmap", "map"),
                         help="members batched (vmap) or in sequence (map) in one program")
     parser.add_argument("--init-from", type=Path, default=None,
@@ -156,11 +159,14 @@ def run(spec: TaskSpec, args: argparse.Namespace, members_fn=None,
         stages=args.stages if args.stages is not None else preset.get("stages", 1),
         time_limit=args.time_limit, checkpoint_every=args.checkpoint_every,
         member_mode=args.member_mode, progress=not args.no_progress, resume=args.resume,
-        eval_initial=args.eval_initial,
+        eval_initial=args.eval_initial, select_every=args.select_every,
         eval_episodes=(args.eval_episodes if args.eval_episodes is not None
                        else preset.get("eval_episodes", 0)))
     task = spec.build(args, ppo_cfg, {"env": overrides["env"],
                                       "filter": parse_filter_overrides(overrides["filter"])})
+    if options.select_every and task.validate is None:
+        raise ConfigError(f"--select-every: task {spec.name} has no validation to select "
+                          "checkpoints by")
     members = (members_fn or spec.members or default_members)(args, task)
     pipeline.check_members(members)
     for m in members:  # every override names a traced hparam, before anything compiles
@@ -192,7 +198,7 @@ def run_config(spec, args, task, members, preset_name, options) -> dict:
             "overrides": list(args.overrides), "task_meta": task.meta,
             "members": [dataclasses.asdict(m) for m in members],
             "stages": options.stages, "eval_episodes": options.eval_episodes,
-            "time_limit": options.time_limit,
+            "time_limit": options.time_limit, "select_every": options.select_every,
             "init": [str(p) if p else None for p in (options.init or [])] or None,
             "device": f"{device.platform}:{device.device_kind}"}
 

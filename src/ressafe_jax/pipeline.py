@@ -52,6 +52,15 @@ class RunOptions:
     eval_initial: also evaluate the policies training starts from (fresh or warm-started;
                  results.json "initial_rows"): a residual starts at Delta ~ 0, so its
                  first evaluation is its reference's own
+    select_every: checkpoint selection: every this many chunks, and after the last,
+                 score each member's policy with the task's `validate` (episodes of
+                 their own, not the evaluation's); a member's policy is exported only
+                 when it scores within the task's `select_tolerance` of its best so
+                 far, so its newest export (what loaders read) is the latest of its
+                 best, and the evaluation evaluates that one
+                 (policies/<label>/selection.json holds the scores). 0: the stage
+                 exports and the last policy. PPO's return is not monotone in its
+                 updates: a late update can undo what the run learned.
     """
 
     stages: int = 1
@@ -63,6 +72,7 @@ class RunOptions:
     init: tuple[Path | None, ...] | None = None
     resume: bool = False
     eval_initial: bool = False
+    select_every: int = 0
 
     def __post_init__(self):
         if self.stages < 1:
@@ -75,6 +85,8 @@ class RunOptions:
             raise ConfigError(f"--eval-episodes: must be >= 0, got {self.eval_episodes}")
         if self.checkpoint_every < 0:
             raise ConfigError(f"--checkpoint-every: must be >= 0, got {self.checkpoint_every}")
+        if self.select_every < 0:
+            raise ConfigError(f"--select-every: must be >= 0, got {self.select_every}")
 
 
 # --- members: hparams and curricula ---------------------------------------------------
@@ -276,7 +288,14 @@ def train_members(task: Task, members: list[Member], run_dir: Path,
     runner = Runner(ppo, num_members=len(members), member_mode=options.member_mode)
     init_fn = _warm_start_fn(ppo, sources, keys[0], first) if any(sources) else None
     stages = stage_chunks(task.ppo.num_chunks, options.stages)
-    export = _exporter(task, ppo, runner, members, sources, run_dir, stages)
+    selection = None
+    if options.select_every:
+        if task.validate is None:
+            raise ConfigError(f"--select-every: task {task.name} has no validation to "
+                              "select checkpoints by")
+        selection = Selection(task, ppo, runner, members, run_dir, options.select_every,
+                              options.resume)
+    export = _exporter(task, ppo, runner, members, sources, run_dir, stages, selection)
     initial_rows = []
     if options.eval_initial and options.eval_episodes and task.evaluate is not None:
         start = runner.init(keys, hparams, curricula)
@@ -295,6 +314,9 @@ def train_members(task: Task, members: list[Member], run_dir: Path,
           f"{summary['env_steps_per_second']:,.0f} env-steps/s (all members, compile "
           "excluded)", flush=True)
     policies = jax.device_get(runner.policy_params(state))
+    if selection is not None:
+        policies = selection.best_policies()
+        summary["selection"] = selection.summary()
     rows = []
     if options.eval_episodes and task.evaluate is not None:
         t1 = time.perf_counter()
@@ -332,22 +354,23 @@ def _warm_start_fn(ppo, sources, key, first):
 
 
 def _exporter(task: Task, ppo, runner: Runner, members: list[Member], sources: list,
-              run_dir: Path, stages: list[int]):
-    """on_chunk for `Runner.train`: the stage exports (and, last, the learners)."""
+              run_dir: Path, stages: list[int], selection: "Selection | None" = None):
+    """on_chunk for `Runner.train`: the stage exports, or with `selection` the policies
+    that score their best so far, and, last, the learners."""
     base_meta = {"kind": task.name, "task_meta": task.meta, **export_meta(ppo)}
     init_steps = [s["total_env_steps"] if s else 0.0 for s in sources]
 
     def export(chunk: int, state, last: bool) -> None:
-        if chunk not in stages and not last:
+        if not (selection.due(chunk, last) if selection else chunk in stages or last):
             return
         policies = jax.device_get(runner.policy_params(state))
+        chosen = (selection.update(chunk, policies) if selection
+                  else list(range(len(members))))
         learners = jax.device_get(runner.learner_state(state)) if last else None
         curricula = jax.device_get(state.curriculum)
         env_steps = np.asarray(state.env_steps)
         for i, m in enumerate(members):
             out = run_dir / "policies" / m.label
-            if (checkpoint.checkpoint_dir(out) / str(chunk)).is_dir():
-                continue  # resumed run: this stage is already exported
             pick = lambda tree: jax.tree_util.tree_map(lambda x: np.asarray(x[i]), tree)
             meta = {**base_meta, "label": m.label, "seed": m.seed, "member": m.info,
                     "chunk": chunk, "env_steps": float(env_steps[i]),
@@ -355,13 +378,90 @@ def _exporter(task: Task, ppo, runner: Runner, members: list[Member], sources: l
                     "init_from": str(sources[i]["path"]) if sources[i] else None,
                     "hparams": _jsonable(member_hparams(task, m)),
                     "curriculum": _jsonable(pick(curricula))}
-            checkpoint.save_policy(out, chunk, pick(policies), meta)
-            if learners is not None:
-                checkpoint.save_learner(out / "learner", chunk, pick(learners), meta)
-            if task.on_export is not None:
-                task.on_export(m, out)
+            if selection is not None:
+                meta["selection"] = {"score": selection.best[i], "every": selection.every}
+            # a resumed run skips what it exported before the interruption
+            if i in chosen and not (checkpoint.checkpoint_dir(out) / str(chunk)).is_dir():
+                checkpoint.save_policy(out, chunk, pick(policies), meta)
+                if task.on_export is not None:
+                    task.on_export(m, out)
+            learner_dir = out / "learner"
+            if learners is not None and not (
+                    checkpoint.checkpoint_dir(learner_dir) / str(chunk)).is_dir():
+                checkpoint.save_learner(learner_dir, chunk, pick(learners), meta)
+        if selection is not None:
+            selection.write()
 
     return export
+
+
+class Selection:
+    """Checkpoint selection (RunOptions.select_every): each member's best validation
+    score and policy so far, kept on the host, and policies/<label>/selection.json
+    (every score, the best chunk), which a resumed run reads back."""
+
+    def __init__(self, task: Task, ppo, runner: Runner, members: list[Member],
+                 run_dir: Path, every: int, resume: bool):
+        self.task, self.ppo, self.members, self.every = task, ppo, members, every
+        self.files = [run_dir / "policies" / m.label / "selection.json" for m in members]
+        self.best = [-math.inf] * len(members)  # the chosen policy's score
+        self.top = [-math.inf] * len(members)  # the best score so far
+        self.best_chunk: list[int | None] = [None] * len(members)
+        self.history: list[list[dict]] = [[] for _ in members]
+        self._policies: list[Any] = [None] * len(members)
+        for i, path in enumerate(self.files):
+            if resume and path.exists():
+                saved = json.loads(path.read_text())
+                self.best[i], self.best_chunk[i] = saved["best_score"], saved["best_chunk"]
+                self.history[i] = saved["history"]
+                self.top[i] = max(h["score"] for h in saved["history"])
+
+    def due(self, chunk: int, last: bool) -> bool:
+        """Whether to validate after `chunk` (a resumed run does not validate a chunk
+        twice)."""
+        return ((chunk % self.every == 0 or last)
+                and not any(h["chunk"] == chunk for h in self.history[0]))
+
+    def update(self, chunk: int, policies) -> list[int]:
+        """Validates `policies` (stacked, after `chunk`); returns the members whose
+        policy is chosen (the ones to export): it scores within the task's
+        `select_tolerance` of the member's best score so far, so that of policies the
+        validation cannot tell apart the latest, longest trained, is kept."""
+        scores = [float(x) for x in self.task.validate(self.ppo, policies, self.members)]
+        chosen = []
+        for i, score in enumerate(scores):
+            self.history[i].append({"chunk": chunk, "score": score})
+            self.top[i] = max(self.top[i], score)
+            if score >= self.top[i] - self.task.select_tolerance:
+                self.best[i], self.best_chunk[i] = score, chunk
+                self._policies[i] = jax.tree_util.tree_map(lambda x: np.asarray(x[i]),
+                                                           policies)
+                chosen.append(i)
+        return chosen
+
+    def write(self) -> None:
+        """selection.json per member (after the chosen policies are exported, so that a
+        resumed run never reads a best chunk that has no export)."""
+        for i, path in enumerate(self.files):
+            path.parent.mkdir(parents=True, exist_ok=True)
+            write_json(path, {"every": self.every,
+                              "tolerance": self.task.select_tolerance,
+                              "best_score": self.best[i], "best_chunk": self.best_chunk[i],
+                              "top_score": self.top[i], "history": self.history[i]})
+
+    def best_policies(self):
+        """The members' best policies, stacked (a resumed run reads back the ones it
+        chose before the interruption from their exports)."""
+        for i, m in enumerate(self.members):
+            if self._policies[i] is None:
+                self._policies[i] = checkpoint.restore_policy(
+                    self.files[i].parent, self.best_chunk[i])[0]
+        return jax.tree_util.tree_map(lambda *x: np.stack([np.asarray(v) for v in x]),
+                                      *self._policies)
+
+    def summary(self) -> list[dict]:
+        return [{"label": m.label, "best_chunk": c, "best_score": s}
+                for m, c, s in zip(self.members, self.best_chunk, self.best)]
 
 
 def export_meta(ppo) -> dict:

@@ -39,6 +39,9 @@ class Member:
 
 # (the run's `ppo.train.PPO`, stacked policy params, members, episodes) -> rows
 Evaluate = Callable[[Any, Any, list[Member], int], list[dict]]
+# (the run's `ppo.train.PPO`, stacked policy params, members) -> a score per member,
+# higher is better, on validation episodes of its own (checkpoint selection)
+Validate = Callable[[Any, Any, list[Member]], list[float]]
 
 
 @dataclasses.dataclass
@@ -51,6 +54,10 @@ class Task:
     curriculum_init: its initial state (push v_max, start hazard, ...)
     meta:            recorded in every export (env config, references, motions ...)
     evaluate:        (PPO, stacked policy params, members, episodes) -> one row per member
+    validate:        (PPO, stacked policy params, members) -> a score per member, for
+                     checkpoint selection (`pipeline.RunOptions.select_every`)
+    select_tolerance: scores this close to a member's best are a tie, which the
+                     later policy wins (the validation's resolution)
     table:           rows -> markdown
     on_export:       (member, policy folder) -> None, after each export (e.g. the clip)
     check_hparams:   (a member's hparams) -> None, raising ConfigError on a bad value
@@ -66,6 +73,8 @@ class Task:
     curriculum_init: dict = dataclasses.field(default_factory=dict)
     meta: dict = dataclasses.field(default_factory=dict)
     evaluate: Evaluate | None = None
+    validate: Validate | None = None
+    select_tolerance: float = 0.0
     table: Callable[[list[dict]], str] | None = None
     on_export: Callable[[Member, Path], None] | None = None
     check_hparams: Callable[[dict], None] | None = None

@@ -86,6 +86,14 @@ DH_PLANE = "box"  # b as the threshold's level within the box (filters/hyperplan
 DH_WEIGHTS = {"alive_bonus": 1.0, "termination_penalty": 200.0, "bound_bonus": 1.0,
               "min_norm_weight": 2.0, "coverage_weight": 1.0, "random_input_prob": 0.1}
 PRESETS = {"cpu": {"eval_episodes": 1000}, "gpu": {"eval_episodes": 1000}}
+# The filters' checkpoint selection (pipeline.RunOptions.select_every; the demo
+# validates every 2 chunks): episodes from the training starts, on initial states of
+# their own (the evaluation's seed + seed_offset), scored by `selection_score`;
+# scores within one episode (1 / episodes) of the best so far are a tie, which the
+# later policy wins. Measured on seeds 3-5 (experiments/cartpole/README.md): without
+# selection, late updates left the DH of seed 4 at 83 % safety and the residual of
+# seed 5 at 0 %.
+VALIDATION = {"episodes": 256, "seed_offset": 1, "intervention_price": 0.02}
 
 
 def task_config(**overrides) -> CartPoleConfig:
@@ -101,7 +109,9 @@ def _record(state) -> dict:
             "unsafe": state.info["unsafe"].astype(jnp.float32),
             "task_cost": base.metrics["task_cost"],
             "applied": state.info.get("last_applied", zeros),
-            "a_ref": state.info.get("a_ref", zeros), "obs": state.obs["actor"]}
+            "a_ref": state.info.get("a_ref", zeros), "obs": state.obs["actor"],
+            # |applied - input| of the step that led here (a filter's correction)
+            "correction": state.metrics.get("filter/delta_norm", zeros[..., 0])}
 
 
 def summarize(traj: dict) -> dict:
@@ -122,23 +132,43 @@ def summarize(traj: dict) -> dict:
             "episodes": int(alive.shape[1])}
 
 
-def evaluate_rollouts(env_fn, act, policies, members: list[Member], hparams: list[dict],
-                      episodes: int, length: int, seed: int = 123) -> tuple[list, list]:
-    """Every member's deterministic policy (`act(params, obs)`) on the same initial
-    states (same key); returns (rows, trajectories)."""
+def rollout_program(env_fn, act, episodes: int, length: int, seed: int = 123):
+    """jit(vmap over members) of `episodes` deterministic rollouts from the initial
+    states of PRNGKey(seed): (stacked policies, stacked hparams) -> trajectories."""
     def one(pp, hp):
         env = env_fn({**hp, "curriculum": {}})
         return rollout(env, lambda obs: act(pp, obs), jax.random.PRNGKey(seed), episodes,
                        length, _record)
 
+    return jax.jit(jax.vmap(one))
+
+
+def evaluate_rollouts(env_fn, act, policies, members: list[Member], hparams: list[dict],
+                      episodes: int, length: int, seed: int = 123,
+                      program=None) -> tuple[list, list]:
+    """Every member's deterministic policy (`act(params, obs)`) on the same initial
+    states (same key); returns (rows, trajectories). program: a `rollout_program` of
+    these arguments, to reuse its compile."""
+    program = program or rollout_program(env_fn, act, episodes, length, seed)
     stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *hparams)
-    traj = jax.device_get(jax.jit(jax.vmap(one))(policies, stacked))
+    traj = jax.device_get(program(policies, stacked))
     rows, trajs = [], []
     for i, m in enumerate(members):
         t = jax.tree_util.tree_map(lambda x: x[i], traj)
         trajs.append(t)
         rows.append({"label": m.label, "seed": m.seed, **m.info, **summarize(t)})
     return rows, trajs
+
+
+def selection_score(traj: dict) -> float:
+    """A filter's validation score (checkpoint selection): its safety rate, less
+    VALIDATION["intervention_price"] per unit of mean |u - a_ref| (the correction,
+    averaged over the steps played), so that safety comes first and, among nearly
+    equally safe policies, the least intervening wins."""
+    alive = np.asarray(traj["alive"])
+    correction = np.asarray(traj["correction"])
+    mean_correction = float((correction * alive).sum() / max(alive.sum(), 1.0))
+    return summarize(traj)["safety_rate"] - VALIDATION["intervention_price"] * mean_correction
 
 
 def reference_task(env_cfg: CartPoleConfig, ppo: PPOConfig, seed: int = 123) -> Task:
@@ -180,13 +210,28 @@ def filter_task(kind: str, env_cfg: CartPoleConfig, ppo: PPOConfig,
                 check_hparams=lambda hp: validate_weights(hp["filter"], known),
                 meta={"cartpole": _cfg_dict(env_cfg), "references": reference.names})
 
-    def evaluate(ppo, policies, members, episodes):
+    def hparams_of(members):
         from ressafe_jax.pipeline import member_hparams
-        hps = [{"filter": member_hparams(task, m)["filter"]} for m in members]
-        return evaluate_rollouts(lambda p: make(p, "reference"), ppo.policy, policies,
-                                 members, hps, episodes, env_cfg.episode_length, seed)[0]
+        return [{"filter": member_hparams(task, m)["filter"]} for m in members]
 
-    task.evaluate = evaluate
+    def evaluate(ppo, policies, members, episodes):
+        return evaluate_rollouts(lambda p: make(p, "reference"), ppo.policy, policies,
+                                 members, hparams_of(members), episodes,
+                                 env_cfg.episode_length, seed)[0]
+
+    programs = {}  # one compile per run's PPO, reused by every validation
+
+    def validate(ppo, policies, members):
+        if id(ppo) not in programs:
+            programs[id(ppo)] = rollout_program(
+                lambda p: make(p, "reference"), ppo.policy, VALIDATION["episodes"],
+                env_cfg.episode_length, seed + VALIDATION["seed_offset"])
+        trajs = evaluate_rollouts(None, None, policies, members, hparams_of(members), 0, 0,
+                                  program=programs[id(ppo)])[1]
+        return [selection_score(t) for t in trajs]
+
+    task.evaluate, task.validate = evaluate, validate
+    task.select_tolerance = 1.0 / VALIDATION["episodes"]  # one validation episode
     return task
 
 
