@@ -171,3 +171,15 @@ def test_checkpoint_selection_exports_and_evaluates_each_members_best(tmp_path):
     for got, want in zip(jax.tree_util.tree_leaves(again["policies"]),
                          jax.tree_util.tree_leaves(out["policies"])):
         np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
+
+
+def test_cli_refuses_checkpoint_selection_without_a_validation_before_any_folder(tmp_path):
+    from ressafe_jax import cli
+
+    for bad, message in ((["--select-every", "2"], "--select-every: task cartpole-reference "
+                                                    "has no validation"),
+                         (["--select-every", "-1"], "--select-every: must be >= 0")):
+        with pytest.raises(ConfigError, match=message):
+            cli.main(["--task", "cartpole-reference", "--root", str(tmp_path), "--run", "r",
+                      "--no-progress", *bad])
+    assert not any(tmp_path.iterdir())
