@@ -4,14 +4,17 @@ the cart-pole demo's stages) and the sweep call `train_members`:
   task (tasks.build)  ->  members (seeds x variants x grid points)
       -> stacked hparams {"ppo", "env", "filter"} and curricula, one per member
       -> one compiled program (`Runner`, members vmapped on an accelerator)
-      -> warm start, --time-limit, stage exports with meta, learner exports
+      -> warm start, --time-limit, stage exports with meta (or checkpoint
+         selection on the task's validation), learner exports
       -> the task's evaluation -> results.json, results.md, training.png
 
 Run folder `<root>/<run>/`:
   config.json            what made the run (a resume must match it)
   train/                 full resumable training state, metrics.jsonl, TensorBoard events
   policies/<label>/      per member: checkpoints/<chunk>/ (inference export + meta),
-                         learner/ (networks, observation statistics, lr: a warm start)
+                         learner/ (networks, observation statistics, lr: a warm start),
+                         with --select-every selection.json (validation scores; the
+                         newest export is the selected policy)
   results.json, results.md, training.png
 """
 
