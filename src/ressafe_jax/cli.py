@@ -164,9 +164,7 @@ def run(spec: TaskSpec, args: argparse.Namespace, members_fn=None,
                        else preset.get("eval_episodes", 0)))
     task = spec.build(args, ppo_cfg, {"env": overrides["env"],
                                       "filter": parse_filter_overrides(overrides["filter"])})
-    if options.select_every and task.validate is None:
-        raise ConfigError(f"--select-every: task {spec.name} has no validation to select "
-                          "checkpoints by")
+    pipeline.check_selection(task, options)
     members = (members_fn or spec.members or default_members)(args, task)
     pipeline.check_members(members)
     for m in members:  # every override names a traced hparam, before anything compiles

@@ -291,13 +291,9 @@ def train_members(task: Task, members: list[Member], run_dir: Path,
     runner = Runner(ppo, num_members=len(members), member_mode=options.member_mode)
     init_fn = _warm_start_fn(ppo, sources, keys[0], first) if any(sources) else None
     stages = stage_chunks(task.ppo.num_chunks, options.stages)
-    selection = None
-    if options.select_every:
-        if task.validate is None:
-            raise ConfigError(f"--select-every: task {task.name} has no validation to "
-                              "select checkpoints by")
-        selection = Selection(task, ppo, runner, members, run_dir, options.select_every,
-                              options.resume)
+    check_selection(task, options)
+    selection = (Selection(task, ppo, members, run_dir, options.select_every, options.resume)
+                 if options.select_every else None)
     export = _exporter(task, ppo, runner, members, sources, run_dir, stages, selection)
     initial_rows = []
     if options.eval_initial and options.eval_episodes and task.evaluate is not None:
@@ -329,6 +325,13 @@ def train_members(task: Task, members: list[Member], run_dir: Path,
         summary["initial_rows"] = initial_rows
     return {"summary": summary, "rows": rows, "history": history, "policies": policies,
             "state": state, "ppo": ppo}
+
+
+def check_selection(task: Task, options: RunOptions) -> None:
+    """Checkpoint selection needs the task's validation."""
+    if options.select_every and task.validate is None:
+        raise ConfigError(f"--select-every: task {task.name} has no validation to select "
+                          "checkpoints by")
 
 
 def check_members(members: list[Member]) -> None:
@@ -403,12 +406,11 @@ class Selection:
     score and policy so far, kept on the host, and policies/<label>/selection.json
     (every score, the best chunk), which a resumed run reads back."""
 
-    def __init__(self, task: Task, ppo, runner: Runner, members: list[Member],
-                 run_dir: Path, every: int, resume: bool):
+    def __init__(self, task: Task, ppo, members: list[Member], run_dir: Path, every: int,
+                 resume: bool):
         self.task, self.ppo, self.members, self.every = task, ppo, members, every
         self.files = [run_dir / "policies" / m.label / "selection.json" for m in members]
         self.best = [-math.inf] * len(members)  # the chosen policy's score
-        self.top = [-math.inf] * len(members)  # the best score so far
         self.best_chunk: list[int | None] = [None] * len(members)
         self.history: list[list[dict]] = [[] for _ in members]
         self._policies: list[Any] = [None] * len(members)
@@ -417,7 +419,6 @@ class Selection:
                 saved = json.loads(path.read_text())
                 self.best[i], self.best_chunk[i] = saved["best_score"], saved["best_chunk"]
                 self.history[i] = saved["history"]
-                self.top[i] = max(h["score"] for h in saved["history"])
 
     def due(self, chunk: int, last: bool) -> bool:
         """Whether to validate after `chunk` (a resumed run does not validate a chunk
@@ -434,8 +435,8 @@ class Selection:
         chosen = []
         for i, score in enumerate(scores):
             self.history[i].append({"chunk": chunk, "score": score})
-            self.top[i] = max(self.top[i], score)
-            if score >= self.top[i] - self.task.select_tolerance:
+            top = max(h["score"] for h in self.history[i])  # the best score so far
+            if score >= top - self.task.select_tolerance:
                 self.best[i], self.best_chunk[i] = score, chunk
                 self._policies[i] = jax.tree_util.tree_map(lambda x: np.asarray(x[i]),
                                                            policies)
@@ -450,7 +451,7 @@ class Selection:
             write_json(path, {"every": self.every,
                               "tolerance": self.task.select_tolerance,
                               "best_score": self.best[i], "best_chunk": self.best_chunk[i],
-                              "top_score": self.top[i], "history": self.history[i]})
+                              "history": self.history[i]})
 
     def best_policies(self):
         """The members' best policies, stacked (a resumed run reads back the ones it

@@ -144,12 +144,16 @@ def rollout_program(env_fn, act, episodes: int, length: int, seed: int = 123):
 
 
 def evaluate_rollouts(env_fn, act, policies, members: list[Member], hparams: list[dict],
-                      episodes: int, length: int, seed: int = 123,
-                      program=None) -> tuple[list, list]:
+                      episodes: int, length: int, seed: int = 123) -> tuple[list, list]:
     """Every member's deterministic policy (`act(params, obs)`) on the same initial
-    states (same key); returns (rows, trajectories). program: a `rollout_program` of
-    these arguments, to reuse its compile."""
-    program = program or rollout_program(env_fn, act, episodes, length, seed)
+    states (same key); returns (rows, trajectories)."""
+    return program_rows(rollout_program(env_fn, act, episodes, length, seed), policies,
+                        members, hparams)
+
+
+def program_rows(program, policies, members: list[Member],
+                 hparams: list[dict]) -> tuple[list, list]:
+    """(rows, trajectories) of a `rollout_program` run on the members' policies."""
     stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *hparams)
     traj = jax.device_get(program(policies, stacked))
     rows, trajs = [], []
@@ -219,15 +223,14 @@ def filter_task(kind: str, env_cfg: CartPoleConfig, ppo: PPOConfig,
                                  members, hparams_of(members), episodes,
                                  env_cfg.episode_length, seed)[0]
 
-    programs = {}  # one compile per run's PPO, reused by every validation
+    compiled = {}  # the validation program of the run's PPO, compiled once per run
 
     def validate(ppo, policies, members):
-        if id(ppo) not in programs:
-            programs[id(ppo)] = rollout_program(
+        if compiled.get("ppo") is not ppo:
+            compiled.update(ppo=ppo, program=rollout_program(
                 lambda p: make(p, "reference"), ppo.policy, VALIDATION["episodes"],
-                env_cfg.episode_length, seed + VALIDATION["seed_offset"])
-        trajs = evaluate_rollouts(None, None, policies, members, hparams_of(members), 0, 0,
-                                  program=programs[id(ppo)])[1]
+                env_cfg.episode_length, seed + VALIDATION["seed_offset"]))
+        trajs = program_rows(compiled["program"], policies, members, hparams_of(members))[1]
         return [selection_score(t) for t in trajs]
 
     task.evaluate, task.validate = evaluate, validate
