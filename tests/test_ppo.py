@@ -129,3 +129,23 @@ def test_hparams_namespaces_and_reward_scale():
         rewards.append((hist[-1]["reward/mean"], hist[-1]["loss/value"]))
     assert rewards[0][0] == pytest.approx(rewards[1][0], rel=1e-6)  # same env rewards
     assert rewards[1][1] > 20 * rewards[0][1]  # the critic's targets are 10x larger
+
+
+class _WeakCartPole(CartPole):
+    """Cart-pole whose step returns weakly typed done and reward, as `jnp.where(c,
+    1.0, 0.0)` does, while its reset's are strong."""
+
+    def step(self, state, action):
+        nxt = super().step(state, action)
+        return nxt.replace(done=jnp.where(nxt.done > 0, 1.0, 0.0),
+                           reward=jnp.where(nxt.done > 0, 0.0, 1.0))
+
+
+def test_the_train_chunk_compiles_once_even_for_weakly_typed_env_outputs():
+    env = _WeakCartPole(CartPoleConfig(target_position=0.0, init_noise=0.1))
+    cfg = PPOConfig(num_envs=16, rollout_length=8, num_minibatches=1, num_epochs=1,
+                    hidden_sizes=(8,), updates_per_chunk=1, total_env_steps=16 * 8 * 3)
+    runner = Runner(make_ppo(lambda p: env, cfg, {}, episode_length=50))
+    _, history = runner.train(jax.random.PRNGKey(0), default_hparams(cfg, {}), progress=False)
+    assert len(history) == 3
+    assert runner._compiled_chunk._cache_size() == 1

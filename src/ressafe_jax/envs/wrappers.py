@@ -51,8 +51,10 @@ class EpisodeWrapper(Wrapper):
         env_timeout = inner.info.get("time_out", jnp.zeros(())) > 0
         timeout = (steps >= self.episode_length) | (env_timeout & (inner.done > 0))
         terminated = (inner.done > 0) & ~env_timeout
-        truncation = jnp.where(timeout & ~terminated, 1.0, 0.0)
-        done = jnp.where(timeout | terminated, 1.0, 0.0)
+        # astype, not where(c, 1.0, 0.0): a weakly typed done would differ from reset's
+        # and make the train chunk compile twice.
+        truncation = (timeout & ~terminated).astype(jnp.float32)
+        done = (timeout | terminated).astype(jnp.float32)
         info = {**inner.info, "steps": steps, "truncation": truncation, "return": ret}
         metrics = {**inner.metrics, "episode_return": ret, "episode_length": steps}
         return inner.replace(done=done, info=info, metrics=metrics)

@@ -165,11 +165,22 @@ def _init(setup: _Setup, key: jax.Array, hparams: dict,
     opt_state = _make_optimizer(cfg, hp["learning_rate"], hp["max_grad_norm"]).init(params)
     env_state = setup.training_env(hparams, curriculum_state).reset(
         jax.random.split(key_env, cfg.num_envs))
-    return TrainState(params=params, opt_state=opt_state, normalizer=net.init_normalizer(),
-                      env_state=env_state, key=key_train,
-                      update_step=jnp.zeros((), jnp.int32),
-                      env_steps=jnp.zeros((), jnp.float32), hparams=hparams,
-                      curriculum=curriculum_state)
+    return strong_types(TrainState(
+        params=params, opt_state=opt_state, normalizer=net.init_normalizer(),
+        env_state=env_state, key=key_train, update_step=jnp.zeros((), jnp.int32),
+        env_steps=jnp.zeros((), jnp.float32), hparams=hparams, curriculum=curriculum_state))
+
+
+def strong_types(tree):
+    """`tree` with no weakly typed leaf (e.g. from `jnp.where(c, 1.0, 0.0)` in an
+    env). The state a chunk returns is the next chunk's input: were a leaf weak on
+    one side only, the jitted chunk would compile a second time."""
+    def strong(x):
+        if isinstance(x, (bool, int, float)):  # a Python scalar leaf is weak too
+            return jnp.asarray(x, jnp.result_type(x))
+        return jnp.asarray(x, x.dtype) if getattr(x, "weak_type", False) else x
+
+    return jax.tree_util.tree_map(strong, tree)
 
 
 def _act(setup: _Setup, params, normalizer, obs, key):
@@ -322,7 +333,7 @@ def _train_chunk(setup: _Setup, state: TrainState) -> tuple[TrainState, dict]:
     out["episode/length"] = metrics["sum/episode_length"].sum() / denom
     out["episode/termination_rate"] = metrics["sum/terminations"].sum() / denom
     out.update({k: v[-1] for k, v in metrics.items() if k.startswith("curriculum/")})
-    return state, out
+    return strong_types(state), out
 
 
 def _policy_params(state: TrainState) -> dict:
