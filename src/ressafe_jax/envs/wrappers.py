@@ -51,8 +51,7 @@ class EpisodeWrapper(Wrapper):
         env_timeout = inner.info.get("time_out", jnp.zeros(())) > 0
         timeout = (steps >= self.episode_length) | (env_timeout & (inner.done > 0))
         terminated = (inner.done > 0) & ~env_timeout
-        # astype, not where(c, 1.0, 0.0): a weakly typed done would differ from reset's
-        # and make the train chunk compile twice.
+        # astype, not where(c, 1.0, 0.0), which is weakly typed: the same type as reset's.
         truncation = (timeout & ~terminated).astype(jnp.float32)
         done = (timeout | terminated).astype(jnp.float32)
         info = {**inner.info, "steps": steps, "truncation": truncation, "return": ret}

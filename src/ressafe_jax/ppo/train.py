@@ -172,13 +172,13 @@ def _init(setup: _Setup, key: jax.Array, hparams: dict,
 
 
 def strong_types(tree):
-    """`tree` with no weakly typed leaf (e.g. from `jnp.where(c, 1.0, 0.0)` in an
-    env). The state a chunk returns is the next chunk's input: were a leaf weak on
-    one side only, the jitted chunk would compile a second time."""
+    """`tree` with no weakly typed leaf (a Python scalar, or `jnp.where(c, 1.0, 0.0)`
+    in an env). The state a chunk returns is the next chunk's input, and `lax.scan`
+    lets a weak type through: were a leaf weak on one side only, the jitted chunk
+    would compile a second time. Applied to init's state and to the chunk's."""
     def strong(x):
-        if isinstance(x, (bool, int, float)):  # a Python scalar leaf is weak too
-            return jnp.asarray(x, jnp.result_type(x))
-        return jnp.asarray(x, x.dtype) if getattr(x, "weak_type", False) else x
+        weak = getattr(x, "weak_type", isinstance(x, (bool, int, float)))
+        return jnp.asarray(x, jnp.result_type(x)) if weak else x
 
     return jax.tree_util.tree_map(strong, tree)
 
