@@ -307,6 +307,20 @@ def test_payload_randomisation(system):
         RandomizationConfig(payload_prob=1.5)
 
 
+def test_evaluation_loads_every_payload_episode_whatever_training_used(system):
+    """A filter trained with payload_prob < 1 (or a reference without payloads) is
+    evaluated under the same "payload" condition as every other row: all episodes
+    carry U(0, max) kg, none is left empty by the training share."""
+    from ressafe_jax.evaluate import evaluation_config
+
+    keys = jax.random.split(jax.random.PRNGKey(3), 64)
+    for train in ({"randomization.payload_prob": 0.5}, {"randomization.payload": False}):
+        cfg = evaluation_config(override(G1EnvConfig(), {"random_start": True, **train}))
+        assert (cfg.random_start, cfg.loop) == (False, False)
+        out = _sample(system, cfg.randomization, keys, {"payload_max_mass": jnp.asarray(3.0)})
+        assert np.all(np.asarray(out["payload_mass"]).sum(1) > 0), train
+
+
 def test_point_mass_parallel_axis():
     fields = {"body_mass": jnp.array([0.0, 1.0]), "body_ipos": jnp.zeros((2, 3)),
               "body_inertia": jnp.ones((2, 3))}

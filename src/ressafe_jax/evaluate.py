@@ -82,8 +82,12 @@ def condition_params(env_params: dict, payload_max: float) -> dict:
 
 
 def evaluation_config(env_config: G1EnvConfig) -> G1EnvConfig:
-    """Full clips from frame 0, played once."""
-    return override(env_config, {"random_start": False, "loop": False})
+    """Full clips from frame 0, played once; the payload links randomised in every
+    episode (the conditions set their mass range), whatever share of the training
+    episodes carried them (randomization.payload_prob)."""
+    return override(env_config, {"random_start": False, "loop": False,
+                                 "randomization.payload": True,
+                                 "randomization.payload_prob": 1.0})
 
 
 def _record(state) -> dict:
