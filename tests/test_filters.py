@@ -130,7 +130,7 @@ def test_residual_reward_applied_action_and_termination():
     np.testing.assert_allclose(innermost(nxt).data, expected.data, rtol=1e-6)
     assert "a_ref" not in innermost(nxt).info and "a_ref" in nxt.info
     assert float(nxt.done) == 0.0
-    # The min-norm term charges the applied correction (Table 5), after the clip:
+    # The min-norm term charges the applied correction (Table 4), after the clip:
     # a_ref + Delta = 0.8 + 2 -> 1, so ||a_applied - a_ref||^2 = 0.04, not 4.
     over = env.step(state, jnp.array([2.0]))
     np.testing.assert_allclose(over.info["last_applied"], [1.0])

@@ -1,5 +1,5 @@
 """ResSafe on the G1 (task g1-residual; g1-dh shares the code): the filter around the
-G1 env in a batch, Table 5's reward terms, the paper's push curriculum, bad input, and
+G1 env in a batch, Table 4's reward terms, the paper's push curriculum, bad input, and
 a tiny `train_g1` run whose export `evaluate` loads, around its own and other references.
 
 MJX compiles are slow on a CPU: one jitted batched step serves the stepping tests, and
@@ -49,8 +49,8 @@ def stack(setup):
 def test_residual_steps_resets_and_auto_resets_the_g1_in_a_batch(stack):
     env, wrapped, reset, step = stack
     state = reset(jax.random.split(jax.random.PRNGKey(0), NUM_ENVS))
-    assert state.obs["actor"].shape == (NUM_ENVS, 122)  # Table 4
-    assert state.obs["critic"].shape == (NUM_ENVS, 691)  # Table 3
+    assert state.obs["actor"].shape == (NUM_ENVS, 122)  # Table 6
+    assert state.obs["critic"].shape == (NUM_ENVS, 691)  # Table 5
     assert env.action_size == 29
     frames = [np.asarray(innermost(state).info["frame"])]
     dones = []
@@ -105,7 +105,7 @@ def test_dh_steps_the_g1_in_a_batch(setup):
                   & (np.asarray(nxt.info["last_applied"]) <= high + 1e-5))
 
 
-def test_every_table5_reward_term_equals_its_formula(stack):
+def test_every_reward_table_term_equals_its_formula(stack):
     env, _, _, _ = stack
     state = jax.jit(env.reset)(jax.random.PRNGKey(3))
     delta = 0.2 * jnp.sin(jnp.arange(29.0))

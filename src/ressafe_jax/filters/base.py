@@ -5,7 +5,7 @@ the filtered input u, normally a_ref) into the applied control. The base env
 steps with the applied control; the filter ends the episode on a constraint
 violation (`info["unsafe"]`) and computes its own reward from weights in
 `params` (traced arrays, so reward weights can be swept with `jax.vmap`), the
-paper's Table 5 for the G1:
+paper's Table 4 for the G1:
 
   reward = alive_bonus
            - min_norm_weight     * ||a_applied - u||^2          (lambda; u = a_ref)

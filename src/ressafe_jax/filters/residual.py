@@ -3,7 +3,7 @@
 The filter's action is the correction Delta; the applied control is
 clip(a_ref + Delta) to the base env's action box, and the min-norm term
 penalises ||a_applied - a_ref||^2, the correction that reaches the robot
-(Table 5), so a Delta that pushes past the box is not charged for the part
+(Table 4), so a Delta that pushes past the box is not charged for the part
 the clip removes.
 """
 

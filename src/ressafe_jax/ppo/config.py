@@ -1,4 +1,4 @@
-"""PPO configuration. Defaults are the paper's Table 6 (appendix, "Hyperparameters").
+"""PPO configuration. Defaults are the paper's Table 7 (appendix, "Hyperparameters").
 
 Static fields shape the computation (sizes, counts). Numeric fields listed in
 `NUMERIC_FIELDS` become traced arrays (`hparams["ppo"]`), so `jax.vmap` over a
@@ -31,12 +31,12 @@ NUMERIC_FIELDS = (
 class PPOConfig:
     # --- sizes (static) ---
     num_envs: int = 6144  # divisible by the 12 minibatches and by 1, 2, 4 or 8 devices
-    rollout_length: int = 36  # N_steps, Table 6
-    num_minibatches: int = 12  # Table 6
-    num_epochs: int = 5  # Table 6
-    hidden_sizes: tuple[int, ...] = (512, 256, 128)  # Table 6
+    rollout_length: int = 36  # N_steps, Table 7
+    num_minibatches: int = 12  # Table 7
+    num_epochs: int = 5  # Table 7
+    hidden_sizes: tuple[int, ...] = (512, 256, 128)  # Table 7
     activation: str = "elu"
-    init_std: float = 0.5  # initial policy std, Table 6
+    init_std: float = 0.5  # initial policy std, Table 7
     normalize_obs: bool = True
     obs_std_min: float = 0.01  # floor of the running obs std (rsl_rl's eps 1e-2): a
     # (nearly) constant feature, e.g. a joint the reference never moves, stays O(1)
@@ -47,20 +47,20 @@ class PPOConfig:
     # "fixed", "adaptive" (rsl_rl's KL-adaptive) or "linear" (annealed from
     # learning_rate to 0 at total_env_steps, cleanrl's anneal_lr)
     lr_schedule: str = "fixed"
-    adam_b1: float = 0.9  # Table 6
-    adam_b2: float = 0.999  # Table 6
+    adam_b1: float = 0.9  # Table 7
+    adam_b2: float = 0.999  # Table 7
     # --- schedule (static) ---
     total_env_steps: int = 100_000_000
     updates_per_chunk: int = 10  # PPO updates compiled into one train_chunk
     seed: int = 0
     # --- numeric hyperparameters (traced) ---
-    learning_rate: float = 1e-3  # Table 6
-    gamma: float = 0.99  # Table 6
+    learning_rate: float = 1e-3  # Table 7
+    gamma: float = 0.99  # Table 7
     gae_lambda: float = 0.95
-    clip_eps: float = 0.2  # Table 6
-    entropy_coef: float = 0.001  # Table 6
-    value_coef: float = 1.0  # Table 6
-    max_grad_norm: float = 5.0  # Table 6
+    clip_eps: float = 0.2  # Table 7
+    entropy_coef: float = 0.001  # Table 7
+    value_coef: float = 1.0  # Table 7
+    max_grad_norm: float = 5.0  # Table 7
     desired_kl: float = 0.01  # only used by lr_schedule="adaptive"
     # The critic learns returns of reward * reward_scale (advantages are normalised,
     # so the policy gradient does not change): keeps value targets O(10) when the

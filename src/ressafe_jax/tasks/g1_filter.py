@@ -24,18 +24,22 @@ filter's training needs it (`FILTER_ENV`): the paper's Table 8.
     curriculum, whereas one 351-frame clip from a random frame lasts 175 steps
     on average.
 
-Reward (the paper's Table 5, every weight traced under "filter", each term
+Reward (the paper's Table 4, every weight traced under "filter", each term
 logged as env/filter/rew_<term>): alive 1.6, base linear velocity 2.5 *
 exp(-|v_xy|^2 / 0.3^2), base angular velocity 4 * exp(-|w|^2 / 1.2^2),
 termination -60, minimal intervention -0.07 ||a_applied - a_ref||^2,
 smoothness -0.01 ||a_t - a_{t-1}||^2.
 
-Observations: actor 122 = proprioception 93 + a_ref 29 (Table 4); critic
+Observations: actor 122 = proprioception 93 + a_ref 29 (Table 6); critic
 691 = rigid bodies 447 + applied action 29 + two proprioception frames 186 +
-a_ref 29 (Table 3). `--actor-obs critic` gives the actor the critic's 691 (the
+a_ref 29 (Table 5). `--actor-obs critic` gives the actor the critic's 691 (the
 paper's Appendix B: its Table 1 and 2 residuals use the full state).
 
-PPO: the paper's Table 6, with two documented changes for the return scale:
+Table numbers are the paper's, in its order: 1-2 results, 3 real world, 4 reward,
+5 critic and 6 actor observations, 7 hyperparameters, 8 randomisation (issue 18
+numbered the appendix tables 5, 3, 4 and 6).
+
+PPO: the paper's Table 7, with two documented changes for the return scale:
 the per-step reward reaches 8.1 and the termination -60, so values reach
 hundreds; the value loss is not clipped (an absolute +-0.2 clip would let the
 critic move 0.2 per update) and the critic learns returns of reward x 0.1
@@ -89,7 +93,7 @@ DH_WEIGHTS = {"alive_bonus": 1.6, "termination_penalty": 60.0, "smoothness_weigh
               "bound_bonus": 1.6, "term/base_lin_vel": 2.5, "term/base_ang_vel": 4.0,
               "min_norm_weight": 0.07, "coverage_weight": 0.07, "random_input_prob": 0.1}
 
-# The paper's Table 6, but for the initial std: 0.5 is in the paper's action units,
+# The paper's Table 7, but for the initial std: 0.5 is in the paper's action units,
 # and in ours (0.25 effort / kp rad per unit, 0.07-0.55 rad) it wrecks the reference:
 # the Baseline with a N(0, s^2) residual, no payload, 16 clips on the CPU, fell in
 # 0 % (s = 0.1), 0 % (s = 0.3) and 75 % (s = 0.5) of them. 0.3 is also the std the
