@@ -83,15 +83,22 @@ RESIDUAL_WEIGHTS = {"alive_bonus": 1.6, "min_norm_weight": 0.07, "smoothness_wei
 # experiments/cartpole/README.md), not RL-DH's all-random inputs: uniform actions on
 # all 29 joints drop the G1 within a fraction of a second, more surely than they drop
 # the pole, so the only hyperplane that survives them pins u (a controller, not a set).
-# "mixed" inputs (uniform on 10 % of the steps, a_ref on the others), the "box" plane,
+# "mixed" inputs (uniform on 1 % of the steps, a_ref on the others), the "box" plane,
 # the min-norm price of the projection's correction at the residual's lambda, the same
 # price on 16 fixed virtual inputs (coverage), the bound bonus and the residual's
 # survival and stabilisation terms. Not yet trained on a GPU (experiments/RESULTS.md).
+# The share of uniform inputs is 1 %, not the cart-pole's 10 %: U is the joint-limit
+# box (up to +-10 action units a joint), and no half-space can make a uniform
+# 29-dim input safe (it removes one direction). A CPU probe (2026-12-18, 48 envs x
+# 250 steps, payloads U(0, 3) kg, a plane that allows all of U around the Baseline)
+# measured a mean episode of ~286 steps without uniform inputs, ~185 with 1 %, ~118
+# with 3 % and ~63 with 10 %: at 10 % the falls the plane cannot prevent dominate the
+# return, and the push curriculum (> 300 steps to rise) can never start.
 DH_INPUT_MODE = "mixed"
 DH_PLANE = "box"
 DH_WEIGHTS = {"alive_bonus": 1.6, "termination_penalty": 60.0, "smoothness_weight": 0.0,
               "bound_bonus": 1.6, "term/base_lin_vel": 2.5, "term/base_ang_vel": 4.0,
-              "min_norm_weight": 0.07, "coverage_weight": 0.07, "random_input_prob": 0.1}
+              "min_norm_weight": 0.07, "coverage_weight": 0.07, "random_input_prob": 0.01}
 
 # The paper's Table 7, but for the initial std: 0.5 is in the paper's action units,
 # and in ours (0.25 effort / kp rad per unit, 0.07-0.55 rad) it wrecks the reference:
