@@ -86,13 +86,13 @@ RESIDUAL_WEIGHTS = {"alive_bonus": 1.6, "min_norm_weight": 0.07, "smoothness_wei
 # "mixed" inputs (uniform on 1 % of the steps, a_ref on the others), the "box" plane,
 # the min-norm price of the projection's correction at the residual's lambda, the same
 # price on 16 fixed virtual inputs (coverage), the bound bonus and the residual's
-# survival and stabilisation terms. Not yet trained on a GPU (experiments/RESULTS.md).
-# The share of uniform inputs is 1 %, not the cart-pole's 10 %: U is the joint-limit
-# box (up to +-10 action units a joint), and no half-space can make a uniform
-# 29-dim input safe (it removes one direction). A CPU probe (2026-12-18, 48 envs x
-# 250 steps, payloads U(0, 3) kg, a plane that allows all of U around the Baseline)
-# measured a mean episode of ~286 steps without uniform inputs, ~185 with 1 %, ~118
-# with 3 % and ~63 with 10 %: at 10 % the falls the plane cannot prevent dominate the
+# survival and stabilisation terms. Trained so far at a CPU budget only
+# (experiments/RESULTS.md, Table 1). The share is 1 %, not the cart-pole's 10 %: U is
+# the joint-limit box (up to +-10 action units a joint), and a half-space removes one
+# direction of a uniform 29-dim input, so it cannot make one safe.
+# scripts/probe_dh_input_share.py (2026-12-18, CPU) measured a mean episode of ~286
+# steps without uniform inputs, ~185 with 1 %, ~118 with 3 % and ~63 with 10 %, under
+# a plane that allows all of U: at 10 % the falls no plane prevents dominate the
 # return, and the push curriculum (> 300 steps to rise) can never start.
 DH_INPUT_MODE = "mixed"
 DH_PLANE = "box"
