@@ -17,9 +17,10 @@ RES_COLOR = "tab:brown"
 REF_COLOR = "tab:gray"
 
 
-def save_figure(fig: plt.Figure, path: Path, dpi: int = 110) -> None:
-    """Lays out, writes (making its folder) and closes a figure."""
-    fig.tight_layout()
+def save_figure(fig: plt.Figure, path: Path, dpi: int = 110, rect=None) -> None:
+    """Lays out (within `rect`, figure fractions, if given), writes (making its folder)
+    and closes a figure."""
+    fig.tight_layout(rect=rect)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=dpi)
@@ -252,8 +253,9 @@ def generalisation_figure(summary: dict, path: Path) -> plt.Figure:
             ax.set_ylim(0, 100)
             ax.set_ylabel("fall rate (%)")
             ax.grid(axis="y", alpha=0.3)
-    axes[0, 0].legend(fontsize=7)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", ncol=len(labels), fontsize=8)
     axes[1, 0].set_xlabel("reference checkpoint (catalogue index)")
     axes[1, 1].set_xlabel("reference checkpoint (catalogue index)")
-    save_figure(fig, path, dpi=110)
+    save_figure(fig, path, dpi=110, rect=(0, 0, 1, 0.95))  # the legend above the panels
     return fig

@@ -1,0 +1,105 @@
+"""`python -m ressafe_jax.generalisation` (the paper's Fig. 4) without training: the
+8/8 split of the committed general checkpoints, the two members' reference masks,
+fig4.json's means and targets from result rows, the figure, and bad input refused
+before anything compiles."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from ressafe_jax import generalisation as G
+from ressafe_jax.config import ConfigError
+from ressafe_jax.plots import generalisation_figure
+
+
+def test_references_split_the_committed_general_checkpoints():
+    specs, train, test = G.references()
+    assert len(specs) == 16 and train == list(range(8)) and test == list(range(8, 16))
+    assert all(s.startswith("experiments/reference/general/") and "@" in s for s in specs)
+    assert len(set(specs)) == 16
+
+
+def test_members_mask_their_training_checkpoints():
+    single, multi = G.members(16, list(range(8)), single=3, seed=7)
+    assert (single.label, multi.label) == ("single", "multi")
+    assert single.seed == multi.seed == 7
+    np.testing.assert_array_equal(single.hparams["filter"]["reference_mask"],
+                                  np.eye(16, dtype=np.float32)[3])
+    np.testing.assert_array_equal(multi.hparams["filter"]["reference_mask"],
+                                  (np.arange(16) < 8).astype(np.float32))
+    assert single.info["trained_on"] == [3] and multi.info["trained_on"] == list(range(8))
+    with pytest.raises(ConfigError, match="--single: 9 is not a train checkpoint"):
+        G.members(16, list(range(8)), single=9, seed=0)
+
+
+def _rows(kind_falls: dict[str, tuple[list[float], list[float]]], trained_on: dict):
+    """Result rows as the pipeline's evaluation writes them: one per (member,
+    checkpoint), member None for a checkpoint alone."""
+    rows = []
+    for member, (payload, no_payload) in kind_falls.items():
+        for r, (fp, fn) in enumerate(zip(payload, no_payload)):
+            rows.append({"member": member, "reference_index": r,
+                         "trained_on": trained_on.get(member, []),
+                         "payload": {"fall_rate_pct": fp}, "no_payload": {"fall_rate_pct": fn}})
+    return rows
+
+
+def test_summary_means_and_targets():
+    specs, train, test = [f"c{i}@1" for i in range(4)], [0, 1], [2, 3]
+    rows = _rows({None: ([90, 90, 80, 100], [40, 40, 60, 40]),
+                  "single": ([10, 50, 60, 80], [0, 20, 30, 30]),
+                  "multi": ([10, 10, 20, 30], [0, 0, 10, 30])},
+                 {"single": [0], "multi": [0, 1]})
+    dh = _rows({"multi": ([0, 0, 30, 40], [0, 0, 10, 10])}, {"multi": [0, 1]})
+    summary = G.summarize({"residual": rows, "dh": dh}, specs, train, test)
+    assert summary["fall_rate_pct"]["residual-single"]["payload"] == [10, 50, 60, 80]
+    assert summary["fall_rate_pct"]["reference"]["no_payload"] == [40, 40, 60, 40]
+    unseen = summary["mean_unseen_test_pct"]
+    assert unseen["residual-multi"] == {"payload": 25.0, "no_payload": 20.0}
+    assert unseen["reference"] == {"payload": 90.0, "no_payload": 50.0}
+    # "untrained": every checkpoint the member did not train with (single: 1, 2, 3).
+    assert summary["mean_untrained_pct"]["residual-single"]["payload"] == pytest.approx(190 / 3)
+    assert summary["mean_untrained_pct"]["reference"]["payload"] == 90.0
+    targets = summary["targets"]
+    assert targets["half_of_single_payload"]          # 25 <= 0.5 * 70
+    assert not targets["half_of_single_no_payload"]   # 20 > 0.5 * 30
+    assert targets["half_of_references_payload"]      # 25 <= 0.5 * 90
+    assert targets["half_of_references_no_payload"]   # 20 <= 0.5 * 50
+    assert targets["below_dh_multi_payload"]          # 25 < 35
+    assert not targets["below_dh_multi_no_payload"]   # 20 > 10
+    json.dumps(summary)  # fig4.json is plain JSON
+
+
+def test_summary_without_dh_states_only_its_targets():
+    specs, train, test = ["a@1", "b@1"], [0], [1]
+    rows = _rows({None: ([90, 90], [50, 50]), "single": ([50, 60], [30, 40]),
+                  "multi": ([40, 30], [20, 10])}, {"single": [0], "multi": [0]})
+    targets = G.summarize({"residual": rows}, specs, train, test)["targets"]
+    assert set(targets) == {f"half_of_{w}_{c}" for w in ("single", "references")
+                            for c in ("payload", "no_payload")}
+
+
+def test_figure_is_written(tmp_path):
+    specs, train, test = [f"c{i}@1" for i in range(4)], [0, 1], [2, 3]
+    rows = _rows({None: ([90, 90, 80, 100], [40, 40, 60, 40]),
+                  "single": ([10, 50, 60, 80], [0, 20, 30, 30]),
+                  "multi": ([10, 10, 20, 30], [0, 0, 10, 20])},
+                 {"single": [0], "multi": [0, 1]})
+    summary = G.summarize({"residual": rows}, specs, train, test)
+    generalisation_figure(summary, tmp_path / "fig" / "fig4.png")
+    assert (tmp_path / "fig" / "fig4.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--kinds", "residual,ppo"], "--kinds: residual and/or dh"),
+    (["--kinds", ","], "--kinds: residual and/or dh"),
+    (["--reference", "experiments/reference/baseline-m0"], "--reference: the experiment"),
+    (["--single", "12"], "--single: 12 is not a train checkpoint"),
+])
+def test_bad_input_is_refused_before_training(tmp_path, argv, message):
+    with pytest.raises(ConfigError, match=message):
+        G.main([*argv, "--root", str(tmp_path), "--preset", "cpu", "--no-progress"])
+    assert not any(tmp_path.iterdir())
