@@ -47,12 +47,16 @@ def _rows(kind_falls: dict[str, tuple[list[float], list[float]]], trained_on: di
     return rows
 
 
+# Four checkpoints (train 0, 1; test 2, 3): fall rates (with, without payload).
+FALLS = {None: ([90, 90, 80, 100], [40, 40, 60, 40]),
+         "single": ([10, 50, 60, 80], [0, 20, 30, 30]),
+         "multi": ([10, 10, 20, 30], [0, 0, 10, 30])}
+TRAINED_ON = {"single": [0], "multi": [0, 1]}
+
+
 def test_summary_means_and_targets():
     specs, train, test = [f"c{i}@1" for i in range(4)], [0, 1], [2, 3]
-    rows = _rows({None: ([90, 90, 80, 100], [40, 40, 60, 40]),
-                  "single": ([10, 50, 60, 80], [0, 20, 30, 30]),
-                  "multi": ([10, 10, 20, 30], [0, 0, 10, 30])},
-                 {"single": [0], "multi": [0, 1]})
+    rows = _rows(FALLS, TRAINED_ON)
     dh = _rows({"multi": ([0, 0, 30, 40], [0, 0, 10, 10])}, {"multi": [0, 1]})
     summary = G.summarize({"residual": rows, "dh": dh}, specs, train, test)
     assert summary["fall_rate_pct"]["residual-single"]["payload"] == [10, 50, 60, 80]
@@ -84,10 +88,7 @@ def test_summary_without_dh_states_only_its_targets():
 
 def test_figure_is_written(tmp_path):
     specs, train, test = [f"c{i}@1" for i in range(4)], [0, 1], [2, 3]
-    rows = _rows({None: ([90, 90, 80, 100], [40, 40, 60, 40]),
-                  "single": ([10, 50, 60, 80], [0, 20, 30, 30]),
-                  "multi": ([10, 10, 20, 30], [0, 0, 10, 20])},
-                 {"single": [0], "multi": [0, 1]})
+    rows = _rows(FALLS, TRAINED_ON)
     summary = G.summarize({"residual": rows}, specs, train, test)
     generalisation_figure(summary, tmp_path / "fig" / "fig4.png")
     assert (tmp_path / "fig" / "fig4.png").stat().st_size > 10_000

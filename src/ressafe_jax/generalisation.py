@@ -124,14 +124,13 @@ def main(argv: list[str] | None = None) -> dict:
         raise ConfigError(f"--kinds: residual and/or dh, got {args.kinds!r}")
     specs, train, test = references(args.general)
     seed = cli.parse_seeds(args.seeds)[0]
-    pair = lambda a=None, t=None: members(len(specs), train, args.single, seed)
-    pair()  # checks --single before any task is built
+    pair = members(len(specs), train, args.single, seed)  # checks --single up front
     folder = Path(args.root) / args.run
     rows = {}
     for kind in kinds:
         sub = argparse.Namespace(**vars(args))
         sub.reference, sub.root, sub.run, sub.task = specs, folder, kind, f"g1-{kind}"
-        out = cli.run(get_task(f"g1-{kind}"), sub, members_fn=pair)
+        out = cli.run(get_task(f"g1-{kind}"), sub, members_fn=lambda a, t: pair)
         rows[kind] = out["rows"]
     if all(rows.values()):
         summary = summarize(rows, specs, train, test)
