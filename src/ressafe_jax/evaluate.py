@@ -59,7 +59,7 @@ import numpy as np
 
 from ressafe_jax.config import ConfigError, from_dict, override
 from ressafe_jax.envs.g1 import G1EnvConfig, G1TrackingEnv
-from ressafe_jax.evaluation import masked_mean, rollout
+from ressafe_jax.evaluation import masked_mean, rollout_batch
 from ressafe_jax.experiment import load_policy, load_references, policy_fn
 from ressafe_jax.motions.dataset import MotionSet
 
@@ -98,9 +98,8 @@ def _record(state) -> dict:
             "delta_norm": state.metrics.get("filter/delta_norm", zero)}
 
 
-def _episodes(env, act, reset, num_episodes: int, horizon: int, key, threshold: float) -> dict:
-    """Per-episode statistics [E] of one policy in one env (see module docstring)."""
-    traj = rollout(env, act, key, num_episodes, horizon, _record, reset=reset)
+def _statistics(traj: dict, threshold: float) -> dict:
+    """Per-episode statistics [*B] of a `rollout_batch` trajectory [T, *B]."""
     alive = traj["alive"]
     return {"e_pos_l_mm": masked_mean(traj["e_pos_l_mm"], alive),
             "fell": (traj["fell"] * alive).max(0), "steps": alive.sum(0),
@@ -108,6 +107,13 @@ def _episodes(env, act, reset, num_episodes: int, horizon: int, key, threshold: 
             "delta_norm": masked_mean(traj["delta_norm"], alive),
             "intervened": masked_mean((traj["delta_norm"] > threshold).astype(jnp.float32),
                                       alive)}
+
+
+def _vmap_levels(fn, *in_axes):
+    """`fn` vmapped once per batch level, the innermost (episodes) first."""
+    for axes in in_axes:
+        fn = jax.vmap(fn, in_axes=axes)
+    return fn
 
 
 def _horizon(motions: MotionSet, ids: np.ndarray) -> int:
@@ -133,17 +139,22 @@ def evaluate_policies(motions: MotionSet, env_config: G1EnvConfig, apply_fn, par
     cfg = evaluation_config(env_config)
     ids = episode_motions(motion_ids, num_episodes, motions.num_motions)
     horizon = _horizon(motions, ids)
+    env = lambda p_env: G1TrackingEnv(motions, cfg, p_env)
+    # Batch levels, innermost first: episodes [E], conditions [K], policies [P].
+    reset = _vmap_levels(lambda p_env, m, k: env(p_env).reset_to(k, m, jnp.zeros_like(m)),
+                         (None, 0, 0), (0, None, None), (None, 0, None))
+    step = _vmap_levels(lambda p_env, s, a: env(p_env).step(s, a),
+                        (None, 0, 0), (0, 0, 0), (None, 0, 0))
+    policy = _vmap_levels(apply_fn, (None, 0), (None, 0), (0, 0))
 
-    def one(policy, motion_idx, p_env, k):
-        env = G1TrackingEnv(motions, cfg, p_env)
-        reset = lambda keys: jax.vmap(env.reset_to)(keys, motion_idx, jnp.zeros_like(motion_idx))
-        return _episodes(env, lambda obs: apply_fn(policy, obs), reset, num_episodes,
-                         horizon, k, DELTA_THRESHOLD)
+    def run(params, motion_idx, p_env, key):
+        state0 = reset(p_env, motion_idx, jax.random.split(key, num_episodes))
+        traj = rollout_batch(lambda s, a: step(p_env, s, a), lambda obs: policy(params, obs),
+                             state0, horizon, _record)
+        return _statistics(traj, DELTA_THRESHOLD)
 
-    over_conditions = jax.vmap(one, in_axes=(None, None, 0, None))
-    run = jax.jit(jax.vmap(over_conditions, in_axes=(0, 0, None, None)))
-    out = jax.device_get(run(params, jnp.asarray(ids), condition_params(env_params, payload_max),
-                             key))
+    out = jax.device_get(jax.jit(run)(params, jnp.asarray(ids),
+                                      condition_params(env_params, payload_max), key))
     return [{c: summarize({k: np.asarray(v[p, ci]) for k, v in out.items()}, ids[p])
              for ci, c in enumerate(CONDITIONS)} for p in range(len(motion_ids))]
 
@@ -170,19 +181,25 @@ def evaluate_filters(make_filter, act, params, ref_indices: list[int], motions: 
     keys, so episodes are paired across filters and references."""
     ids = episode_motions(motion_ids, num_episodes, motions.num_motions)
     horizon = _horizon(motions, ids)
+    reset_one = lambda p_env, r, m, k: make_filter(p_env).reset_to(
+        k, ref_index=r, motion=m, frame=jnp.zeros_like(m))
+    # Batch levels, innermost first: episodes [E], conditions [K], references [C],
+    # policies [P].
+    reset = _vmap_levels(reset_one, (None, None, 0, 0), (0, None, None, None),
+                         (None, 0, None, None), (None, None, 0, None))
+    step = _vmap_levels(lambda p_env, s, a: make_filter(p_env).step(s, a),
+                        (None, 0, 0), (0, 0, 0), (None, 0, 0), (None, 0, 0))
+    policy = _vmap_levels(act, (None, 0), (None, 0), (None, 0), (0, 0))
 
-    def one(policy, motion_idx, ref_index, p_env, k):
-        env = make_filter(p_env)
-        reset = lambda keys: jax.vmap(lambda kk, m: env.reset_to(
-            kk, ref_index=ref_index, motion=m, frame=jnp.zeros_like(m)))(keys, motion_idx)
-        return _episodes(env, lambda obs: act(policy, obs), reset, num_episodes, horizon, k,
-                         threshold)
+    def run(params, motion_idx, ref_idx, p_env, key):
+        state0 = reset(p_env, ref_idx, motion_idx, jax.random.split(key, num_episodes))
+        traj = rollout_batch(lambda s, a: step(p_env, s, a), lambda obs: policy(params, obs),
+                             state0, horizon, _record)
+        return _statistics(traj, threshold)
 
-    over_conditions = jax.vmap(one, in_axes=(None, None, None, 0, None))
-    over_refs = jax.vmap(over_conditions, in_axes=(None, None, 0, None, None))
-    run = jax.jit(jax.vmap(over_refs, in_axes=(0, 0, None, None, None)))
-    out = jax.device_get(run(params, jnp.asarray(ids), jnp.asarray(ref_indices, jnp.int32),
-                             condition_params(env_params, payload_max), key))
+    out = jax.device_get(jax.jit(run)(params, jnp.asarray(ids),
+                                      jnp.asarray(ref_indices, jnp.int32),
+                                      condition_params(env_params, payload_max), key))
     return [[{cond: summarize({k: np.asarray(v[p, c, ci]) for k, v in out.items()}, ids[p])
               for ci, cond in enumerate(CONDITIONS)} for c in range(len(ref_indices))]
             for p in range(len(motion_ids))]

@@ -29,15 +29,25 @@ def rollout(env: Env, policy: Callable[[dict], jax.Array], key: jax.Array, num_e
     episode was running at that step, the ending step included) and
     "ended" `[N]` (1.0 if the episode terminated before the time limit).
     """
-    if record is None:
-        record = lambda s: {"reward": s.reward, **s.metrics}
     keys = jax.random.split(key, num_episodes)
     state0 = (reset or jax.vmap(env.reset))(keys)
+    return rollout_batch(jax.vmap(env.step), jax.vmap(policy), state0, episode_length, record)
 
-    def step(carry, _):
+
+def rollout_batch(step: Callable, policy: Callable, state0: State, episode_length: int,
+                  record: Callable[[State], dict] | None = None) -> dict:
+    """`rollout` for envs batched over any leading shape B (that of `state0.done`):
+    step(state, action) and policy(obs) take and return whole batches. The time
+    scan is outermost, so batching over policies, references or conditions goes
+    in `step` and `policy` (nested vmaps inside the scan body), not around a scan,
+    whose batching rule re-traces the body once per vmap level and iteration.
+    Returns `[T, *B, ...]` arrays, "alive" `[T, *B]`, "ended" `[*B]`, "initial"."""
+    if record is None:
+        record = lambda s: {"reward": s.reward, **s.metrics}
+
+    def scan_step(carry, _):
         state, running = carry
-        action = jax.vmap(policy)(state.obs)
-        nxt = jax.vmap(env.step)(state, action)
+        nxt = step(state, policy(state.obs))
         # Freeze finished episodes so their final state stays visible.
         nxt = jax.tree_util.tree_map(
             lambda new, old: jnp.where(_bcast(running, new), new, old), nxt, state)
@@ -46,8 +56,9 @@ def rollout(env: Env, policy: Callable[[dict], jax.Array], key: jax.Array, num_e
         running = running * (1.0 - nxt.done)
         return (nxt, running), out
 
-    running0 = jnp.ones(num_episodes)
-    (final, running), traj = jax.lax.scan(step, (state0, running0), None, length=episode_length)
+    running0 = jnp.ones_like(state0.done, dtype=jnp.float32)
+    (final, running), traj = jax.lax.scan(scan_step, (state0, running0), None,
+                                          length=episode_length)
     traj["ended"] = 1.0 - running
     traj["initial"] = record(state0)
     return traj

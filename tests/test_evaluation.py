@@ -1,0 +1,37 @@
+"""`rollout_batch`: envs batched over several leading axes (policies x episodes), the
+time scan outermost, give what `rollout` gives one policy at a time."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ressafe_jax.envs.cartpole import CartPole
+from ressafe_jax.evaluation import rollout, rollout_batch
+
+GAINS = jnp.asarray([[0.0, 0.0, 0.0, 0.0], [1.0, 2.0, 20.0, 3.0], [-3.0, 0.5, 2.0, -1.0]])
+EPISODES, LENGTH = 5, 60
+
+
+def _act(gain, obs):
+    return jnp.tanh(obs["actor"] @ gain)[None]
+
+
+def test_batched_rollout_over_policies_equals_one_rollout_per_policy():
+    env = CartPole()
+    key = jax.random.PRNGKey(3)
+    state0 = jax.vmap(lambda _: jax.vmap(env.reset)(jax.random.split(key, EPISODES)))(GAINS)
+    step = jax.vmap(jax.vmap(env.step))
+    policy = lambda obs: jax.vmap(lambda g, o: jax.vmap(lambda oo: _act(g, oo))(o))(GAINS, obs)
+    batched = jax.jit(lambda s: rollout_batch(step, policy, s, LENGTH))(state0)
+    assert batched["alive"].shape == (LENGTH, len(GAINS), EPISODES)
+    for p, gain in enumerate(GAINS):
+        alone = rollout(env, lambda obs: _act(gain, obs), key, EPISODES, LENGTH)
+        for name in ("alive", "reward"):  # [T, P, E] against [T, E]
+            np.testing.assert_allclose(batched[name][:, p], alone[name], rtol=1e-5,
+                                       atol=1e-6, err_msg=f"{name}, policy {p}")
+        np.testing.assert_array_equal(batched["ended"][p], alone["ended"])
+    # The policies differ, so the rows are different trajectories.
+    assert not np.allclose(batched["reward"][:, 0], batched["reward"][:, 1])
+    # `alive` is 1 up to and including the step an episode ends, then 0.
+    alive = np.asarray(batched["alive"])
+    assert np.all(np.diff(alive, axis=0) <= 0) and np.all(alive[0] == 1.0)
