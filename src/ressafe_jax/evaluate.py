@@ -116,6 +116,20 @@ def _vmap_levels(fn, *in_axes):
     return fn
 
 
+def _run_episodes(reset, step, policy, num_episodes: int, horizon: int, threshold: float,
+                  params, p_env: dict, key: jax.Array, *reset_args) -> dict:
+    """One jitted program: `reset(p_env, *reset_args, keys)`, the rollout with
+    `step(p_env, s, a)` and `policy(params, obs)` (all batched, see `_vmap_levels`),
+    then per-episode statistics [*B] on the host."""
+    def run(params, p_env, key, *reset_args):
+        state0 = reset(p_env, *reset_args, jax.random.split(key, num_episodes))
+        traj = rollout_batch(lambda s, a: step(p_env, s, a), lambda obs: policy(params, obs),
+                             state0, horizon, _record)
+        return _statistics(traj, threshold)
+
+    return jax.device_get(jax.jit(run)(params, p_env, key, *reset_args))
+
+
 def _horizon(motions: MotionSet, ids: np.ndarray) -> int:
     return int(np.max(np.asarray(motions.length)[np.unique(ids)])) - 1
 
@@ -147,14 +161,8 @@ def evaluate_policies(motions: MotionSet, env_config: G1EnvConfig, apply_fn, par
                         (None, 0, 0), (0, 0, 0), (None, 0, 0))
     policy = _vmap_levels(apply_fn, (None, 0), (None, 0), (0, 0))
 
-    def run(params, motion_idx, p_env, key):
-        state0 = reset(p_env, motion_idx, jax.random.split(key, num_episodes))
-        traj = rollout_batch(lambda s, a: step(p_env, s, a), lambda obs: policy(params, obs),
-                             state0, horizon, _record)
-        return _statistics(traj, DELTA_THRESHOLD)
-
-    out = jax.device_get(jax.jit(run)(params, jnp.asarray(ids),
-                                      condition_params(env_params, payload_max), key))
+    out = _run_episodes(reset, step, policy, num_episodes, horizon, DELTA_THRESHOLD, params,
+                        condition_params(env_params, payload_max), key, jnp.asarray(ids))
     return [{c: summarize({k: np.asarray(v[p, ci]) for k, v in out.items()}, ids[p])
              for ci, c in enumerate(CONDITIONS)} for p in range(len(motion_ids))]
 
@@ -191,15 +199,9 @@ def evaluate_filters(make_filter, act, params, ref_indices: list[int], motions: 
                         (None, 0, 0), (0, 0, 0), (None, 0, 0), (None, 0, 0))
     policy = _vmap_levels(act, (None, 0), (None, 0), (None, 0), (0, 0))
 
-    def run(params, motion_idx, ref_idx, p_env, key):
-        state0 = reset(p_env, ref_idx, motion_idx, jax.random.split(key, num_episodes))
-        traj = rollout_batch(lambda s, a: step(p_env, s, a), lambda obs: policy(params, obs),
-                             state0, horizon, _record)
-        return _statistics(traj, threshold)
-
-    out = jax.device_get(jax.jit(run)(params, jnp.asarray(ids),
-                                      jnp.asarray(ref_indices, jnp.int32),
-                                      condition_params(env_params, payload_max), key))
+    out = _run_episodes(reset, step, policy, num_episodes, horizon, threshold, params,
+                        condition_params(env_params, payload_max), key,
+                        jnp.asarray(ref_indices, jnp.int32), jnp.asarray(ids))
     return [[{cond: summarize({k: np.asarray(v[p, c, ci]) for k, v in out.items()}, ids[p])
               for ci, cond in enumerate(CONDITIONS)} for c in range(len(ref_indices))]
             for p in range(len(motion_ids))]
