@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from ressafe_jax import cli, evaluate
+from ressafe_jax import cli, evaluate, sweep
 from ressafe_jax.config import ConfigError
 from ressafe_jax.envs.base import innermost
 from ressafe_jax.robot.rotations import quat_to_mat
@@ -106,10 +106,14 @@ def test_dh_steps_the_g1_in_a_batch(setup):
 
 
 def test_every_reward_table_term_equals_its_formula(stack):
-    env, _, _, _ = stack
-    state = jax.jit(env.reset)(jax.random.PRNGKey(3))
+    """On env 0 of the batched step (the stepping tests' program)."""
+    env, _, reset, step = stack
+    state = reset(jax.random.split(jax.random.PRNGKey(3), NUM_ENVS))
     delta = 0.2 * jnp.sin(jnp.arange(29.0))
-    nxt = jax.jit(env.step)(state, delta)
+    nxt = step(state, jnp.broadcast_to(delta, (NUM_ENVS, 29)))
+    assert not np.asarray(nxt.done).any()  # no auto-reset replaced the stepped state
+    pick = lambda tree: jax.tree_util.tree_map(lambda x: x[0], tree)
+    state, nxt = pick(state), pick(nxt)
     base = innermost(nxt).data
     a_ref, applied = state.info["a_ref"], nxt.info["last_applied"]
     low, high = env.base_low, env.base_high
@@ -198,11 +202,17 @@ def test_bad_input_names_the_field(tmp_path):
 
 # --- end to end ----------------------------------------------------------------------------
 
+# One PPO update of 12 envs: the shape of every tiny G1 training here, so that the grid
+# test's member and this run are one program shape apart (the members axis) and the
+# module compiles the single-member trainer once. (Its override last: more may follow.)
+TINY = ["--preset", "cpu", "--envs", "12", "--steps", "432", "--no-progress",
+        "ppo.updates_per_chunk=1"]
+
+
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     root = tmp_path_factory.mktemp("g1")
-    out = cli.main(["--preset", "cpu", "--envs", "12", "--steps", "864", "--eval-episodes",
-                    "2", "--root", str(root), "--run", "tiny", "--no-progress"],
+    out = cli.main([*TINY, "--eval-episodes", "2", "--root", str(root), "--run", "tiny"],
                    task_name="g1-residual")
     return root / "tiny", out
 
@@ -228,9 +238,8 @@ def test_train_g1_exports_the_residual_and_its_results(trained):
     assert list((run / "train").glob("events.out.tfevents*"))
     # A resume with another config is refused, naming the field.
     with pytest.raises(ConfigError, match="min_norm_weight"):
-        cli.main(["--preset", "cpu", "--envs", "12", "--steps", "864", "--root",
-                  str(run.parent), "--run", "tiny", "--resume", "filter.min_norm_weight=0.5"],
-                 task_name="g1-residual")
+        cli.main(["--root", str(run.parent), "--run", "tiny", "--resume", *TINY,
+                  "filter.min_norm_weight=0.5"], task_name="g1-residual")
 
 
 def test_evaluate_loads_the_residual_with_its_own_and_other_references(trained):
@@ -249,3 +258,30 @@ def test_evaluate_loads_the_residual_with_its_own_and_other_references(trained):
             assert r[cond]["fall_rate_pct"] == pytest.approx(ref[cond]["fall_rate_pct"])
             assert r[cond]["e_pos_l_mm_mean"] == pytest.approx(ref[cond]["e_pos_l_mm_mean"],
                                                                rel=2e-2)
+
+
+def test_sweep_grid_member_matches_the_member_trained_alone(trained, tmp_path):
+    """`python -m ressafe_jax.sweep` on g1-residual: a 2-point lambda grid trains as one
+    program, and its lambda = 0.07 member gives what `trained` (the same run alone, at the
+    default 0.07) gives; the lambda = 1 member is another run, charged at its own lambda."""
+    _, alone = trained
+    grid = sweep.main(["--task", "g1-residual", "--grid", "filter.min_norm_weight=0.07,1",
+                       "--seeds", "0", "--root", str(tmp_path), "--run", "grid",
+                       "--eval-episodes", "0", *TINY])
+    assert [m.label for m in grid["members"]] == ["min_norm_weight=0.07-s0",
+                                                  "min_norm_weight=1-s0"]
+    saved = json.loads((tmp_path / "grid" / "results.json").read_text())
+    assert saved["grid"] == {"filter.min_norm_weight": [0.07, 1.0]}
+    last, alone_last = grid["history"][-1], alone["history"][-1]
+    for key in ("reward/mean", "loss/value", "env/filter/rew_min_norm"):
+        np.testing.assert_allclose(last[key][0], alone_last[key][0], rtol=1e-4, atol=1e-6,
+                                   err_msg=key)
+    member = jax.tree_util.tree_map(lambda x: x[0], grid["state"].params)
+    single = jax.tree_util.tree_map(lambda x: x[0], alone["state"].params)
+    for a, b in zip(jax.tree_util.tree_leaves(member), jax.tree_util.tree_leaves(single)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-3, atol=1e-5)
+    # Each member is charged lambda ||Delta||^2 at its own lambda (the per-step mean of
+    # -lambda ||Delta||^2 over the mean of ||Delta||^2).
+    delta_sq = np.asarray(last["env/filter/delta_sq"])
+    np.testing.assert_allclose(-np.asarray(last["env/filter/rew_min_norm"]) / delta_sq,
+                               [0.07, 1.0], rtol=1e-4)

@@ -180,15 +180,30 @@ def test_warm_starts_from_learner_exports(trained, tmp_path):
             pipeline.resolve_init(members, None, [bad])
     with pytest.raises(ConfigError, match="--init-from"):
         pipeline.resolve_init(members, run / "policies", [])
-    # A warm-started run counts env steps on and continues the source's curriculum.
-    fresh = _train(["--variants", "safety50", "--motion", "2", "--dataset", args[args.index(
-        "--dataset") + 1], "--preset", "cpu", "--envs", "8", "--steps", "960", "--stages", "1",
-        "--eval-episodes", "0", "--root", str(tmp_path), "--run", "warm", "--no-progress",
-        "ppo.updates_per_chunk=5", "env.start.bins=5", "--init-from", str(run)])
-    meta = checkpoint.read_meta(tmp_path / "warm" / "policies" / "single-m2-safety50-s0")
-    assert meta["total_env_steps"] == 1920 + 960 and meta["env_steps"] == 960
-    assert meta["init_from"] == str(learner)
-    assert fresh["summary"]["total_env_steps"] == [2880.0]
+    # A warm-started run counts env steps on and continues the source's curriculum. The
+    # fixture's members and sizes with one stage of its two: the same train-chunk program,
+    # which the compilation cache serves.
+    fresh = _train([*_without(args, "--root", "--run", "--steps", "--stages", "--eval-episodes"),
+                    "--steps", "960", "--stages", "1", "--eval-episodes", "0",
+                    "--root", str(tmp_path), "--run", "warm", "--init-from", str(run)])
+    for label in ("single-m2-safety50-s0", "general-baseline_star-s1"):
+        meta = checkpoint.read_meta(tmp_path / "warm" / "policies" / label)
+        assert meta["total_env_steps"] == 1920 + 960 and meta["env_steps"] == 960
+        assert meta["init_from"] == str(run / "policies" / label / "learner")
+    assert fresh["summary"]["total_env_steps"] == [2880.0, 2880.0]
+
+
+def _without(args: list[str], *flags: str) -> list[str]:
+    """`args` less each FLAG and its value."""
+    out, skip = [], False
+    for a in args:
+        if skip:
+            skip = False
+        elif a in flags:
+            skip = True
+        else:
+            out.append(a)
+    return out
 
 
 def test_evaluate_cli_matches_in_process_evaluation(trained, tmp_path):

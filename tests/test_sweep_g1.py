@@ -1,42 +1,19 @@
-"""`python -m ressafe_jax.sweep` on a G1 task: a 2-point grid trains as one program and
-gives what the two members give trained separately; grid keys are checked by name
-before anything compiles; results.json and pareto.png are written."""
+"""`python -m ressafe_jax.sweep` on a G1 task: grid keys are checked by name before
+anything compiles; results.json and pareto.png are written. (That a G1 grid trains as
+one program and its member equals the run alone is tested in test_g1_filter.py, beside
+the tiny run it compares with.)"""
 
 from __future__ import annotations
 
 import json
 
-import jax
-import numpy as np
 import pytest
 
-from ressafe_jax import cli, sweep
+from ressafe_jax import sweep
 from ressafe_jax.config import ConfigError
 
 TINY = ["--preset", "cpu", "--envs", "12", "--steps", "432", "--eval-episodes", "0",
         "--no-progress", "ppo.updates_per_chunk=1"]
-
-
-def test_g1_grid_matches_members_trained_separately(tmp_path):
-    grid = sweep.main(["--task", "g1-residual", "--grid", "filter.min_norm_weight=0.07,1",
-                       "--seeds", "3", "--root", str(tmp_path), "--run", "grid", *TINY])
-    labels = [m.label for m in grid["members"]]
-    assert labels == ["min_norm_weight=0.07-s3", "min_norm_weight=1-s3"]
-    saved = json.loads((tmp_path / "grid" / "results.json").read_text())
-    assert saved["grid"] == {"filter.min_norm_weight": [0.07, 1.0]}
-    for i, lam in enumerate((0.07, 1.0)):
-        alone = cli.main(["--seeds", "3", "--root", str(tmp_path), "--run", f"alone{i}",
-                          *TINY, f"filter.min_norm_weight={lam}"], task_name="g1-residual")
-        for key in ("reward/mean", "loss/value", "env/filter/rew_min_norm"):
-            np.testing.assert_allclose(grid["history"][-1][key][i], alone["history"][-1][key][0],
-                                       rtol=1e-4, atol=1e-6, err_msg=key)
-        member = jax.tree_util.tree_map(lambda x: x[i], grid["state"].params)
-        single = jax.tree_util.tree_map(lambda x: x[0], alone["state"].params)
-        for a, b in zip(jax.tree_util.tree_leaves(member), jax.tree_util.tree_leaves(single)):
-            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-3, atol=1e-5)
-    # The two lambdas really are different runs.
-    r = grid["history"][-1]["env/filter/rew_min_norm"]
-    assert abs(r[0] - r[1]) > 1e-6
 
 
 def test_grid_keys_and_values_are_checked_by_name(tmp_path):
