@@ -112,13 +112,14 @@ def trained(tmp_path_factory):
     system = load_system()
     data = root / "clips.npz"
     save(data, standing_motions(system.home_qpos, num_motions=3, num_frames=10))
-    args = ["--family", "both", "--variants", "safety50", "--general-seeds", "1",
-            "--general-variants", "baseline_star", "--motion", "2", "--dataset", str(data),
-            "--preset", "cpu", "--envs", "8", "--steps", "1920", "--stages", "2",
-            "--eval-episodes", "6", "--root", str(root), "--run", "tiny", "--no-progress",
-            "ppo.updates_per_chunk=5", "env.start.bins=5"]  # failure-weighted starts by default
-    out = _train(args)
-    return root / "tiny", out, args
+    # The members and sizes (the warm-start test's too), then this run's budget.
+    shared = ["--family", "both", "--variants", "safety50", "--general-seeds", "1",
+              "--general-variants", "baseline_star", "--motion", "2", "--dataset", str(data),
+              "--preset", "cpu", "--envs", "8", "--no-progress",
+              "ppo.updates_per_chunk=5", "env.start.bins=5"]  # failure-weighted starts
+    out = _train([*shared, "--steps", "1920", "--stages", "2", "--eval-episodes", "6",
+                  "--root", str(root), "--run", "tiny"])
+    return root / "tiny", out, shared
 
 
 def test_train_reference_exports_stages_and_results(trained):
@@ -160,7 +161,7 @@ def test_train_reference_exports_stages_and_results(trained):
 
 
 def test_warm_starts_from_learner_exports(trained, tmp_path):
-    run, _, args = trained
+    run, _, shared = trained
     learner = run / "policies" / "single-m2-safety50-s0" / "learner"
     assert checkpoint.latest_step(learner) == 2
     members = [Member("single-m2-safety50-s0", 0), Member("single-m2-safety100-s0", 0)]
@@ -183,8 +184,7 @@ def test_warm_starts_from_learner_exports(trained, tmp_path):
     # A warm-started run counts env steps on and continues the source's curriculum. The
     # fixture's members and sizes with one stage of its two: the same train-chunk program,
     # which the compilation cache serves.
-    fresh = _train([*_without(args, "--root", "--run", "--steps", "--stages", "--eval-episodes"),
-                    "--steps", "960", "--stages", "1", "--eval-episodes", "0",
+    fresh = _train([*shared, "--steps", "960", "--stages", "1", "--eval-episodes", "0",
                     "--root", str(tmp_path), "--run", "warm", "--init-from", str(run)])
     for label in ("single-m2-safety50-s0", "general-baseline_star-s1"):
         meta = checkpoint.read_meta(tmp_path / "warm" / "policies" / label)
@@ -192,18 +192,6 @@ def test_warm_starts_from_learner_exports(trained, tmp_path):
         assert meta["init_from"] == str(run / "policies" / label / "learner")
     assert fresh["summary"]["total_env_steps"] == [2880.0, 2880.0]
 
-
-def _without(args: list[str], *flags: str) -> list[str]:
-    """`args` less each FLAG and its value."""
-    out, skip = [], False
-    for a in args:
-        if skip:
-            skip = False
-        elif a in flags:
-            skip = True
-        else:
-            out.append(a)
-    return out
 
 
 def test_evaluate_cli_matches_in_process_evaluation(trained, tmp_path):
