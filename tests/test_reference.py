@@ -193,7 +193,6 @@ def test_warm_starts_from_learner_exports(trained, tmp_path):
     assert fresh["summary"]["total_env_steps"] == [2880.0, 2880.0]
 
 
-
 def test_evaluate_cli_matches_in_process_evaluation(trained, tmp_path):
     run, out, _ = trained
     # The two single-motion policies: one group, one compile (each group compiles).
