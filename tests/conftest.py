@@ -14,3 +14,12 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 _cache = Path(__file__).resolve().parents[1] / ".pytest_cache" / "jax"
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(_cache))
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
+
+# Compile time, not run time, dominates the tests (a G1 step takes ~28 s to compile
+# and milliseconds to run at test sizes). XLA's cheaper CPU pipeline compiles it in
+# ~12 s and the suite in about two thirds of the time. The programs mean the same;
+# floats differ from an optimised build at rounding level, so no test may rely on
+# bits that only one compiler setting gives. Set XLA_FLAGS to test another build.
+os.environ.setdefault(
+    "XLA_FLAGS", "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"
+    " --xla_cpu_use_fusion_emitters=false")
