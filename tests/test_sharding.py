@@ -48,8 +48,9 @@ G1 = textwrap.dedent("""
 
 
 def _run(script, ndev, *args):
-    env = dict(os.environ, JAX_PLATFORMS="cpu",
-               XLA_FLAGS=f"--xla_force_host_platform_device_count={ndev}")
+    # Keep conftest's XLA_FLAGS (the cheaper test compile) and add the device count.
+    flags = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count={ndev}"
+    env = dict(os.environ, JAX_PLATFORMS="cpu", XLA_FLAGS=flags.strip())
     out = subprocess.run([sys.executable, "-c", script, *map(str, args)], env=env,
                          capture_output=True, text=True, timeout=900, cwd=os.getcwd())
     assert out.returncode == 0, out.stderr[-3000:]
