@@ -183,3 +183,28 @@ def test_cli_refuses_checkpoint_selection_without_a_validation_before_any_folder
             cli.main(["--task", "cartpole-reference", "--root", str(tmp_path), "--run", "r",
                       "--no-progress", *bad])
     assert not any(tmp_path.iterdir())
+
+
+def test_a_resumed_runs_training_figure_draws_the_chunks_of_every_call(tmp_path,
+                                                                      monkeypatch):
+    """A run stopped by its time limit and resumed: the second call's history holds
+    only its own chunks, and training.png is drawn from the whole metrics.jsonl."""
+    from ressafe_jax import plots
+    from ressafe_jax.envs.cartpole import CartPoleConfig
+    from ressafe_jax.tasks import cartpole
+
+    ppo = PPOConfig(**{**cartpole.SMALL, "num_envs": 16, "hidden_sizes": (8,),
+                       "updates_per_chunk": 1, "total_env_steps": 16 * 32 * 3})
+    task = cartpole.reference_task(CartPoleConfig(episode_length=20), ppo)
+    members = [Member("s0", 0)]
+    options = pipeline.RunOptions(time_limit=1e-6, checkpoint_every=1, progress=False)
+    first = pipeline.train_members(task, members, tmp_path, options)
+    assert [r["chunk"] for r in first["history"]] == [1]
+    again = pipeline.train_members(task, members, tmp_path, dataclasses.replace(
+        options, time_limit=None, resume=True))
+    assert [r["chunk"] for r in again["history"]] == [2, 3]
+    drawn = []
+    monkeypatch.setattr(plots, "training_figure",
+                        lambda history, *args: drawn.append([r["chunk"] for r in history]))
+    pipeline.write_results(tmp_path, task, again, {})
+    assert drawn == [[1, 2, 3]]

@@ -35,6 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ressafe_jax.config import ConfigError
+from ressafe_jax.logs import METRICS_FILE, read_rows
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.ppo.runner import Runner, stack_hparams, steps_per_second
 from ressafe_jax.ppo.train import as_arrays, default_hparams, make_ppo, warm_start
@@ -506,7 +507,9 @@ def write_results(run_dir: Path, task: Task, result: dict, config: dict) -> None
         print(task.table(rows))
     try:
         from ressafe_jax.plots import per_motion_figure, training_figure
-        training_figure(result["history"], result["summary"]["members"],
+        # The whole run's log, so that a resumed run draws its earlier calls' chunks too.
+        history = read_rows(run_dir / "train" / METRICS_FILE) or result["history"]
+        training_figure(history, result["summary"]["members"],
                         run_dir / "training.png", task.training_panels)
         if rows and "payload" in rows[0]:  # G1 rows: per motion, where several were played
             per_motion_figure(rows, run_dir / "per_motion.png")
