@@ -122,7 +122,7 @@ def _stage(name: str, task, members, run_dir: Path, options) -> dict:
         print(f"[{name}] finished earlier, reusing {stage_dir}")
         return json.loads(done.read_text())
     stage_dir.mkdir(parents=True, exist_ok=True)
-    resume = checkpoint.latest_step(stage_dir / "train") is not None
+    resume = checkpoint.latest_step(pipeline.train_dir(stage_dir)) is not None
     result = pipeline.train_members(task, members, stage_dir,
                                     dataclasses.replace(options, resume=resume))
     summary = {"summary": result["summary"], "rows": result["rows"]}

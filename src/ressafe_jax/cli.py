@@ -181,7 +181,7 @@ def run(spec: TaskSpec, args: argparse.Namespace, members_fn=None,
     try:
         result = pipeline.train_members(task, members, run_dir, options)
     except BaseException:
-        if created and checkpoint.latest_step(run_dir / "train") is None:
+        if created and checkpoint.latest_step(pipeline.train_dir(run_dir)) is None:
             shutil.rmtree(run_dir, ignore_errors=True)  # a failed start leaves nothing
         raise
     pipeline.write_results(run_dir, task, result, config)

@@ -45,6 +45,11 @@ NAMESPACES = ("ppo", "env", "filter")
 MACHINE_FIELDS = ("device",)  # config.json fields a resume may change
 
 
+def train_dir(run_dir: Path) -> Path:
+    """Where a run keeps its training state: checkpoints, metrics.jsonl, TensorBoard."""
+    return Path(run_dir) / "train"
+
+
 @dataclasses.dataclass(frozen=True)
 class RunOptions:
     """How `train_members` trains, exports and evaluates (not what: that is the task).
@@ -304,7 +309,7 @@ def train_members(task: Task, members: list[Member], run_dir: Path,
                                      members, options.eval_episodes)
     t0 = time.perf_counter()
     state, history = runner.train(
-        keys, hparams, run_dir / "train", curriculum=curricula, resume=options.resume,
+        keys, hparams, train_dir(run_dir), curriculum=curricula, resume=options.resume,
         meta={"task": task.name, "members": [m.label for m in members]},
         checkpoint_every=options.checkpoint_every, desc=task.name,
         progress=options.progress, on_chunk=export, init_fn=init_fn,
@@ -508,8 +513,8 @@ def write_results(run_dir: Path, task: Task, result: dict, config: dict) -> None
     try:
         from ressafe_jax.plots import per_motion_figure, training_figure
         # The whole run's log, so that a resumed run draws its earlier calls' chunks too.
-        history = read_rows(run_dir / "train" / METRICS_FILE) or result["history"]
-        training_figure(history, result["summary"]["members"],
+        training_figure(read_rows(train_dir(run_dir) / METRICS_FILE),
+                        result["summary"]["members"],
                         run_dir / "training.png", task.training_panels)
         if rows and "payload" in rows[0]:  # G1 rows: per motion, where several were played
             per_motion_figure(rows, run_dir / "per_motion.png")
