@@ -35,3 +35,18 @@ def test_batched_rollout_over_policies_equals_one_rollout_per_policy():
     # `alive` is 1 up to and including the step an episode ends, then 0.
     alive = np.asarray(batched["alive"])
     assert np.all(np.diff(alive, axis=0) <= 0) and np.all(alive[0] == 1.0)
+
+
+def test_table_names_tell_checkpoints_of_one_policy_apart():
+    from ressafe_jax.evaluate import markdown_table, table_name
+
+    cond = {"e_pos_l_mm_mean": 1.0, "e_pos_l_mm_std": 0.0, "fall_rate_pct": 0.0,
+            "episodes": 2}
+    rows = [{"label": "s0 + ref@37", "step": step, "total_env_steps": total,
+             "payload": cond, "no_payload": cond} for step, total in ((87, 9.2448e6), (174, None))]
+    rows.append({"label": "ref@37 alone", "payload": cond, "no_payload": cond})
+    names = [table_name(r) for r in rows]
+    assert names == ["s0 + ref@37 (chunk 87, 9.24 M env steps)", "s0 + ref@37 (chunk 174)",
+                     "ref@37 alone"]
+    table = markdown_table([(n, r) for n, r in zip(names, rows)])
+    assert all(f"| {n} |" in table for n in names)

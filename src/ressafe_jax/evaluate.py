@@ -242,6 +242,16 @@ def markdown_table(rows: list[tuple[str, dict]], filters: bool = False) -> str:
     return "\n".join(lines) + "\n"
 
 
+def table_name(row: dict) -> str:
+    """A result row's name in the table: its label, and for a loaded checkpoint which one
+    (several stages of one policy share a label)."""
+    if row.get("step") is None:
+        return row["label"]
+    steps = row.get("total_env_steps") or row.get("env_steps")
+    at = f"chunk {row['step']}" + (f", {steps / 1e6:.2f} M env steps" if steps else "")
+    return f"{row['label']} ({at})"
+
+
 # --- loading policies ------------------------------------------------------------------
 
 def load_motions(policy_dir: Path, meta: dict) -> MotionSet:
@@ -449,7 +459,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
                          args.payload_max, args.dynamics, args.reference,
                          args.with_reference, args.delta_threshold)
     filters = any(r["kind"] in FILTER_KINDS for r in rows)
-    table = markdown_table([(r["label"], r) for r in rows], filters)
+    table = markdown_table([(table_name(r), r) for r in rows], filters)
     print(table)
     if args.out is not None:
         write_results(args.out, rows, table, args, device)
