@@ -48,11 +48,77 @@ def _time(fn, *args, repeats: int) -> list[float]:
     return times
 
 
+def _random_action_fn(env, num_envs: int):
+    """`key -> (actions, next key)`: uniform in [-1, 1] per joint, clipped to the box."""
+    low, high = env.action_bounds
+    a_lo, a_hi = jnp.maximum(low, -1.0), jnp.minimum(high, 1.0)
+
+    def random_actions(key):
+        key, k_act = jax.random.split(key)
+        return jax.random.uniform(k_act, (num_envs, env.action_size), minval=a_lo,
+                                  maxval=a_hi), key
+    return random_actions
+
+
+def _bench_env_rollout(train_env, random_actions, num_envs: int, steps: int, repeats: int,
+                       key_reset, key_run) -> dict:
+    """Compile time and warm throughput of `steps` trainer-stack env steps in one scan."""
+    def rollout(state, key):
+        def body(carry, _):
+            state, key = carry
+            action, key = random_actions(key)
+            state = train_env.step(state, action)
+            return (state, key), state.done.mean()
+        (state, _), dones = jax.lax.scan(body, (state, key), None, length=steps)
+        return state, dones.mean()
+
+    keys = jax.random.split(key_reset, num_envs)
+    t = time.perf_counter()
+    reset = jax.jit(train_env.reset).lower(keys).compile()
+    reset_compile = time.perf_counter() - t
+    state = jax.block_until_ready(reset(keys))
+    t = time.perf_counter()
+    run = jax.jit(rollout).lower(state, key_run).compile()
+    compile_s = time.perf_counter() - t
+    state, done_rate = jax.block_until_ready(run(state, key_run))  # warm-up
+    times = _time(lambda s: run(s, key_run)[0], state, repeats=repeats)
+    return {"compile_s": compile_s, "reset_compile_s": reset_compile,
+            "env_steps_per_s": num_envs * steps / statistics.median(times), "rollout_s": times,
+            "done_rate": float(done_rate)}
+
+
+def _bench_raw_physics(system, env, substeps: int, random_actions, num_envs: int, steps: int,
+                       repeats: int, key_run) -> dict:
+    """The same random actions as ctrl targets on the nominal model, `substeps` mjx.step each."""
+    from mujoco import mjx
+
+    model = system.model
+    data = system.data.replace(qpos=jnp.asarray(system.home_qpos),
+                               ctrl=jnp.asarray(system.mj_model.key("home").ctrl, jnp.float32))
+    batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (num_envs,) + x.shape), data)
+    step_batch = jax.vmap(lambda d: mjx.step(model, d))
+
+    def physics(d, key):
+        def body(carry, _):
+            d, key = carry
+            action, key = random_actions(key)
+            d = d.replace(ctrl=env.default_pose + env.action_scale * action)
+            d = jax.lax.scan(lambda x, _: (step_batch(x), None), d, None, length=substeps)[0]
+            return (d, key), None
+        return jax.lax.scan(body, (d, key), None, length=steps)[0][0]
+
+    t = time.perf_counter()
+    phys = jax.jit(physics).lower(batch, key_run).compile()
+    raw_compile = time.perf_counter() - t
+    jax.block_until_ready(phys(batch, key_run))  # warm-up
+    times = _time(phys, batch, key_run, repeats=repeats)
+    return {"raw_compile_s": raw_compile, "raw_rollout_s": times,
+            "raw_physics_steps_per_s": num_envs * substeps * steps / statistics.median(times)}
+
+
 def bench_g1_env(num_envs: int, steps: int, repeats: int, overrides: list[str],
                  motions_kind: str = "auto", raw: bool = True, seed: int = 0) -> dict:
     """One batch size: compile time and warm throughput of env and raw physics."""
-    from mujoco import mjx
-
     from ressafe_jax.config import override
     from ressafe_jax.envs.g1 import G1EnvConfig, G1TrackingEnv
     from ressafe_jax.envs.g1.system import load_system
@@ -63,68 +129,16 @@ def bench_g1_env(num_envs: int, steps: int, repeats: int, overrides: list[str],
     motions, motions_name = _motions(motions_kind, system.home_qpos)
     env = G1TrackingEnv(motions, cfg, params={"push_vmax": 0.5, "payload_max_mass": 3.0})
     train_env = wrap_for_training(env, episode_length=1000)
-    low, high = env.action_bounds
-    # Random actions: uniform in [-1, 1] per joint, clipped to the box.
-    a_lo, a_hi = jnp.maximum(low, -1.0), jnp.minimum(high, 1.0)
-
-    def random_actions(key):
-        """One step's actions for the batch, and the next key (shared by both rollouts)."""
-        key, k_act = jax.random.split(key)
-        return jax.random.uniform(k_act, (num_envs, env.action_size), minval=a_lo,
-                                  maxval=a_hi), key
-
-    def rollout(state, key):
-        def body(carry, _):
-            state, key = carry
-            action, key = random_actions(key)
-            state = train_env.step(state, action)
-            return (state, key), state.done.mean()
-        (state, _), dones = jax.lax.scan(body, (state, key), None, length=steps)
-        return state, dones.mean()
-
+    random_actions = _random_action_fn(env, num_envs)
     key_reset, key_run = jax.random.split(jax.random.PRNGKey(seed))
-    keys = jax.random.split(key_reset, num_envs)
-    t = time.perf_counter()
-    reset = jax.jit(train_env.reset).lower(keys).compile()
-    reset_compile = time.perf_counter() - t
-    state = jax.block_until_ready(reset(keys))
-
-    t = time.perf_counter()
-    run = jax.jit(rollout).lower(state, key_run).compile()
-    compile_s = time.perf_counter() - t
-    state, done_rate = jax.block_until_ready(run(state, key_run))  # warm-up
-    times = _time(lambda s: run(s, key_run)[0], state, repeats=repeats)
-    env_time = statistics.median(times)
     out = {"num_envs": num_envs, "steps": steps, "motions": motions_name,
-           "compile_s": compile_s, "reset_compile_s": reset_compile,
-           "env_steps_per_s": num_envs * steps / env_time, "rollout_s": times,
-           "done_rate": float(done_rate)}
-
+           **_bench_env_rollout(train_env, random_actions, num_envs, steps, repeats,
+                                key_reset, key_run)}
     if raw:
-        model = system.model
-        data = system.data.replace(qpos=jnp.asarray(system.home_qpos),
-                                   ctrl=jnp.asarray(system.mj_model.key("home").ctrl, jnp.float32))
-        batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (num_envs,) + x.shape), data)
-
-        def physics(d, key):
-            # The same random actions as the env rollout, as ctrl targets, 4 steps each.
-            def body(carry, _):
-                d, key = carry
-                action, key = random_actions(key)
-                d = d.replace(ctrl=env.default_pose + env.action_scale * action)
-                d = jax.lax.scan(lambda x, _: (jax.vmap(lambda y: mjx.step(model, y))(x), None),
-                                 d, None, length=cfg.substeps)[0]
-                return (d, key), None
-            return jax.lax.scan(body, (d, key), None, length=steps)[0][0]
-
-        t = time.perf_counter()
-        phys = jax.jit(physics).lower(batch, key_run).compile()
-        out["raw_compile_s"] = time.perf_counter() - t
-        jax.block_until_ready(phys(batch, key_run))
-        raw_times = _time(phys, batch, key_run, repeats=repeats)
-        raw_time = statistics.median(raw_times)
-        out["raw_physics_steps_per_s"] = num_envs * cfg.substeps * steps / raw_time
-        out["ratio"] = env_time / raw_time
+        out.update(_bench_raw_physics(system, env, cfg.substeps, random_actions, num_envs,
+                                      steps, repeats, key_run))
+        out["ratio"] = (statistics.median(out["rollout_s"])
+                        / statistics.median(out["raw_rollout_s"]))
     return out
 
 
