@@ -169,6 +169,63 @@ def get_generator(config: GeneratorConfig) -> Generator:
     return Generator(config)
 
 
+def _check_int(name: str, value, low: int, high: float = math.inf) -> None:
+    """Refuse a non-integer (bool included) or one outside [low, high), naming the field."""
+    if (isinstance(value, bool) or not isinstance(value, (int, np.integer))
+            or not low <= value < high):
+        span = "a positive integer" if low == 1 and high == math.inf else "an integer in [0, 2^32)"
+        raise ValueError(f"{name}: must be {span}, got {value!r}")
+
+
+def _sample_accepted(gen: Generator, num: int, seed: int, batch: int, max_candidates: int,
+                     bar) -> tuple[dict, dict]:
+    """Run candidate batches until `num` pass the checks (or the candidate budget runs out).
+
+    While one batch is copied and filtered on the host the next one already runs. Returns the
+    kept fields (lists of arrays) and the counts: candidates, passed, accepted, rejected.
+    """
+    kept = {k: [] for k in META_FIELDS + ("qpos_approach", "index")}
+    n_acc, n_cand, n_pass = 0, 0, 0
+    rejected = np.zeros(len(REASONS), np.int64)
+    pending, start = gen.run_batch(seed, 0, batch), batch
+    while pending is not None:
+        out, pending = pending, None
+        if n_acc + batch < num and n_cand + batch < max_candidates:
+            # even if every candidate of `out` passes we need more: dispatch the next batch now
+            pending, start = gen.run_batch(seed, start, batch), start + batch
+        host = jax.device_get(out)
+        n_cand += batch
+        passed = np.flatnonzero(host["ok"])
+        n_pass += len(passed)
+        take = passed[: num - n_acc]
+        reasons = np.asarray(host["reasons"])
+        rejected += np.array([int(((reasons >> i) & 1).sum()) for i in range(len(REASONS))])
+        for k in kept:
+            kept[k].append(np.asarray(host[k])[take])
+        n_acc += len(take)
+        if bar is not None:
+            bar.update(len(take))
+            bar.set_postfix(candidates=n_cand, accept=f"{n_pass / n_cand:.0%}")
+        if pending is None and n_acc < num and n_cand < max_candidates:
+            pending, start = gen.run_batch(seed, start, batch), start + batch
+    return kept, {"candidates": n_cand, "passed": n_pass, "accepted": n_acc,
+                  "rejected": rejected}
+
+
+def _motion_set(gen: Generator, kept: dict, num: int, seed: int) -> dataset.MotionSet:
+    """The accepted candidates as a MotionSet: clips from their approach poses, with meta."""
+    cat = {k: np.concatenate(v, 0) for k, v in kept.items()}
+    qpos = gen.to_clips(cat.pop("qpos_approach")).astype(np.float32)
+    tl = gen.timeline
+    meta = {k: cat[k] for k in META_FIELDS}
+    meta["support_foot"] = meta["support_foot"].astype(np.int32)
+    meta["index"] = cat["index"].astype(np.int64)
+    meta["seed"] = np.full(num, seed, np.int64)
+    meta["phase_start"] = np.tile(tl.phase_start.astype(np.int32), (num, 1))
+    return dataset.MotionSet(qpos=qpos, length=np.full(num, qpos.shape[1], np.int32), meta=meta,
+                             fps=tl.fps)
+
+
 def generate(num: int, seed: int = 0, config: GeneratorConfig = GeneratorConfig(),
              batch: int | None = None, progress: bool = True, stats: dict | None = None
              ) -> dataset.MotionSet:
@@ -181,13 +238,10 @@ def generate(num: int, seed: int = 0, config: GeneratorConfig = GeneratorConfig(
     accepted (delivered), acceptance (passed / candidates), rejections per reason (a candidate
     can fail several), compile_s, run_s, total_s.
     """
-    if isinstance(num, bool) or not isinstance(num, (int, np.integer)) or num < 1:
-        raise ValueError(f"num: must be a positive integer, got {num!r}")
+    _check_int("num", num, 1)
     batch = default_batch(num) if batch is None else batch
-    if isinstance(batch, bool) or not isinstance(batch, (int, np.integer)) or batch < 1:
-        raise ValueError(f"batch: must be a positive integer, got {batch!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2 ** 32:
-        raise ValueError(f"seed: must be an integer in [0, 2^32), got {seed!r}")
+    _check_int("batch", batch, 1)
+    _check_int("seed", seed, 0, 2 ** 32)
     gen = get_generator(config)
     max_candidates = int(math.ceil(config.max_candidates_factor * num)) + batch
     t0 = time.perf_counter()
@@ -196,53 +250,21 @@ def generate(num: int, seed: int = 0, config: GeneratorConfig = GeneratorConfig(
     if progress:
         from tqdm.auto import tqdm
         bar = tqdm(total=num, unit="motion", desc="balance motions", smoothing=0.1)
-    kept = {k: [] for k in META_FIELDS + ("qpos_approach", "index")}
-    n_acc, n_cand, n_pass = 0, 0, 0
-    rejected = np.zeros(len(REASONS), np.int64)
     t_run = time.perf_counter()
-    pending, start = gen.run_batch(seed, 0, batch), batch
-    while pending is not None:
-        out, pending = pending, None
-        if n_acc + batch < num and n_cand + batch < max_candidates:
-            # even if every candidate of `out` passes we need more: dispatch the next batch
-            # now so that it runs while this one is copied and filtered
-            pending, start = gen.run_batch(seed, start, batch), start + batch
-        host = jax.device_get(out)
-        n_cand += batch
-        passed = np.flatnonzero(host["ok"])
-        n_pass += len(passed)
-        take = passed[: num - n_acc]
-        reasons = np.asarray(host["reasons"])
-        for i in range(len(REASONS)):
-            rejected[i] += int(((reasons >> i) & 1).sum())
-        for k in kept:
-            kept[k].append(np.asarray(host[k])[take])
-        n_acc += len(take)
-        if bar is not None:
-            bar.update(len(take))
-            bar.set_postfix(candidates=n_cand, accept=f"{n_pass / n_cand:.0%}")
-        if pending is None and n_acc < num and n_cand < max_candidates:
-            pending, start = gen.run_batch(seed, start, batch), start + batch
+    kept, counts = _sample_accepted(gen, num, seed, batch, max_candidates, bar)
     if bar is not None:
         bar.close()
     run_s = time.perf_counter() - t_run
-    if n_acc < num:
+    rejected = counts["rejected"]
+    if counts["accepted"] < num:
         why = ", ".join(f"{n} {int(c)}" for n, c in zip(REASONS, rejected) if c)
-        raise RuntimeError(f"motions: only {n_acc} of {num} motions passed the checks after "
-                           f"{n_cand} candidates (max_candidates_factor="
-                           f"{config.max_candidates_factor}); rejected: {why}; loosen "
+        raise RuntimeError(f"motions: only {counts['accepted']} of {num} motions passed the "
+                           f"checks after {counts['candidates']} candidates (max_candidates_"
+                           f"factor={config.max_candidates_factor}); rejected: {why}; loosen "
                            f"config.reject or raise solver.iterations")
-    cat = {k: np.concatenate(v, 0) for k, v in kept.items()}
-    qpos = gen.to_clips(cat.pop("qpos_approach")).astype(np.float32)
-    tl = gen.timeline
-    meta = {k: cat[k] for k in META_FIELDS}
-    meta["support_foot"] = meta["support_foot"].astype(np.int32)
-    meta["index"] = cat["index"].astype(np.int64)
-    meta["seed"] = np.full(num, seed, np.int64)
-    meta["phase_start"] = np.tile(tl.phase_start.astype(np.int32), (num, 1))
     if stats is not None:
-        stats.update(candidates=n_cand, accepted=n_acc, passed=n_pass, acceptance=n_pass / n_cand,
+        stats.update(candidates=counts["candidates"], accepted=counts["accepted"],
+                     passed=counts["passed"], acceptance=counts["passed"] / counts["candidates"],
                      rejected={n: int(c) for n, c in zip(REASONS, rejected)},
                      compile_s=compile_s, run_s=run_s, total_s=time.perf_counter() - t0)
-    return dataset.MotionSet(qpos=qpos, length=np.full(num, qpos.shape[1], np.int32), meta=meta,
-                             fps=tl.fps)
+    return _motion_set(gen, kept, num, seed)
