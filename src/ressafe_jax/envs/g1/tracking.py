@@ -271,6 +271,47 @@ class G1TrackingEnv(Env):
                             xmat=data.xmat.at[ids].set(bodies.mat),
                             xipos=data.xipos.at[ids].set(xipos))
 
+    def _observations(self, robot: BodyState, motion, frame, action, proprio,
+                      proprio_prev) -> dict:
+        """The four observation groups (Tables 3-4) of the state at `frame`, made finite."""
+        cfg = self.config
+        # Command: reference joints at t+1..t+K and the reference root at t+1.
+        k = jnp.arange(1, cfg.obs.command_frames + 1, dtype=jnp.int32)
+        future = self.motion_qpos[motion, self._advance(motion, frame, k)]  # [K, 36]
+        root_mat = robot.mat[0]
+        ref_root_mat = quat_to_mat(future[0, 3:7])
+        command = O.command(future[:, 7:], future[0, :3], ref_root_mat, root_mat,
+                            self.default_pose)
+        ref_root_local = (future[0, :3] - robot.pos[0]) @ root_mat
+        bodies = O.body_features(robot, cfg.obs.body_frame)
+        history = jnp.concatenate([proprio, proprio_prev])
+        obs = {"actor": jnp.concatenate([proprio, command]),
+               "critic": jnp.concatenate([bodies, history, command, ref_root_local]),
+               "safety_actor": proprio,
+               "safety_critic": jnp.concatenate([bodies, action, history])}
+        obs = {k_: O.finite(v) for k_, v in obs.items()}
+        return obs
+
+    def _tracking_signals(self, robot: BodyState, ref: BodyState, ref_qpos, ref_qvel,
+                          rand) -> dict:
+        """Robot and reference bodies, CoMs and foot contact: what rewards and filters read."""
+        sys_ = self.system
+        ids = jnp.asarray(sys_.body_ids)
+        nominal_mass = jnp.asarray(sys_.mj_model.body_mass, jnp.float32)
+        nominal_ipos = jnp.asarray(sys_.mj_model.body_ipos, jnp.float32)
+        tracking = {
+            "body_pos": robot.pos, "body_quat": robot.quat,
+            "body_linvel": robot.linvel, "body_angvel": robot.angvel,
+            "ref_body_pos": ref.pos, "ref_body_quat": ref.quat,
+            "ref_body_linvel": ref.linvel, "ref_body_angvel": ref.angvel,
+            "ref_qpos": ref_qpos, "ref_qvel": ref_qvel,
+            "com": center_of_mass(robot, rand["model"]["body_mass"],
+                                  rand["model"]["body_ipos"], ids),
+            "ref_com": center_of_mass(ref, nominal_mass, nominal_ipos, ids),
+            "foot_contact": (robot.feet.min(-1) < FOOT_CONTACT_HEIGHT).astype(jnp.float32),
+        }
+        return tracking
+
     def _finish(self, data, info, robot: BodyState, ref: BodyState, ref_qpos, ref_qvel,
                 action, last_action, proprio, proprio_prev, ok) -> State:
         """Errors, falls, reward, obs, metrics and info of the state at `info["frame"]`
@@ -289,37 +330,9 @@ class G1TrackingEnv(Env):
         time_out = (frame >= last) & ~fall & ~nan & (not cfg.loop)
         done = fall | nan | time_out
 
-        # Command: reference joints at t+1..t+K and the reference root at t+1.
-        k = jnp.arange(1, cfg.obs.command_frames + 1, dtype=jnp.int32)
-        future = self.motion_qpos[motion, self._advance(motion, frame, k)]  # [K, 36]
-        root_mat = robot.mat[0]
-        ref_root_mat = quat_to_mat(future[0, 3:7])
-        command = O.command(future[:, 7:], future[0, :3], ref_root_mat, root_mat,
-                            self.default_pose)
-        ref_root_local = (future[0, :3] - robot.pos[0]) @ root_mat
-        bodies = O.body_features(robot, cfg.obs.body_frame)
-        history = jnp.concatenate([proprio, proprio_prev])
-        obs = {"actor": jnp.concatenate([proprio, command]),
-               "critic": jnp.concatenate([bodies, history, command, ref_root_local]),
-               "safety_actor": proprio,
-               "safety_critic": jnp.concatenate([bodies, action, history])}
-        obs = {k_: O.finite(v) for k_, v in obs.items()}
-
+        obs = self._observations(robot, motion, frame, action, proprio, proprio_prev)
         rand = info["randomization"]
-        ids = jnp.asarray(sys_.body_ids)
-        nominal_mass = jnp.asarray(sys_.mj_model.body_mass, jnp.float32)
-        nominal_ipos = jnp.asarray(sys_.mj_model.body_ipos, jnp.float32)
-        tracking = {
-            "body_pos": robot.pos, "body_quat": robot.quat,
-            "body_linvel": robot.linvel, "body_angvel": robot.angvel,
-            "ref_body_pos": ref.pos, "ref_body_quat": ref.quat,
-            "ref_body_linvel": ref.linvel, "ref_body_angvel": ref.angvel,
-            "ref_qpos": ref_qpos, "ref_qvel": ref_qvel,
-            "com": center_of_mass(robot, rand["model"]["body_mass"],
-                                  rand["model"]["body_ipos"], ids),
-            "ref_com": center_of_mass(ref, nominal_mass, nominal_ipos, ids),
-            "foot_contact": (robot.feet.min(-1) < FOOT_CONTACT_HEIGHT).astype(jnp.float32),
-        }
+        tracking = self._tracking_signals(robot, ref, ref_qpos, ref_qvel, rand)
         f32 = lambda x: jnp.asarray(x, jnp.float32)
         safety = rewards.safety_terms(data.qpos, data.qvel, cfg.reward)
         reward, terms = rewards.tracking_reward({
