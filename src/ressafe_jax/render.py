@@ -468,7 +468,7 @@ def _check_args(args) -> None:
         raise ConfigError(f"--out: {out} exists; pass --overwrite or choose another path")
 
 
-def main(argv: list[str] | None = None) -> dict:
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m ressafe_jax.render", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("policy", help="tracking policy folder (g1-reference), DIR[@STEP]")
@@ -497,7 +497,11 @@ def main(argv: list[str] | None = None) -> dict:
                         help="seconds kept after a fall (default 1)")
     parser.add_argument("--azimuth", type=float_arg("--azimuth", -360.0, 360.0), default=135.0,
                         help="camera azimuth in degrees")
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> dict:
+    args = _parser().parse_args(argv)
     _check_args(args)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
