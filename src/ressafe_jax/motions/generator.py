@@ -17,6 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ressafe_jax.config import check
 from ressafe_jax.motions import dataset
 from ressafe_jax.motions.checks import REASONS, clip_report, frame_metrics
 from ressafe_jax.motions.config import GeneratorConfig, traced_params
@@ -169,12 +170,8 @@ def get_generator(config: GeneratorConfig) -> Generator:
     return Generator(config)
 
 
-def _check_int(name: str, value, low: int, high: float = math.inf) -> None:
-    """Refuse a non-integer (bool included) or one outside [low, high), naming the field."""
-    if (isinstance(value, bool) or not isinstance(value, (int, np.integer))
-            or not low <= value < high):
-        span = "a positive integer" if low == 1 and high == math.inf else "an integer in [0, 2^32)"
-        raise ValueError(f"{name}: must be {span}, got {value!r}")
+def _is_int(value) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
 
 
 def _sample_accepted(gen: Generator, num: int, seed: int, batch: int, max_candidates: int,
@@ -199,7 +196,7 @@ def _sample_accepted(gen: Generator, num: int, seed: int, batch: int, max_candid
         n_pass += len(passed)
         take = passed[: num - n_acc]
         reasons = np.asarray(host["reasons"])
-        rejected += np.array([int(((reasons >> i) & 1).sum()) for i in range(len(REASONS))])
+        rejected += ((reasons[:, None] >> np.arange(len(REASONS))) & 1).sum(0)
         for k in kept:
             kept[k].append(np.asarray(host[k])[take])
         n_acc += len(take)
@@ -238,10 +235,11 @@ def generate(num: int, seed: int = 0, config: GeneratorConfig = GeneratorConfig(
     accepted (delivered), acceptance (passed / candidates), rejections per reason (a candidate
     can fail several), compile_s, run_s, total_s.
     """
-    _check_int("num", num, 1)
+    check(_is_int(num) and num >= 1, "num", f"must be a positive integer, got {num!r}")
     batch = default_batch(num) if batch is None else batch
-    _check_int("batch", batch, 1)
-    _check_int("seed", seed, 0, 2 ** 32)
+    check(_is_int(batch) and batch >= 1, "batch", f"must be a positive integer, got {batch!r}")
+    check(_is_int(seed) and 0 <= seed < 2 ** 32, "seed",
+          f"must be an integer in [0, 2^32), got {seed!r}")
     gen = get_generator(config)
     max_candidates = int(math.ceil(config.max_candidates_factor * num)) + batch
     t0 = time.perf_counter()

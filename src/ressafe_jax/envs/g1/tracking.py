@@ -140,6 +140,10 @@ class G1TrackingEnv(Env):
         self._low, self._high = jnp.asarray(low, jnp.float32), jnp.asarray(high, jnp.float32)
         feet = [C.BODIES.index(C.FEET[side]) for side in ("left", "right")]
         self._feet = jnp.asarray(feet, jnp.int32)
+        self._body_ids = jnp.asarray(sys_.body_ids)
+        # The reference's CoM is the nominal model's (the reference carries no payload).
+        self._nominal_mass = jnp.asarray(sys_.mj_model.body_mass, jnp.float32)
+        self._nominal_ipos = jnp.asarray(sys_.mj_model.body_ipos, jnp.float32)
         self.push_interval = max(int(round(config.push.interval / self.control_dt)), 1)
         self._num_draws = R.num_draws(sys_, config.randomization)
 
@@ -263,7 +267,7 @@ class G1TrackingEnv(Env):
 
     def _with_bodies(self, data, bodies: BodyState, randomization):
         """data with its body poses (xpos, xquat, xmat, xipos) set to `bodies`."""
-        ids = jnp.asarray(self.system.body_ids)
+        ids = self._body_ids
         ipos = randomization["model"]["body_ipos"][ids]
         xipos = bodies.pos + jnp.einsum("bij,bj->bi", bodies.mat, ipos)
         return data.replace(xpos=data.xpos.at[ids].set(bodies.pos),
@@ -289,17 +293,13 @@ class G1TrackingEnv(Env):
                "critic": jnp.concatenate([bodies, history, command, ref_root_local]),
                "safety_actor": proprio,
                "safety_critic": jnp.concatenate([bodies, action, history])}
-        obs = {k_: O.finite(v) for k_, v in obs.items()}
-        return obs
+        return {k_: O.finite(v) for k_, v in obs.items()}
 
     def _tracking_signals(self, robot: BodyState, ref: BodyState, ref_qpos, ref_qvel,
                           rand) -> dict:
         """Robot and reference bodies, CoMs and foot contact: what rewards and filters read."""
-        sys_ = self.system
-        ids = jnp.asarray(sys_.body_ids)
-        nominal_mass = jnp.asarray(sys_.mj_model.body_mass, jnp.float32)
-        nominal_ipos = jnp.asarray(sys_.mj_model.body_ipos, jnp.float32)
-        tracking = {
+        ids = self._body_ids
+        return {
             "body_pos": robot.pos, "body_quat": robot.quat,
             "body_linvel": robot.linvel, "body_angvel": robot.angvel,
             "ref_body_pos": ref.pos, "ref_body_quat": ref.quat,
@@ -307,10 +307,9 @@ class G1TrackingEnv(Env):
             "ref_qpos": ref_qpos, "ref_qvel": ref_qvel,
             "com": center_of_mass(robot, rand["model"]["body_mass"],
                                   rand["model"]["body_ipos"], ids),
-            "ref_com": center_of_mass(ref, nominal_mass, nominal_ipos, ids),
+            "ref_com": center_of_mass(ref, self._nominal_mass, self._nominal_ipos, ids),
             "foot_contact": (robot.feet.min(-1) < FOOT_CONTACT_HEIGHT).astype(jnp.float32),
         }
-        return tracking
 
     def _finish(self, data, info, robot: BodyState, ref: BodyState, ref_qpos, ref_qvel,
                 action, last_action, proprio, proprio_prev, ok) -> State:
