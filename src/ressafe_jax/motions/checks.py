@@ -126,6 +126,14 @@ def world_frame(robot: Robot, qpos: jax.Array) -> Frame:
                  site_pos=d.site_xpos, site_rot=d.site_xmat)
 
 
+def _masked_max(x, mask):
+    return jnp.max(jnp.where(mask, x, -jnp.inf))
+
+
+def _masked_min(x, mask):
+    return jnp.min(jnp.where(mask, x, jnp.inf))
+
+
 def clip_report(m: FrameMetrics, q: jax.Array, fps: float, shift_mask, single_mask, hold_mask,
                 target_pelvis, rect, r: dict):
     """Checks and descriptors of one clip from its per-frame metrics ([n] each).
@@ -136,14 +144,20 @@ def clip_report(m: FrameMetrics, q: jax.Array, fps: float, shift_mask, single_ma
     (CoM in the box) and of the hold. r: traced_params(config)['reject'].
     Returns ok [] bool, reasons [] int32 bit mask, descriptors dict of [] arrays.
     """
-    def mx(x, mask):
-        return jnp.max(jnp.where(mask, x, -jnp.inf))
+    fails = _rejections(m, shift_mask, single_mask, hold_mask, target_pelvis, r)
+    bits = jnp.stack([fails[k] for k in REASONS])
+    reasons = jnp.sum(bits.astype(jnp.int32) << jnp.arange(len(REASONS), dtype=jnp.int32))
+    speed = jnp.abs(jnp.diff(q, axis=0)).max() * fps if q.shape[0] > 1 else jnp.zeros(())
+    zmp_margin = _lipm_zmp_margin(m.com_foot, fps, rect)
+    desc = _descriptors(m, shift_mask, single_mask, hold_mask, speed, zmp_margin)
+    return reasons == 0, reasons, desc
 
-    def mn(x, mask):
-        return jnp.min(jnp.where(mask, x, jnp.inf))
 
-    every = jnp.ones_like(hold_mask)
-    fails = {
+def _rejections(m: FrameMetrics, shift_mask, single_mask, hold_mask, target_pelvis,
+                r: dict) -> dict:
+    """{reason: [] bool}, True where the clip fails that check (REASONS names them)."""
+    mx = _masked_max
+    return {
         "nonfinite": ~jnp.all(m.finite),
         "joint_limit": m.limit_violation.max() > r["joint_limit_tol"],
         "penetration": m.min_height.min() < -r["max_penetration"],
@@ -153,27 +167,35 @@ def clip_report(m: FrameMetrics, q: jax.Array, fps: float, shift_mask, single_ma
         | (m.support_tilt.max() > r["max_support_tilt"]),
         "com_outside": mx(m.com_outside, single_mask) > r["max_com_outside"],
         "feet_down": mx(m.foot_home_error, shift_mask) > r["max_feet_down_error"],
-        "no_lift": mn(m.foot_lowest, hold_mask) < r["min_lift"],
+        "no_lift": _masked_min(m.foot_lowest, hold_mask) < r["min_lift"],
         "target_error": mx(m.target_error, hold_mask) > r["max_target_error"],
         "pelvis_error": mx(jnp.abs(m.pelvis_height - target_pelvis), hold_mask)
         > r["max_pelvis_error"],
         "torso_tilt": m.torso_tilt.max() > r["max_torso_tilt"],
     }
-    bits = jnp.stack([fails[k] for k in REASONS])
-    reasons = jnp.sum(bits.astype(jnp.int32) << jnp.arange(len(REASONS), dtype=jnp.int32))
-    speed = jnp.abs(jnp.diff(q, axis=0)).max() * fps if q.shape[0] > 1 else jnp.zeros(())
-    # Linear-inverted-pendulum ZMP from the CoM's finite-difference acceleration (rest at both
-    # ends of the frames given); the centroidal angular momentum of the swinging leg and arms
-    # is not included, so this is an estimate of the dynamic margin, not a guarantee.
-    c = m.com_foot
+
+
+def _lipm_zmp_margin(com_foot: jax.Array, fps: float, rect) -> jax.Array:
+    """[n] signed distance (m) of the linear-inverted-pendulum ZMP to the support polygon's
+    edge, from the CoM's finite-difference acceleration (rest at both ends of the frames
+    given). The centroidal angular momentum of the swinging leg and arms is not included,
+    so this is an estimate of the dynamic margin, not a guarantee."""
+    c = com_foot
     if c.shape[0] > 2:
         acc = jnp.concatenate([jnp.zeros((1, 3), c.dtype), c[2:] - 2 * c[1:-1] + c[:-2],
                                jnp.zeros((1, 3), c.dtype)]) * fps ** 2
     else:
         acc = jnp.zeros_like(c)
     zmp = c[:, :2] - c[:, 2:3] / 9.81 * acc[:, :2]
-    zmp_margin = jax.vmap(polygon_margin, in_axes=(0, None))(zmp, rect)
-    desc = {
+    return jax.vmap(polygon_margin, in_axes=(0, None))(zmp, rect)
+
+
+def _descriptors(m: FrameMetrics, shift_mask, single_mask, hold_mask, speed,
+                 zmp_margin) -> dict:
+    """The clip's descriptors, each a [] array (the units are in the comments)."""
+    mx, mn = _masked_max, _masked_min
+    every = jnp.ones_like(hold_mask)
+    return {
         "com_margin": mn(m.com_margin, hold_mask),  # min over the hold, signed (m)
         "com_margin_single": mn(m.com_margin, single_mask),  # min over single support
         "float_height": mn(m.foot_height, hold_mask),  # floating sole-centre height (m)
@@ -191,7 +213,6 @@ def clip_report(m: FrameMetrics, q: jax.Array, fps: float, shift_mask, single_ma
         "min_clearance": mn(m.min_clearance, every),
         "float_lift": mn(m.foot_lowest, hold_mask),
     }
-    return reasons == 0, reasons, desc
 
 
 def phase_masks(phase_start: np.ndarray, num_frames: int):
