@@ -69,21 +69,39 @@ def policy_arrays(policy: dict, meta: dict, source: str = "policy") -> dict[str,
         raise ExportError(f"{source}: meta field ppo.activation: unknown activation "
                           f"{activation!r} (known: {', '.join(ACTIVATIONS)})")
     hidden = [int(h) for h in _field(meta, "ppo.hidden_sizes", source)]
+    obs_size = _actor_obs_size(meta, source)
+    action_size = int(_field(meta, "action_size", source))
+    out = {"format_version": np.asarray(FORMAT_VERSION),
+           "activation": np.asarray(activation)}
+    out.update(_layer_arrays(policy, [obs_size, *hidden, action_size], hidden, source))
+    if ppo.get("normalize_obs", PPOConfig.normalize_obs):
+        out.update(_normalizer_arrays(policy, obs_size, source))
+    else:
+        out["obs_mean"] = np.zeros(obs_size, np.float32)
+        out["obs_std"] = np.ones(obs_size, np.float32)
+    out.update(_action_bounds(meta, action_size, source))
+    return out
+
+
+def _actor_obs_size(meta: dict, source: str) -> int:
     obs_shape = tuple(_field(meta, "obs_size.actor", source))
     if len(obs_shape) != 1:
         raise ExportError(f"{source}: meta field obs_size.actor is {list(obs_shape)}; "
                           "only a flat observation vector exports")
-    obs_size = int(obs_shape[0])
-    action_size = int(_field(meta, "action_size", source))
-    sizes = [obs_size, *hidden, action_size]
+    return int(obs_shape[0])
+
+
+def _layer_arrays(policy: dict, sizes: list[int], hidden: list[int],
+                  source: str) -> dict[str, np.ndarray]:
+    """{kernel_<i>, bias_<i>} of the actor's Dense layers, each checked against `sizes`
+    ([obs, *hidden, action])."""
     layers = _field(policy, "actor.params", source)
     expected = {f"Dense_{i}" for i in range(len(sizes) - 1)}
     if set(layers) != expected:
         raise ExportError(f"{source}: policy field actor.params holds layers "
                           f"{sorted(layers)}, expected {sorted(expected)} for "
                           f"ppo.hidden_sizes {hidden}")
-    out = {"format_version": np.asarray(FORMAT_VERSION),
-           "activation": np.asarray(activation)}
+    out = {}
     for i, (n_in, n_out) in enumerate(zip(sizes[:-1], sizes[1:])):
         for name, shape in (("kernel", (n_in, n_out)), ("bias", (n_out,))):
             value = np.asarray(_field(layers, f"Dense_{i}.{name}", source), np.float32)
@@ -93,16 +111,22 @@ def policy_arrays(policy: dict, meta: dict, source: str = "policy") -> dict[str,
                 raise ExportError(f"{source}: policy field actor.params.Dense_{i}.{name} has "
                                   f"shape {value.shape}, expected {shape}{hint}")
             out[f"{name}_{i}"] = value
-    if ppo.get("normalize_obs", PPOConfig.normalize_obs):
-        for name in ("mean", "std"):
-            value = np.asarray(_field(policy, f"normalizer.{name}", source), np.float32)
-            if value.shape != (obs_size,):
-                raise ExportError(f"{source}: policy field normalizer.{name} has shape "
-                                  f"{value.shape}, expected ({obs_size},)")
-            out[f"obs_{name}"] = value
-    else:
-        out["obs_mean"] = np.zeros(obs_size, np.float32)
-        out["obs_std"] = np.ones(obs_size, np.float32)
+    return out
+
+
+def _normalizer_arrays(policy: dict, obs_size: int, source: str) -> dict[str, np.ndarray]:
+    out = {}
+    for name in ("mean", "std"):
+        value = np.asarray(_field(policy, f"normalizer.{name}", source), np.float32)
+        if value.shape != (obs_size,):
+            raise ExportError(f"{source}: policy field normalizer.{name} has shape "
+                              f"{value.shape}, expected ({obs_size},)")
+        out[f"obs_{name}"] = value
+    return out
+
+
+def _action_bounds(meta: dict, action_size: int, source: str) -> dict[str, np.ndarray]:
+    out = {}
     for name in ("action_low", "action_high"):
         value = np.asarray(_field(meta, name, source), np.float32)
         try:
