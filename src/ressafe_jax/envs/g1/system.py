@@ -62,10 +62,9 @@ class G1System:
 
 
 @functools.lru_cache(maxsize=8)
-def _load(path: str, payload_bodies: tuple[str, ...], com_bodies: tuple[str, ...],
-          tilt_body: str) -> G1System:
-    m = mujoco.MjModel.from_xml_path(path)
-    B, J = mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_JOINT
+def _check_actuation(m: mujoco.MjModel, path: str) -> None:
+    """The G1's 29 hinges, in C.JOINTS order, each driven by a <position> actuator."""
+    J = mujoco.mjtObj.mjOBJ_JOINT
     if (m.nq, m.nv, m.nu) != (7 + C.NUM_JOINTS, 6 + C.NUM_JOINTS, C.NUM_JOINTS):
         raise ValueError(f"g1 model {path}: expected nq 36, nv 35, nu 29, "
                          f"got {m.nq}, {m.nv}, {m.nu}")
@@ -77,21 +76,39 @@ def _load(path: str, payload_bodies: tuple[str, ...], com_bodies: tuple[str, ...
         raise ValueError(f"g1 model {path}: expected <position> actuators "
                          "(fixed gain, affine bias)")
 
-    kin = G1Kinematics(m)  # the tree; raises on a model it cannot handle
-    body_ids = kin.body_ids
-    # BODIES[k] (k >= 1) carries exactly hinge k-1; the root carries the free joint.
+
+def _check_one_joint_per_body(m: mujoco.MjModel, body_ids: np.ndarray, path: str) -> None:
+    """BODIES[k] (k >= 1) carries exactly hinge k-1; the root carries the free joint."""
     if not (np.array_equal(m.jnt_bodyid[1:], body_ids[1:]) and m.jnt_bodyid[0] == body_ids[0]
             and (m.body_jntnum[body_ids] == 1).all()):
         raise ValueError(f"g1 model {path}: expected one joint per body, in BODIES order")
 
+
+def _payload_sites(m: mujoco.MjModel, payload_bodies: tuple[str, ...], path: str
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(body ids, [k, 3] points in each body's frame) where the payloads hang: each payload
+    body's `*_payload` site."""
     site_body = {int(m.site_bodyid[i]): i for i in range(m.nsite)
                  if mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SITE, i).endswith("_payload")}
-    payload_ids = np.array([_id(m, B, b) for b in payload_bodies], np.int64)
+    payload_ids = np.array([_id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in payload_bodies],
+                           np.int64)
     missing = [b for b, i in zip(payload_bodies, payload_ids) if int(i) not in site_body]
     if missing:
         raise ValueError(f"g1 model {path}: payload bodies without a *_payload site: {missing}")
     payload_points = np.array([m.site_pos[site_body[int(i)]] for i in payload_ids],
                               np.float32).reshape(-1, 3)
+    return payload_ids, payload_points
+
+
+def _load(path: str, payload_bodies: tuple[str, ...], com_bodies: tuple[str, ...],
+          tilt_body: str) -> G1System:
+    m = mujoco.MjModel.from_xml_path(path)
+    B = mujoco.mjtObj.mjOBJ_BODY
+    _check_actuation(m, path)
+    kin = G1Kinematics(m)  # the tree; raises on a model it cannot handle
+    body_ids = kin.body_ids
+    _check_one_joint_per_body(m, body_ids, path)
+    payload_ids, payload_points = _payload_sites(m, payload_bodies, path)
 
     P = mujoco.mjtObj.mjOBJ_PAIR
     foot_pairs = np.array([_id(m, P, f"{g}_floor") for side in ("left", "right")
