@@ -97,22 +97,42 @@ class G1TrackingEnv(Env):
         self.control_dt = sys_.dt * config.substeps
         check(abs(motions.fps * self.control_dt - 1.0) < 1e-6, "motions",
               f"fps {motions.fps} must be 1 / control dt = {1.0 / self.control_dt:g}")
+        self.params = self._checked_params(params)
+        self.motion_qpos = jnp.asarray(motions.qpos, jnp.float32)
+        self.motion_length = jnp.asarray(motions.length, jnp.int32)
+        self._init_start_sampling(motions.num_motions)
+        self.fps = float(motions.fps)
+        check(self.motion_qpos.ndim == 3 and self.motion_qpos.shape[-1] == 36, "motions",
+              f"qpos must be [M, F, 36], got {self.motion_qpos.shape}")
+        self._init_action_space()
+        feet = [C.BODIES.index(C.FEET[side]) for side in ("left", "right")]
+        self._feet = jnp.asarray(feet, jnp.int32)
+        self._body_ids = jnp.asarray(sys_.body_ids)
+        # The reference's CoM is the nominal model's (the reference carries no payload).
+        self._nominal_mass = jnp.asarray(sys_.mj_model.body_mass, jnp.float32)
+        self._nominal_ipos = jnp.asarray(sys_.mj_model.body_ipos, jnp.float32)
+        self.push_interval = max(int(round(config.push.interval / self.control_dt)), 1)
+        self._num_draws = R.num_draws(sys_, config.randomization)
+
+    def _checked_params(self, params: dict | None) -> dict[str, jax.Array]:
+        """The traced env params: the config's defaults, overridden by `params`."""
         unknown = sorted(set(params or {}) - set(PARAM_NAMES))
         if unknown:
             raise ConfigError(f"{unknown[0]}: unknown G1 env param "
                               f"(known: {', '.join(PARAM_NAMES)})")
-        self.params = {k: jnp.asarray(v, jnp.float32)
-                       for k, v in {**default_params(config), **(params or {})}.items()}
+        return {k: jnp.asarray(v, jnp.float32)
+                for k, v in {**default_params(self.config), **(params or {})}.items()}
 
-        self.motion_qpos = jnp.asarray(motions.qpos, jnp.float32)
-        self.motion_length = jnp.asarray(motions.length, jnp.int32)
+    def _init_start_sampling(self, num_motions: int) -> None:
+        """Failure-weighted starts: the start-phase probabilities of every motion (and the
+        motions' own), once per env build (a trainer rebuilds the env per update), not per
+        reset; None where the config samples uniformly or no start_hazard is given."""
+        config = self.config
         if "start_hazard" in self.params:
-            want = (motions.num_motions, config.start.bins)
+            want = (num_motions, config.start.bins)
             check(tuple(self.params["start_hazard"].shape) == want, "params.start_hazard",
                   f"must have shape [motions, start.bins] = {list(want)}, "
                   f"got {list(self.params['start_hazard'].shape)}")
-        # Failure-weighted starts: the start-phase probabilities of every motion, once
-        # per env build (a trainer rebuilds the env per update), not per reset.
         self._start_probs = None
         if config.start.sampling == "failures" and "start_hazard" in self.params:
             self._start_probs = jax.vmap(lambda h: start.start_probs(h, config.start))(
@@ -121,10 +141,11 @@ class G1TrackingEnv(Env):
         if config.start.motions == "failures" and "start_hazard" in self.params:
             self._motion_probs = start.motion_probs(self.params["start_hazard"],
                                                     self.motion_length, config.start)
-        self.fps = float(motions.fps)
-        check(self.motion_qpos.ndim == 3 and self.motion_qpos.shape[-1] == 36, "motions",
-              f"qpos must be [M, F, 36], got {self.motion_qpos.shape}")
 
+    def _init_action_space(self) -> None:
+        """The per-joint action scale and the action box: every target in the joint range
+        is reachable from the default pose, or (action_offset "reference") from any q_ref."""
+        config, sys_ = self.config, self.system
         if config.action_scale_mode == "effort":
             scale = config.action_scale * sys_.effort / sys_.kp
         else:
@@ -138,14 +159,6 @@ class G1TrackingEnv(Env):
         else:
             low, high = (lo - sys_.default_pose) / scale, (hi - sys_.default_pose) / scale
         self._low, self._high = jnp.asarray(low, jnp.float32), jnp.asarray(high, jnp.float32)
-        feet = [C.BODIES.index(C.FEET[side]) for side in ("left", "right")]
-        self._feet = jnp.asarray(feet, jnp.int32)
-        self._body_ids = jnp.asarray(sys_.body_ids)
-        # The reference's CoM is the nominal model's (the reference carries no payload).
-        self._nominal_mass = jnp.asarray(sys_.mj_model.body_mass, jnp.float32)
-        self._nominal_ipos = jnp.asarray(sys_.mj_model.body_ipos, jnp.float32)
-        self.push_interval = max(int(round(config.push.interval / self.control_dt)), 1)
-        self._num_draws = R.num_draws(sys_, config.randomization)
 
     # --- interface ---------------------------------------------------------------------
     @property
