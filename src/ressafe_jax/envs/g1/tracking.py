@@ -223,27 +223,12 @@ class G1TrackingEnv(Env):
         k_push, k_next = jax.random.split(info["rng"])
         step = info["step"] + 1
         frame = self._advance(info["motion"], info["frame"], 1)
-        ref_qpos, ref_qvel = motion_state(self.motion_qpos, self.motion_length, self.fps,
-                                          info["motion"], frame)
-        # A non-finite reference frame (a MotionSet that bypassed the file checks) ends
-        # the step like a blow-up; the robot's last pose stands in for it, so no NaN
-        # reaches the targets, the reward or the obs.
-        ref_ok = jnp.all(jnp.isfinite(ref_qpos)) & jnp.all(jnp.isfinite(ref_qvel))
-        ref_qpos = jnp.where(ref_ok, ref_qpos, state.data.qpos)
-        ref_qvel = jnp.where(ref_ok, ref_qvel, 0.0)
+        ref_qpos, ref_qvel, ref_ok = self._reference_frame(info["motion"], frame,
+                                                           state.data.qpos)
         base = ref_qpos[7:] if cfg.action_offset == "reference" else self.default_pose
         target = jnp.clip(base + rand["joint_offset"] + self.action_scale * action,
                           self._range[:, 0], self._range[:, 1])
-
-        data = state.data.replace(ctrl=target)
-        if cfg.push.enabled:
-            kick = R.push_velocity(jax.random.uniform(k_push, (2,)), self.params["push_vmax"])
-            kick = jnp.where(step % self.push_interval == 0, kick, 0.0)
-            data = data.replace(qvel=data.qvel.at[:2].add(kick))
-
-        model = R.apply_fields(sys_.model, rand["model"])
-        data, _ = jax.lax.scan(lambda d, _: (mjx.step(model, d), None), data, None,
-                               length=cfg.substeps)
+        data = self._simulate(state.data.replace(ctrl=target), rand, step, k_push)
 
         # Blow-up guard: a non-finite or absurd state is replaced by the reference
         # frame on the clean template data, so no NaN reaches obs, info or the batch.
@@ -266,6 +251,28 @@ class G1TrackingEnv(Env):
         return self._finish(data, new_info, robot, ref, ref_qpos, ref_qvel, action=action,
                             last_action=info["last_action"], proprio=proprio,
                             proprio_prev=info["proprio_prev"], ok=ok)
+
+    def _reference_frame(self, motion, frame, robot_qpos):
+        """(ref_qpos [36], ref_qvel [35], ok []): the motion's state at `frame`. A
+        non-finite reference frame (a MotionSet that bypassed the file checks) ends the
+        step like a blow-up (ok False); the robot's last pose stands in for it, so no NaN
+        reaches the targets, the reward or the obs."""
+        ref_qpos, ref_qvel = motion_state(self.motion_qpos, self.motion_length, self.fps,
+                                          motion, frame)
+        ok = jnp.all(jnp.isfinite(ref_qpos)) & jnp.all(jnp.isfinite(ref_qvel))
+        return jnp.where(ok, ref_qpos, robot_qpos), jnp.where(ok, ref_qvel, 0.0), ok
+
+    def _simulate(self, data: mjx.Data, rand: dict, step, key: jax.Array) -> mjx.Data:
+        """One control step of physics (`substeps` MJX steps) in this episode's randomised
+        model, after the push that falls due at this step, if any."""
+        if self.config.push.enabled:
+            kick = R.push_velocity(jax.random.uniform(key, (2,)), self.params["push_vmax"])
+            kick = jnp.where(step % self.push_interval == 0, kick, 0.0)
+            data = data.replace(qvel=data.qvel.at[:2].add(kick))
+        model = R.apply_fields(self.system.model, rand["model"])
+        data, _ = jax.lax.scan(lambda d, _: (mjx.step(model, d), None), data, None,
+                               length=self.config.substeps)
+        return data
 
     # --- shared by reset and step ------------------------------------------------------
     def _advance(self, motion, frame, k):
