@@ -303,10 +303,8 @@ def train_members(task: Task, members: list[Member], run_dir: Path,
     export = _exporter(task, ppo, runner, members, sources, run_dir, stages, selection)
     initial_rows = []
     if options.eval_initial and options.eval_episodes and task.evaluate is not None:
-        start = runner.init(keys, hparams, curricula)
-        start = init_fn(start) if init_fn is not None else start
-        initial_rows = task.evaluate(ppo, jax.device_get(runner.policy_params(start)),
-                                     members, options.eval_episodes)
+        initial_rows = _evaluate_initial(task, ppo, runner, members, (keys, hparams, curricula),
+                                         init_fn, options.eval_episodes)
     t0 = time.perf_counter()
     state, history = runner.train(
         keys, hparams, train_dir(run_dir), curriculum=curricula, resume=options.resume,
@@ -331,6 +329,15 @@ def train_members(task: Task, members: list[Member], run_dir: Path,
         summary["initial_rows"] = initial_rows
     return {"summary": summary, "rows": rows, "history": history, "policies": policies,
             "state": state, "ppo": ppo}
+
+
+def _evaluate_initial(task: Task, ppo, runner: Runner, members: list[Member], inputs,
+                      init_fn, episodes: int) -> list:
+    """Evaluation rows of the policies training starts from: fresh, or warm-started by
+    init_fn. inputs: (keys, hparams, curricula), stacked per member."""
+    start = runner.init(*inputs)
+    start = init_fn(start) if init_fn is not None else start
+    return task.evaluate(ppo, jax.device_get(runner.policy_params(start)), members, episodes)
 
 
 def check_selection(task: Task, options: RunOptions) -> None:
