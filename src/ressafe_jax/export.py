@@ -104,25 +104,27 @@ def _layer_arrays(policy: dict, sizes: list[int], hidden: list[int],
     out = {}
     for i, (n_in, n_out) in enumerate(zip(sizes[:-1], sizes[1:])):
         for name, shape in (("kernel", (n_in, n_out)), ("bias", (n_out,))):
-            value = np.asarray(_field(layers, f"Dense_{i}.{name}", source), np.float32)
-            if value.shape != shape:
-                hint = (" (a checkpoint of several vmapped members? export one member's "
-                        "policy folder)" if value.shape[1:] == shape else "")
-                raise ExportError(f"{source}: policy field actor.params.Dense_{i}.{name} has "
-                                  f"shape {value.shape}, expected {shape}{hint}")
-            out[f"{name}_{i}"] = value
+            out[f"{name}_{i}"] = _shaped_array(layers, f"Dense_{i}.{name}", shape, source,
+                                               prefix="actor.params.")
     return out
 
 
 def _normalizer_arrays(policy: dict, obs_size: int, source: str) -> dict[str, np.ndarray]:
-    out = {}
-    for name in ("mean", "std"):
-        value = np.asarray(_field(policy, f"normalizer.{name}", source), np.float32)
-        if value.shape != (obs_size,):
-            raise ExportError(f"{source}: policy field normalizer.{name} has shape "
-                              f"{value.shape}, expected ({obs_size},)")
-        out[f"obs_{name}"] = value
-    return out
+    return {f"obs_{name}": _shaped_array(policy, f"normalizer.{name}", (obs_size,), source)
+            for name in ("mean", "std")}
+
+
+def _shaped_array(tree: dict, path: str, shape: tuple, source: str,
+                  prefix: str = "") -> np.ndarray:
+    """The policy field at `path` as float32, or an error naming it (`prefix` + path) when
+    its shape is not `shape`."""
+    value = np.asarray(_field(tree, path, source), np.float32)
+    if value.shape != shape:
+        hint = (" (a checkpoint of several vmapped members? export one member's "
+                "policy folder)" if value.shape[1:] == shape else "")
+        raise ExportError(f"{source}: policy field {prefix}{path} has shape {value.shape}, "
+                          f"expected {shape}{hint}")
+    return value
 
 
 def _action_bounds(meta: dict, action_size: int, source: str) -> dict[str, np.ndarray]:

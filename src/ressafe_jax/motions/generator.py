@@ -179,7 +179,8 @@ def _sample_accepted(gen: Generator, num: int, seed: int, batch: int, max_candid
     """Run candidate batches until `num` pass the checks (or the candidate budget runs out).
 
     While one batch is copied and filtered on the host the next one already runs. Returns the
-    kept fields (lists of arrays) and the counts: candidates, passed, accepted, rejected.
+    kept fields (lists of arrays) and the counts: candidates, passed, accepted, rejected
+    ({reason: candidates that failed it}).
     """
     kept = {k: [] for k in META_FIELDS + ("qpos_approach", "index")}
     n_acc, n_cand, n_pass = 0, 0, 0
@@ -206,7 +207,7 @@ def _sample_accepted(gen: Generator, num: int, seed: int, batch: int, max_candid
         if pending is None and n_acc < num and n_cand < max_candidates:
             pending, start = gen.run_batch(seed, start, batch), start + batch
     return kept, {"candidates": n_cand, "passed": n_pass, "accepted": n_acc,
-                  "rejected": rejected}
+                  "rejected": {n: int(c) for n, c in zip(REASONS, rejected)}}
 
 
 def _motion_set(gen: Generator, kept: dict, num: int, seed: int) -> dataset.MotionSet:
@@ -253,16 +254,13 @@ def generate(num: int, seed: int = 0, config: GeneratorConfig = GeneratorConfig(
     if bar is not None:
         bar.close()
     run_s = time.perf_counter() - t_run
-    rejected = counts["rejected"]
     if counts["accepted"] < num:
-        why = ", ".join(f"{n} {int(c)}" for n, c in zip(REASONS, rejected) if c)
+        why = ", ".join(f"{n} {c}" for n, c in counts["rejected"].items() if c)
         raise RuntimeError(f"motions: only {counts['accepted']} of {num} motions passed the "
                            f"checks after {counts['candidates']} candidates (max_candidates_"
                            f"factor={config.max_candidates_factor}); rejected: {why}; loosen "
                            f"config.reject or raise solver.iterations")
     if stats is not None:
-        stats.update(candidates=counts["candidates"], accepted=counts["accepted"],
-                     passed=counts["passed"], acceptance=counts["passed"] / counts["candidates"],
-                     rejected={n: int(c) for n, c in zip(REASONS, rejected)},
+        stats.update(counts, acceptance=counts["passed"] / counts["candidates"],
                      compile_s=compile_s, run_s=run_s, total_s=time.perf_counter() - t0)
     return _motion_set(gen, kept, num, seed)
