@@ -44,8 +44,18 @@ class ReferencePolicy:
         return jax.random.categorical(key, logits)
 
     def __call__(self, index: jax.Array, obs: dict) -> jax.Array:
-        params = jax.tree_util.tree_map(lambda x: x[index], self.params)
-        return jax.lax.stop_gradient(self.apply(params, obs))
+        """a_ref of checkpoint `index`.
+
+        Every checkpoint acts and `index` picks one action: indexing the
+        parameters instead would, under the envs' vmap, gather a copy of the
+        weights per env ([envs, 158, 512] for the G1's first layer), which XLA
+        on a GPU compiled for minutes into one reduce fusion (2026-12-21, H100).
+        """
+        if self.num_checkpoints == 1:
+            params = jax.tree_util.tree_map(lambda x: x[0], self.params)
+            return jax.lax.stop_gradient(self.apply(params, obs))
+        actions = jax.vmap(self.apply, in_axes=(0, None))(self.params, obs)
+        return jax.lax.stop_gradient(actions[index])
 
     def select(self, indices: Sequence[int]) -> "ReferencePolicy":
         """A reference over a subset of the checkpoints (e.g. a train/test split)."""
