@@ -185,6 +185,40 @@ def test_multi_checkpoint_reference_draws_per_episode_within_its_mask():
     np.testing.assert_allclose(pinned.info["a_ref"], [0.3], rtol=1e-6)
 
 
+def _gather_output_sizes(jaxpr):
+    """Element counts of every gather's output in a jaxpr, nested calls included."""
+    sizes = []
+    for eqn in jaxpr.eqns:
+        if eqn.primitive.name == "gather":
+            sizes += [int(np.prod(v.aval.shape)) for v in eqn.outvars]
+        for param in eqn.params.values():
+            sub = getattr(param, "jaxpr", param)  # a ClosedJaxpr's, or a Jaxpr
+            if hasattr(sub, "eqns"):
+                sizes += _gather_output_sizes(sub)
+    return sizes
+
+
+@pytest.mark.parametrize("num_checkpoints", [1, 3])
+def test_batched_reference_acts_per_env_without_a_per_env_copy_of_the_weights(num_checkpoints):
+    """Under the envs' vmap each env gets its checkpoint's action, and no weights are
+    gathered per env (that gather, [envs, 158, 512] on the G1, compiled for minutes on
+    an H100); at most the K actions are indexed."""
+    keys = jax.random.split(jax.random.PRNGKey(1), 2 * num_checkpoints)
+    params = [{"w1": jax.random.normal(keys[2 * k], (8, 16)),
+               "w2": jax.random.normal(keys[2 * k + 1], (16, 2))} for k in range(num_checkpoints)]
+    apply = lambda p, obs: jnp.tanh(obs["x"] @ p["w1"]) @ p["w2"]
+    reference = ReferencePolicy(apply, params)
+    envs = 64
+    index = jax.random.randint(jax.random.PRNGKey(2), (envs,), 0, num_checkpoints)
+    obs = {"x": jax.random.normal(jax.random.PRNGKey(3), (envs, 8))}
+    actions = jax.jit(jax.vmap(reference))(index, obs)
+    expected = np.stack([apply(params[int(i)], {"x": obs["x"][e]})
+                         for e, i in enumerate(np.asarray(index))])
+    np.testing.assert_allclose(np.asarray(actions), expected, rtol=1e-5, atol=1e-5)
+    jaxpr = jax.make_jaxpr(jax.vmap(reference))(index, obs).jaxpr
+    assert all(size <= envs * 2 for size in _gather_output_sizes(jaxpr))
+
+
 @pytest.mark.parametrize("name, value", list(itertools.product(
     ["min_norm_weight", "termination_penalty"], [-0.1, float("nan"), float("inf")])))
 def test_bad_weights_are_rejected_by_name(name, value):
