@@ -161,3 +161,14 @@ def test_cartpole_figure_draws_the_trajectories(figures, tmp_path):
     ys = np.concatenate([p.vertices[:, 1] for p in band.get_paths()])
     assert np.isclose(ys.min(), -1.0) and np.isclose(ys.max(), 1.0)
     assert np.any(np.isclose(ys, 0.2)) and np.any(np.isclose(ys, -0.5))
+
+
+def test_pareto_names_sweep_members_by_their_grid_values(figures, tmp_path):
+    cond = lambda fall, err: {"fall_rate_pct": fall, "e_pos_l_mm_mean": err}
+    rows = [{"member": f"lam={lam:g},m={m:g}-s0", "grid": {"f.lam": lam, "e.m": m},
+             "payload": cond(fall, 40.0)} for lam, m, fall in ((0.07, 3, 5.0), (1, 0, 9.0))]
+    plots.pareto_figure(rows, [], tmp_path / "pareto.png")
+    (fig,) = figures
+    ax = fig.axes[0]
+    assert [t.get_text() for t in ax.texts] == ["0.07/3", "1/0"]
+    assert ax.get_title() == "members labelled lam / m"

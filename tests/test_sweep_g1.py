@@ -31,6 +31,9 @@ def test_grid_keys_and_values_are_checked_by_name(tmp_path):
     with pytest.raises(ConfigError, match="given twice"):
         sweep.main([*root, "--grid", "filter.min_norm_weight=1", "--grid",
                     "filter.min_norm_weight=2"])
+    with pytest.raises(FileNotFoundError, match="missing.json"):  # overlays read first
+        sweep.main([*root, "--grid", "filter.min_norm_weight=1", "--overlay",
+                    str(tmp_path / "missing.json")])
     assert not any(tmp_path.iterdir())  # nothing compiled, nothing left behind
 
 
@@ -42,7 +45,43 @@ def test_pareto_and_results_are_written(tmp_path):
                  "no_payload": cond(0, 20)})
     overlay = tmp_path / "overlay.json"
     overlay.write_text(json.dumps({"rows": [{"label": "Baseline*", "payload": cond(3, 85)}]}))
-    sweep._write(tmp_path, rows, {"filter.min_norm_weight": [0.1, 1.0]}, [str(overlay)],
+    sweep._write(tmp_path, rows, {"filter.min_norm_weight": [0.1, 1.0]},
+                 sweep.load_overlay(overlay),
                  {"summary": {}})
     assert json.loads((tmp_path / "results.json").read_text())["rows"] == rows
     assert (tmp_path / "pareto.png").stat().st_size > 10_000
+
+
+def test_overlays_of_both_result_formats_and_replot(tmp_path):
+    cond = lambda fall, err: {"fall_rate_pct": fall, "e_pos_l_mm_mean": err}
+    run = tmp_path / "grid"
+    run.mkdir()
+    members = [{"label": "m0 + ref", "member": "m0", "payload": cond(5, 40)},
+               {"label": "ref alone", "member": None, "payload": cond(80, 30)}]
+    (run / "results.json").write_text(json.dumps({"grid": {}, "rows": members}))
+    star = tmp_path / "baseline_star-m0"
+    star.mkdir()
+    (star / "evaluation.json").write_text(json.dumps(
+        {"fall_rate_pct_payload": 3.3, "e_pos_l_mm_payload": 73.5,
+         "fall_rate_pct_no_payload": 56.4, "e_pos_l_mm_no_payload": 85.2}))
+    res = tmp_path / "residual-gpu"
+    res.mkdir()
+    (res / "results.json").write_text(json.dumps({"rows": members}))
+    rows = sweep.load_overlay(star / "evaluation.json") + sweep.load_overlay(res / "results.json")
+    assert [r["label"] for r in rows] == ["baseline_star-m0", "residual-gpu", "ref alone"]
+    twice = sweep.overlay_rows([str(res / "results.json"), str(res / "results.json")])
+    assert [r["label"] for r in twice] == ["residual-gpu", "ref alone"]
+    assert rows[0]["payload"] == cond(3.3, 73.5)
+    assert rows[0]["no_payload"] == cond(56.4, 85.2)
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"e_pos_l_mm": 1}))
+    with pytest.raises(ConfigError, match="--overlay .*bad.json"):
+        sweep.load_overlay(bad)
+    # --replot redraws pareto.png from the folder's results.json, training nothing.
+    sweep.main(["--task", "g1-residual", "--root", str(tmp_path), "--run", "grid",
+                "--replot", "--overlay", str(star / "evaluation.json")])
+    assert (run / "pareto.png").stat().st_size > 10_000
+    assert sorted(p.name for p in run.iterdir()) == ["pareto.png", "results.json"]
+    with pytest.raises(FileNotFoundError, match="no sweep results"):
+        sweep.main(["--task", "g1-residual", "--root", str(tmp_path), "--run", "none",
+                    "--replot"])

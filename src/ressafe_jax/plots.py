@@ -193,6 +193,20 @@ def pareto_front(points: np.ndarray) -> np.ndarray:
     return np.asarray(front, int)
 
 
+def _point_names(rows: list[dict]) -> tuple[list[str], str]:
+    """Short names of sweep members: their grid values joined by '/' (and the key
+    naming the order, e.g. 'min_norm_weight / payload_max_mass'), else the labels."""
+    grids = [r.get("grid") for r in rows]
+    if not all(grids) or len({tuple(g) for g in grids}) != 1:
+        return [r["member"] for r in rows], ""
+    keys = list(grids[0])
+    seeds = {r["member"].rpartition("-")[2] for r in rows}
+    names = ["/".join(f"{g[k]:g}" for k in keys)
+             + (f" {r['member'].rpartition('-')[2]}" if len(seeds) > 1 else "")
+             for g, r in zip(grids, rows)]
+    return names, " / ".join(k.partition(".")[2] for k in keys)
+
+
 def pareto_figure(rows: list[dict], overlay: list[dict], path: Path,
                   condition: str = "payload") -> plt.Figure:
     """E_pos-l against fall rate under `condition`, one point per sweep member (grid
@@ -200,12 +214,17 @@ def pareto_figure(rows: list[dict], overlay: list[dict], path: Path,
     (evaluate's: Baseline, Baseline*, Safety(w), ResSafe) as labelled stars."""
     xy = np.array([[r[condition]["fall_rate_pct"], r[condition]["e_pos_l_mm_mean"]]
                    for r in rows], float)
-    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    fig, ax = plt.subplots(figsize=(8.0, 6.0))
     ax.scatter(xy[:, 0], xy[:, 1], color="tab:brown", label="sweep members", zorder=3)
-    for r, (x, y) in zip(rows, xy):
-        ax.annotate(r["member"], (x, y), fontsize=6, xytext=(3, 3), textcoords="offset points")
+    names, key = _point_names(rows)
+    for name, (x, y) in zip(names, xy):
+        ax.annotate(name, (x, y), fontsize=7, xytext=(3, 3), textcoords="offset points")
+    if key:
+        ax.set_title(f"members labelled {key}", fontsize=9)
     front = pareto_front(xy)
-    ax.plot(xy[front, 0], xy[front, 1], color="tab:brown", ls="--", label="Pareto front")
+    # Ringed markers on the line, so that a front of one point still shows.
+    ax.plot(xy[front, 0], xy[front, 1], color="tab:brown", ls="--", marker="o", ms=11,
+            mfc="none", label="Pareto front")
     for r in overlay:
         x, y = r[condition]["fall_rate_pct"], r[condition]["e_pos_l_mm_mean"]
         ax.scatter([x], [y], marker="*", s=120, color="tab:blue", zorder=4)

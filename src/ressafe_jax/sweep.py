@@ -21,7 +21,14 @@ Writes <root>/<run>/: the pipeline's run folder (policies/, train/, config.json)
 results.json (one row per member: its grid values, seed and evaluation),
 results.md and, for G1 tasks, pareto.png (E_pos-l against fall rate under
 payload, the Pareto front drawn, the single-policy points overlaid where
---overlay names their results).
+--overlay names their results: `evaluate`'s or a run's results.json, or a
+reference's evaluation.json). `--replot` redraws pareto.png of an existing sweep
+(<root>/<run>/results.json) with other overlays, without training:
+
+    python -m ressafe_jax.sweep --task g1-residual --root experiments/sweeps \
+        --run g1-lambda-payload-gpu-2.8M --replot --overlay \
+        experiments/reference/baseline_star-m0/evaluation.json \
+        experiments/ressafe/residual-gpu-53M/results.json
 """
 
 from __future__ import annotations
@@ -87,7 +94,57 @@ def build_parser(spec) -> argparse.ArgumentParser:
     parser.add_argument("--overlay", nargs="*", default=[], metavar="RESULTS_JSON",
                         help="results.json files (evaluate's) whose policies pareto.png "
                         "overlays, e.g. Baseline*, Safety(w) and ResSafe")
+    parser.add_argument("--replot", action="store_true",
+                        help="only redraw <root>/<run>/pareto.png from its results.json "
+                        "(with --overlay), no training")
     return parser
+
+
+def load_overlay(path: Path) -> list[dict]:
+    """The policies of one results file as pareto rows ({"label", "payload",
+    "no_payload"}): a run's or `evaluate`'s results.json ({"rows": [...]}; a trained
+    member labelled by the folder, a reference alone by its row's label), or a
+    reference's evaluation.json (flat `e_pos_l_mm_<condition>` /
+    `fall_rate_pct_<condition>`, labelled by the folder)."""
+    path = Path(path)
+    data = json.loads(path.read_text())
+    folder = path.parent.name
+    if isinstance(data, dict) and isinstance(data.get("rows"), list):
+        # A trained member is named by its folder; a reference alone by its own label.
+        return [{**r, "label": folder if r.get("member") else r.get("label", folder)}
+                for r in data["rows"] if "payload" in r]
+    conditions = ("payload", "no_payload")
+    if isinstance(data, dict) and all(f"fall_rate_pct_{c}" in data for c in conditions):
+        return [{"label": folder, **{c: {"fall_rate_pct": data[f"fall_rate_pct_{c}"],
+                                         "e_pos_l_mm_mean": data[f"e_pos_l_mm_{c}"]}
+                                     for c in conditions}}]
+    raise ConfigError(f"--overlay {path}: neither a results.json with 'rows' nor a "
+                      "reference's evaluation.json (fall_rate_pct_payload, ...)")
+
+
+def overlay_rows(paths: list[str]) -> list[dict]:
+    """The rows of every --overlay file, a label seen before dropped (the same
+    reference alone beside several filters is drawn once)."""
+    rows, seen = [], set()
+    for path in paths:
+        for row in load_overlay(path):
+            if row["label"] not in seen:
+                seen.add(row["label"])
+                rows.append(row)
+    return rows
+
+
+def replot(run_dir: Path, overlay: list[str]) -> Path:
+    """pareto.png of an existing sweep folder, redrawn from its results.json."""
+    results = Path(run_dir) / "results.json"
+    if not results.is_file():
+        raise FileNotFoundError(f"--replot: no sweep results at {results}")
+    data = json.loads(results.read_text())
+    overlays = overlay_rows(overlay)
+    from ressafe_jax.plots import pareto_figure
+    pareto_figure([r for r in data["rows"] if r.get("member")], overlays,
+                  Path(run_dir) / "pareto.png")
+    return Path(run_dir) / "pareto.png"
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -98,7 +155,11 @@ def main(argv: list[str] | None = None) -> dict:
     parser = build_parser(spec)
     parser.set_defaults(root=Path("experiments/sweeps"), run="sweep")
     args = parser.parse_args(argv)
+    if args.replot:
+        print(f"[sweep] wrote {replot(Path(args.root) / args.run, args.overlay)}")
+        return {"run_dir": Path(args.root) / args.run}
     grid = parse_grid(args.grid)
+    overlays = overlay_rows(args.overlay)  # read before anything compiles
     if not grid:
         raise ConfigError(f"--grid: give at least one <namespace>.<name>=v1,v2 (task "
                           f"{spec.name}; `--task` one of {', '.join(task_names())})")
@@ -111,19 +172,16 @@ def main(argv: list[str] | None = None) -> dict:
         m = by_member.get(r.get("member", r["label"]))
         point = {k.partition(".")[2]: v for k, v in m.info["grid"].items()} if m else {}
         rows.append({**r, **point, "member": m.label if m else None})
-    _write(out["run_dir"], rows, grid, args.overlay, out)
+    _write(out["run_dir"], rows, grid, overlays, out)
     return {**out, "rows": rows}
 
 
-def _write(run_dir: Path, rows, grid, overlay, out) -> None:
+def _write(run_dir: Path, rows, grid, overlays: list[dict], out) -> None:
     from ressafe_jax.pipeline import write_json
     write_json(run_dir / "results.json", {"grid": grid, "rows": rows,
                                           "summary": out["summary"]})
     if rows and "payload" in rows[0]:
         from ressafe_jax.plots import pareto_figure
-        overlays = []
-        for path in overlay:
-            overlays += json.loads(Path(path).read_text())["rows"]
         pareto_figure([r for r in rows if r.get("member")], overlays, run_dir / "pareto.png")
         print(f"[sweep] wrote {run_dir / 'pareto.png'}")
 
