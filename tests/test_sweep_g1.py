@@ -85,3 +85,29 @@ def test_overlays_of_both_result_formats_and_replot(tmp_path):
     with pytest.raises(FileNotFoundError, match="no sweep results"):
         sweep.main(["--task", "g1-residual", "--root", str(tmp_path), "--run", "none",
                     "--replot"])
+
+
+class _Reached(Exception):
+    """Raised in place of training: every check before it has passed."""
+
+
+@pytest.mark.parametrize("task, good, bad", [
+    ("g1-reference", "env.safety_weight=0,50,100", "env.bogus=1"),
+    ("g1-dh", "filter.min_norm_weight=0.07,1", "filter.bogus=1"),
+])
+def test_reference_and_dh_grids_are_accepted_and_checked(task, good, bad, tmp_path,
+                                                         monkeypatch):
+    """The sweep takes any registered G1 task: a grid of the task's own traced hparams
+    reaches training (stubbed here), one of a name it does not trace is refused."""
+    from ressafe_jax import pipeline
+
+    def reached(task_, members, *args, **kwargs):
+        raise _Reached([m.label for m in members])
+
+    monkeypatch.setattr(pipeline, "train_members", reached)
+    root = ["--task", task, "--root", str(tmp_path), *TINY]
+    with pytest.raises(_Reached) as got:
+        sweep.main([*root, "--grid", good])
+    assert len(got.value.args[0]) == len(good.partition("=")[2].split(","))
+    with pytest.raises(ConfigError, match=f"{bad.partition('=')[0]}: not a traced"):
+        sweep.main([*root, "--run", "bad", "--grid", bad])
