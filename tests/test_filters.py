@@ -87,7 +87,8 @@ def test_hyperplane_filter_bounds_state_only_obs_and_random_inputs():
     assert env.action_size == 2
     low, high = env.action_bounds
     assert low.shape == high.shape == (2,)  # a (m) and b (1)
-    applied = env.filter_action(jnp.array([-1.0, 0.5]), jnp.array([1.0]))  # -u >= 0.5
+    applied = env.filter_action(jnp.array([-1.0, 0.5]), jnp.array([1.0]),
+                                jnp.array([1.0]))  # -u >= 0.5
     np.testing.assert_allclose(applied, [-0.5], atol=1e-5)
     states = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), 64))
     u = np.asarray(states.info["u"][:, 0])
@@ -98,6 +99,41 @@ def test_hyperplane_filter_bounds_state_only_obs_and_random_inputs():
     assert env.with_input_mode("reference").reset(jax.random.PRNGKey(0)).info["u"][0] == 1.0
     with pytest.raises(ConfigError, match="input_mode"):
         HyperplaneSafetyFilter(base, constant_policy(jnp.array([1.0])), input_mode="bogus")
+
+
+def test_anchored_plane_moves_a_ref_by_b_radius_and_probes_near_it():
+    """plane="anchored": b_eff = a^T a_ref + b radius |a|. b <= 0 leaves a_ref alone,
+    b > 0 moves it by b * radius along a / |a|; "local" inputs and the coverage
+    inputs lie in the cube of half-width radius around a_ref."""
+    a_ref, r = 0.2, 0.5
+    env = HyperplaneSafetyFilter(CartPole(), constant_policy(jnp.array([a_ref])),
+                                 {"coverage_weight": 1.0, "random_input_prob": 1.0},
+                                 input_mode="local", plane="anchored", radius=r)
+    u = jnp.array([a_ref])
+    for action, expected in (([1.0, 0.0], a_ref), ([1.0, -1.0], a_ref),
+                             ([1.0, 0.5], a_ref + 0.5 * r),  # v >= 0.45
+                             ([-0.3, 0.5], a_ref - 0.5 * r),  # -0.3 v >= -0.06 + 0.075
+                             ([1.0, 1.0], a_ref + r)):
+        np.testing.assert_allclose(env.filter_action(jnp.array(action), u, u), [expected],
+                                   atol=1e-5, err_msg=str(action))
+    # Another input at the same state: the plane is still placed by a_ref, not by u.
+    np.testing.assert_allclose(env.filter_action(jnp.array([1.0, 0.5]), jnp.array([-0.9]),
+                                                 u), [a_ref + 0.5 * r], atol=1e-5)
+    states = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), 256))
+    inputs = np.asarray(states.info["u"][:, 0])
+    assert inputs.min() >= a_ref - r - 1e-6 and inputs.max() <= a_ref + r + 1e-6
+    assert inputs.std() > 0.2  # uniform on [a_ref - r, a_ref + r]: std r / sqrt(3)
+    # Coverage: nothing of the cube excluded with the boundary r behind a_ref, half of it
+    # (squared distances up to r) with the boundary through a_ref, all of it at b = 1.
+    excluded = [float(env.excluded(*env.split(jnp.array([1.0, b]), u), center=u))
+                for b in (-1.0, 0.0, 1.0)]
+    assert excluded[0] == pytest.approx(0.0, abs=1e-9)
+    assert 0 < excluded[1] < r ** 2 / 4 < excluded[2] <= (2 * r) ** 2
+    step = env.step(env.reset(jax.random.PRNGKey(1)), jnp.array([1.0, 0.0]))
+    assert float(step.metrics["filter/rew_coverage"]) == pytest.approx(-excluded[1], rel=1e-4)
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ConfigError, match="radius"):
+            HyperplaneSafetyFilter(CartPole(), constant_policy(u), plane="anchored", radius=bad)
 
 
 def test_hyperplane_bound_bonus_needs_a_feasible_plane():

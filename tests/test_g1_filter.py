@@ -105,6 +105,39 @@ def test_dh_steps_the_g1_in_a_batch(setup):
                   & (np.asarray(nxt.info["last_applied"]) <= high + 1e-5))
 
 
+def test_anchored_dh_on_the_g1_probes_near_a_ref_and_is_recorded(setup):
+    """--dh-plane anchored: "local" training inputs within --dh-radius of a_ref, a plane
+    with b = 0.5 moves a_ref by 0.5 * radius, the evaluation filter projects a_ref, and
+    the task records the plane in its meta (evaluate and render rebuild it from there)."""
+    radius = 0.4
+    params = {"env": {"payload_max_mass": 3.0, "motion_id": 0.0},
+              "filter": {**T.DH_WEIGHTS, "random_input_prob": 1.0},
+              "curriculum": {"push_vmax": 0.0}}
+    dh = {"plane": "anchored", "radius": radius}
+    env = T.make_filter("dh", setup, params, "safety", dh=dh)
+    assert env.input_mode == "local" and env.plane == "anchored" and env.radius == radius
+    assert T.make_filter("dh", setup, params, "safety", True, dh).input_mode == "reference"
+    wrapped = wrap_for_training(env, episode_length=5)
+    state = jax.jit(wrapped.reset)(jax.random.split(jax.random.PRNGKey(1), NUM_ENVS))
+    gap = np.abs(np.asarray(state.info["u"]) - np.asarray(state.info["a_ref"]))
+    assert gap.max() <= radius + 1e-5 and gap.mean() > 0.1 * radius
+    direction = jax.random.normal(jax.random.PRNGKey(2), (NUM_ENVS, 29))
+    direction = 0.5 * direction / jnp.abs(direction).max(-1, keepdims=True)
+    push = jnp.concatenate([direction, jnp.full((NUM_ENVS, 1), 0.5)], -1)
+    move = jax.vmap(env.filter_action)(push, state.info["a_ref"], state.info["a_ref"])
+    np.testing.assert_allclose(np.linalg.norm(move - state.info["a_ref"], axis=-1),
+                               0.5 * radius, rtol=1e-3)
+    task = get_task("g1-dh").build(_args(dh_plane="anchored", dh_radius=radius), PPOConfig(),
+                                   {"env": [], "filter": {}})
+    assert task.meta["dh"] == dh
+    assert get_task("g1-residual").build(_args(), PPOConfig(),
+                                         {"env": [], "filter": {}}).meta["dh"] is None
+    for bad, message in (({"dh_radius": 0.0}, "--dh-radius"),
+                         ({"dh_plane": "tilted"}, "--dh-plane")):
+        with pytest.raises(ConfigError, match=message):
+            T.dh_options(_args(**bad))
+
+
 def test_every_reward_table_term_equals_its_formula(stack):
     """On env 0 of the batched step (the stepping tests' program)."""
     env, _, reset, step = stack

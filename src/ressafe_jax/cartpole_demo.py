@@ -280,7 +280,8 @@ def _filtered_actions(kind, filters, seed_index, obs):
     u = obs[:, -1:]
     if kind == "dh":
         obs = obs[:, :-1]
-    return jax.vmap(lambda o, uu: env.applied_action(act(params, {"actor": o}), uu))(obs, u)
+    # u is a_ref here (the residual's observation): the input and the anchor.
+    return jax.vmap(lambda o, uu: env.applied_action(act(params, {"actor": o}), uu, uu))(obs, u)
 
 
 def _action_gaps(residual_trajs, filters) -> dict:
@@ -311,7 +312,7 @@ def _figure_actions(traj, filters) -> dict:
     env = env_fn({**hps[0], "curriculum": {}})
     params = jax.tree_util.tree_map(lambda x: x[0], stacked)
     ab = np.asarray(jax.vmap(lambda o: jnp.concatenate(
-        [x.reshape(-1) for x in env.split(act(params, {"actor": o[:-1]}))]))(obs))
+        [x.reshape(-1) for x in env.split(act(params, {"actor": o[:-1]}), o[-1:])]))(obs))
     return {"u_ref": np.asarray(obs[:, -1]),
             "u_dh": np.asarray(_filtered_actions("dh", filters, 0, obs))[:, 0],
             "u_res": np.asarray(_filtered_actions("residual", filters, 0, obs))[:, 0],

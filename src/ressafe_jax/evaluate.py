@@ -379,7 +379,9 @@ def _evaluate_filter_group(items, references, with_reference, threshold, **commo
     stacked = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *[it[0] for it in items])
     ids = [setup["motion_id"]] * (len(items) + with_reference)
     refs = list(range(setup["reference"].num_checkpoints))
-    build = lambda p_env: make_filter(kind, setup, {"env": p_env}, actor_obs, evaluation=True)
+    dh = meta0["task_meta"].get("dh")  # the DH's plane (None: box, older exports)
+    build = lambda p_env: make_filter(kind, setup, {"env": p_env}, actor_obs, evaluation=True,
+                                      dh=dh)
     args = (setup["motions"], ids, common["num_episodes"], common["key"],
             common["env_params"], common["payload_max"], threshold)
     if with_reference:

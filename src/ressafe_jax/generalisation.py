@@ -105,6 +105,8 @@ def _targets(unseen: dict) -> dict:
 def build_parser() -> argparse.ArgumentParser:
     parser = cli.build_parser(get_task("g1-residual"), "python -m ressafe_jax.generalisation")
     parser.description = __doc__
+    from ressafe_jax.tasks.g1_filter import add_dh_arguments
+    add_dh_arguments(parser)  # the DH kind's plane
     parser.add_argument("--kinds", default="residual,dh", help="filters to train: residual,dh")
     parser.add_argument("--single", type=int, default=0,
                         help="the train checkpoint (index) the single-checkpoint filters use")

@@ -226,7 +226,7 @@ def filter_episodes(policy: str, filter_dir: str, payload: float, seed: int, epi
               file=sys.stderr)
     setup = filter_setup([policy], task_meta["filter_env_overrides"], dynamics=dynamics)
     env = make_filter(task_meta["filter"], setup, {"env": env_params(payload)},
-                      task_meta["actor_obs"], evaluation=True)
+                      task_meta["actor_obs"], evaluation=True, dh=task_meta.get("dh"))
     motions = setup["motions"]
     motion = setup["motion_id"] if setup["motion_id"] is not None \
         else episode % motions.num_motions

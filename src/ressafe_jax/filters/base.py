@@ -103,9 +103,10 @@ class SafetyFilter(Wrapper, abc.ABC):
 
     # --- to implement ---
     @abc.abstractmethod
-    def filter_action(self, action: jax.Array, u: jax.Array) -> jax.Array:
+    def filter_action(self, action: jax.Array, u: jax.Array, a_ref: jax.Array) -> jax.Array:
         """Applied control (before the clip to the base env's bounds) for filter
-        action and input u."""
+        action and input u; a_ref is the reference's action at this state (u itself
+        unless the filter trains on other inputs)."""
 
     def input_action(self, key: jax.Array, a_ref: jax.Array) -> jax.Array:
         """The control to be filtered; a_ref unless a filter says otherwise."""
@@ -117,8 +118,8 @@ class SafetyFilter(Wrapper, abc.ABC):
         head = base_obs["safety_critic" if self.actor_obs == "critic" else "safety_actor"]
         return jnp.concatenate([head, u])
 
-    def extra_reward(self, action: jax.Array, u: jax.Array, applied: jax.Array
-                     ) -> dict[str, jax.Array]:
+    def extra_reward(self, action: jax.Array, u: jax.Array, applied: jax.Array,
+                     a_ref: jax.Array) -> dict[str, jax.Array]:
         """Filter-specific reward terms (weighted), e.g. the hyperplane's bound bonus."""
         return {}
 
@@ -131,8 +132,8 @@ class SafetyFilter(Wrapper, abc.ABC):
         a_ref = self.reference(ref_index, base_obs)
         return a_ref, self.input_action(key, a_ref)
 
-    def applied_action(self, action: jax.Array, u: jax.Array) -> jax.Array:
-        return jnp.clip(self.filter_action(action, u), self.base_low, self.base_high)
+    def applied_action(self, action: jax.Array, u: jax.Array, a_ref: jax.Array) -> jax.Array:
+        return jnp.clip(self.filter_action(action, u, a_ref), self.base_low, self.base_high)
 
     def reset(self, key: jax.Array) -> State:
         return self.reset_to(key)
@@ -155,7 +156,7 @@ class SafetyFilter(Wrapper, abc.ABC):
                 "last_applied": jnp.zeros_like(a_ref), "filter_key": key_filter,
                 "unsafe": inner.info["unsafe"], "time_out": inner.info.get("time_out", zero)}
         names = ["alive", "min_norm", "smoothness", "termination",
-                 *self.extra_reward(jnp.zeros(self.action_size), u, u),
+                 *self.extra_reward(jnp.zeros(self.action_size), u, u, a_ref),
                  *[k for k in inner.info.get("safety_terms", {}) if f"term/{k}" in self.params]]
         metrics = {**inner.metrics, "filter/delta_sq": zero, "filter/delta_norm": zero,
                    "filter/intervened": zero, "filter/unsafe": zero, "filter/alive": zero,
@@ -165,8 +166,8 @@ class SafetyFilter(Wrapper, abc.ABC):
 
     def step(self, state: State, action: jax.Array) -> State:
         info = state.info
-        u = info["u"]
-        applied = self.applied_action(action, u)
+        u, a_ref_now = info["u"], info["a_ref"]
+        applied = self.applied_action(action, u, a_ref_now)
         nxt = self.env.step(state.data, applied)
         unsafe = nxt.info["unsafe"]
         # The base env may end the episode at its own time limit (info["time_out"]):
@@ -185,7 +186,7 @@ class SafetyFilter(Wrapper, abc.ABC):
                  "smoothness": -p["smoothness_weight"]
                  * jnp.sum(jnp.square(applied - info["last_applied"])),
                  "termination": -p["termination_penalty"] * failed,
-                 **self.extra_reward(action, u, applied)}
+                 **self.extra_reward(action, u, applied, a_ref_now)}
         for name, value in nxt.info.get("safety_terms", {}).items():
             if f"term/{name}" in p:
                 terms[name] = p[f"term/{name}"] * value

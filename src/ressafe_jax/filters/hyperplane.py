@@ -29,6 +29,16 @@ Plane parametrisation (`plane`): the policy's b in [-1, 1] is read as
           box's corner furthest along a. Scale-free in |a|, never empty (the
           bound bonus is then constant), and exploration noise around a policy
           that allows everything excludes only slivers of U.
+  "anchored" (for wide boxes such as the G1's): the boundary is placed relative
+          to the reference's action a_ref = pi_ref(x) (a function of the state,
+          so the plane still is): b_eff = a^T a_ref + b * radius * |a|. b <= 0
+          allows a_ref (the boundary up to `radius` behind it), b > 0 moves it by
+          b * radius along a / |a| (inside the box). With "box", a_ref sits at
+          the middle of a wide U along every a, so any plane that moves it
+          excludes half of U, and the coverage price of that exceeds what
+          survival pays (scripts/probe_dh_plane_cost.py: 3.6 per step on the G1
+          against an alive bonus of 1.6); anchored, moving a_ref costs the
+          exclusion of half of a cube of half-width `radius` around it.
 
 Training inputs (`input_mode`): the hyperplane is learned from the survival
 return of the inputs it filters, so what those inputs are decides which set
@@ -55,6 +65,9 @@ it learns.
             only near it. The min-norm term below prices each excluded input,
             so the hyperplane is pushed to the largest safe half-space (on the
             a_ref steps it is the paper's min-norm objective, Eq. 5).
+  "local"   ("mixed" near the reference, for the "anchored" plane): the
+            uniform inputs lie in the cube of half-width `radius` around a_ref
+            (clipped to U), so they probe the set where the plane can move.
   "reference": every input is a_ref: evaluation, as in the paper (the DH
             filter is the min-norm projection of a_ref onto its set).
 
@@ -70,23 +83,26 @@ Reward: survival (alive bonus, termination penalty) plus
                   the same min-norm price of the excluded inputs, but without
                   putting random inputs into the system, so a plane that pins u
                   (a set shrunk to a point: a controller) costs what it
-                  excludes whatever input the step filters
+                  excludes whatever input the step filters; with the "anchored"
+                  plane the virtual inputs lie in the cube of half-width
+                  `radius` around a_ref instead
 
-params["random_input_prob"] (traced, in [0, 1]) is read in "mixed" mode only.
+params["random_input_prob"] (traced, in [0, 1]) is read in "mixed" and "local" modes.
 """
 
 from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ressafe_jax.config import ConfigError
 from ressafe_jax.envs.base import Env
 from ressafe_jax.filters.base import DEFAULT_WEIGHTS, SafetyFilter, _concrete
 from ressafe_jax.filters.reference import ReferencePolicy
 
-INPUT_MODES = ("reference", "random", "mixed")
-PLANES = ("raw", "box")
+INPUT_MODES = ("reference", "random", "mixed", "local")
+PLANES = ("raw", "box", "anchored")
 FEASIBLE_TOL = 1e-5
 
 
@@ -135,12 +151,15 @@ class HyperplaneSafetyFilter(SafetyFilter):
 
     def __init__(self, env: Env, reference: ReferencePolicy, params: dict | None = None,
                  input_mode: str = "random", actor_obs: str = "safety", plane: str = "raw",
-                 coverage_samples: int = 16):
+                 coverage_samples: int = 16, radius: float = 1.0):
         if input_mode not in INPUT_MODES:
             raise ConfigError(f"input_mode: must be one of {INPUT_MODES}, got {input_mode!r}")
         if plane not in PLANES:
             raise ConfigError(f"plane: must be one of {PLANES}, got {plane!r}")
-        self.plane = plane
+        if not (np.isfinite(radius) and radius > 0):
+            raise ConfigError(f"radius: the anchored plane's and local inputs' scale must be "
+                              f"a positive number of action units, got {radius}")
+        self.plane, self.radius = plane, float(radius)
         super().__init__(env, reference, params, actor_obs)
         prob = _concrete(self.params["random_input_prob"])
         if prob is not None and prob > 1.0:
@@ -156,6 +175,7 @@ class HyperplaneSafetyFilter(SafetyFilter):
             keys = jax.random.split(jax.random.PRNGKey(0), m)
             strata = (jnp.arange(coverage_samples) + 0.5) / coverage_samples
             frac = jnp.stack([jax.random.permutation(k, strata) for k in keys], axis=-1)
+            self._frac = frac  # [K, m] in (0, 1)
             self._virtual = self.base_low + frac * (self.base_high - self.base_low)  # [K, m]
 
     @property
@@ -167,45 +187,57 @@ class HyperplaneSafetyFilter(SafetyFilter):
         ones = jnp.ones(self.action_size, jnp.float32)
         return -ones, ones
 
-    def split(self, action: jax.Array) -> tuple[jax.Array, jax.Array]:
-        """The hyperplane (a, b) of the set {a^T v >= b} that a policy action means
-        (`plane`, module docstring)."""
+    def split(self, action: jax.Array, a_ref: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """The hyperplane (a, b) of the set {a^T v >= b} that a policy action means at
+        a state whose reference action is a_ref (`plane`, module docstring)."""
         action = jnp.clip(action, -1.0, 1.0)
         a, b = action[:-1], action[-1]
-        if self.plane == "box":
+        if self.plane == "anchored":
+            b = jnp.dot(a, a_ref) + b * self.radius * jnp.linalg.norm(a)
+        elif self.plane == "box":
             lo = jnp.sum(jnp.minimum(a * self.base_low, a * self.base_high))
             hi = jnp.sum(jnp.maximum(a * self.base_low, a * self.base_high))
             b = lo + jnp.maximum(b, 0.0) * (hi - lo)
         return a, b
 
-    def filter_action(self, action: jax.Array, u: jax.Array) -> jax.Array:
-        a, b = self.split(action)
+    def filter_action(self, action: jax.Array, u: jax.Array, a_ref: jax.Array) -> jax.Array:
+        a, b = self.split(action, a_ref)
         return project_to_safe_set(u, a, b, self.base_low, self.base_high)
 
     def actor_input(self, base_obs: dict, u: jax.Array) -> jax.Array:
         # (a(x), b(x)): the hyperplane is a function of the state only.
         return base_obs["safety_critic" if self.actor_obs == "critic" else "safety_actor"]
 
-    def extra_reward(self, action, u, applied) -> dict[str, jax.Array]:
-        a, b = self.split(action)
+    def extra_reward(self, action, u, applied, a_ref) -> dict[str, jax.Array]:
+        a, b = self.split(action, a_ref)
         feasible = (jnp.dot(a, applied) >= b - FEASIBLE_TOL).astype(jnp.float32)
         out = {"bound_bonus": self.params["bound_bonus"] * feasible}
         if _concrete(self.params["coverage_weight"]) != 0.0:  # traced, or nonzero
-            out["coverage"] = -self.params["coverage_weight"] * self.excluded(a, b)
+            center = a_ref if self.plane == "anchored" else None
+            out["coverage"] = -self.params["coverage_weight"] * self.excluded(a, b, center)
         return out
 
-    def excluded(self, a: jax.Array, b: jax.Array) -> jax.Array:
-        """Mean squared min-norm correction of the fixed virtual inputs spread over U:
-        how much of U the plane {a^T v >= b} excludes (0 when it allows all of U)."""
+    def excluded(self, a: jax.Array, b: jax.Array, center: jax.Array | None = None
+                 ) -> jax.Array:
+        """Mean squared min-norm correction of the fixed virtual inputs spread over U
+        (center None), or over the cube of half-width `radius` around `center`
+        (clipped to U): how much of it the plane {a^T v >= b} excludes (0 when it
+        allows all of it)."""
+        virtual = self._virtual if center is None else jnp.clip(
+            center + self.radius * (2.0 * self._frac - 1.0), self.base_low, self.base_high)
         proj = jax.vmap(lambda v: project_to_safe_set(v, a, b, self.base_low,
-                                                      self.base_high))(self._virtual)
-        return jnp.mean(jnp.sum(jnp.square(proj - self._virtual), axis=-1))
+                                                      self.base_high))(virtual)
+        return jnp.mean(jnp.sum(jnp.square(proj - virtual), axis=-1))
 
     def input_action(self, key: jax.Array, a_ref: jax.Array) -> jax.Array:
         if self.input_mode == "reference":
             return a_ref
-        uniform = jax.random.uniform(key, a_ref.shape, minval=self.base_low,
-                                     maxval=self.base_high)
+        if self.input_mode == "local":
+            uniform = jnp.clip(a_ref + self.radius * jax.random.uniform(
+                key, a_ref.shape, minval=-1.0, maxval=1.0), self.base_low, self.base_high)
+        else:
+            uniform = jax.random.uniform(key, a_ref.shape, minval=self.base_low,
+                                         maxval=self.base_high)
         if self.input_mode == "random":
             return uniform
         pick = jax.random.uniform(jax.random.fold_in(key, 1)) < self.params["random_input_prob"]
@@ -214,4 +246,5 @@ class HyperplaneSafetyFilter(SafetyFilter):
     def with_input_mode(self, input_mode: str) -> "HyperplaneSafetyFilter":
         """The same filter with another input mode (e.g. 'reference' for evaluation)."""
         return HyperplaneSafetyFilter(self.env, self.reference, self.params, input_mode,
-                                      self.actor_obs, self.plane, self.coverage_samples)
+                                      self.actor_obs, self.plane, self.coverage_samples,
+                                      self.radius)

@@ -38,5 +38,5 @@ class ResidualSafetyFilter(SafetyFilter):
     def action_bounds(self):
         return -self.max_delta, self.max_delta
 
-    def filter_action(self, action: jax.Array, u: jax.Array) -> jax.Array:
+    def filter_action(self, action: jax.Array, u: jax.Array, a_ref: jax.Array) -> jax.Array:
         return u + jnp.clip(action, -self.max_delta, self.max_delta)

@@ -96,6 +96,12 @@ RESIDUAL_WEIGHTS = {"alive_bonus": 1.6, "min_norm_weight": 0.07, "smoothness_wei
 # return, and the push curriculum (> 300 steps to rise) can never start.
 DH_INPUT_MODE = "mixed"
 DH_PLANE = "box"
+# --dh-plane anchored (filters/hyperplane.py): the plane's boundary placed relative to a_ref,
+# its uniform inputs and coverage inputs in the cube of half-width --dh-radius around a_ref
+# ("local" inputs). With "box" the G1's DH never intervened (experiments/RESULTS.md, Table 1:
+# moving a_ref excludes half of U, and the coverage term charges more than survival pays).
+DH_PLANES = ("box", "anchored")
+DH_RADIUS = 1.0  # action units (0.25 effort / kp rad a joint)
 DH_WEIGHTS = {"alive_bonus": 1.6, "termination_penalty": 60.0, "smoothness_weight": 0.0,
               "bound_bonus": 1.6, "term/base_lin_vel": 2.5, "term/base_ang_vel": 4.0,
               "min_norm_weight": 0.07, "coverage_weight": 0.07, "random_input_prob": 0.01}
@@ -182,10 +188,12 @@ def _check_reference_fits(setup: dict, meta: dict) -> None:
 
 
 def make_filter(kind: str, setup: dict, params: dict, actor_obs: str,
-                evaluation: bool = False):
+                evaluation: bool = False, dh: dict | None = None):
     """The filter env of `kind` ("residual" or "dh") around the setup's references, for the traced
     `params` {"env", "filter", "curriculum"} (missing parts take defaults).
-    evaluation: full clips from frame 0; the DH projects a_ref."""
+    evaluation: full clips from frame 0; the DH projects a_ref.
+    dh: the DH's {"plane", "radius"} (an export's meta["dh"]; None: box, as before it
+    was recorded)."""
     from ressafe_jax.evaluate import evaluation_config
 
     cfg = evaluation_config(setup["env_config"]) if evaluation else setup["env_config"]
@@ -196,15 +204,29 @@ def make_filter(kind: str, setup: dict, params: dict, actor_obs: str,
         raise ValueError(f"kind: 'residual' or 'dh', got {kind!r}")
     if kind == "residual":
         return ResidualSafetyFilter(base, setup["reference"], weights, actor_obs=actor_obs)
-    mode = "reference" if evaluation else DH_INPUT_MODE
-    return HyperplaneSafetyFilter(base, setup["reference"], weights, input_mode=mode,
-                                  actor_obs=actor_obs, plane=DH_PLANE)
+    dh = dh or {"plane": DH_PLANE, "radius": DH_RADIUS}
+    training_inputs = "local" if dh["plane"] == "anchored" else DH_INPUT_MODE
+    return HyperplaneSafetyFilter(base, setup["reference"], weights,
+                                  input_mode="reference" if evaluation else training_inputs,
+                                  actor_obs=actor_obs, plane=dh["plane"], radius=dh["radius"])
+
+
+def dh_options(args) -> dict:
+    """{"plane", "radius"} of --dh-plane / --dh-radius (defaults where a CLI lacks them)."""
+    plane = getattr(args, "dh_plane", DH_PLANE)
+    radius = float(getattr(args, "dh_radius", DH_RADIUS))
+    if plane not in DH_PLANES:
+        raise ConfigError(f"--dh-plane: one of {', '.join(DH_PLANES)}, got {plane!r}")
+    if not (np.isfinite(radius) and radius > 0):
+        raise ConfigError(f"--dh-radius: a positive number of action units, got {radius}")
+    return {"plane": plane, "radius": radius}
 
 
 def build(kind: str, args, ppo, overrides: dict) -> Task:
     """The g1-residual / g1-dh task (module docstring)."""
     if args.actor_obs not in ACTOR_OBS:
         raise ConfigError(f"--actor-obs: must be one of {ACTOR_OBS}, got {args.actor_obs!r}")
+    dh = dh_options(args) if kind == "dh" else None
     setup = filter_setup(args.reference or [DEFAULT_REFERENCE], overrides["env"])
     env_cfg = setup["env_config"]
     known = (ResidualSafetyFilter if kind == "residual" else HyperplaneSafetyFilter).weights
@@ -221,14 +243,14 @@ def build(kind: str, args, ppo, overrides: dict) -> Task:
         **c, "push_vmax": R.push_curriculum(c["push_vmax"], stats, env_cfg.push)})
     meta = {"env_config": to_dict(env_cfg), "references": setup["references"],
             "filter_env_overrides": list(overrides["env"]), "actor_obs": args.actor_obs,
-            "filter": kind, "motion_id": setup["motion_id"]}
+            "filter": kind, "motion_id": setup["motion_id"], "dh": dh}
     task = Task(name=f"g1-{kind}", ppo=ppo, hparams=hparams, episode_length=EPISODE_LENGTH,
-                env_fn=lambda p: make_filter(kind, setup, p, args.actor_obs),
+                env_fn=lambda p: make_filter(kind, setup, p, args.actor_obs, dh=dh),
                 curriculum=curriculum, curriculum_init={"push_vmax": env_cfg.push.vmax_init},
                 meta=meta, table=_table, training_panels=TRAINING_PANELS,
                 check_hparams=lambda hp: _check_hparams(hp, known))
     task.evaluate = lambda ppo_, policies, members, episodes: evaluate_members(
-        kind, setup, args.actor_obs, ppo_, policies, members, episodes)
+        kind, setup, args.actor_obs, ppo_, policies, members, episodes, dh)
     return task
 
 
@@ -245,14 +267,14 @@ def check_env_hparams(env: dict) -> None:
 
 
 def evaluate_members(kind, setup, actor_obs, ppo, policies, members: list[Member],
-                     episodes: int) -> list[dict]:
+                     episodes: int, dh: dict | None = None) -> list[dict]:
     """The trained members around their own references, with the references alone on
     the same episodes (`evaluate.evaluate_filters`), pushes off."""
     from ressafe_jax.evaluate import evaluate_filters, with_zero_policy
 
     refs = list(range(setup["reference"].num_checkpoints))
     act = lambda params, obs: ppo.policy(params, obs)
-    build_env = lambda p_env: make_filter(kind, setup, {"env": p_env}, actor_obs, True)
+    build_env = lambda p_env: make_filter(kind, setup, {"env": p_env}, actor_obs, True, dh)
     results = evaluate_filters(build_env, act, with_zero_policy(policies), refs,
                                setup["motions"], [setup["motion_id"]] * (len(members) + 1),
                                episodes, jax.random.PRNGKey(12345), {"push_vmax": 0.0})
@@ -286,6 +308,21 @@ def _add_arguments(parser) -> None:
                         help="safety: the deployable 122 dims; critic: the 691-dim state")
 
 
+def add_dh_arguments(parser) -> None:
+    """The DH's plane options (g1-dh, and the generalisation experiment's DH kind)."""
+    parser.add_argument("--dh-plane", default=DH_PLANE, choices=DH_PLANES,
+                        help="box: the threshold's level within U; anchored: the boundary "
+                        "placed relative to a_ref, inputs probed near it (filters/hyperplane.py)")
+    parser.add_argument("--dh-radius", type=float, default=DH_RADIUS,
+                        help="anchored plane: the scale of b and the half-width of the local "
+                        "inputs' cube around a_ref, in action units")
+
+
+def _add_dh_task_arguments(parser) -> None:
+    _add_arguments(parser)
+    add_dh_arguments(parser)
+
+
 RESIDUAL = TaskSpec(name="g1-residual",
                     summary="ResSafe: residual safety filter around frozen G1 tracking policies",
                     ppo=FILTER_PPO, presets=PRESETS, build=lambda *a: build("residual", *a),
@@ -293,4 +330,4 @@ RESIDUAL = TaskSpec(name="g1-residual",
 DH = TaskSpec(name="g1-dh",
               summary="discriminating-hyperplane filter around frozen G1 tracking policies",
               ppo=FILTER_PPO, presets=PRESETS, build=lambda *a: build("dh", *a),
-              add_arguments=_add_arguments, root="experiments/runs/g1")
+              add_arguments=_add_dh_task_arguments, root="experiments/runs/g1")
