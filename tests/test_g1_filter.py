@@ -305,6 +305,13 @@ def test_sweep_grid_member_matches_the_member_trained_alone(trained, tmp_path):
                                                   "min_norm_weight=1-s0"]
     saved = json.loads((tmp_path / "grid" / "results.json").read_text())
     assert saved["grid"] == {"filter.min_norm_weight": [0.07, 1.0]}
+    # The next link of a long grid (`--init-from` this folder): every member finds its
+    # own label's learner export.
+    from ressafe_jax import pipeline
+    links = pipeline.resolve_init(grid["members"], tmp_path / "grid", [])
+    assert links == tuple(tmp_path / "grid" / "policies" / m.label / "learner"
+                          for m in grid["members"])
+    assert all(checkpoint.latest_step(path) is not None for path in links)
     last, alone_last = grid["history"][-1], alone["history"][-1]
     for key in ("reward/mean", "loss/value", "env/filter/rew_min_norm"):
         np.testing.assert_allclose(last[key][0], alone_last[key][0], rtol=1e-4, atol=1e-6,

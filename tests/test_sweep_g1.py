@@ -71,6 +71,11 @@ def test_overlays_of_both_result_formats_and_replot(tmp_path):
     assert [r["label"] for r in rows] == ["baseline_star-m0", "residual-gpu", "ref alone"]
     twice = sweep.overlay_rows([str(res / "results.json"), str(res / "results.json")])
     assert [r["label"] for r in twice] == ["residual-gpu", "ref alone"]
+    # No --overlay: the committed Tables 1-2 points; `--overlay` alone: none.
+    assert [r["label"] for r in sweep.overlay_rows(None)] == [
+        "baseline_star-m0", "safety50-m0", "safety100-m0", "residual-gpu-53M",
+        "baseline-m0@37 alone", "residual-gpu-51M-full-state"]
+    assert sweep.overlay_rows([]) == []
     assert rows[0]["payload"] == cond(3.3, 73.5)
     assert rows[0]["no_payload"] == cond(56.4, 85.2)
     bad = tmp_path / "bad.json"

@@ -23,12 +23,11 @@ results.md and, for G1 tasks, pareto.png (E_pos-l against fall rate under
 payload, the Pareto front drawn, the single-policy points overlaid where
 --overlay names their results: `evaluate`'s or a run's results.json, or a
 reference's evaluation.json). `--replot` redraws pareto.png of an existing sweep
-(<root>/<run>/results.json) with other overlays, without training:
+(<root>/<run>/results.json) with other overlays, without training. Without
+--overlay, a G1 sweep overlays the committed Tables 1-2 points (DEFAULT_OVERLAY):
 
-    python -m ressafe_jax.sweep --task g1-residual --root experiments/sweeps \
-        --run g1-lambda-payload-gpu-2.8M --replot --overlay \
-        experiments/reference/baseline_star-m0/evaluation.json \
-        experiments/ressafe/residual-gpu-53M/results.json
+    python -m ressafe_jax.sweep --task g1-residual --root experiments/sweeps \\
+        --run g1-lambda-payload-gpu-2.8M --replot
 """
 
 from __future__ import annotations
@@ -91,9 +90,10 @@ def build_parser(spec) -> argparse.ArgumentParser:
     parser.add_argument("--grid", action="append", default=[], metavar="NS.NAME=V1,V2",
                         help="a traced hparam and its values (repeatable; the product is "
                         "trained)")
-    parser.add_argument("--overlay", nargs="*", default=[], metavar="RESULTS_JSON",
-                        help="results.json files (evaluate's) whose policies pareto.png "
-                        "overlays, e.g. Baseline*, Safety(w) and ResSafe")
+    parser.add_argument("--overlay", nargs="*", default=None, metavar="RESULTS_JSON",
+                        help="results files whose policies pareto.png overlays (default: "
+                        "those of DEFAULT_OVERLAY that exist: Baseline*, Safety(w), "
+                        "ResSafe; `--overlay` alone: none)")
     parser.add_argument("--replot", action="store_true",
                         help="only redraw <root>/<run>/pareto.png from its results.json "
                         "(with --overlay), no training")
@@ -122,9 +122,21 @@ def load_overlay(path: Path) -> list[dict]:
                       "reference's evaluation.json (fall_rate_pct_payload, ...)")
 
 
-def overlay_rows(paths: list[str]) -> list[dict]:
-    """The rows of every --overlay file, a label seen before dropped (the same
-    reference alone beside several filters is drawn once)."""
+# The single-policy and ResSafe points of experiments/RESULTS.md (Tables 1-2), drawn on a G1
+# sweep's pareto.png when --overlay is not given and the files exist (a clone has them).
+DEFAULT_OVERLAY = ("experiments/reference/baseline_star-m0/evaluation.json",
+                   "experiments/reference/safety50-m0/evaluation.json",
+                   "experiments/reference/safety100-m0/evaluation.json",
+                   "experiments/ressafe/residual-gpu-53M/results.json",
+                   "experiments/ressafe/residual-gpu-51M-full-state/results.json")
+
+
+def overlay_rows(paths: list[str] | None) -> list[dict]:
+    """The rows of every --overlay file (None: the DEFAULT_OVERLAY files that exist), a
+    label seen before dropped (the same reference alone beside several filters is
+    drawn once)."""
+    if paths is None:
+        paths = [p for p in DEFAULT_OVERLAY if Path(p).is_file()]
     rows, seen = [], set()
     for path in paths:
         for row in load_overlay(path):
