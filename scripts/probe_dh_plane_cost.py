@@ -34,8 +34,7 @@ def visited_references(env, key):
 
 def plane_costs(dh, a_ref, a):
     """(b at which the boundary reaches a_ref, coverage price at moves 0.1 and 0.5)."""
-    lo = jnp.sum(jnp.minimum(a * dh.base_low, a * dh.base_high))
-    hi = jnp.sum(jnp.maximum(a * dh.base_low, a * dh.base_high))
+    lo, hi = dh.box_range(a)
     level = (a @ a_ref - lo) / (hi - lo)
     price = [dh.params["coverage_weight"] * dh.excluded(a, a @ a_ref + d * jnp.linalg.norm(a))
              for d in (0.1, 0.5)]

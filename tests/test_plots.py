@@ -172,3 +172,7 @@ def test_pareto_names_sweep_members_by_their_grid_values(figures, tmp_path):
     ax = fig.axes[0]
     assert [t.get_text() for t in ax.texts] == ["0.07/3", "1/0"]
     assert ax.get_title() == "members labelled lam / m"
+    # Members of several seeds carry their seed.
+    seeded = [{**r, "seed": seed} for r, seed in zip(rows, (0, 1))]
+    plots.pareto_figure(seeded, [], tmp_path / "pareto-seeds.png")
+    assert [t.get_text() for t in figures[-1].axes[0].texts] == ["0.07/3 s0", "1/0 s1"]

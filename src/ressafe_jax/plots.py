@@ -200,9 +200,8 @@ def _point_names(rows: list[dict]) -> tuple[list[str], str]:
     if not all(grids) or len({tuple(g) for g in grids}) != 1:
         return [r["member"] for r in rows], ""
     keys = list(grids[0])
-    seeds = {r["member"].rpartition("-")[2] for r in rows}
-    names = ["/".join(f"{g[k]:g}" for k in keys)
-             + (f" {r['member'].rpartition('-')[2]}" if len(seeds) > 1 else "")
+    several_seeds = len({r.get("seed") for r in rows}) > 1
+    names = ["/".join(f"{g[k]:g}" for k in keys) + (f" s{r['seed']}" if several_seeds else "")
              for g, r in zip(grids, rows)]
     return names, " / ".join(k.partition(".")[2] for k in keys)
 

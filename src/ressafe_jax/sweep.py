@@ -151,12 +151,15 @@ def replot(run_dir: Path, overlay: list[str]) -> Path:
     results = Path(run_dir) / "results.json"
     if not results.is_file():
         raise FileNotFoundError(f"--replot: no sweep results at {results}")
-    data = json.loads(results.read_text())
-    overlays = overlay_rows(overlay)
+    rows = json.loads(results.read_text())["rows"]
+    return _draw_pareto(Path(run_dir), rows, overlay_rows(overlay))
+
+
+def _draw_pareto(run_dir: Path, rows: list[dict], overlays: list[dict]) -> Path:
+    """<run_dir>/pareto.png of the sweep's members (rows with a member) and overlays."""
     from ressafe_jax.plots import pareto_figure
-    pareto_figure([r for r in data["rows"] if r.get("member")], overlays,
-                  Path(run_dir) / "pareto.png")
-    return Path(run_dir) / "pareto.png"
+    pareto_figure([r for r in rows if r.get("member")], overlays, run_dir / "pareto.png")
+    return run_dir / "pareto.png"
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -193,9 +196,7 @@ def _write(run_dir: Path, rows, grid, overlays: list[dict], out) -> None:
     write_json(run_dir / "results.json", {"grid": grid, "rows": rows,
                                           "summary": out["summary"]})
     if rows and "payload" in rows[0]:
-        from ressafe_jax.plots import pareto_figure
-        pareto_figure([r for r in rows if r.get("member")], overlays, run_dir / "pareto.png")
-        print(f"[sweep] wrote {run_dir / 'pareto.png'}")
+        print(f"[sweep] wrote {_draw_pareto(run_dir, rows, overlays)}")
 
 
 if __name__ == "__main__":

@@ -195,10 +195,14 @@ class HyperplaneSafetyFilter(SafetyFilter):
         if self.plane == "anchored":
             b = jnp.dot(a, a_ref) + b * self.radius * jnp.linalg.norm(a)
         elif self.plane == "box":
-            lo = jnp.sum(jnp.minimum(a * self.base_low, a * self.base_high))
-            hi = jnp.sum(jnp.maximum(a * self.base_low, a * self.base_high))
+            lo, hi = self.box_range(a)
             b = lo + jnp.maximum(b, 0.0) * (hi - lo)
         return a, b
+
+    def box_range(self, a: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """(least, largest) a^T v over the action box U: the "box" plane's b = 0 and 1."""
+        return (jnp.sum(jnp.minimum(a * self.base_low, a * self.base_high)),
+                jnp.sum(jnp.maximum(a * self.base_low, a * self.base_high)))
 
     def filter_action(self, action: jax.Array, u: jax.Array, a_ref: jax.Array) -> jax.Array:
         a, b = self.split(action, a_ref)
