@@ -104,3 +104,31 @@ def test_bad_input_is_refused_before_training(tmp_path, argv, message):
     with pytest.raises(ConfigError, match=message):
         G.main([*argv, "--root", str(tmp_path), "--preset", "cpu", "--no-progress"])
     assert not any(tmp_path.iterdir())
+
+
+def _finished_run(folder, specs, episodes):
+    """A kind's run folder as the pipeline leaves it (config.json, results.json)."""
+    refs = [{"path": s.split("@")[0], "step": int(s.split("@")[1])} for s in specs]
+    config = {"eval_episodes": episodes, "task_meta": {"references": refs}}
+    folder.mkdir(parents=True)
+    (folder / "config.json").write_text(json.dumps(config))
+    (folder / "results.json").write_text(json.dumps(
+        {"config": config, "rows": _rows(FALLS, TRAINED_ON)}))
+
+
+def test_a_kind_finished_by_an_earlier_call_joins_and_must_be_paired(tmp_path):
+    specs = [f"c{i}@1" for i in range(4)]
+    _finished_run(tmp_path / "residual", specs, episodes=500)
+    assert G.finished_kind(tmp_path / "dh", specs, 500) is None
+    prior = G.finished_kind(tmp_path / "residual", specs, 500)
+    assert prior["rows"] == _rows(FALLS, TRAINED_ON)
+    assert G.finished_kind(tmp_path / "residual", specs, None)["rows"] == prior["rows"]
+    with pytest.raises(ConfigError, match="--eval-episodes: .* 500 episodes"):
+        G.finished_kind(tmp_path / "residual", specs, 1000)
+    with pytest.raises(ConfigError, match="--general: .* other checkpoints"):
+        G.finished_kind(tmp_path / "residual", specs[:3] + ["c9@1"], 500)
+    _finished_run(tmp_path / "dh", specs, episodes=200)  # this call's run, fewer episodes
+    with pytest.raises(ConfigError, match="--eval-episodes: residual .* 500 episodes, "
+                                          "this call on 200"):
+        G._check_paired(prior, tmp_path / "dh", "residual")
+    G._check_paired(prior, tmp_path / "residual", "residual")

@@ -4,6 +4,7 @@ general (split 8 train / 8 test by `ressafe_jax.catalogue.split`).
 
     python -m ressafe_jax.generalisation --preset gpu --time-limit 420 --run fig4
     python -m ressafe_jax.generalisation --kinds residual --run fig4 --resume ...
+    python -m ressafe_jax.generalisation --kinds dh --run fig4 ...   # beside a finished residual
 
 Per filter kind (the residual, `g1-residual`, and DH, `g1-dh`), one pipeline run
 of two members around all 16 checkpoints stacked in one `ReferencePolicy`:
@@ -16,7 +17,9 @@ then evaluated around every one of the 16 checkpoints, with and without payload
 (the pipeline's evaluation: full clips from frame 0, pushes off, --eval-episodes
 per checkpoint and condition), beside each checkpoint alone on the same
 episodes (same keys for every filter and checkpoint: the comparison is paired).
-Writes <root>/<run>/{residual,dh}/ (the pipeline's run folders), fig4.json
+A kind not in --kinds whose run folder is already finished (its results.json, the
+same checkpoints and evaluation episodes) joins fig4.json: the kinds can be trained in
+separate calls. Writes <root>/<run>/{residual,dh}/ (the pipeline's run folders), fig4.json
 (fall rate per checkpoint, filter and condition; the means the targets are
 stated in) and fig4.png: (a) the single-checkpoint filters on all checkpoints,
 the one they trained with marked; (b) the multi-checkpoint filters on the
@@ -102,6 +105,35 @@ def _targets(unseen: dict) -> dict:
     return out
 
 
+def finished_kind(run_dir: Path, specs: list[str], eval_episodes: int | None) -> dict | None:
+    """A kind trained by an earlier call into the same run folder (its results.json),
+    to be summarised beside this call's kinds; None if it has none. Refused if it was
+    not evaluated on the same checkpoints, or (given) on as many episodes."""
+    path = run_dir / "results.json"
+    if not path.exists():
+        return None
+    prior = json.loads(path.read_text())
+    config = prior.get("config", {})
+    used = [f"{r['path']}@{r['step']}" for r in config.get("task_meta", {}).get("references", [])]
+    if used != specs:
+        raise ConfigError(f"--general: {run_dir} was evaluated on other checkpoints than "
+                          f"{len(specs)} of this --general folder; use another --run")
+    if eval_episodes is not None and config.get("eval_episodes") != eval_episodes:
+        raise ConfigError(f"--eval-episodes: {run_dir} was evaluated on "
+                          f"{config.get('eval_episodes')} episodes per checkpoint and "
+                          f"condition; the paired comparison needs the same number")
+    return {"rows": prior.get("rows", []), "config": config, "run_dir": run_dir}
+
+
+def _check_paired(prior: dict, run_dir: Path, kind: str) -> None:
+    """This call's evaluation and an earlier kind's must be the same episodes."""
+    config = json.loads((Path(run_dir) / "config.json").read_text())
+    if config.get("eval_episodes") != prior["config"].get("eval_episodes"):
+        raise ConfigError(f"--eval-episodes: {kind} in {prior['run_dir']} was evaluated on "
+                          f"{prior['config'].get('eval_episodes')} episodes, this call on "
+                          f"{config.get('eval_episodes')}; fig4.json is not written")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = cli.build_parser(get_task("g1-residual"), "python -m ressafe_jax.generalisation")
     parser.description = __doc__
@@ -128,12 +160,19 @@ def main(argv: list[str] | None = None) -> dict:
     seed = cli.parse_seeds(args.seeds)[0]
     pair = members(len(specs), train, args.single, seed)  # checks --single up front
     folder = Path(args.root) / args.run
+    finished = {k: finished_kind(folder / k, specs, args.eval_episodes)
+                for k in ("residual", "dh") if k not in kinds}
     rows = {}
     for kind in kinds:
         sub = argparse.Namespace(**vars(args))
         sub.reference, sub.root, sub.run, sub.task = specs, folder, kind, f"g1-{kind}"
         out = cli.run(get_task(f"g1-{kind}"), sub, members_fn=lambda a, t: pair)
         rows[kind] = out["rows"]
+        if rows[kind]:
+            for k, prior in finished.items():
+                if prior is not None:
+                    _check_paired(prior, out["run_dir"], k)
+    rows.update({k: v["rows"] for k, v in finished.items() if v is not None})
     if all(rows.values()):
         summary = summarize(rows, specs, train, test)
         pipeline.write_json(folder / "fig4.json", summary)
