@@ -99,6 +99,8 @@ def test_figure_is_written(tmp_path):
     (["--kinds", ","], "--kinds: residual and/or dh"),
     (["--reference", "experiments/reference/baseline-m0"], "--reference: the experiment"),
     (["--single", "12"], "--single: 12 is not a train checkpoint"),
+    (["--reevaluate", "experiments/generalisation/fig4-gpu-11M"],
+     "--eval-episodes: --reevaluate needs"),
 ])
 def test_bad_input_is_refused_before_training(tmp_path, argv, message):
     with pytest.raises(ConfigError, match=message):
@@ -132,3 +134,47 @@ def test_a_kind_finished_by_an_earlier_call_joins_and_must_be_paired(tmp_path):
                                           "this call on 200"):
         G._check_paired(prior, tmp_path / "dh", "residual")
     G._check_paired(prior, tmp_path / "residual", "residual")
+
+
+def test_reevaluate_maps_evaluate_rows_and_never_overwrites(tmp_path, monkeypatch):
+    """`--reevaluate`: a finished kind's exports evaluated again through `evaluate`, with
+    the pipeline's seed, every checkpoint alone beside them; rows as the pipeline's.
+    (On the CPU the re-evaluation of a tiny run gave its pipeline rows exactly.)"""
+    import ressafe_jax.evaluate as E
+
+    specs = [f"c{i}@1" for i in range(2)]
+    src = tmp_path / "src" / "residual"
+    for label in ("single", "multi"):
+        (src / "policies" / label / "checkpoints").mkdir(parents=True)
+    members = [{"label": "single", "seed": 4, "info": {"trained_on": [0]}},
+               {"label": "multi", "seed": 4, "info": {"trained_on": [0, 1]}}]
+    (src / "config.json").write_text(json.dumps({"members": members, "eval_episodes": 50}))
+    calls = []
+
+    def fake_evaluate_dirs(dirs, episodes, seed, references, with_reference):
+        calls.append((dirs, episodes, seed, references, with_reference))
+        res = {"fall_rate_pct": 10.0, "e_pos_l_mm_mean": 40.0, "e_pos_l_mm_std": 5.0,
+               "delta_norm_mean": 0.1, "intervention_pct": 2.0, "episodes": episodes}
+        rows = [{"kind": "g1-residual", "label": f"{m} + c{r}", "reference_index": r,
+                 "payload": res, "no_payload": res} for m in ("single", "multi") for r in (0, 1)]
+        return rows + [{"kind": "g1-reference", "label": f"c{r} alone", "reference_index": r,
+                        "payload": res, "no_payload": res} for r in (0, 1)]
+
+    monkeypatch.setattr(E, "evaluate_dirs", fake_evaluate_dirs)
+    rows = G.reevaluate(tmp_path / "src", "residual", specs, 1000, tmp_path / "new")
+    assert calls == [([str(src / "policies" / "single"), str(src / "policies" / "multi")],
+                      1000, 12345, specs, True)]
+    by = {(r["member"], r["reference_index"]): r for r in rows}
+    assert by[("multi", 1)]["trained_on"] == [0, 1] and by[("multi", 1)]["seed"] == 4
+    assert by[("single", 0)]["trained_on"] == [0] and by[(None, 1)]["label"] == "c1 alone"
+    saved = json.loads((tmp_path / "new" / "residual" / "results.json").read_text())
+    assert saved["config"]["eval_episodes"] == 1000
+    assert saved["config"]["reevaluated_from"] == str(src) and saved["rows"] == rows
+    assert (tmp_path / "new" / "residual" / "results.md").exists()
+    with pytest.raises(FileExistsError, match="exists"):
+        G.reevaluate(tmp_path / "src", "residual", specs, 1000, tmp_path / "new")
+    with pytest.raises(ConfigError, match="--reevaluate: .* no config.json"):
+        G.reevaluate(tmp_path / "src", "dh", specs, 1000, tmp_path / "new")
+    (src / "policies" / "multi" / "checkpoints").rmdir()
+    with pytest.raises(ConfigError, match="--reevaluate: no exported policy at .*multi"):
+        G.reevaluate(tmp_path / "src", "residual", specs, 1000, tmp_path / "other")

@@ -5,6 +5,8 @@ general (split 8 train / 8 test by `ressafe_jax.catalogue.split`).
     python -m ressafe_jax.generalisation --preset gpu --time-limit 420 --run fig4
     python -m ressafe_jax.generalisation --kinds residual --run fig4 --resume ...
     python -m ressafe_jax.generalisation --kinds dh --run fig4 ...   # beside a finished residual
+    python -m ressafe_jax.generalisation --reevaluate experiments/generalisation/fig4-gpu-11M \
+        --kinds residual --eval-episodes 1000 --run fig4-e1000       # no training
 
 Per filter kind (the residual, `g1-residual`, and DH, `g1-dh`), one pipeline run
 of two members around all 16 checkpoints stacked in one `ReferencePolicy`:
@@ -40,6 +42,7 @@ from ressafe_jax.config import ConfigError
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.tasks import get_task
 from ressafe_jax.tasks.base import Member
+from ressafe_jax.tasks.g1_filter import EVAL_SEED
 
 GENERAL = Path("experiments/reference/general")
 CONDITIONS = ("payload", "no_payload")
@@ -134,6 +137,50 @@ def _check_paired(prior: dict, run_dir: Path, kind: str) -> None:
                           f"{config.get('eval_episodes')}; fig4.json is not written")
 
 
+def reevaluate(source: Path, kind: str, specs: list[str], episodes: int,
+               out: Path) -> list[dict]:
+    """The final exports of a finished kind (`source`/<kind>/policies/<member>) evaluated
+    again around the `specs` checkpoints on `episodes` episodes per checkpoint and
+    condition, each checkpoint alone beside them, with the pipeline's evaluation seed
+    (the same episodes as a trained run's). Writes `out`/<kind>/ (config.json, with
+    `eval_episodes` and `reevaluated_from`, results.json, results.md); never overwrites."""
+    from ressafe_jax.evaluate import evaluate_dirs, markdown_table
+
+    src = source / kind
+    if not (src / "config.json").exists():
+        raise ConfigError(f"--reevaluate: {src} holds no config.json (a finished {kind} "
+                          "run folder)")
+    config = json.loads((src / "config.json").read_text())
+    dirs = [src / "policies" / m["label"] for m in config["members"]]
+    missing = [str(d) for d in dirs if not (d / "checkpoints").is_dir()]
+    if missing:
+        raise ConfigError(f"--reevaluate: no exported policy at {', '.join(missing)}")
+    dest = out / kind
+    if dest.exists():
+        raise FileExistsError(f"{dest} exists; choose another --run")
+    raw = evaluate_dirs([str(d) for d in dirs], episodes, seed=EVAL_SEED, references=specs,
+                        with_reference=True)
+    info = {m["label"]: m for m in config["members"]}
+    rows = [_as_pipeline_row(r, info) for r in raw]
+    config = {**config, "eval_episodes": episodes, "reevaluated_from": str(src)}
+    dest.mkdir(parents=True)
+    pipeline.write_json(dest / "config.json", config)
+    pipeline.write_json(dest / "results.json", {"config": config, "rows": rows})
+    (dest / "results.md").write_text(markdown_table([(r["label"], r) for r in rows],
+                                                    filters=True))
+    return rows
+
+
+def _as_pipeline_row(row: dict, members: dict) -> dict:
+    """An `evaluate` row as the pipeline's evaluation writes it: `member` (None for a
+    checkpoint alone), `seed` and `trained_on` from the run's members."""
+    if row["kind"] == "g1-reference":
+        return {**row, "member": None}
+    label = row["label"].split(" + ")[0]
+    m = members[label]
+    return {**row, "member": label, "seed": m["seed"], **m.get("info", {})}
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = cli.build_parser(get_task("g1-residual"), "python -m ressafe_jax.generalisation")
     parser.description = __doc__
@@ -142,6 +189,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--kinds", default="residual,dh", help="filters to train: residual,dh")
     parser.add_argument("--single", type=int, default=0,
                         help="the train checkpoint (index) the single-checkpoint filters use")
+    parser.add_argument("--reevaluate", type=Path, default=None, metavar="RUN_DIR",
+                        help="train nothing: evaluate the --kinds of a finished run folder "
+                             "again (e.g. with more --eval-episodes) into --root/--run")
     parser.add_argument("--general", type=Path, default=GENERAL,
                         help="the folder of general tracking checkpoints")
     parser.set_defaults(root=Path("experiments/generalisation"), run="fig4")
@@ -163,6 +213,12 @@ def main(argv: list[str] | None = None) -> dict:
     finished = {k: finished_kind(folder / k, specs, args.eval_episodes)
                 for k in ("residual", "dh") if k not in kinds}
     rows = {}
+    if args.reevaluate is not None:
+        if not args.eval_episodes:
+            raise ConfigError("--eval-episodes: --reevaluate needs a number of episodes")
+        for kind in kinds:
+            rows[kind] = reevaluate(args.reevaluate, kind, specs, args.eval_episodes, folder)
+        kinds = []
     for kind in kinds:
         sub = argparse.Namespace(**vars(args))
         sub.reference, sub.root, sub.run, sub.task = specs, folder, kind, f"g1-{kind}"

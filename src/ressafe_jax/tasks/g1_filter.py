@@ -266,6 +266,9 @@ def check_env_hparams(env: dict) -> None:
             raise ConfigError(f"env.{name}: must be >= 0, got {float(env[name])}")
 
 
+EVAL_SEED = 12345  # every filter run's evaluation episodes (the Tables' and Fig. 4's)
+
+
 def evaluate_members(kind, setup, actor_obs, ppo, policies, members: list[Member],
                      episodes: int, dh: dict | None = None) -> list[dict]:
     """The trained members around their own references, with the references alone on
@@ -277,7 +280,7 @@ def evaluate_members(kind, setup, actor_obs, ppo, policies, members: list[Member
     build_env = lambda p_env: make_filter(kind, setup, {"env": p_env}, actor_obs, True, dh)
     results = evaluate_filters(build_env, act, with_zero_policy(policies), refs,
                                setup["motions"], [setup["motion_id"]] * (len(members) + 1),
-                               episodes, jax.random.PRNGKey(12345), {"push_vmax": 0.0})
+                               episodes, jax.random.PRNGKey(EVAL_SEED), {"push_vmax": 0.0})
     rows = []
     for m, per_ref in zip(members, results):
         for r, res in enumerate(per_ref):
