@@ -148,7 +148,9 @@ def test_reevaluate_maps_evaluate_rows_and_never_overwrites(tmp_path, monkeypatc
         (src / "policies" / label / "checkpoints").mkdir(parents=True)
     members = [{"label": "single", "seed": 4, "info": {"trained_on": [0]}},
                {"label": "multi", "seed": 4, "info": {"trained_on": [0, 1]}}]
-    (src / "config.json").write_text(json.dumps({"members": members, "eval_episodes": 50}))
+    refs = [{"path": f"c{i}", "step": 1} for i in range(2)]
+    (src / "config.json").write_text(json.dumps({"members": members, "eval_episodes": 50,
+                                                 "task_meta": {"references": refs}}))
     calls = []
 
     def fake_evaluate_dirs(dirs, episodes, seed, references, with_reference):
@@ -173,6 +175,8 @@ def test_reevaluate_maps_evaluate_rows_and_never_overwrites(tmp_path, monkeypatc
     assert (tmp_path / "new" / "residual" / "results.md").exists()
     with pytest.raises(FileExistsError, match="exists"):
         G.reevaluate(tmp_path / "src", "residual", specs, 1000, tmp_path / "new")
+    with pytest.raises(ConfigError, match="--general: .* other checkpoints"):
+        G.reevaluate(tmp_path / "src", "residual", ["c0@1", "c9@1"], 1000, tmp_path / "x")
     with pytest.raises(ConfigError, match="--reevaluate: .* no config.json"):
         G.reevaluate(tmp_path / "src", "dh", specs, 1000, tmp_path / "new")
     (src / "policies" / "multi" / "checkpoints").rmdir()

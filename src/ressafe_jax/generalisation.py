@@ -117,15 +117,21 @@ def finished_kind(run_dir: Path, specs: list[str], eval_episodes: int | None) ->
         return None
     prior = json.loads(path.read_text())
     config = prior.get("config", {})
-    used = [f"{r['path']}@{r['step']}" for r in config.get("task_meta", {}).get("references", [])]
-    if used != specs:
-        raise ConfigError(f"--general: {run_dir} was evaluated on other checkpoints than "
-                          f"{len(specs)} of this --general folder; use another --run")
+    _check_checkpoints(config, specs, run_dir)
     if eval_episodes is not None and config.get("eval_episodes") != eval_episodes:
         raise ConfigError(f"--eval-episodes: {run_dir} was evaluated on "
                           f"{config.get('eval_episodes')} episodes per checkpoint and "
                           f"condition; the paired comparison needs the same number")
     return {"rows": prior.get("rows", []), "config": config, "run_dir": run_dir}
+
+
+def _check_checkpoints(config: dict, specs: list[str], run_dir: Path) -> None:
+    """A run's filters must have been built around the same stacked checkpoints, in the
+    same order (`trained_on` indexes them)."""
+    used = [f"{r['path']}@{r['step']}" for r in config.get("task_meta", {}).get("references", [])]
+    if used != specs:
+        raise ConfigError(f"--general: {run_dir} was built around other checkpoints than "
+                          f"the {len(specs)} of this --general folder")
 
 
 def _check_paired(prior: dict, run_dir: Path, kind: str) -> None:
@@ -151,6 +157,7 @@ def reevaluate(source: Path, kind: str, specs: list[str], episodes: int,
         raise ConfigError(f"--reevaluate: {src} holds no config.json (a finished {kind} "
                           "run folder)")
     config = json.loads((src / "config.json").read_text())
+    _check_checkpoints(config, specs, src)
     dirs = [src / "policies" / m["label"] for m in config["members"]]
     missing = [str(d) for d in dirs if not (d / "checkpoints").is_dir()]
     if missing:
@@ -212,22 +219,13 @@ def main(argv: list[str] | None = None) -> dict:
     folder = Path(args.root) / args.run
     finished = {k: finished_kind(folder / k, specs, args.eval_episodes)
                 for k in ("residual", "dh") if k not in kinds}
-    rows = {}
     if args.reevaluate is not None:
         if not args.eval_episodes:
             raise ConfigError("--eval-episodes: --reevaluate needs a number of episodes")
-        for kind in kinds:
-            rows[kind] = reevaluate(args.reevaluate, kind, specs, args.eval_episodes, folder)
-        kinds = []
-    for kind in kinds:
-        sub = argparse.Namespace(**vars(args))
-        sub.reference, sub.root, sub.run, sub.task = specs, folder, kind, f"g1-{kind}"
-        out = cli.run(get_task(f"g1-{kind}"), sub, members_fn=lambda a, t: pair)
-        rows[kind] = out["rows"]
-        if rows[kind]:
-            for k, prior in finished.items():
-                if prior is not None:
-                    _check_paired(prior, out["run_dir"], k)
+        rows = {kind: reevaluate(args.reevaluate, kind, specs, args.eval_episodes, folder)
+                for kind in kinds}
+    else:
+        rows = {kind: _train_kind(kind, args, specs, folder, pair, finished) for kind in kinds}
     rows.update({k: v["rows"] for k, v in finished.items() if v is not None})
     if all(rows.values()):
         summary = summarize(rows, specs, train, test)
@@ -236,6 +234,19 @@ def main(argv: list[str] | None = None) -> dict:
         generalisation_figure(summary, folder / "fig4.png")
         print(json.dumps(summary["mean_unseen_test_pct"], indent=1))
     return rows
+
+
+def _train_kind(kind: str, args, specs: list[str], folder: Path, pair: list[Member],
+                finished: dict) -> list[dict]:
+    """One kind's pipeline run (folder/kind) around all `specs`; its evaluation rows."""
+    sub = argparse.Namespace(**vars(args))
+    sub.reference, sub.root, sub.run, sub.task = specs, folder, kind, f"g1-{kind}"
+    out = cli.run(get_task(f"g1-{kind}"), sub, members_fn=lambda a, t: pair)
+    if out["rows"]:
+        for k, prior in finished.items():
+            if prior is not None:
+                _check_paired(prior, out["run_dir"], k)
+    return out["rows"]
 
 
 if __name__ == "__main__":
