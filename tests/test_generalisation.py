@@ -6,6 +6,7 @@ before anything compiles."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -129,11 +130,10 @@ def test_a_kind_finished_by_an_earlier_call_joins_and_must_be_paired(tmp_path):
         G.finished_kind(tmp_path / "residual", specs, 1000)
     with pytest.raises(ConfigError, match="--general: .* other checkpoints"):
         G.finished_kind(tmp_path / "residual", specs[:3] + ["c9@1"], 500)
-    _finished_run(tmp_path / "dh", specs, episodes=200)  # this call's run, fewer episodes
     with pytest.raises(ConfigError, match="--eval-episodes: residual .* 500 episodes, "
                                           "this call on 200"):
-        G._check_paired(prior, tmp_path / "dh", "residual")
-    G._check_paired(prior, tmp_path / "residual", "residual")
+        G._check_paired(prior, 200)  # this call's run, fewer episodes
+    G._check_paired(prior, 500)
 
 
 def test_reevaluate_maps_evaluate_rows_and_never_overwrites(tmp_path, monkeypatch):
@@ -157,9 +157,12 @@ def test_reevaluate_maps_evaluate_rows_and_never_overwrites(tmp_path, monkeypatc
         calls.append((dirs, episodes, seed, references, with_reference))
         res = {"fall_rate_pct": 10.0, "e_pos_l_mm_mean": 40.0, "e_pos_l_mm_std": 5.0,
                "delta_norm_mean": 0.1, "intervention_pct": 2.0, "episodes": episodes}
-        rows = [{"kind": "g1-residual", "label": f"{m} + c{r}", "reference_index": r,
-                 "payload": res, "no_payload": res} for m in ("single", "multi") for r in (0, 1)]
-        return rows + [{"kind": "g1-reference", "label": f"c{r} alone", "reference_index": r,
+        # as evaluate writes them: `policy` the folder evaluated (a reference's name alone)
+        rows = [{"kind": "g1-residual", "policy": d, "label": f"{Path(d).name} + c{r}",
+                 "reference_index": r, "payload": res, "no_payload": res}
+                for d in dirs for r in (0, 1)]
+        return rows + [{"kind": "g1-reference", "policy": references[r],
+                        "label": f"c{r} alone", "reference_index": r,
                         "payload": res, "no_payload": res} for r in (0, 1)]
 
     monkeypatch.setattr(E, "evaluate_dirs", fake_evaluate_dirs)

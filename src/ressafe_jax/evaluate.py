@@ -366,11 +366,10 @@ def _evaluate_tracking(items, **common) -> list[dict]:
 
 
 def _evaluate_filter_group(items, references, with_reference, threshold, **common):
-    from ressafe_jax.tasks.g1_filter import filter_setup, make_filter
+    from ressafe_jax.tasks.g1_filter import filter_setup, make_filter, reference_specs
 
     meta0 = items[0][1]
-    specs = references or [f"{r['path']}@{r['step']}" for r in
-                           meta0["task_meta"]["references"]]
+    specs = references or reference_specs(meta0["task_meta"])
     setup = filter_setup(specs, meta0["task_meta"]["filter_env_overrides"],
                          dynamics=common["dynamics"])
     kind = meta0["task_meta"]["filter"]  # "residual" or "dh"

@@ -42,7 +42,7 @@ from ressafe_jax.config import ConfigError
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.tasks import get_task
 from ressafe_jax.tasks.base import Member
-from ressafe_jax.tasks.g1_filter import EVAL_SEED
+from ressafe_jax.tasks.g1_filter import EVAL_SEED, reference_specs
 
 GENERAL = Path("experiments/reference/general")
 CONDITIONS = ("payload", "no_payload")
@@ -118,29 +118,28 @@ def finished_kind(run_dir: Path, specs: list[str], eval_episodes: int | None) ->
     prior = json.loads(path.read_text())
     config = prior.get("config", {})
     _check_checkpoints(config, specs, run_dir)
-    if eval_episodes is not None and config.get("eval_episodes") != eval_episodes:
-        raise ConfigError(f"--eval-episodes: {run_dir} was evaluated on "
-                          f"{config.get('eval_episodes')} episodes per checkpoint and "
-                          f"condition; the paired comparison needs the same number")
-    return {"rows": prior.get("rows", []), "config": config, "run_dir": run_dir}
+    finished = {"rows": prior.get("rows", []), "config": config, "run_dir": run_dir}
+    if eval_episodes is not None:
+        _check_paired(finished, eval_episodes)
+    return finished
 
 
 def _check_checkpoints(config: dict, specs: list[str], run_dir: Path) -> None:
     """A run's filters must have been built around the same stacked checkpoints, in the
     same order (`trained_on` indexes them)."""
-    used = [f"{r['path']}@{r['step']}" for r in config.get("task_meta", {}).get("references", [])]
-    if used != specs:
+    if reference_specs(config.get("task_meta", {})) != specs:
         raise ConfigError(f"--general: {run_dir} was built around other checkpoints than "
                           f"the {len(specs)} of this --general folder")
 
 
-def _check_paired(prior: dict, run_dir: Path, kind: str) -> None:
-    """This call's evaluation and an earlier kind's must be the same episodes."""
-    config = json.loads((Path(run_dir) / "config.json").read_text())
-    if config.get("eval_episodes") != prior["config"].get("eval_episodes"):
-        raise ConfigError(f"--eval-episodes: {kind} in {prior['run_dir']} was evaluated on "
+def _check_paired(prior: dict, eval_episodes: int) -> None:
+    """This call's evaluation and an earlier kind's must be the same (seeded) episodes."""
+    if prior["config"].get("eval_episodes") != eval_episodes:
+        raise ConfigError(f"--eval-episodes: {Path(prior['run_dir']).name} in "
+                          f"{prior['run_dir']} was evaluated on "
                           f"{prior['config'].get('eval_episodes')} episodes, this call on "
-                          f"{config.get('eval_episodes')}; fig4.json is not written")
+                          f"{eval_episodes} (per checkpoint and condition); the paired "
+                          "comparison needs the same number, and fig4.json is not written")
 
 
 def reevaluate(source: Path, kind: str, specs: list[str], episodes: int,
@@ -167,8 +166,8 @@ def reevaluate(source: Path, kind: str, specs: list[str], episodes: int,
         raise FileExistsError(f"{dest} exists; choose another --run")
     raw = evaluate_dirs([str(d) for d in dirs], episodes, seed=EVAL_SEED, references=specs,
                         with_reference=True)
-    info = {m["label"]: m for m in config["members"]}
-    rows = [_as_pipeline_row(r, info) for r in raw]
+    by_folder = {str(d): m for d, m in zip(dirs, config["members"])}
+    rows = [_as_pipeline_row(r, by_folder) for r in raw]
     config = {**config, "eval_episodes": episodes, "reevaluated_from": str(src)}
     dest.mkdir(parents=True)
     pipeline.write_json(dest / "config.json", config)
@@ -178,14 +177,14 @@ def reevaluate(source: Path, kind: str, specs: list[str], episodes: int,
     return rows
 
 
-def _as_pipeline_row(row: dict, members: dict) -> dict:
+def _as_pipeline_row(row: dict, by_folder: dict) -> dict:
     """An `evaluate` row as the pipeline's evaluation writes it: `member` (None for a
-    checkpoint alone), `seed` and `trained_on` from the run's members."""
-    if row["kind"] == "g1-reference":
+    checkpoint alone), `seed` and `trained_on` from the run's member whose export the
+    row's `policy` is."""
+    m = by_folder.get(row["policy"])
+    if m is None:  # a checkpoint alone
         return {**row, "member": None}
-    label = row["label"].split(" + ")[0]
-    m = members[label]
-    return {**row, "member": label, "seed": m["seed"], **m.get("info", {})}
+    return {**row, "member": m["label"], "seed": m["seed"], **m.get("info", {})}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -243,9 +242,9 @@ def _train_kind(kind: str, args, specs: list[str], folder: Path, pair: list[Memb
     sub.reference, sub.root, sub.run, sub.task = specs, folder, kind, f"g1-{kind}"
     out = cli.run(get_task(f"g1-{kind}"), sub, members_fn=lambda a, t: pair)
     if out["rows"]:
-        for k, prior in finished.items():
-            if prior is not None:
-                _check_paired(prior, out["run_dir"], k)
+        episodes = json.loads((Path(out["run_dir"]) / "config.json").read_text())["eval_episodes"]
+        for prior in filter(None, finished.values()):
+            _check_paired(prior, episodes)
     return out["rows"]
 
 

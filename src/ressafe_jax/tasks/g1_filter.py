@@ -166,6 +166,11 @@ def filter_setup(specs: list[str], env_overrides: list[str] | dict,
     return setup
 
 
+def reference_specs(task_meta: dict) -> list[str]:
+    """The "DIR@STEP" specs of the references a filter was built around (its task meta)."""
+    return [f"{r['path']}@{r['step']}" for r in task_meta.get("references", [])]
+
+
 def _short_name(info: dict) -> str:
     return f"{Path(info['path']).name}@{info['step']}"
 
