@@ -28,6 +28,9 @@ SINGLE = {  # new folder: (run, label, step)
     "baseline_star-m0": ("gpu-e", "single-m0-baseline_star-s0", 44),
     "safety50-m0": ("gpu-e", "single-m0-safety50-s0", 44),
     "safety100-m0": ("gpu-e", "single-m0-safety100-s0", 44),
+    # added 2026-12-22 with the same new_meta (gpu-e restored from commit a78da46): the
+    # Baseline at Baseline*'s budget, its evaluation.json from gpu-e/results.json
+    "baseline-m0-62.9M": ("gpu-e", "single-m0-baseline-s0", 44),
 }
 GENERAL = [(run, seed, step) for run, steps in
            (("gpu-p", (16, 26)), ("gpu-q", (16, 27)), ("gpu-r", (18, 35)), ("gpu-s", (18, 35)))
