@@ -25,6 +25,9 @@ from ressafe_jax.config import from_dict
 OLD, NEW = Path("experiments/reference"), Path("experiments/reference")
 SINGLE = {  # new folder: (run, label, step)
     "baseline-m0": ("gpu-h", "single-m0-baseline-s0", 37),
+    # The next three entries describe the 62.9 M versions, in git at commit c086960. On
+    # 2026-12-22 their folders were replaced by the equal-budget continuation to 152.4 M
+    # (calls eqb-1..3, step 32; reference/equal-budget-continuation/), copied as exported.
     "baseline_star-m0": ("gpu-e", "single-m0-baseline_star-s0", 44),
     "safety50-m0": ("gpu-e", "single-m0-safety50-s0", 44),
     "safety100-m0": ("gpu-e", "single-m0-safety100-s0", 44),

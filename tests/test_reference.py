@@ -237,6 +237,11 @@ def test_catalogue_indexes_exports_and_splits_the_general_family(tmp_path):
     assert baseline["evaluation"]["fall_rate_pct_no_payload"] == pytest.approx(0.3, abs=0.05)
     assert baseline["split"] == "" and baseline["total_env_steps"] == pytest.approx(151.6e6,
                                                                                   rel=1e-3)
+    for name in ("baseline_star-m0", "safety50-m0", "safety100-m0"):  # Tables 1-2 budgets
+        row = next(r for r in rows if r["policy"].endswith(f"/{name}"))
+        assert row["total_env_steps"] >= baseline["total_env_steps"]
+        assert row["evaluation"]["episodes"] == 1000
+        assert row["evaluation"]["source_checkpoint"].endswith(f"@{row['step']}")
     with pytest.raises(ConfigError, match="root"):
         catalogue.main([str(tmp_path)])
 
