@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np
@@ -193,17 +194,32 @@ def test_warm_starts_from_learner_exports(trained, tmp_path):
     assert fresh["summary"]["total_env_steps"] == [2880.0, 2880.0]
 
 
+def _copy_with_clip(policy: Path, dest: Path, shift: float) -> Path:
+    """A copy of a policy folder whose motion.npz is written anew, its qpos + shift."""
+    shutil.copytree(policy, dest)
+    with np.load(dest / "motion.npz") as data:
+        clip = {k: data[k] for k in data.files}
+    clip["qpos"] = clip["qpos"] + shift
+    np.savez(dest / "motion.npz", **clip)
+    return dest
+
+
 def test_evaluate_cli_matches_in_process_evaluation(trained, tmp_path):
     run, out, _ = trained
-    # The two single-motion policies: one group, one compile (each group compiles).
     singles = [r for r in out["rows"] if r["family"] == "single"]
     dirs = [run / "policies" / r["label"] for r in singles]
-    rows = evaluate.main([*map(str, dirs), "--episodes", "6", "--seed", "12345",
+    # Single-motion policies on the same clip share one program (each group compiles),
+    # whichever file holds it: a copy of the policy with its clip written again.
+    same, other = _copy_with_clip(dirs[0], tmp_path / "same-clip", 0.0), \
+        _copy_with_clip(dirs[0], tmp_path / "other-clip", 1e-3)
+    assert len(evaluate._groups([load_policy(d) for d in (*dirs, same, other)])) == 2
+    rows = evaluate.main([*map(str, dirs), str(same), "--episodes", "6", "--seed", "12345",
                           "--out", str(tmp_path / "eval")])
     assert (tmp_path / "eval" / "results.md").exists()
     assert not (tmp_path / "eval" / "per_motion.png").exists()  # one motion each: no figure
+    assert len({r["eval_seconds"] for r in rows}) == 1  # timed once: one program
     assert all(r["payload"]["steps_mean"] > 0 for r in rows)
-    for row, ref in zip(rows, singles):
+    for row, ref in zip(rows, singles * 2):  # the copy gives its original's numbers
         assert row["label"] == ref["label"]
         for cond in ("payload", "no_payload"):
             assert row[cond]["fall_rate_pct"] == pytest.approx(ref[cond]["fall_rate_pct"])

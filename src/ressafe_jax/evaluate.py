@@ -47,6 +47,7 @@ share env configuration, motions and network run as one vmapped program.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 import sys
@@ -323,16 +324,33 @@ def evaluate_dirs(policy_dirs: list, num_episodes: int, seed: int = 0,
 
 
 def _groups(loaded) -> dict:
+    """Policies that can share one vmapped program: the same kind, env, network and
+    references, and the same clip (single-motion policies, by `clip_digest`). Groups
+    keep the order of their first member; members keep theirs."""
     groups: dict[str, list] = {}
     for item in loaded:
         params, meta, step, folder = item
-        own = (folder / "motion.npz").exists()
         sig = json.dumps([meta["kind"], meta.get("task_meta", {}).get("env_config"),
                           meta["ppo"]["hidden_sizes"], meta["obs_size"],
                           meta.get("task_meta", {}).get("references"),
-                          str(folder) if own else None], sort_keys=True, default=str)
+                          clip_digest(folder)], sort_keys=True, default=str)
         groups.setdefault(sig, []).append(item)
     return groups
+
+
+def clip_digest(folder: Path) -> str | None:
+    """A single-motion policy's own clip (motion.npz) by content, not by file bytes
+    (each export writes its own copy); None for a policy that plays a dataset."""
+    own = Path(folder) / "motion.npz"
+    if not own.exists():
+        return None
+    digest = hashlib.sha256()
+    with np.load(own) as data:
+        for name in sorted(data.files):
+            array = np.ascontiguousarray(data[name])
+            digest.update(f"{name}:{array.dtype}:{array.shape}".encode())
+            digest.update(array.tobytes())
+    return digest.hexdigest()
 
 
 def _env_for(meta: dict, dynamics: str) -> G1EnvConfig:
