@@ -86,8 +86,8 @@ RESIDUAL_WEIGHTS = {"alive_bonus": 1.6, "min_norm_weight": 0.07, "smoothness_wei
 # "mixed" inputs (uniform on 1 % of the steps, a_ref on the others), the "box" plane,
 # the min-norm price of the projection's correction at the residual's lambda, the same
 # price on 16 fixed virtual inputs (coverage), the bound bonus and the residual's
-# survival and stabilisation terms. Trained so far at a CPU budget only
-# (experiments/RESULTS.md, Table 1). The share is 1 %, not the cart-pole's 10 %: U is
+# survival and stabilisation terms. Trained at a CPU budget and on a GPU (55.3 M env
+# steps; experiments/ressafe/README.md, "Tables 1 and 2: the full reading"). The share is 1 %, not the cart-pole's 10 %: U is
 # the joint-limit box (up to +-10 action units a joint), and a half-space removes one
 # direction of a uniform 29-dim input, so it cannot make one safe.
 # scripts/probe_dh_input_share.py (2026-12-18, CPU) measured a mean episode of ~286
@@ -98,7 +98,7 @@ DH_INPUT_MODE = "mixed"
 DH_PLANE = "box"
 # --dh-plane anchored (filters/hyperplane.py): the plane's boundary placed relative to a_ref,
 # its uniform inputs and coverage inputs in the cube of half-width --dh-radius around a_ref
-# ("local" inputs). With "box" the G1's DH never intervened (experiments/RESULTS.md, Table 1:
+# ("local" inputs). With "box" the G1's DH never intervened (experiments/ressafe/README.md:
 # moving a_ref excludes half of U, and the coverage term charges more than survival pays).
 DH_PLANES = ("box", "anchored")
 DH_RADIUS = 1.0  # action units (0.25 effort / kp rad a joint)
