@@ -185,3 +185,27 @@ def test_reevaluate_maps_evaluate_rows_and_never_overwrites(tmp_path, monkeypatc
     (src / "policies" / "multi" / "checkpoints").rmdir()
     with pytest.raises(ConfigError, match="--reevaluate: no exported policy at .*multi"):
         G.reevaluate(tmp_path / "src", "residual", specs, 1000, tmp_path / "other")
+
+
+def test_committed_fig4_is_the_summary_of_its_paired_equal_budget_rows():
+    """experiments/generalisation/fig4.json (the issue's figure data) is what `summarize`
+    makes of its run's rows: both kinds, 1000 episodes per checkpoint and condition, each
+    kind's exports trained for the same env steps and committed."""
+    root = Path("experiments/generalisation")
+    run = (root / "fig4.json").resolve().parent
+    results = {k: json.loads((run / k / "results.json").read_text()) for k in ("residual", "dh")}
+    assert all(r["config"]["eval_episodes"] == 1000 for r in results.values())
+    specs, train, test = G.references()
+    summary = G.summarize({k: r["rows"] for k, r in results.items()}, specs, train, test)
+    committed = json.loads((root / "fig4.json").read_text())
+    assert committed["targets"] == summary["targets"]
+    for name, table in summary["fall_rate_pct"].items():
+        for c in G.CONDITIONS:
+            np.testing.assert_allclose(committed["fall_rate_pct"][name][c], table[c])
+    source = root / "fig4-gpu-11M"
+    steps = {k: json.loads((source / k / "results.json").read_text())["summary"]["env_steps"]
+             for k in ("residual", "dh")}
+    assert steps["residual"] == steps["dh"] and len(set(steps["dh"])) == 1
+    for kind in ("residual", "dh"):
+        for member in ("single", "multi"):
+            assert (source / kind / "policies" / member / "checkpoints").is_dir()
