@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -331,17 +332,17 @@ def test_committed_table1_filters_share_one_budget():
     """Table 1's ResSafe and DH rows (experiments/ressafe) trained the same env steps around
     the same Baseline; the DH is the anchored plane, with 1000 evaluation episodes per
     condition, and its committed export is complete (checksummed, committed step)."""
-    from pathlib import Path
     root = Path("experiments/ressafe")
     load = lambda p: json.loads((root / p).read_text())
     residual = load("residual-gpu-53M/results.json")
-    runs = [load("dh-anchored-gpu-53M/results.json"), load("dh-anchored-gpu-53M/h100-run-a/results.json")]
-    for run in runs:
+    exported = load("dh-anchored-gpu-53M/results.json")
+    evaluated = load("dh-anchored-gpu-53M/h100-run-a/results.json")
+    for run in (exported, evaluated):
         assert run["summary"]["env_steps"] == residual["summary"]["env_steps"]
         assert run["config"]["task"] == "g1-dh"
         assert run["config"]["task_meta"]["dh"]["plane"] == "anchored"
-        assert run["config"]["task_meta"]["references"] == residual["config"]["task_meta"]["references"]
-    evaluated = runs[1]
+        assert (run["config"]["task_meta"]["references"]
+                == residual["config"]["task_meta"]["references"])
     assert evaluated["config"]["eval_episodes"] == 1000 and len(evaluated["rows"]) == 2
     export = root / "dh-anchored-gpu-53M"
     assert checkpoint.latest_step(export) == 24

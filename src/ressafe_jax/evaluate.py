@@ -47,7 +47,6 @@ share env configuration, motions and network run as one vmapped program.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import math
 import sys
@@ -63,6 +62,7 @@ from ressafe_jax.envs.g1 import G1EnvConfig, G1TrackingEnv
 from ressafe_jax.evaluation import masked_mean, rollout_batch
 from ressafe_jax.experiment import load_policy, load_references, policy_fn
 from ressafe_jax.motions.dataset import MotionSet
+from ressafe_jax.ppo import checkpoint
 
 CONDITIONS = ("payload", "no_payload")
 REFERENCE_KINDS = ("g1-reference",)
@@ -344,13 +344,8 @@ def clip_digest(folder: Path) -> str | None:
     own = Path(folder) / "motion.npz"
     if not own.exists():
         return None
-    digest = hashlib.sha256()
     with np.load(own) as data:
-        for name in sorted(data.files):
-            array = np.ascontiguousarray(data[name])
-            digest.update(f"{name}:{array.dtype}:{array.shape}".encode())
-            digest.update(array.tobytes())
-    return digest.hexdigest()
+        return checkpoint.array_digest({name: data[name] for name in data.files})
 
 
 def _env_for(meta: dict, dynamics: str) -> G1EnvConfig:

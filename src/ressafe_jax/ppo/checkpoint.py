@@ -109,7 +109,7 @@ def _save(run_dir: str | Path, step: int, arrays: dict, meta: dict,
     that no complete checkpoint lacks its checksum or holds a stale one."""
     directory = checkpoint_dir(run_dir)
     checksum = {"algorithm": "sha256",
-                "items": {**{name: _array_digest(tree) for name, tree in arrays.items()},
+                "items": {**{name: array_digest(tree) for name, tree in arrays.items()},
                           "meta": _meta_digest(meta)}}
     items = {name: ocp.args.StandardSave(tree) for name, tree in arrays.items()}
     with _manager(directory, max_to_keep) as mngr:
@@ -120,7 +120,7 @@ def _save(run_dir: str | Path, step: int, arrays: dict, meta: dict,
     return directory / str(step)
 
 
-def _array_digest(tree: Any) -> str:
+def array_digest(tree: Any) -> str:
     """sha256 of every leaf's path, dtype, shape and bytes, leaves sorted by path: the
     same for a saved tree and its restored copy, whichever containers (dicts, structs)
     and devices either side uses."""
@@ -259,11 +259,11 @@ class _StepReader:
             abstract = jax.tree_util.tree_map(
                 lambda m: _abstract(jax.ShapeDtypeStruct(m.shape, m.dtype)), stored)
             tree = self._restore(name, ocp.args.StandardRestore(abstract))
-            self._verify(name, _array_digest(tree))
+            self._verify(name, array_digest(tree))
             return tree
         as_stored = _fit(stored, abstract, misfit)
         tree = self._restore(name, ocp.args.StandardRestore(as_stored))
-        self._verify(name, _array_digest(tree))
+        self._verify(name, array_digest(tree))
         return jax.tree_util.tree_map(
             lambda x, t: x if x.dtype == t.dtype else x.astype(t.dtype), tree, abstract)
 

@@ -87,9 +87,10 @@ RESIDUAL_WEIGHTS = {"alive_bonus": 1.6, "min_norm_weight": 0.07, "smoothness_wei
 # the min-norm price of the projection's correction at the residual's lambda, the same
 # price on 16 fixed virtual inputs (coverage), the bound bonus and the residual's
 # survival and stabilisation terms. Trained at a CPU budget and on a GPU (55.3 M env
-# steps; experiments/ressafe/README.md, "Tables 1 and 2: the full reading"). The share is 1 %, not the cart-pole's 10 %: U is
-# the joint-limit box (up to +-10 action units a joint), and a half-space removes one
-# direction of a uniform 29-dim input, so it cannot make one safe.
+# steps; experiments/ressafe/README.md, "Tables 1 and 2: the full reading"). The share
+# is 1 %, not the cart-pole's 10 %: U is the joint-limit box (up to +-10 action units
+# a joint), and a half-space removes one direction of a uniform 29-dim input, so it
+# cannot make one safe.
 # scripts/probe_dh_input_share.py (2026-12-18, CPU) measured a mean episode of ~286
 # steps without uniform inputs, ~185 with 1 %, ~118 with 3 % and ~63 with 10 %, under
 # a plane that allows all of U: at 10 % the falls no plane prevents dominate the
