@@ -178,6 +178,21 @@ def test_residual_reward_applied_action_and_termination():
     assert bool(out.info["unsafe"]) and float(out.done) == 1.0
 
 
+def test_min_norm_terms_vanish_without_a_correction_and_charge_one():
+    """Delta = 0 costs nothing under either norm; the L1 weight charges |Delta| (its pull
+    does not vanish at 0, unlike the squared norm's)."""
+    env = ResidualSafetyFilter(CartPole(), constant_policy(jnp.array([0.2])),
+                               {"min_norm_weight": 0.5, "min_norm_l1_weight": 0.3})
+    state = env.reset(jax.random.PRNGKey(0))
+    still = env.step(state, jnp.zeros(1))
+    assert float(still.metrics["filter/rew_min_norm"]) == 0.0
+    assert float(still.metrics["filter/rew_min_norm_l1"]) == 0.0
+    moved = env.step(state, jnp.array([-0.4]))
+    np.testing.assert_allclose(moved.metrics["filter/rew_min_norm"], -0.5 * 0.16, rtol=1e-6)
+    np.testing.assert_allclose(moved.metrics["filter/rew_min_norm_l1"], -0.3 * 0.4, rtol=1e-6)
+    np.testing.assert_allclose(still.reward - moved.reward, 0.5 * 0.16 + 0.3 * 0.4, rtol=1e-5)
+
+
 def test_residual_episode_ends_on_violation_or_time_limit():
     base = CartPole()
     # Pushing right at full force: crosses 0.5 quickly and must terminate, not truncate.

@@ -305,6 +305,17 @@ def test_payload_randomisation(system):
     assert np.all(np.asarray(never["payload_mass"]) == 0.0)
     with pytest.raises(ConfigError, match="randomization.payload_prob"):
         RandomizationConfig(payload_prob=1.5)
+    # The share is traced (params["payload_prob"]): members of one vmapped program,
+    # one compile, may each have their own, 0 and 1 included; the masses drawn are the
+    # same numbers whatever the share.
+    shares = jnp.asarray([0.0, 1.0, 0.5])
+    by_share = jax.jit(jax.vmap(lambda p: jax.vmap(lambda k: R.sample(
+        k, system, RandomizationConfig(dynamics=False, payload_prob=0.5),
+        {"payload_max_mass": jnp.asarray(3.0), "payload_prob": p}))(keys)))(shares)
+    masses = np.asarray(by_share["payload_mass"])
+    assert np.all(masses[0] == 0.0) and np.all(masses[1].sum(1) > 0)
+    np.testing.assert_array_equal(masses[2], np.asarray(some["payload_mass"]))
+    np.testing.assert_array_equal(masses[1][loaded], np.asarray(some["payload_mass"])[loaded])
 
 
 def test_evaluation_loads_every_payload_episode_whatever_training_used(system):

@@ -5,6 +5,10 @@ clip(a_ref + Delta) to the base env's action box, and the min-norm term
 penalises ||a_applied - a_ref||^2, the correction that reaches the robot
 (Table 4), so a Delta that pushes past the box is not charged for the part
 the clip removes.
+
+min_norm_l1_weight (default 0) adds -w ||a_applied - a_ref||_1: unlike the squared
+norm, whose pull vanishes at Delta = 0, it charges the first bit of a correction as
+much as the last, so it favours corrections that are exactly zero where none is needed.
 """
 
 from __future__ import annotations
@@ -13,7 +17,7 @@ import jax
 import jax.numpy as jnp
 
 from ressafe_jax.envs.base import Env
-from ressafe_jax.filters.base import SafetyFilter
+from ressafe_jax.filters.base import DEFAULT_WEIGHTS, SafetyFilter
 from ressafe_jax.filters.reference import ReferencePolicy
 
 
@@ -23,6 +27,8 @@ class ResidualSafetyFilter(SafetyFilter):
     max_delta: bound on |Delta| per dim; by default the width of the base
     action box, so that any applied control is reachable from any a_ref.
     """
+
+    weights = {**DEFAULT_WEIGHTS, "min_norm_l1_weight": 0.0}
 
     def __init__(self, env: Env, reference: ReferencePolicy, params: dict | None = None,
                  max_delta: float | None = None, actor_obs: str = "safety"):
@@ -40,3 +46,8 @@ class ResidualSafetyFilter(SafetyFilter):
 
     def filter_action(self, action: jax.Array, u: jax.Array, a_ref: jax.Array) -> jax.Array:
         return u + jnp.clip(action, -self.max_delta, self.max_delta)
+
+    def extra_reward(self, action: jax.Array, u: jax.Array, applied: jax.Array,
+                     a_ref: jax.Array) -> dict[str, jax.Array]:
+        return {"min_norm_l1": -self.params["min_norm_l1_weight"]
+                * jnp.sum(jnp.abs(applied - u))}

@@ -30,6 +30,13 @@ exp(-|v_xy|^2 / 0.3^2), base angular velocity 4 * exp(-|w|^2 / 1.2^2),
 termination -60, minimal intervention -0.07 ||a_applied - a_ref||^2,
 smoothness -0.01 ||a_t - a_{t-1}||^2.
 
+Levers beside the paper's formulation, all traced (a sweep trains a grid of them in one
+compile; `scripts/lever_study.sh` is the study that compares them): the stabilisation kernels
+against the reference motion's own base velocities (`term/base_lin_vel_motion`,
+`term/base_ang_vel_motion`, 0 by default; `envs.g1.rewards.safety_terms`), an L1 price on the
+correction (`min_norm_l1_weight`), and the share of training episodes that carry the payloads
+(`env.payload_prob`, traced where the static `env.randomization.payload_prob` is below 1).
+
 Observations: actor 122 = proprioception 93 + a_ref 29 (Table 6); critic
 691 = rigid bodies 447 + applied action 29 + two proprioception frames 186 +
 a_ref 29 (Table 5). `--actor-obs critic` gives the actor the critic's 691 (the
@@ -78,7 +85,8 @@ FILTER_ENV = {"loop": True, "random_start": True, "start.sampling": "uniform",
 
 RESIDUAL_WEIGHTS = {"alive_bonus": 1.6, "min_norm_weight": 0.07, "smoothness_weight": 0.01,
                     "termination_penalty": 60.0, "term/base_lin_vel": 2.5,
-                    "term/base_ang_vel": 4.0}
+                    "term/base_ang_vel": 4.0, "term/base_lin_vel_motion": 0.0,
+                    "term/base_ang_vel_motion": 0.0}
 # DH: the formulation the cart-pole study arrived at (filters/hyperplane.py,
 # experiments/cartpole/README.md), not RL-DH's all-random inputs: uniform actions on
 # all 29 joints drop the G1 within a fraction of a second, more surely than they drop
@@ -243,7 +251,7 @@ def build(kind: str, args, ppo, overrides: dict) -> Task:
     env_defaults = default_params(env_cfg)
     motion_id = -1.0 if setup["motion_id"] is None else float(setup["motion_id"])
     hparams = {"env": {"payload_max_mass": env_defaults["payload_max_mass"],
-                       "motion_id": motion_id},
+                       "payload_prob": env_defaults["payload_prob"], "motion_id": motion_id},
                "filter": weights}
     curriculum = Curriculum(update=lambda c, hp, stats: {
         **c, "push_vmax": R.push_curriculum(c["push_vmax"], stats, env_cfg.push)})
@@ -266,10 +274,13 @@ def _check_hparams(hparams: dict, known: dict) -> None:
 
 
 def check_env_hparams(env: dict) -> None:
-    """The G1 env's traced params a member may set: masses and weights >= 0."""
+    """The G1 env's traced params a member may set: masses and weights >= 0, shares in
+    [0, 1]."""
     for name in ("payload_max_mass", "safety_weight", "push_vmax"):
         if name in env and float(env[name]) < 0:
             raise ConfigError(f"env.{name}: must be >= 0, got {float(env[name])}")
+    if "payload_prob" in env and not 0.0 <= float(env["payload_prob"]) <= 1.0:
+        raise ConfigError(f"env.payload_prob: must be in [0, 1], got {float(env['payload_prob'])}")
 
 
 EVAL_SEED = 12345  # every filter run's evaluation episodes (the Tables' and Fig. 4's)

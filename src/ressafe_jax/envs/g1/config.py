@@ -6,6 +6,7 @@ dict; `default_params(config)` gives their initial values:
 
   params["push_vmax"]         m/s, upper end of the push speed U(0, v_max) (curriculum)
   params["payload_max_mass"]  kg, upper end of the added mass U(0, m_max) per payload link
+  params["payload_prob"]      the share of episodes that carry the payloads
   params["safety_weight"]     w of the reward's safety cost (RewardConfig; 0 = none)
   params["motion_id"]         >= 0: every episode plays this motion (single-motion
                               training); < 0: motions are drawn uniformly (default)
@@ -58,7 +59,9 @@ class RandomizationConfig:
       `payload_bodies` link, at the link's payload site (g1_mjcf: its CoM); body
       mass, CoM and inertia are updated consistently. Off = the paper's Baseline,
       on = Baseline*. payload_prob: the chance that an episode carries them at
-      all (else every link gets 0 kg); 1 (default) is the paper's setting, where
+      all (else every link gets 0 kg); the initial params["payload_prob"], which a
+      grid may trace where this share is below 1 (a share of 1 draws no share at
+      all: the program of earlier versions); 1 (default) is the paper's setting, where
       arms with no load are rare (the six links' summed load is 9 +- 2.1 kg).
     """
 
@@ -73,7 +76,7 @@ class RandomizationConfig:
     joint_offset: float = 0.01
     payload: bool = True
     payload_max_mass: float = 3.0  # kg (paper); initial params["payload_max_mass"]
-    payload_prob: float = 1.0
+    payload_prob: float = 1.0  # initial params["payload_prob"]
     payload_bodies: tuple[str, ...] = C.PAYLOAD_BODIES
 
     def __post_init__(self):
@@ -394,11 +397,13 @@ class G1EnvConfig:
               f"must be 'effort' or 'constant', got {self.action_scale_mode!r}")
 
 
-PARAM_NAMES = ("push_vmax", "payload_max_mass", "safety_weight", "motion_id", "start_hazard")
+PARAM_NAMES = ("push_vmax", "payload_max_mass", "payload_prob", "safety_weight", "motion_id",
+               "start_hazard")
 
 
 def default_params(config: G1EnvConfig) -> dict[str, float]:
     """Initial values of the env's traced parameters (see module docstring)."""
     return {"push_vmax": float(config.push.vmax_init),
             "payload_max_mass": float(config.randomization.payload_max_mass),
+            "payload_prob": float(config.randomization.payload_prob),
             "safety_weight": 0.0, "motion_id": -1.0}

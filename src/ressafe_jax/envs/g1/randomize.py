@@ -126,13 +126,18 @@ def add_point_masses(fields: Fields, body_iquat: jax.Array, body_ids: jax.Array,
             "body_inertia": fields["body_inertia"].at[body_ids].set(inertia)}
 
 
-def sample_payload(draws: _Draws, fields: Fields, system: G1System,
-                   max_mass: jax.Array, prob: float = 1.0) -> tuple[Fields, jax.Array]:
+def sample_payload(draws: _Draws, fields: Fields, system: G1System, max_mass: jax.Array,
+                   prob: jax.Array, share_drawn: bool) -> tuple[Fields, jax.Array]:
     """Payload U(0, max_mass) kg on each payload link, all of them with
-    probability `prob` (else none); returns (fields, masses [P])."""
+    probability `prob` (else none); returns (fields, masses [P]).
+
+    share_drawn (static): whether episodes draw the share at all. Configs whose share is
+    1 (the evaluation's, the paper's training) skip the draw and keep the program they
+    always compiled; a config with a share below 1 draws it, and its traced `prob`
+    (params["payload_prob"]) may then take any value in [0, 1], 1 included."""
     ids = jnp.asarray(system.payload_body_ids)
     masses = draws.take((ids.shape[0],)) * max_mass
-    if prob < 1.0:  # static: the draws of prob = 1 stay those of earlier versions
+    if share_drawn:
         masses = jnp.where(draws.take(()) < prob, masses, 0.0)
     iquat = jnp.asarray(system.mj_model.body_iquat, jnp.float32)
     return add_point_masses(fields, iquat, ids, masses, jnp.asarray(system.payload_points)), masses
@@ -158,7 +163,8 @@ def sample(key: jax.Array, system: G1System, cfg: RandomizationConfig,
         fields, offset = sample_dynamics(draws, fields, system, cfg)
     if cfg.payload:
         fields, payload = sample_payload(draws, fields, system, params["payload_max_mass"],
-                                         cfg.payload_prob)
+                                         params.get("payload_prob", cfg.payload_prob),
+                                         cfg.payload_prob < 1.0)
     return {"model": fields, "joint_offset": offset, "payload_mass": payload}
 
 

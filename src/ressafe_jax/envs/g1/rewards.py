@@ -121,13 +121,33 @@ def tracking_reward(x: dict, cfg: RewardConfig,
     return sum(t.values()), t
 
 
-def safety_terms(qpos: jax.Array, qvel: jax.Array, cfg: RewardConfig) -> dict[str, jax.Array]:
-    """Unweighted per-step terms of the paper's residual reward (Table "Reward
-    components"): base linear (xy) and angular velocity stabilisation, base frame."""
-    lin = qvel[:3] @ quat_to_mat(qpos[3:7])  # world -> base frame
+def safety_terms(qpos: jax.Array, qvel: jax.Array, ref_qpos: jax.Array,
+                 ref_qvel: jax.Array, cfg: RewardConfig) -> dict[str, jax.Array]:
+    """Unweighted per-step stabilisation kernels for the residual's reward, in (0, 1].
+
+    base_lin_vel, base_ang_vel: the paper's (Table 4): the base's horizontal linear
+        velocity and its angular velocity, both in the base frame, against zero. They
+        reward a still base, so a residual earns them by holding back every motion
+        that moves the base, also where the reference alone is safe.
+    base_lin_vel_motion, base_ang_vel_motion: the same velocities against the
+        reference motion's own (each in its own base frame). A reference that tracks
+        its motion earns them fully, so they pay a correction only where the robot
+        leaves the motion: under a load, a push, or on the way to a fall.
+    """
+    lin = _base_lin_vel(qpos, qvel)
     ang = qvel[3:6]  # already in the base frame
-    return {"base_lin_vel": jnp.exp(-jnp.sum(lin[:2] ** 2) / cfg.lin_vel_sigma ** 2),
-            "base_ang_vel": jnp.exp(-jnp.sum(ang ** 2) / cfg.ang_vel_sigma ** 2)}
+    lin_err = lin - _base_lin_vel(ref_qpos, ref_qvel)
+    ang_err = ang - ref_qvel[3:6]
+    kernel = lambda e, sigma: jnp.exp(-jnp.sum(e ** 2) / sigma ** 2)
+    return {"base_lin_vel": kernel(lin[:2], cfg.lin_vel_sigma),
+            "base_ang_vel": kernel(ang, cfg.ang_vel_sigma),
+            "base_lin_vel_motion": kernel(lin_err[:2], cfg.lin_vel_sigma),
+            "base_ang_vel_motion": kernel(ang_err, cfg.ang_vel_sigma)}
+
+
+def _base_lin_vel(qpos: jax.Array, qvel: jax.Array) -> jax.Array:
+    """The free joint's linear velocity [3], world -> base frame."""
+    return qvel[:3] @ quat_to_mat(qpos[3:7])
 
 
 def fall_tests(robot: BodyState, ref: BodyState, cfg: TerminationConfig,

@@ -353,7 +353,7 @@ class G1TrackingEnv(Env):
         rand = info["randomization"]
         tracking = self._tracking_signals(robot, ref, ref_qpos, ref_qvel, rand)
         f32 = lambda x: jnp.asarray(x, jnp.float32)
-        safety = rewards.safety_terms(data.qpos, data.qvel, cfg.reward)
+        safety = rewards.safety_terms(data.qpos, data.qvel, ref_qpos, ref_qvel, cfg.reward)
         reward, terms = rewards.tracking_reward({
             "robot": robot, "ref": ref, "q": data.qpos[7:], "q_ref": ref_qpos[7:],
             "joint_range": self._range, "com": tracking["com"], "ref_com": tracking["ref_com"],
