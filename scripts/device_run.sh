@@ -3,7 +3,9 @@
 # slimmed by scripts/slim_wheels.py), run the trainer commands given as arguments
 # (one quoted string each, run in order from the repository root), then pack every
 # run folder under $ROOT into $OUT (without the full training state, which no
-# experiment keeps) with the log.
+# experiment keeps) with the log: <run>.tgz holds everything but the learner exports,
+# <run>-learners.tgz these (the warm start of the next link of a chain; LEARNERS=0
+# skips them). Each run's results.md is printed last.
 #
 #   bash scripts/device_run.sh "python -m ressafe_jax.train_g1 --preset gpu --root /tmp/runs ..."
 set -u
@@ -19,7 +21,15 @@ for cmd in "$@"; do
   echo "[device_run] rc ${PIPESTATUS[0]}" | tee -a "$OUT/log.txt"
 done
 for run in "$ROOT"/*/; do
-  [ -d "$run" ] && tar czf "$OUT/$(basename "$run").tgz" --exclude='train/checkpoints' \
-      -C "$ROOT" "$(basename "$run")"
+  [ -d "$run" ] || continue
+  name=$(basename "$run")
+  tar czf "$OUT/$name.tgz" --exclude='train/checkpoints' --exclude='learner' -C "$ROOT" "$name"
+  if [ "${LEARNERS:-1}" != 0 ] && ls -d "$run"/policies/*/learner >/dev/null 2>&1; then
+    (cd "$ROOT" && tar czf "$OUT/$name-learners.tgz" "$name"/policies/*/learner)
+  fi
 done
 ls -la "$OUT"
+for run in "$ROOT"/*/; do
+  [ -f "$run/results.md" ] && { echo "== $(basename "$run")"; cat "$run/results.md"; }
+done
+true

@@ -168,6 +168,19 @@ def test_every_reward_table_term_equals_its_formula(stack):
                                    atol=1e-6, err_msg=name)
     np.testing.assert_allclose(nxt.reward, sum(expected.values()), rtol=1e-4)
     assert float(expected["min_norm"]) < 0  # the correction really is charged
+    # The motion-relative kernels (weight 0 in the paper's preset): the same velocities
+    # against the reference motion's own, each in its own base frame.
+    inner_info = innermost(nxt).info
+    ref_q, ref_v = inner_info["tracking"]["ref_qpos"], inner_info["tracking"]["ref_qvel"]
+    ref_v_xy = (ref_v[:3] @ quat_to_mat(ref_q[3:7]))[:2]
+    kernels = inner_info["safety_terms"]
+    np.testing.assert_allclose(
+        kernels["base_lin_vel_motion"],
+        np.exp(-np.sum(np.square(v_xy - ref_v_xy)) / 0.3 ** 2), rtol=1e-4)
+    np.testing.assert_allclose(
+        kernels["base_ang_vel_motion"],
+        np.exp(-np.sum(np.square(omega - ref_v[3:6])) / 1.2 ** 2), rtol=1e-4)
+    assert float(nxt.metrics["filter/rew_base_lin_vel_motion"]) == 0.0
 
 
 def test_push_curriculum_follows_the_papers_rule():
@@ -268,6 +281,16 @@ def test_train_g1_exports_the_residual_and_its_results(trained):
         assert r["payload"]["episodes"] == 2 and np.isfinite(r["payload"]["e_pos_l_mm_mean"])
     assert rows[1]["payload"]["delta_norm_mean"] == 0.0  # the reference alone
     assert rows[0]["no_payload"]["payload_mass_mean_kg"] == 0.0
+    # Pushes at the curriculum's cap are conditions of their own, with and without
+    # payload: the same episodes, kicked (the Baseline alone is moved by them).
+    assert all(set(evaluate.CONDITIONS) <= set(r) for r in rows)
+    assert rows[0]["push_no_payload"]["payload_mass_mean_kg"] == 0.0
+    assert rows[0]["push_payload"]["payload_mass_mean_kg"] == pytest.approx(
+        rows[0]["payload"]["payload_mass_mean_kg"])
+    alone = rows[1]
+    assert alone["push_no_payload"]["e_pos_l_mm_mean"] != pytest.approx(
+        alone["no_payload"]["e_pos_l_mm_mean"], rel=1e-3)
+    assert "falls pushed, w/o payload (%)" in (run / "results.md").read_text()
     assert (run / "training.png").exists() and (run / "results.md").exists()
     assert list((run / "train").glob("events.out.tfevents*"))
     # A resume with another config is refused, naming the field.
@@ -278,12 +301,15 @@ def test_train_g1_exports_the_residual_and_its_results(trained):
 
 def test_evaluate_loads_the_residual_with_its_own_and_other_references(trained):
     run, out = trained
+    # --push-cap 0: the push conditions kick with 0 m/s, i.e. they are the others.
     rows = evaluate.main([str(run / "policies" / "s0"), "--episodes", "2", "--seed", "12345",
-                          "--with-reference", "--reference", REFERENCE, f"{REFERENCE}@37"])
+                          "--with-reference", "--reference", REFERENCE, f"{REFERENCE}@37",
+                          "--push-cap", "0"])
     own = {r["label"]: r for r in out["rows"]}
     # Around two copies of its reference: two rows each, both training's evaluation (the
-    # same keys; another batch shape reassociates float sums, and a falling robot
-    # amplifies that: E_pos-l within 2 %).
+    # same keys; another batch shape reassociates float sums, and 350 steps of a robot
+    # under a payload amplify that: the same falls, E_pos-l within 5 %). The push
+    # conditions at 0 m/s are the others in the same program: within 0.1 %.
     labels = [r["label"] for r in rows]
     assert labels == ["s0 + baseline-m0@37"] * 2 + ["baseline-m0@37 alone"] * 2
     for r in rows:
@@ -291,7 +317,13 @@ def test_evaluate_loads_the_residual_with_its_own_and_other_references(trained):
         for cond in ("payload", "no_payload"):
             assert r[cond]["fall_rate_pct"] == pytest.approx(ref[cond]["fall_rate_pct"])
             assert r[cond]["e_pos_l_mm_mean"] == pytest.approx(ref[cond]["e_pos_l_mm_mean"],
-                                                               rel=2e-2)
+                                                               rel=5e-2)
+            pushed = r[f"push_{cond}"]
+            assert pushed["fall_rate_pct"] == pytest.approx(r[cond]["fall_rate_pct"])
+            assert pushed["e_pos_l_mm_mean"] == pytest.approx(r[cond]["e_pos_l_mm_mean"],
+                                                              rel=1e-3)
+    with pytest.raises(ConfigError, match="--conditions: pushed"):
+        evaluate.main([str(run / "policies" / "s0"), "--conditions", "payload,pushed"])
 
 
 def test_sweep_grid_member_matches_the_member_trained_alone(trained, tmp_path):
@@ -319,8 +351,15 @@ def test_sweep_grid_member_matches_the_member_trained_alone(trained, tmp_path):
                                    err_msg=key)
     member = jax.tree_util.tree_map(lambda x: x[0], grid["state"].params)
     single = jax.tree_util.tree_map(lambda x: x[0], alone["state"].params)
-    for a, b in zip(jax.tree_util.tree_leaves(member), jax.tree_util.tree_leaves(single)):
-        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-3, atol=1e-5)
+    # One update is 60 Adam steps, and Adam scales each coordinate's step by its own
+    # gradient's size, so float noise (the members axis changes the batch shapes) moves
+    # a few coordinates whose gradient is near 0 by a good part of the learning rate
+    # (1e-3): all but 1 in 10,000 agree to 0.1 %, every one to the learning rate.
+    flat = lambda tree: np.concatenate([np.ravel(x) for x in jax.tree_util.tree_leaves(tree)])
+    a, b = flat(member), flat(single)
+    close = np.isclose(a, b, rtol=1e-3, atol=1e-5)
+    assert close.mean() >= 0.9999, f"{(~close).sum()} of {close.size} parameters differ"
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-3)
     # Each member is charged lambda ||Delta||^2 at its own lambda (the per-step mean of
     # -lambda ||Delta||^2 over the mean of ||Delta||^2).
     delta_sq = np.asarray(last["env/filter/delta_sq"])

@@ -109,10 +109,11 @@ def test_missing_metrics_hide_their_panel(figures, tmp_path):
 
 def test_pareto_points_front_and_overlay_are_the_rows(figures, tmp_path):
     cond = lambda fall, err: {"fall_rate_pct": fall, "e_pos_l_mm_mean": err}
-    rows = [{"member": m, "payload": cond(f, e)}
+    # x: falls with payload; y: E_pos-l without payload (the tracking a filter costs).
+    rows = [{"member": m, "payload": cond(f, 99.0), "no_payload": cond(50.0, e)}
             for m, f, e in (("a", 5.0, 40.0), ("b", 2.0, 50.0), ("c", 6.0, 60.0),
                             ("d", 1.0, 70.0))]
-    overlay = [{"label": "Baseline*", "payload": cond(3.3, 85.0)}]
+    overlay = [{"label": "Baseline*", "payload": cond(3.3, 1.0), "no_payload": cond(9, 85.0)}]
     plots.pareto_figure(rows, overlay, tmp_path / "pareto.png")
     (fig,) = figures
     ax = fig.axes[0]
@@ -166,7 +167,8 @@ def test_cartpole_figure_draws_the_trajectories(figures, tmp_path):
 def test_pareto_names_sweep_members_by_their_grid_values(figures, tmp_path):
     cond = lambda fall, err: {"fall_rate_pct": fall, "e_pos_l_mm_mean": err}
     rows = [{"member": f"lam={lam:g},m={m:g}-s0", "grid": {"f.lam": lam, "e.m": m},
-             "payload": cond(fall, 40.0)} for lam, m, fall in ((0.07, 3, 5.0), (1, 0, 9.0))]
+             "payload": cond(fall, 40.0), "no_payload": cond(0.0, 20.0)}
+            for lam, m, fall in ((0.07, 3, 5.0), (1, 0, 9.0))]
     plots.pareto_figure(rows, [], tmp_path / "pareto.png")
     (fig,) = figures
     ax = fig.axes[0]

@@ -44,8 +44,9 @@ def test_pareto_and_results_are_written(tmp_path):
     rows.append({"label": "ref alone", "member": None, "payload": cond(80, 30),
                  "no_payload": cond(0, 20)})
     overlay = tmp_path / "overlay.json"
-    overlay.write_text(json.dumps({"rows": [{"label": "Baseline*", "payload": cond(3, 85)}]}))
-    sweep._write(tmp_path, rows, {"filter.min_norm_weight": [0.1, 1.0]},
+    overlay.write_text(json.dumps({"rows": [{"label": "Baseline*", "payload": cond(3, 85),
+                                             "no_payload": cond(44, 85)}]}))
+    sweep._write(tmp_path, rows, {"grid": {"filter.min_norm_weight": [0.1, 1.0]}},
                  sweep.load_overlay(overlay),
                  {"summary": {}})
     assert json.loads((tmp_path / "results.json").read_text())["rows"] == rows
@@ -56,8 +57,10 @@ def test_overlays_of_both_result_formats_and_replot(tmp_path):
     cond = lambda fall, err: {"fall_rate_pct": fall, "e_pos_l_mm_mean": err}
     run = tmp_path / "grid"
     run.mkdir()
-    members = [{"label": "m0 + ref", "member": "m0", "payload": cond(5, 40)},
-               {"label": "ref alone", "member": None, "payload": cond(80, 30)}]
+    members = [{"label": "m0 + ref", "member": "m0", "payload": cond(5, 40),
+                "no_payload": cond(0, 25)},
+               {"label": "ref alone", "member": None, "payload": cond(80, 30),
+                "no_payload": cond(0, 20)}]
     (run / "results.json").write_text(json.dumps({"grid": {}, "rows": members}))
     star = tmp_path / "baseline_star-m0"
     star.mkdir()
@@ -116,3 +119,33 @@ def test_reference_and_dh_grids_are_accepted_and_checked(task, good, bad, tmp_pa
     assert len(got.value.args[0]) == len(good.partition("=")[2].split(","))
     with pytest.raises(ConfigError, match=f"{bad.partition('=')[0]}: not a traced"):
         sweep.main([*root, "--run", "bad", "--grid", bad])
+
+
+def test_named_points_are_members_of_their_own(tmp_path, monkeypatch):
+    """--point trains named points of several hparams (not a product), one member per
+    point and seed; a point of an untraced name, a repeated name or --grid beside
+    --point is refused."""
+    from ressafe_jax import pipeline
+
+    def reached(task_, members, *args, **kwargs):
+        raise _Reached([(m.label, m.hparams) for m in members])
+
+    monkeypatch.setattr(pipeline, "train_members", reached)
+    root = ["--task", "g1-residual", "--root", str(tmp_path), *TINY, "--seeds", "0,1"]
+    with pytest.raises(_Reached) as got:
+        sweep.main([*root, "--point", "paper", "--point",
+                    "motion filter.term/base_lin_vel=0 filter.term/base_lin_vel_motion=2.5 "
+                    "env.payload_prob=0.5"])
+    assert got.value.args[0] == [
+        ("paper-s0", {}), ("paper-s1", {}),
+        ("motion-s0", {"filter": {"term/base_lin_vel": 0.0, "term/base_lin_vel_motion": 2.5},
+                       "env": {"payload_prob": 0.5}}),
+        ("motion-s1", {"filter": {"term/base_lin_vel": 0.0, "term/base_lin_vel_motion": 2.5},
+                       "env": {"payload_prob": 0.5}})]
+    with pytest.raises(ConfigError, match="env.payload_prob: must be in"):
+        sweep.main([*root, "--run", "b1", "--point", "p env.payload_prob=1.5"])
+    with pytest.raises(ConfigError, match="--point"):
+        sweep.main([*root, "--run", "b2", "--point", "p", "--point", "p"])
+    with pytest.raises(ConfigError, match="--grid or --point"):
+        sweep.main([*root, "--run", "b3", "--point", "p", "--grid",
+                    "filter.min_norm_weight=1"])

@@ -11,14 +11,18 @@ alone; a filter (g1-residual, g1-dh) runs around the reference checkpoints
 its meta names, or around those of `--reference` (a filter with references it
 was not trained with: the generalisation experiment), one result row per
 (filter, reference). `--with-reference` adds each reference alone on the same
-episodes (same keys: the comparison is paired). Per policy and condition:
+episodes (same keys: the comparison is paired). Per policy and condition
+(--conditions picks some; all four by default):
 
-  payload     payloads U(0, --payload-max) kg (default 3) on the six arm links
-  no_payload  none
+  payload          payloads U(0, --payload-max) kg (default 3) on the six arm links
+  no_payload       none
+  push_payload     payloads, and pushes of U(0, --push-cap) m/s every 4 s (default
+                   0.5, the training curriculum's cap)
+  push_no_payload  no payload, the same pushes
 
 with the policy's HuB-style dynamics randomisation (--dynamics trained, the
-default) or the nominal robot (--dynamics nominal), and pushes of U(0,
---push-vmax) m/s every 4 s (default 0: none). Every episode plays a motion from
+default) or the nominal robot (--dynamics nominal); the first two conditions
+push with U(0, --push-vmax) m/s (default 0: none). Every episode plays a motion from
 its first frame to its last (or to a fall): a single-motion policy its clip,
 a general one motion i mod M in episode i. Reported:
 
@@ -41,7 +45,10 @@ a general one motion i mod M in episode i. Reported:
 
 per motion and overall, as JSON (`results.json`), a markdown table (`results.md`)
 and, for policies evaluated on several motions, `per_motion.png`. Policies that
-share env configuration, motions and network run as one vmapped program.
+share env configuration, motions and network run as one vmapped program, and all
+conditions with them; the program's batch shape reassociates float sums on a CPU, so
+a condition's numbers agree to the digit only with evaluations of the same policies
+and conditions (a falling robot turns the last digit into a few tenths of a mm).
 """
 
 from __future__ import annotations
@@ -59,12 +66,17 @@ import numpy as np
 
 from ressafe_jax.config import ConfigError, from_dict, override
 from ressafe_jax.envs.g1 import G1EnvConfig, G1TrackingEnv
+from ressafe_jax.envs.g1.config import PushConfig
 from ressafe_jax.evaluation import masked_mean, rollout_batch
 from ressafe_jax.experiment import load_policy, load_references, policy_fn
 from ressafe_jax.motions.dataset import MotionSet
 from ressafe_jax.ppo import checkpoint
 
-CONDITIONS = ("payload", "no_payload")
+# Each condition: (payloads on, pushes at the cap); the order of results and tables.
+CONDITION_SPECS = {"payload": (True, False), "no_payload": (False, False),
+                   "push_payload": (True, True), "push_no_payload": (False, True)}
+CONDITIONS = tuple(CONDITION_SPECS)
+PUSH_CAP = PushConfig().vmax_limit  # m/s: the push curriculum's cap, the push conditions' speed
 REFERENCE_KINDS = ("g1-reference",)
 FILTER_KINDS = ("g1-residual", "g1-dh")
 DYNAMICS = ("trained", "nominal")
@@ -73,22 +85,40 @@ DELTA_THRESHOLD = 0.5  # ||a_applied - a_ref|| above which a step counts as an i
 
 # --- core ------------------------------------------------------------------------------
 
-def condition_params(env_params: dict, payload_max: float) -> dict:
-    """The env's traced params for the two conditions, stacked [2] (payload, none)."""
-    conds = {k: jnp.asarray(v, jnp.float32) for k, v in
-             {**env_params, "safety_weight": 0.0, "motion_id": -1.0}.items()}
-    out = {k: jnp.stack([v, v]) for k, v in conds.items()}
-    out["payload_max_mass"] = jnp.asarray([payload_max, 0.0], jnp.float32)
+def check_conditions(conditions) -> tuple[str, ...]:
+    """The conditions as a tuple of known names, refusing others by name."""
+    conditions = tuple(conditions)
+    unknown = [c for c in conditions if c not in CONDITION_SPECS]
+    if unknown or not conditions:
+        raise ConfigError(f"--conditions: {unknown[0] if unknown else 'none given'}: expected "
+                          f"some of {', '.join(CONDITIONS)}")
+    return conditions
+
+
+def condition_params(env_params: dict, payload_max: float, push_cap: float = PUSH_CAP,
+                     conditions=CONDITIONS) -> dict:
+    """The env's traced params of each condition, stacked [K] in the order of
+    `conditions`: payload_max_mass per condition, push_vmax the cap where the condition
+    pushes (else env_params' own, 0 unless given)."""
+    base = {k: jnp.asarray(v, jnp.float32) for k, v in
+            {"push_vmax": 0.0, **env_params, "safety_weight": 0.0, "motion_id": -1.0}.items()}
+    out = {k: jnp.stack([v] * len(conditions)) for k, v in base.items()}
+    specs = [CONDITION_SPECS[c] for c in conditions]
+    out["payload_max_mass"] = jnp.asarray([payload_max if load else 0.0 for load, _ in specs],
+                                          jnp.float32)
+    out["push_vmax"] = jnp.asarray([push_cap if push else float(base["push_vmax"])
+                                    for _, push in specs], jnp.float32)
     return out
 
 
 def evaluation_config(env_config: G1EnvConfig) -> G1EnvConfig:
     """Full clips from frame 0, played once; the payload links randomised in every
     episode (the conditions set their mass range), whatever share of the training
-    episodes carried them (randomization.payload_prob)."""
+    episodes carried them (randomization.payload_prob); pushes on, their speed set by
+    each condition (0 in the conditions without pushes: no kick)."""
     return override(env_config, {"random_start": False, "loop": False,
                                  "randomization.payload": True,
-                                 "randomization.payload_prob": 1.0})
+                                 "randomization.payload_prob": 1.0, "push.enabled": True})
 
 
 def _record(state) -> dict:
@@ -144,13 +174,15 @@ def episode_motions(motion_ids: list[int | None], num_episodes: int, num_motions
 
 def evaluate_policies(motions: MotionSet, env_config: G1EnvConfig, apply_fn, params,
                       motion_ids: list[int | None], num_episodes: int, key: jax.Array,
-                      env_params: dict[str, float], payload_max: float = 3.0) -> list[dict]:
+                      env_params: dict[str, float], payload_max: float = 3.0,
+                      push_cap: float = PUSH_CAP, conditions=CONDITIONS) -> list[dict]:
     """Tracking policies: P policies (params stacked on a leading axis, one `apply_fn`)
-    under both conditions; one result dict per policy (see `summarize`).
+    under each condition; one result dict per policy (see `summarize`).
 
     motion_ids[p]: the motion policy p plays (None: episode i plays motion i mod M).
-    env_params: the env's traced params (push_vmax, ...); payload_max_mass is set
-    per condition. Every policy sees the same keys."""
+    env_params: the env's traced params (push_vmax, ...); payload_max_mass and the
+    push conditions' push_vmax are set per condition (`condition_params`). Every
+    policy sees the same keys."""
     cfg = evaluation_config(env_config)
     ids = episode_motions(motion_ids, num_episodes, motions.num_motions)
     horizon = _horizon(motions, ids)
@@ -163,9 +195,10 @@ def evaluate_policies(motions: MotionSet, env_config: G1EnvConfig, apply_fn, par
     policy = _vmap_levels(apply_fn, (None, 0), (None, 0), (0, 0))
 
     out = _run_episodes(reset, step, policy, num_episodes, horizon, DELTA_THRESHOLD, params,
-                        condition_params(env_params, payload_max), key, jnp.asarray(ids))
+                        condition_params(env_params, payload_max, push_cap, conditions), key,
+                        jnp.asarray(ids))
     return [{c: summarize({k: np.asarray(v[p, ci]) for k, v in out.items()}, ids[p])
-             for ci, c in enumerate(CONDITIONS)} for p in range(len(motion_ids))]
+             for ci, c in enumerate(conditions)} for p in range(len(motion_ids))]
 
 
 def with_zero_policy(params):
@@ -182,9 +215,10 @@ def with_zero_policy(params):
 def evaluate_filters(make_filter, act, params, ref_indices: list[int], motions: MotionSet,
                      motion_ids: list[int | None], num_episodes: int, key: jax.Array,
                      env_params: dict, payload_max: float = 3.0,
-                     threshold: float = DELTA_THRESHOLD) -> list[list[dict]]:
+                     threshold: float = DELTA_THRESHOLD, push_cap: float = PUSH_CAP,
+                     conditions=CONDITIONS) -> list[list[dict]]:
     """Safety filters: P filter policies (stacked params, one `act(params, obs)`), each
-    around every reference checkpoint in `ref_indices` [C], under both conditions.
+    around every reference checkpoint in `ref_indices` [C], under each condition.
     make_filter(base_params) -> a filter env around `G1TrackingEnv(motions, ...)`.
     Returns results[p][c] (see `summarize`). Every (policy, reference) sees the same
     keys, so episodes are paired across filters and references."""
@@ -201,10 +235,10 @@ def evaluate_filters(make_filter, act, params, ref_indices: list[int], motions: 
     policy = _vmap_levels(act, (None, 0), (None, 0), (None, 0), (0, 0))
 
     out = _run_episodes(reset, step, policy, num_episodes, horizon, threshold, params,
-                        condition_params(env_params, payload_max), key,
+                        condition_params(env_params, payload_max, push_cap, conditions), key,
                         jnp.asarray(ref_indices, jnp.int32), jnp.asarray(ids))
     return [[{cond: summarize({k: np.asarray(v[p, c, ci]) for k, v in out.items()}, ids[p])
-              for ci, cond in enumerate(CONDITIONS)} for c in range(len(ref_indices))]
+              for ci, cond in enumerate(conditions)} for c in range(len(ref_indices))]
             for p in range(len(motion_ids))]
 
 
@@ -224,22 +258,32 @@ def summarize(episodes: dict, motion_ids: np.ndarray) -> dict:
     return out
 
 
+CONDITION_TITLES = {"payload": "w. payload", "no_payload": "w/o payload",
+                    "push_payload": "pushed, w. payload", "push_no_payload": "pushed, w/o payload"}
+
+
 def markdown_table(rows: list[tuple[str, dict]], filters: bool = False) -> str:
-    """Table 1/2 layout: E_pos-l with/without payload, fall rate with/without (and, for
-    filters, the mean ||a_applied - a_ref|| with payload and the intervention share)."""
-    extra = " | mean ‖Δ‖ w. payload | intervention w. payload (%)" if filters else ""
-    lines = ["| policy | E_pos-l w. payload (mm) | E_pos-l w/o payload (mm) "
-             f"| fall rate w. payload (%) | fall rate w/o payload (%){extra} | episodes |",
-             "| --- " * (6 + 2 * filters) + "|"]
+    """Table 1/2 layout: E_pos-l with/without payload and the fall rate of every
+    condition the rows hold; for filters also the mean ||a_applied - a_ref|| with and
+    without payload and the intervention share with payload."""
+    present = [c for c in CONDITIONS if rows and all(c in r for _, r in rows)]
+    tracked = [c for c in ("payload", "no_payload") if c in present]
+    heads = [f"E_pos-l {CONDITION_TITLES[c]} (mm)" for c in tracked]
+    heads += [f"falls {CONDITION_TITLES[c]} (%)" for c in present]
+    if filters:
+        heads += [f"mean ‖Δ‖ {CONDITION_TITLES[c]}" for c in tracked]
+        heads += ["intervention w. payload (%)"] if "payload" in present else []
+    lines = ["| policy | " + " | ".join(heads) + " | episodes |",
+             "| --- " * (len(heads) + 2) + "|"]
     for name, r in rows:
-        p, n = r["payload"], r["no_payload"]
-        cells = [f"{p['e_pos_l_mm_mean']:.1f} ± {p['e_pos_l_mm_std']:.1f}",
-                 f"{n['e_pos_l_mm_mean']:.1f} ± {n['e_pos_l_mm_std']:.1f}",
-                 f"{p['fall_rate_pct']:.2f}", f"{n['fall_rate_pct']:.2f}"]
+        cells = [f"{r[c]['e_pos_l_mm_mean']:.1f} ± {r[c]['e_pos_l_mm_std']:.1f}"
+                 for c in tracked]
+        cells += [f"{r[c]['fall_rate_pct']:.2f}" for c in present]
         if filters:
-            cells += [f"{p['delta_norm_mean']:.3f}", f"{p['intervention_pct']:.1f}"]
-        lines.append(f"| {name} | " + " | ".join(cells) + f" | {p['episodes']} + "
-                     f"{n['episodes']} |")
+            cells += [f"{r[c]['delta_norm_mean']:.3f}" for c in tracked]
+            cells += [f"{r['payload']['intervention_pct']:.1f}"] if "payload" in present else []
+        episodes = " + ".join(str(r[c]["episodes"]) for c in present)
+        lines.append(f"| {name} | " + " | ".join(cells) + f" | {episodes} |")
     return "\n".join(lines) + "\n"
 
 
@@ -304,15 +348,17 @@ def evaluate_dirs(policy_dirs: list, num_episodes: int, seed: int = 0,
                   push_vmax: float = 0.0, payload_max: float = 3.0,
                   dynamics: str = "trained", references: list | None = None,
                   with_reference: bool = False,
-                  threshold: float = DELTA_THRESHOLD) -> list[dict]:
+                  threshold: float = DELTA_THRESHOLD, push_cap: float = PUSH_CAP,
+                  conditions=CONDITIONS) -> list[dict]:
     """Evaluates policy folders ("DIR[@STEP]"); tracking policies and filters alike
     (module docstring). Policies that share a program run as one vmapped group."""
     if dynamics not in DYNAMICS:
         raise ConfigError(f"--dynamics: expected one of {', '.join(DYNAMICS)}, got {dynamics!r}")
+    conditions = check_conditions(conditions)
     loaded = [load_policy(d, REFERENCE_KINDS + FILTER_KINDS) for d in policy_dirs]
     common = dict(num_episodes=num_episodes, key=jax.random.PRNGKey(seed),
                   env_params={"push_vmax": push_vmax}, payload_max=payload_max,
-                  dynamics=dynamics)
+                  dynamics=dynamics, push_cap=push_cap, conditions=conditions)
     rows = []
     for items in _groups(loaded).values():
         if items[0][1]["kind"] in REFERENCE_KINDS:
@@ -359,9 +405,12 @@ def _row(meta, step, folder, seconds, common) -> dict:
     return {"policy": str(folder), "label": meta.get("label", Path(folder).name),
             "kind": meta["kind"], "step": step, "env_steps": meta.get("env_steps"),
             "total_env_steps": meta.get("total_env_steps"),
-            "push_vmax": common["env_params"]["push_vmax"],
-            "payload_max_kg": common["payload_max"], "dynamics": common["dynamics"],
-            "eval_seconds": seconds}
+            **_condition_fields(common), "eval_seconds": seconds}
+
+
+def _condition_fields(common) -> dict:
+    return {"push_vmax": common["env_params"]["push_vmax"], "push_cap": common["push_cap"],
+            "payload_max_kg": common["payload_max"], "dynamics": common["dynamics"]}
 
 
 def _evaluate_tracking(items, **common) -> list[dict]:
@@ -372,7 +421,8 @@ def _evaluate_tracking(items, **common) -> list[dict]:
     t0 = time.perf_counter()
     results = evaluate_policies(motions, _env_for(meta0, common["dynamics"]),
                                 policy_fn(meta0), stacked, ids, common["num_episodes"],
-                                common["key"], common["env_params"], common["payload_max"])
+                                common["key"], common["env_params"], common["payload_max"],
+                                common["push_cap"], common["conditions"])
     seconds = time.perf_counter() - t0
     return [{**_row(meta, step, folder, seconds, common), "motion_id": mid, **res}
             for (_, meta, step, folder), mid, res in zip(items, ids, results)]
@@ -395,7 +445,8 @@ def _evaluate_filter_group(items, references, with_reference, threshold, **commo
     build = lambda p_env: make_filter(kind, setup, {"env": p_env}, actor_obs, evaluation=True,
                                       dh=dh)
     args = (setup["motions"], ids, common["num_episodes"], common["key"],
-            common["env_params"], common["payload_max"], threshold)
+            common["env_params"], common["payload_max"], threshold, common["push_cap"],
+            common["conditions"])
     if with_reference:
         stacked = with_zero_policy(stacked)
     t0 = time.perf_counter()
@@ -422,8 +473,7 @@ def reference_row(setup, r, res, common) -> dict:
     return {"policy": setup["reference"].names[r], "label": f"{_short(setup, r)} alone",
             "kind": "g1-reference", "reference": setup["reference"].names[r],
             "reference_index": r, "motion_id": setup["motion_id"],
-            "push_vmax": common["env_params"]["push_vmax"],
-            "payload_max_kg": common["payload_max"], "dynamics": common["dynamics"], **res}
+            **_condition_fields(common), **res}
 
 
 # --- CLI -------------------------------------------------------------------------------
@@ -441,7 +491,13 @@ def main(argv: list[str] | None = None) -> list[dict]:
     parser.add_argument("policies", nargs="+", help="policy folders, DIR or DIR@STEP")
     parser.add_argument("--episodes", type=int, default=1000, help="episodes per condition")
     parser.add_argument("--push-vmax", type=float, default=0.0,
-                        help="pushes: kick speed U(0, v) m/s every 4 s (default 0: none)")
+                        help="pushes in the payload and no_payload conditions: kick speed "
+                        "U(0, v) m/s every 4 s (default 0: none)")
+    parser.add_argument("--push-cap", type=float, default=PUSH_CAP,
+                        help="the push conditions' kick speed U(0, v) m/s every 4 s (default "
+                        f"{PUSH_CAP:g}: the training curriculum's cap)")
+    parser.add_argument("--conditions", default=",".join(CONDITIONS),
+                        help=f"comma-separated, some of {', '.join(CONDITIONS)} (default all)")
     parser.add_argument("--payload-max", type=float, default=3.0, help="kg per payload link")
     parser.add_argument("--dynamics", default="trained", choices=DYNAMICS,
                         help="trained: the policy's dynamics randomisation; nominal: none")
@@ -451,7 +507,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     parser.add_argument("--with-reference", action="store_true",
                         help="filters: also each reference alone, on the same episodes")
     parser.add_argument("--delta-threshold", type=float, default=DELTA_THRESHOLD,
-                        help="||a_applied - a_ref|| above which a step is an intervention")
+                        help="||a_applied - a_ref|| above which a step is an intervention "
+                        f"(default {DELTA_THRESHOLD:g})")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=None,
                         help="folder for results.json and results.md (default: print only)")
@@ -462,16 +519,18 @@ def main(argv: list[str] | None = None) -> list[dict]:
     _finite(args.push_vmax, "--push-vmax")
     _finite(args.payload_max, "--payload-max")
     _finite(args.delta_threshold, "--delta-threshold")
+    _finite(args.push_cap, "--push-cap")
+    conditions = check_conditions(c.strip() for c in args.conditions.split(",") if c.strip())
     if args.out is not None and (args.out / "results.json").exists() and not args.overwrite:
         raise FileExistsError(f"--out: {args.out}/results.json exists; pass --overwrite "
                               "or choose another folder")
     device = jax.devices()[0]
-    print(f"[evaluate] {len(args.policies)} policies x {len(CONDITIONS)} conditions x "
+    print(f"[evaluate] {len(args.policies)} policies x {len(conditions)} conditions x "
           f"{args.episodes} episodes, {args.dynamics} dynamics, on "
           f"{device.platform}:{device.device_kind}", flush=True)
     rows = evaluate_dirs(args.policies, args.episodes, args.seed, args.push_vmax,
                          args.payload_max, args.dynamics, args.reference,
-                         args.with_reference, args.delta_threshold)
+                         args.with_reference, args.delta_threshold, args.push_cap, conditions)
     filters = any(r["kind"] in FILTER_KINDS for r in rows)
     table = markdown_table([(table_name(r), r) for r in rows], filters)
     print(table)
@@ -485,7 +544,8 @@ def write_results(out: Path, rows, table, args, device) -> None:
     write_json(out / "results.json",
                {"rows": rows, "device": f"{device.platform}:{device.device_kind}",
                 "episodes": args.episodes, "seed": args.seed, "dynamics": args.dynamics,
-                "push_vmax": args.push_vmax, "argv": sys.argv[1:]})
+                "push_vmax": args.push_vmax, "push_cap": args.push_cap,
+                "conditions": args.conditions.split(","), "argv": sys.argv[1:]})
     (out / "results.md").write_text(table)
     print(f"[evaluate] wrote {out}/results.json, results.md")
     try:

@@ -207,12 +207,15 @@ def _point_names(rows: list[dict]) -> tuple[list[str], str]:
 
 
 def pareto_figure(rows: list[dict], overlay: list[dict], path: Path,
-                  condition: str = "payload") -> plt.Figure:
-    """E_pos-l against fall rate under `condition`, one point per sweep member (grid
-    values in the label), the members' Pareto front drawn, and `overlay` rows
-    (evaluate's: Baseline, Baseline*, Safety(w), ResSafe) as labelled stars."""
-    xy = np.array([[r[condition]["fall_rate_pct"], r[condition]["e_pos_l_mm_mean"]]
-                   for r in rows], float)
+                  fall_condition: str = "payload",
+                  error_condition: str = "no_payload") -> plt.Figure:
+    """E_pos-l under `error_condition` (the tracking a filter costs where the reference
+    alone is safe) against the fall rate under `fall_condition` (what it saves), one
+    point per sweep member (grid values in the label), the members' Pareto front
+    drawn, and `overlay` rows (evaluate's: Baseline, Baseline*, Safety(w), ResSafe) as
+    labelled stars."""
+    point = lambda r: [r[fall_condition]["fall_rate_pct"], r[error_condition]["e_pos_l_mm_mean"]]
+    xy = np.array([point(r) for r in rows], float)
     fig, ax = plt.subplots(figsize=(8.0, 6.0))
     ax.scatter(xy[:, 0], xy[:, 1], color="tab:brown", label="sweep members", zorder=3)
     names, key = _point_names(rows)
@@ -225,11 +228,11 @@ def pareto_figure(rows: list[dict], overlay: list[dict], path: Path,
     ax.plot(xy[front, 0], xy[front, 1], color="tab:brown", ls="--", marker="o", ms=11,
             mfc="none", label="Pareto front")
     for r in overlay:
-        x, y = r[condition]["fall_rate_pct"], r[condition]["e_pos_l_mm_mean"]
+        x, y = point(r)
         ax.scatter([x], [y], marker="*", s=120, color="tab:blue", zorder=4)
         ax.annotate(r["label"], (x, y), fontsize=7, xytext=(4, -8), textcoords="offset points")
-    ax.set_xlabel(f"fall rate, {condition.replace('_', ' ')} (%)")
-    ax.set_ylabel(f"E_pos-l, {condition.replace('_', ' ')} (mm)")
+    ax.set_xlabel(f"fall rate, {fall_condition.replace('_', ' ')} (%)")
+    ax.set_ylabel(f"E_pos-l, {error_condition.replace('_', ' ')} (mm)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     save_figure(fig, path, dpi=120)

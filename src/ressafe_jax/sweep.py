@@ -7,6 +7,12 @@ registered task, trained as one compiled program.
     python -m ressafe_jax.sweep --task cartpole-residual --reference RUN/policies/s0 \\
         --grid filter.min_norm_weight=0.1,1,5
 
+`--point "NAME ns.key=v ns.key=v ..."` (repeatable) names a point of its own instead
+of a product, for a study of variants that differ in several hparams at once:
+
+    python -m ressafe_jax.sweep --task g1-residual --seeds 0 \
+        --point "paper" --point "motion filter.term/base_lin_vel=0 ..."
+
 Every grid point x seed is one member: all members train as one vmapped
 program (`jit(vmap(train_chunk))`, one compile) on an accelerator, in sequence
 inside one program on the CPU, each with its own randomisation and curriculum.
@@ -67,20 +73,42 @@ def parse_grid(items: list[str]) -> dict[str, list[float]]:
     return grid
 
 
+def parse_points(items: list[str]) -> dict[str, dict[str, float]]:
+    """["NAME ns.key=v ...", ...] -> {NAME: {"ns.key": v}}; names unique, values finite."""
+    points: dict[str, dict[str, float]] = {}
+    for item in items:
+        name, *pairs = item.split()
+        if name in points or "=" in name:
+            raise ConfigError(f"--point {item!r}: starts with a new point's name, then "
+                              "ns.key=value pairs")
+        values = parse_grid(pairs) if pairs else {}
+        if any(len(v) != 1 for v in values.values()):
+            raise ConfigError(f"--point {name}: one value per key")
+        points[name] = {k: v[0] for k, v in values.items()}
+    return points
+
+
 def grid_members(grid: dict[str, list[float]], seeds: list[int]) -> list[Member]:
     """Every grid point x seed; labels name the point, e.g. 'min_norm_weight=0.07-s0'."""
     names = list(grid)
-    members = []
+    points = {}
     for values in itertools.product(*(grid[n] for n in names)):
         point = dict(zip(names, values))
+        points[",".join(f"{k.partition('.')[2]}={v:g}" for k, v in point.items())] = point
+    return point_members(points, seeds)
+
+
+def point_members(points: dict[str, dict[str, float]], seeds: list[int]) -> list[Member]:
+    """Every named point x seed, labelled '<name>-s<seed>'."""
+    members = []
+    for tag, point in points.items():
         hparams: dict[str, dict] = {}
         for key, value in point.items():
             ns, _, name = key.partition(".")
             hparams.setdefault(ns, {})[name] = value
-        tag = ",".join(f"{k.partition('.')[2]}={v:g}" for k, v in point.items())
         for seed in seeds:
             members.append(Member(label=f"{tag}-s{seed}", seed=seed, hparams=hparams,
-                                  info={"grid": point}))
+                                  info={"grid": point, "point": tag}))
     return members
 
 
@@ -90,6 +118,9 @@ def build_parser(spec) -> argparse.ArgumentParser:
     parser.add_argument("--grid", action="append", default=[], metavar="NS.NAME=V1,V2",
                         help="a traced hparam and its values (repeatable; the product is "
                         "trained)")
+    parser.add_argument("--point", action="append", default=[], metavar='"NAME NS.KEY=V ..."',
+                        help="a named point of several hparams (repeatable; instead of "
+                        "--grid)")
     parser.add_argument("--overlay", nargs="*", default=None, metavar="RESULTS_JSON",
                         help="results files whose policies pareto.png overlays (default: "
                         "those of DEFAULT_OVERLAY that exist: Baseline*, Safety(w), "
@@ -173,28 +204,30 @@ def main(argv: list[str] | None = None) -> dict:
     if args.replot:
         print(f"[sweep] wrote {replot(Path(args.root) / args.run, args.overlay)}")
         return {"run_dir": Path(args.root) / args.run}
-    grid = parse_grid(args.grid)
+    grid, points = parse_grid(args.grid), parse_points(args.point)
     overlays = overlay_rows(args.overlay)  # read before anything compiles
-    if not grid:
-        raise ConfigError(f"--grid: give at least one <namespace>.<name>=v1,v2 (task "
-                          f"{spec.name}; `--task` one of {', '.join(task_names())})")
+    if bool(grid) == bool(points):
+        raise ConfigError(f"--grid or --point: give one of them, e.g. --grid "
+                          f"<namespace>.<name>=v1,v2 (task {spec.name}; `--task` one of "
+                          f"{', '.join(task_names())})")
     seeds = cli.parse_seeds(args.seeds)
-    out = cli.run(spec, args, members_fn=lambda a, task: grid_members(grid, seeds),
-                  extra_config={"grid": grid})
+    members = grid_members(grid, seeds) if grid else point_members(points, seeds)
+    out = cli.run(spec, args, members_fn=lambda a, task: members,
+                  extra_config={"grid": grid} if grid else {"points": points})
     by_member = {m.label: m for m in out["members"]}
     rows = []
     for r in out["rows"]:  # the task's rows, with each member's grid values
         m = by_member.get(r.get("member", r["label"]))
         point = {k.partition(".")[2]: v for k, v in m.info["grid"].items()} if m else {}
-        rows.append({**r, **point, "member": m.label if m else None})
-    _write(out["run_dir"], rows, grid, overlays, out)
+        rows.append({**r, **point, "member": m.label if m else None,
+                     "point": m.info["point"] if m else None})
+    _write(out["run_dir"], rows, {"grid": grid} if grid else {"points": points}, overlays, out)
     return {**out, "rows": rows}
 
 
-def _write(run_dir: Path, rows, grid, overlays: list[dict], out) -> None:
+def _write(run_dir: Path, rows, design: dict, overlays: list[dict], out) -> None:
     from ressafe_jax.pipeline import write_json
-    write_json(run_dir / "results.json", {"grid": grid, "rows": rows,
-                                          "summary": out["summary"]})
+    write_json(run_dir / "results.json", {**design, "rows": rows, "summary": out["summary"]})
     if rows and "payload" in rows[0]:
         print(f"[sweep] wrote {_draw_pareto(run_dir, rows, overlays)}")
 
