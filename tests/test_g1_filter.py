@@ -386,3 +386,24 @@ def test_committed_table1_filters_share_one_budget():
     export = root / "dh-anchored-gpu-53M"
     assert checkpoint.latest_step(export) == 24
     assert (export / "checkpoints" / "24" / "checksum").is_dir()
+
+
+def test_committed_table1_seeds_share_one_budget_and_their_evaluation():
+    """Table 1's three ResSafe seeds (experiments/ressafe): seeds 1 and 2 trained in one
+    program to seed 0's exact env steps around the same Baseline; the committed
+    evaluation holds every seed and the Baseline alone on 1000 episodes of each of the
+    four conditions, and RESULTS.md's mean row is its mean."""
+    root = Path("experiments/ressafe")
+    seed0 = json.loads((root / "residual-gpu-53M/results.json").read_text())
+    steps = seed0["summary"]["env_steps"][0]
+    for seed in (1, 2):
+        meta = checkpoint.read_meta(root / f"residual-gpu-53M-s{seed}")
+        assert meta["total_env_steps"] == steps and meta["seed"] == seed
+        assert [r["path"] for r in meta["task_meta"]["references"]] == [REFERENCE]
+    rows = json.loads((root / "seeds-gpu-53M/evaluation.json").read_text())["rows"]
+    assert [r["kind"] for r in rows] == ["g1-residual"] * 3 + ["g1-reference"]
+    assert all(r[c]["episodes"] == 1000 for r in rows for c in evaluate.CONDITIONS)
+    spread = lambda c: (lambda v: f"{np.mean(v):.1f} ± {np.std(v, ddof=1):.1f}")(
+        [r[c]["fall_rate_pct"] for r in rows[:3]])
+    table = Path("experiments/RESULTS.md").read_text()
+    assert f"**{spread('payload')} / {spread('no_payload')} %**" in table
