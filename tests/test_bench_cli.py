@@ -2,7 +2,7 @@ import json
 
 import pytest
 
-from ressafe_jax import bench
+from ressafe_jax.cli import bench
 
 
 @pytest.fixture

@@ -7,8 +7,14 @@ import dataclasses
 
 import pytest
 
-from ressafe_jax.config import (ConfigError, check_finite, float_arg, from_dict, override,
-                                parse_float)
+from ressafe_jax.config import (
+    ConfigError,
+    check_finite,
+    float_arg,
+    from_dict,
+    override,
+    parse_float,
+)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ressafe_jax.envs.cartpole import CartPole
-from ressafe_jax.evaluation import rollout, rollout_batch
+from ressafe_jax.evaluation.rollout import rollout, rollout_batch
 
 GAINS = jnp.asarray([[0.0, 0.0, 0.0, 0.0], [1.0, 2.0, 20.0, 3.0], [-3.0, 0.5, 2.0, -1.0]])
 EPISODES, LENGTH = 5, 60
@@ -38,7 +38,7 @@ def test_batched_rollout_over_policies_equals_one_rollout_per_policy():
 
 
 def test_table_names_tell_checkpoints_of_one_policy_apart():
-    from ressafe_jax.evaluate import markdown_table, table_name
+    from ressafe_jax.evaluation.g1 import markdown_table, table_name
 
     cond = {"e_pos_l_mm_mean": 1.0, "e_pos_l_mm_std": 0.0, "fall_rate_pct": 0.0,
             "episodes": 2}

@@ -3,7 +3,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from ressafe_jax import export
+from ressafe_jax.cli import export as export_cli
+from ressafe_jax.deploy import export
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.ppo.networks import ActorCritic, make_inference_fn
 
@@ -43,7 +44,7 @@ def _obs(n: int = 64) -> np.ndarray:
 @pytest.mark.parametrize("activation", ["elu", "relu", "tanh", "swish"])
 def test_npz_export_reproduces_the_jax_policy(tmp_path, activation):
     folder, jax_policy = _policy_dir(tmp_path, activation)
-    out = export.main([str(folder), "--out", str(tmp_path / "policy.npz")])
+    out = export_cli.main([str(folder), "--out", str(tmp_path / "policy.npz")])
     obs = _obs()
     expected = jax_policy(obs)
     got = export.numpy_policy(out)(obs)
@@ -69,7 +70,7 @@ def test_onnx_export_runs_in_onnxruntime(tmp_path, activation):
     pytest.importorskip("onnx")
     ort = pytest.importorskip("onnxruntime")
     folder, jax_policy = _policy_dir(tmp_path, activation)
-    out = export.main([str(folder), "--step", "5", "--out", str(tmp_path / "policy.onnx")])
+    out = export_cli.main([str(folder), "--step", "5", "--out", str(tmp_path / "policy.onnx")])
     session = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])
     obs = _obs()
     (got,) = session.run(["action"], {"obs": obs})
@@ -82,18 +83,18 @@ def test_existing_out_is_refused_before_anything_is_read(tmp_path):
     out = tmp_path / "policy.npz"
     out.write_bytes(b"keep me")
     with pytest.raises(FileExistsError, match="policy.npz"):
-        export.main([str(tmp_path / "no_such_policy"), "--out", str(out)])
+        export_cli.main([str(tmp_path / "no_such_policy"), "--out", str(out)])
     assert out.read_bytes() == b"keep me"
     folder, _ = _policy_dir(tmp_path, "tanh")
-    export.main([str(folder), "--out", str(out), "--overwrite"])
+    export_cli.main([str(folder), "--out", str(out), "--overwrite"])
     assert export.read_npz(out)["activation"] == "tanh"
 
 
 def test_errors_name_the_path_and_field(tmp_path):
     with pytest.raises(export.ExportError, match="policy.pt"):
-        export.main([str(tmp_path), "--out", str(tmp_path / "policy.pt")])
+        export_cli.main([str(tmp_path), "--out", str(tmp_path / "policy.pt")])
     with pytest.raises(checkpoint.CheckpointError, match="no_such_policy"):
-        export.main([str(tmp_path / "no_such_policy"), "--out", str(tmp_path / "p.npz")])
+        export_cli.main([str(tmp_path / "no_such_policy"), "--out", str(tmp_path / "p.npz")])
     folder, _ = _policy_dir(tmp_path, "relu")
     policy, meta, _ = checkpoint.restore_policy(folder)
     with pytest.raises(export.ExportError, match="ppo.hidden_sizes"):

@@ -9,8 +9,14 @@ from ressafe_jax.config import ConfigError
 from ressafe_jax.envs.base import innermost
 from ressafe_jax.envs.cartpole import CartPole
 from ressafe_jax.envs.wrappers import wrap_for_training
-from ressafe_jax.filters import (HyperplaneSafetyFilter, ReferencePolicy, ResidualSafetyFilter,
-                                 constant_policy, project_to_halfspace, project_to_safe_set)
+from ressafe_jax.filters import (
+    HyperplaneSafetyFilter,
+    ReferencePolicy,
+    ResidualSafetyFilter,
+    constant_policy,
+    project_to_halfspace,
+    project_to_safe_set,
+)
 
 LOW, HIGH = -jnp.ones(2), jnp.ones(2)
 

@@ -14,10 +14,17 @@ import numpy as np
 import pytest
 
 from ressafe_jax.config import ConfigError, override, replace
-from ressafe_jax.envs.g1 import (G1EnvConfig, G1TrackingEnv, PushConfig, RandomizationConfig,
-                                 TerminationConfig, obs_dims, update_push_curriculum)
+from ressafe_jax.envs.g1 import (
+    G1EnvConfig,
+    G1TrackingEnv,
+    PushConfig,
+    RandomizationConfig,
+    TerminationConfig,
+    obs_dims,
+    rewards,
+    update_push_curriculum,
+)
 from ressafe_jax.envs.g1 import randomize as R
-from ressafe_jax.envs.g1 import rewards
 from ressafe_jax.envs.g1.system import load_system
 from ressafe_jax.envs.wrappers import wrap_for_training
 from ressafe_jax.motions.dataset import standing_motions
@@ -322,7 +329,7 @@ def test_evaluation_loads_every_payload_episode_whatever_training_used(system):
     """A filter trained with payload_prob < 1 (or a reference without payloads) is
     evaluated under the same "payload" condition as every other row: all episodes
     carry U(0, max) kg, none is left empty by the training share."""
-    from ressafe_jax.evaluate import evaluation_config
+    from ressafe_jax.evaluation.g1 import evaluation_config
 
     keys = jax.random.split(jax.random.PRNGKey(3), 64)
     for train in ({"randomization.payload_prob": 0.5}, {"randomization.payload": False}):

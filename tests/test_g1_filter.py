@@ -18,15 +18,16 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from ressafe_jax import cli, evaluate, sweep
+from ressafe_jax.cli import evaluate, sweep
+from ressafe_jax.cli import train as cli
 from ressafe_jax.config import ConfigError
 from ressafe_jax.envs.base import innermost
-from ressafe_jax.robot.rotations import quat_to_mat
 from ressafe_jax.envs.wrappers import wrap_for_training
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.ppo.config import PPOConfig
-from ressafe_jax.tasks import get_task
+from ressafe_jax.robot.rotations import quat_to_mat
 from ressafe_jax.tasks import g1_filter as T
+from ressafe_jax.tasks import get_task
 
 REFERENCE = T.DEFAULT_REFERENCE
 NUM_ENVS = 4

@@ -1,5 +1,5 @@
-import numpy as np
 import jax.numpy as jnp
+import numpy as np
 
 from ressafe_jax.ppo.losses import compute_gae
 

@@ -11,9 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ressafe_jax import generalisation as G
+from ressafe_jax.cli import generalisation as G_cli
 from ressafe_jax.config import ConfigError
 from ressafe_jax.plots import generalisation_figure
+from ressafe_jax.workflows import generalisation as G
 
 
 def test_references_split_the_committed_general_checkpoints():
@@ -105,7 +106,7 @@ def test_figure_is_written(tmp_path):
 ])
 def test_bad_input_is_refused_before_training(tmp_path, argv, message):
     with pytest.raises(ConfigError, match=message):
-        G.main([*argv, "--root", str(tmp_path), "--preset", "cpu", "--no-progress"])
+        G_cli.main([*argv, "--root", str(tmp_path), "--preset", "cpu", "--no-progress"])
     assert not any(tmp_path.iterdir())
 
 
@@ -132,16 +133,14 @@ def test_a_kind_finished_by_an_earlier_call_joins_and_must_be_paired(tmp_path):
         G.finished_kind(tmp_path / "residual", specs[:3] + ["c9@1"], 500)
     with pytest.raises(ConfigError, match="--eval-episodes: residual .* 500 episodes, "
                                           "this call on 200"):
-        G._check_paired(prior, 200)  # this call's run, fewer episodes
-    G._check_paired(prior, 500)
+        G.check_paired(prior, 200)  # this call's run, fewer episodes
+    G.check_paired(prior, 500)
 
 
 def test_reevaluate_maps_evaluate_rows_and_never_overwrites(tmp_path, monkeypatch):
     """`--reevaluate`: a finished kind's exports evaluated again through `evaluate`, with
     the pipeline's seed, every checkpoint alone beside them; rows as the pipeline's.
     (On the CPU the re-evaluation of a tiny run gave its pipeline rows exactly.)"""
-    import ressafe_jax.evaluate as E
-
     specs = [f"c{i}@1" for i in range(2)]
     src = tmp_path / "src" / "residual"
     for label in ("single", "multi"):
@@ -165,7 +164,7 @@ def test_reevaluate_maps_evaluate_rows_and_never_overwrites(tmp_path, monkeypatc
                         "label": f"c{r} alone", "reference_index": r,
                         "payload": res, "no_payload": res} for r in (0, 1)]
 
-    monkeypatch.setattr(E, "evaluate_dirs", fake_evaluate_dirs)
+    monkeypatch.setattr(G, "evaluate_dirs", fake_evaluate_dirs)
     rows = G.reevaluate(tmp_path / "src", "residual", specs, 1000, tmp_path / "new")
     assert calls == [([str(src / "policies" / "single"), str(src / "policies" / "multi")],
                       1000, 12345, specs, True)]

@@ -1,6 +1,5 @@
 import json
 import shutil
-import sys
 
 import jax
 import pytest
@@ -85,7 +84,9 @@ def test_bad_rows_and_files_are_named(tmp_path):
 
 
 def test_without_tensorboardx_the_log_warns_once_and_keeps_jsonl(tmp_path, monkeypatch):
-    monkeypatch.setitem(sys.modules, "tensorboardX", None)  # import raises ImportError
+    from ressafe_jax import logs  # as if `from tensorboardX import SummaryWriter` had failed
+    monkeypatch.setattr(logs, "SummaryWriter", None)
+    monkeypatch.setattr(logs, "_TENSORBOARD_ERROR", ImportError("no tensorboardX"))
     with pytest.warns(UserWarning, match="tensorboardX") as record:
         log = RunLog(tmp_path, 0)
     with log:

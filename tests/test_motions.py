@@ -11,9 +11,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from ressafe_jax.cli.motions import main
 from ressafe_jax.motions import DEFAULT_PATH, GeneratorConfig, dataset, load_default
 from ressafe_jax.motions.checks import REASONS, check_motions, polygon_margin, reason_names
-from ressafe_jax.motions.cli import main
 from ressafe_jax.motions.timeline import PHASES, hermite_matrix, make_timeline
 
 # Short clip, few knots and iterations; checks that need a converged solve are loosened
@@ -337,8 +337,8 @@ def test_rejection_of_hand_made_violations(generated, replay):
     hold = make_timeline(TINY.timing).phase_start[3]
     bad = q.copy()
     # motion 0: left knee past its upper limit during the hold
-    from ressafe_jax.robot.constants import JOINTS
     from ressafe_jax.motions.robot import load_robot
+    from ressafe_jax.robot.constants import JOINTS
     r = load_robot()
     j = JOINTS.index("left_knee_joint")
     bad[0, hold:hold + 5, 7 + j] = r.q_hi[j] + 0.05

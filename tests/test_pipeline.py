@@ -11,7 +11,7 @@ from ressafe_jax import pipeline
 from ressafe_jax.config import ConfigError
 from ressafe_jax.ppo.config import PPOConfig
 from ressafe_jax.tasks import get_task, task_names
-from ressafe_jax.tasks.base import Member, Task
+from ressafe_jax.tasks.base import Member, Task, member_hparams, traced_names
 
 
 def test_run_folders_are_never_reused_silently(tmp_path):
@@ -52,17 +52,17 @@ def _task() -> Task:
 
 def test_member_hparams_override_only_traced_names():
     task = _task()
-    hp = pipeline.member_hparams(task, Member("a", 0, hparams={"filter": {"w": 2.0}}))
+    hp = member_hparams(task, Member("a", 0, hparams={"filter": {"w": 2.0}}))
     assert hp["filter"]["w"] == 2.0 and hp["env"]["mass"] == 1.0
     assert hp["ppo"]["learning_rate"] == PPOConfig().learning_rate
-    assert "ppo.learning_rate" in pipeline.traced_names(task)
+    assert "ppo.learning_rate" in traced_names(task)
     for hparams, message in (({"filter": {"bogus": 1.0}}, "filter.bogus: not a traced"),
                              ({"env": {"mass": float("nan")}}, "env.mass: must be finite"),
                              ({"ppo": {"learning_rate": -1.0}}, "ppo.learning_rate"),
                              ({"ppo": {"gamma": 2.0}}, "ppo.gamma"),
                              ({"filter": {"w": -1.0}}, "filter.w: must be >= 0")):
         with pytest.raises(ConfigError, match=message):
-            pipeline.member_hparams(task, Member("a", 0, hparams=hparams))
+            member_hparams(task, Member("a", 0, hparams=hparams))
     with pytest.raises(ConfigError, match="repeated label"):
         pipeline.check_members([Member("a", 0), Member("a", 1)])
 
@@ -174,7 +174,7 @@ def test_checkpoint_selection_exports_and_evaluates_each_members_best(tmp_path):
 
 
 def test_cli_refuses_checkpoint_selection_without_a_validation_before_any_folder(tmp_path):
-    from ressafe_jax import cli
+    from ressafe_jax.cli import train as cli
 
     for bad, message in ((["--select-every", "2"], "--select-every: task cartpole-reference "
                                                     "has no validation"),
@@ -189,7 +189,6 @@ def test_a_resumed_runs_training_figure_draws_the_chunks_of_every_call(tmp_path,
                                                                       monkeypatch):
     """A run stopped by its time limit and resumed: the second call's history holds
     only its own chunks, and training.png is drawn from the whole metrics.jsonl."""
-    from ressafe_jax import plots
     from ressafe_jax.envs.cartpole import CartPoleConfig
     from ressafe_jax.tasks import cartpole
 
@@ -204,7 +203,7 @@ def test_a_resumed_runs_training_figure_draws_the_chunks_of_every_call(tmp_path,
         options, time_limit=None, resume=True))
     assert [r["chunk"] for r in again["history"]] == [2, 3]
     drawn = []
-    monkeypatch.setattr(plots, "training_figure",
+    monkeypatch.setattr(pipeline, "training_figure",
                         lambda history, *args: drawn.append([r["chunk"] for r in history]))
     pipeline.write_results(tmp_path, task, again, {})
     assert drawn == [[1, 2, 3]]

@@ -11,19 +11,21 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from ressafe_jax import catalogue, cli, evaluate, pipeline
+from ressafe_jax import pipeline
+from ressafe_jax.cli import catalogue, evaluate
+from ressafe_jax.cli import train as cli
 from ressafe_jax.config import ConfigError
-from ressafe_jax.envs.g1 import PushConfig, RewardConfig
-from ressafe_jax.robot import kinematics as K
+from ressafe_jax.envs.g1 import PushConfig, RewardConfig, rewards
 from ressafe_jax.envs.g1 import randomize as R
-from ressafe_jax.envs.g1 import rewards
 from ressafe_jax.envs.g1.system import load_system
 from ressafe_jax.motions import save
-from ressafe_jax.experiment import load_policy
-from ressafe_jax.ppo import checkpoint
-from ressafe_jax.tasks.base import Member
 from ressafe_jax.motions.dataset import standing_motions
-
+from ressafe_jax.policies import load_policy
+from ressafe_jax.ppo import checkpoint
+from ressafe_jax.robot import kinematics as K
+from ressafe_jax.tasks.base import Member
+from ressafe_jax.workflows import catalogue as catalogues
+from ressafe_jax.workflows import evaluate as evaluating
 
 # --- reward pieces -----------------------------------------------------------------------
 
@@ -212,7 +214,7 @@ def test_evaluate_cli_matches_in_process_evaluation(trained, tmp_path):
     # whichever file holds it: a copy of the policy with its clip written again.
     same, other = _copy_with_clip(dirs[0], tmp_path / "same-clip", 0.0), \
         _copy_with_clip(dirs[0], tmp_path / "other-clip", 1e-3)
-    assert len(evaluate._groups([load_policy(d) for d in (*dirs, same, other)])) == 2
+    assert len(evaluating._groups([load_policy(d) for d in (*dirs, same, other)])) == 2
     rows = evaluate.main([*map(str, dirs), str(same), "--episodes", "6", "--seed", "12345",
                           "--out", str(tmp_path / "eval")])
     assert (tmp_path / "eval" / "results.md").exists()
@@ -231,18 +233,18 @@ def test_evaluate_cli_matches_in_process_evaluation(trained, tmp_path):
         with pytest.raises(ConfigError, match=flag):
             evaluate.main([str(dirs[0]), flag, "nan"])
     with pytest.raises(ConfigError, match="--dynamics"):
-        evaluate.evaluate_dirs([dirs[0]], 2, dynamics="off")
+        evaluating.evaluate_dirs([dirs[0]], 2, dynamics="off")
     # --dynamics nominal: the policy's env without its dynamics randomisation.
     _, meta, _, _ = load_policy(dirs[0])
-    assert evaluate._env_for(meta, "trained").randomization.dynamics
-    assert not evaluate._env_for(meta, "nominal").randomization.dynamics
+    assert evaluating.env_for(meta, "trained").randomization.dynamics
+    assert not evaluating.env_for(meta, "nominal").randomization.dynamics
 
 
 def test_catalogue_indexes_exports_and_splits_the_general_family(tmp_path):
     rows = catalogue.main(["experiments/reference"])
     general = [r for r in rows if r["family"] == "general"]
     assert len(general) == 16 and {r["seed"] for r in general} == {0, 1}
-    parts = catalogue.split(rows)
+    parts = catalogues.split(rows)
     assert len(parts["train"]) == len(parts["test"]) == 8
     for seed in (0, 1):  # each seed alternates train, test along its env steps
         chain = sorted((r for r in general if r["seed"] == seed),

@@ -22,8 +22,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from ressafe_jax import render
+from ressafe_jax.cli import render as render_cli
 from ressafe_jax.config import ConfigError, to_dict
+from ressafe_jax.workflows import render
 
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = "experiments/reference/baseline-m0"
@@ -138,19 +139,19 @@ def test_a_filter_argument_of_another_task_is_an_error_naming_it(tmp_path):
 ])
 def test_bad_arguments_name_the_flag(tmp_path, args, field):
     with pytest.raises(ConfigError, match=f"^{field}:"):
-        render.main([REFERENCE, "--out", str(tmp_path / "v.mp4"), *args])
+        render_cli.main([REFERENCE, "--out", str(tmp_path / "v.mp4"), *args])
 
 
 def test_out_is_refused_when_it_exists_or_is_no_video(tmp_path):
     existing = tmp_path / "v.mp4"
     existing.write_bytes(b"")
     with pytest.raises(ConfigError, match=r"^--out: .*v\.mp4 exists; pass --overwrite"):
-        render.main([REFERENCE, "--out", str(existing)])
+        render_cli.main([REFERENCE, "--out", str(existing)])
     with pytest.raises(ConfigError, match=r"^--out: .*must end in"):
-        render.main([REFERENCE, "--out", str(tmp_path / "v.txt")])
+        render_cli.main([REFERENCE, "--out", str(tmp_path / "v.txt")])
     for size in (["--width", "63"], ["--height", "0"]):
         with pytest.raises(SystemExit):  # argparse: "--width: must be an even number"
-            render.main([REFERENCE, "--out", str(tmp_path / "w.mp4"), *size])
+            render_cli.main([REFERENCE, "--out", str(tmp_path / "w.mp4"), *size])
 
 
 def _traj(fall_at=None, nan_at=None, timeout_at=None, steps=20):

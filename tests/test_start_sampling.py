@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 
 from ressafe_jax.config import ConfigError
-from ressafe_jax.envs.g1 import G1EnvConfig, G1TrackingEnv
-from ressafe_jax.envs.g1 import start
+from ressafe_jax.envs.g1 import G1EnvConfig, G1TrackingEnv, start
 from ressafe_jax.envs.g1.config import StartConfig
 from ressafe_jax.envs.g1.system import load_system
 from ressafe_jax.motions.dataset import standing_motions

@@ -9,8 +9,9 @@ import json
 
 import pytest
 
-from ressafe_jax import sweep
+from ressafe_jax.cli import sweep
 from ressafe_jax.config import ConfigError
+from ressafe_jax.workflows import sweep as sweeps
 
 TINY = ["--preset", "cpu", "--envs", "12", "--steps", "432", "--eval-episodes", "0",
         "--no-progress", "ppo.updates_per_chunk=1"]
@@ -46,8 +47,8 @@ def test_pareto_and_results_are_written(tmp_path):
     overlay = tmp_path / "overlay.json"
     overlay.write_text(json.dumps({"rows": [{"label": "Baseline*", "payload": cond(3, 85),
                                              "no_payload": cond(44, 85)}]}))
-    sweep._write(tmp_path, rows, {"grid": {"filter.min_norm_weight": [0.1, 1.0]}},
-                 sweep.load_overlay(overlay),
+    sweeps.write(tmp_path, rows, {"grid": {"filter.min_norm_weight": [0.1, 1.0]}},
+                 sweeps.load_overlay(overlay),
                  {"summary": {}})
     assert json.loads((tmp_path / "results.json").read_text())["rows"] == rows
     assert (tmp_path / "pareto.png").stat().st_size > 10_000
@@ -70,21 +71,21 @@ def test_overlays_of_both_result_formats_and_replot(tmp_path):
     res = tmp_path / "residual-gpu"
     res.mkdir()
     (res / "results.json").write_text(json.dumps({"rows": members}))
-    rows = sweep.load_overlay(star / "evaluation.json") + sweep.load_overlay(res / "results.json")
+    rows = sweeps.load_overlay(star / "evaluation.json") + sweeps.load_overlay(res / "results.json")
     assert [r["label"] for r in rows] == ["baseline_star-m0", "residual-gpu", "ref alone"]
-    twice = sweep.overlay_rows([str(res / "results.json"), str(res / "results.json")])
+    twice = sweeps.overlay_rows([str(res / "results.json"), str(res / "results.json")])
     assert [r["label"] for r in twice] == ["residual-gpu", "ref alone"]
     # No --overlay: the committed Tables 1-2 points; `--overlay` alone: none.
-    assert [r["label"] for r in sweep.overlay_rows(None)] == [
+    assert [r["label"] for r in sweeps.overlay_rows(None)] == [
         "baseline_star-m0", "safety50-m0", "safety100-m0", "residual-gpu-53M",
         "baseline-m0@37 alone", "residual-gpu-51M-full-state"]
-    assert sweep.overlay_rows([]) == []
+    assert sweeps.overlay_rows([]) == []
     assert rows[0]["payload"] == cond(3.3, 73.5)
     assert rows[0]["no_payload"] == cond(56.4, 85.2)
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"e_pos_l_mm": 1}))
     with pytest.raises(ConfigError, match="--overlay .*bad.json"):
-        sweep.load_overlay(bad)
+        sweeps.load_overlay(bad)
     # --replot redraws pareto.png from the folder's results.json, training nothing.
     sweep.main(["--task", "g1-residual", "--root", str(tmp_path), "--run", "grid",
                 "--replot", "--overlay", str(star / "evaluation.json")])

@@ -36,13 +36,15 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+import jaxlib
 import numpy as np
 
 from ressafe_jax import pipeline
 from ressafe_jax.config import ConfigError, check, override, to_dict
 from ressafe_jax.envs.cartpole import CartPoleConfig
-from ressafe_jax.experiment import load_policy, load_reference, policy_fn
 from ressafe_jax.filters.hyperplane import INPUT_MODES, PLANES
+from ressafe_jax.plots import cartpole_figure
+from ressafe_jax.policies import load_policy, load_reference, policy_fn
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.ppo.config import PPOConfig
 from ressafe_jax.tasks import cartpole as tasks
@@ -192,7 +194,6 @@ def main(argv=None) -> dict:
 def machine() -> dict:
     """What the numbers were measured on (reproducibility: XLA CPU code depends on the
     CPU's instruction sets and on XLA_FLAGS)."""
-    import jaxlib
     cpu = platform.processor()
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -260,7 +261,6 @@ def compare(cfg: CartPoleDemoConfig, run_dir: Path, reference) -> dict:
     # The train set's results at the top level too (what readers of the old file use).
     metrics.update({k: metrics["sets"]["train"][k]
                     for k in (*KINDS, "residual_vs_dh_abs_action_gap")})
-    from ressafe_jax.plots import cartpole_figure  # matplotlib only when plotting
     cartpole_figure({k: v[0] for k, v in figure_trajs.items()}, cfg, run_dir / "figure.png",
                     **_figure_actions(figure_trajs["residual"][0], figure_filters))
     return metrics

@@ -27,6 +27,12 @@ from typing import Iterator, Sequence
 
 import numpy as np
 
+_TENSORBOARD_ERROR = None
+try:  # TensorBoard is a convenience: a missing or broken tensorboardX (e.g. a protobuf it
+    from tensorboardX import SummaryWriter  # cannot use) must not stop a training run
+except Exception as err:  # noqa: BLE001
+    SummaryWriter, _TENSORBOARD_ERROR = None, err
+
 METRICS_FILE = "metrics.jsonl"
 
 
@@ -107,11 +113,10 @@ def _label(member_labels: Sequence[str] | None, i: int) -> str:
 
 def _summary_writer(run_dir: Path, purge_step: int | None):
     """A tensorboardX writer, or None (with one warning) when it cannot be imported."""
-    try:
-        from tensorboardX import SummaryWriter
-    except Exception as err:  # missing, or broken (e.g. a protobuf it cannot use)
+    if SummaryWriter is None:
         warnings.warn(f"TensorBoard logging off for {run_dir}: tensorboardX is not "
-                      f"importable ({err}); metrics.jsonl is still written", stacklevel=3)
+                      f"importable ({_TENSORBOARD_ERROR}); metrics.jsonl is still written",
+                      stacklevel=3)
         return None
     # tensorboardX names the file by the second it opens; a nanosecond suffix keeps a
     # writer opened in the same second (a quick resume) from truncating the last one's

@@ -34,15 +34,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ressafe_jax.config import ConfigError
+from ressafe_jax.config import ConfigError, to_dict
 from ressafe_jax.logs import METRICS_FILE, read_rows
+from ressafe_jax.plots import per_motion_figure, training_figure
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.ppo.runner import Runner, stack_hparams, steps_per_second
-from ressafe_jax.ppo.train import as_arrays, default_hparams, make_ppo, warm_start
-from ressafe_jax.tasks.base import Member, Task
+from ressafe_jax.ppo.train import as_arrays, make_ppo, warm_start
+from ressafe_jax.tasks.base import Member, Task, member_hparams
 
 NAMESPACES = ("ppo", "env", "filter")
-MACHINE_FIELDS = ("device",)  # config.json fields a resume may change
+# config.json fields a resume may change: where it runs and how long this call may train
+# are no part of what it trains (a run cut by --time-limit goes on with another).
+RESUME_MAY_CHANGE = ("device", "time_limit")
 
 
 def train_dir(run_dir: Path) -> Path:
@@ -99,43 +102,6 @@ class RunOptions:
 
 
 # --- members: hparams and curricula ---------------------------------------------------
-
-def member_hparams(task: Task, member: Member) -> dict:
-    """The member's traced hparams: the task's defaults with the member's overrides;
-    an override of a name the task does not trace is an error naming it."""
-    out = {"ppo": task.ppo.numeric(), **{ns: dict(v) for ns, v in task.hparams.items()}}
-    for ns, values in member.hparams.items():
-        for name, value in values.items():
-            if ns not in out or name not in out[ns]:
-                raise ConfigError(f"{ns}.{name}: not a traced hyperparameter of task "
-                                  f"{task.name} (known: {', '.join(traced_names(task))})")
-            out[ns][name] = value
-    check_hparams(task, out)
-    return out
-
-
-def check_hparams(task: Task, hparams: dict) -> None:
-    """Every value finite; the PPO values valid for PPOConfig; the task's own checks
-    (reward weights >= 0, masses >= 0): errors name `<namespace>.<name>`."""
-    for ns, values in hparams.items():
-        for name, value in values.items():
-            if not np.all(np.isfinite(np.asarray(value, np.float64))):
-                raise ConfigError(f"{ns}.{name}: must be finite, got {value}")
-    try:
-        dataclasses.replace(task.ppo, **{k: type(getattr(task.ppo, k))(v)
-                                         for k, v in hparams["ppo"].items()})
-    except ConfigError as err:
-        raise ConfigError(f"ppo.{err}") from None
-    if task.check_hparams is not None:
-        task.check_hparams(hparams)
-
-
-def traced_names(task: Task) -> list[str]:
-    """Every `<namespace>.<name>` a member (or a sweep grid) may set."""
-    names = [f"ppo.{k}" for k in task.ppo.numeric()]
-    names += [f"{ns}.{k}" for ns, d in task.hparams.items() for k in d]
-    return names
-
 
 def stacked_inputs(task: Task, members: list[Member], sources: list[dict | None]):
     """(keys [M], hparams, curricula) for the members, stacked on a leading axis."""
@@ -220,9 +186,8 @@ def prepare_run_dir(root: Path, run: str, config: dict, resume: bool,
             raise FileNotFoundError(f"--resume: {path} holds no run to resume "
                                     "(no config.json)")
         saved = json.loads((path / "config.json").read_text())
-        # Where it runs is no part of what it trains: a run may go on on other hardware.
         diff = [d for d in config_diff(saved, _jsonable(config))
-                if d.split(".")[0] not in MACHINE_FIELDS]
+                if d.split(".")[0] not in RESUME_MAY_CHANGE]
         if diff:
             raise ConfigError(f"--resume: the config differs from {path}/config.json in "
                               f"{', '.join(diff[:8])}{' ...' if len(diff) > 8 else ''}; "
@@ -313,9 +278,11 @@ def train_members(task: Task, members: list[Member], run_dir: Path,
         progress=options.progress, on_chunk=export, init_fn=init_fn,
         time_limit_s=options.time_limit, member_labels=[m.label for m in members])
     summary = _summary(state, history, members, sources, time.perf_counter() - t0)
-    print(f"[{task.name}] trained in {summary['train_seconds']:.0f} s, "
-          f"{summary['env_steps_per_second']:,.0f} env-steps/s (all members, compile "
-          "excluded)", flush=True)
+    if history:  # the rate leaves out the first chunk (the compile) where there are more
+        rate = "compile excluded" if len(history) > 1 else "one chunk: compile included"
+        print(f"[{task.name}] trained in {summary['train_seconds']:.0f} s, "
+              f"{summary['env_steps_per_second']:,.0f} env-steps/s (all members, {rate})",
+              flush=True)
     policies = jax.device_get(runner.policy_params(state))
     if selection is not None:
         policies = selection.best_policies()
@@ -483,7 +450,6 @@ class Selection:
 
 def export_meta(ppo) -> dict:
     """What rebuilds the inference network of an export (`experiment.load_policy_fn`)."""
-    from ressafe_jax.config import to_dict
     return {"ppo": to_dict(ppo.config),
             "obs_size": {k: list(v) for k, v in ppo.net.obs_size.items()},
             "action_size": ppo.net.action_size,
@@ -518,7 +484,6 @@ def write_results(run_dir: Path, task: Task, result: dict, config: dict) -> None
         (run_dir / "results.md").write_text(task.table(rows))
         print(task.table(rows))
     try:
-        from ressafe_jax.plots import per_motion_figure, training_figure
         # The whole run's log, so that a resumed run draws its earlier calls' chunks too.
         training_figure(read_rows(train_dir(run_dir) / METRICS_FILE),
                         result["summary"]["members"],

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
-import jax
-import jax.numpy as jnp
 import matplotlib
 
 matplotlib.use("Agg")
@@ -63,7 +62,17 @@ def cartpole_figure(traj: dict, cfg, path: Path, u_ref, u_dh, u_res, hyperplane
     ax.legend(loc="lower right")
     ax.set_title("(b) safety-filtered")
 
-    ax = axes[2]
+    _filtered_actions(axes[2], t, u_ref, u_dh, u_res, hyperplane)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return fig
+
+
+def _filtered_actions(ax, t, u_ref, u_dh, u_res, hyperplane) -> None:
+    """Fig. 3 (c): a_ref, both filtered actions and DH's safe set along one trajectory."""
     a, b = np.asarray(hyperplane)[:, 0], np.asarray(hyperplane)[:, 1]
     bound = np.clip(np.where(np.abs(a) > 1e-6, b / np.where(np.abs(a) > 1e-6, a, 1.0), -1.0), -1, 1)
     lo = np.where(a > 0, bound, -1.0)
@@ -79,12 +88,6 @@ def cartpole_figure(traj: dict, cfg, path: Path, u_ref, u_dh, u_res, hyperplane
     ax.set_ylabel("u")
     ax.legend(loc="lower right", fontsize=8)
     ax.set_title("(c) filtered actions along a residual trajectory")
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return fig
 
 
 def _bounds(ax, cfg) -> None:
@@ -107,8 +110,12 @@ def training_figure(history: list[dict], labels: list[str], path: Path,
     if not history:
         return
     steps = np.array([r["env_steps"] for r in history]) / 1e6
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
-    axes = axes[0]
+    cols = math.ceil(math.sqrt(len(panels)))
+    rows = math.ceil(len(panels) / cols)
+    fig, grid = plt.subplots(rows, cols, figsize=(4.4 * cols, 3.2 * rows), squeeze=False)
+    axes = list(grid.flat)
+    for extra in axes[len(panels):]:  # a grid with a cell to spare
+        fig.delaxes(extra)
     for ax, (key, title) in zip(axes, panels):
         if key not in history[0]:
             ax.set_visible(False)

@@ -49,7 +49,7 @@ class ReferencePolicy:
         Every checkpoint acts and `index` picks one action: indexing the
         parameters instead would, under the envs' vmap, gather a copy of the
         weights per env ([envs, 158, 512] for the G1's first layer), which XLA
-        on a GPU compiled for minutes into one reduce fusion (2026-12-21, H100).
+        on a GPU compiles for minutes into one reduce fusion (BENCHMARKS.md).
         """
         if self.num_checkpoints == 1:
             params = jax.tree_util.tree_map(lambda x: x[0], self.params)

@@ -5,19 +5,19 @@ default set shipped with the package.
     motions = load_default()                      # 32 motions, seed 0
     motions = generate(100, seed=1)               # MotionSet (numpy arrays)
 
-The generator and its dependencies (mujoco) are imported on first use, so that
-`ressafe_jax.motions.dataset` stays cheap to import.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+from ressafe_jax import paths
+from ressafe_jax.motions.checks import check_motions
 from ressafe_jax.motions.config import GeneratorConfig
 from ressafe_jax.motions.dataset import MotionSet, load, save
+from ressafe_jax.motions.generator import Generator, default_batch, generate
 
-# Package data (pyproject: [tool.setuptools.package-data] ressafe_jax = ["data/*"]).
-DEFAULT_PATH = Path(__file__).resolve().parents[1] / "data" / "motions_default.npz"
+DEFAULT_PATH = paths.package_data("motions_default.npz")
 DEFAULT_NUM, DEFAULT_SEED = 32, 0  # how DEFAULT_PATH was made (see make_default)
 
 
@@ -29,7 +29,6 @@ def load_default(as_jax: bool = True) -> MotionSet:
 def make_default(path: str | Path = DEFAULT_PATH, progress: bool = True) -> Path:
     """Regenerates the default set (python -c 'from ressafe_jax.motions import make_default;
     make_default()'); equals `generate --num 32 --seed 0` with the default batch."""
-    from ressafe_jax.motions.generator import generate
     return save(path, generate(DEFAULT_NUM, seed=DEFAULT_SEED, progress=progress))
 
 
@@ -44,21 +43,10 @@ def load_or_generate(spec: str | Path, recipe: dict | None = None,
         if not recipe:
             raise FileNotFoundError(f"{field}: {path} does not exist and there is no recipe "
                                     "(num, seed) to generate it (train_reference: --generate N)")
-        from ressafe_jax.motions.generator import generate
         print(f"[motions] {path} missing: generating {recipe['num']} motions "
               f"(seed {recipe['seed']})", flush=True)
         save(path, generate(int(recipe["num"]), seed=int(recipe["seed"])))
     return load(path)
-
-
-def __getattr__(name):  # lazy: generate, Generator, check_motions
-    if name in ("generate", "Generator", "default_batch"):
-        from ressafe_jax.motions import generator
-        return getattr(generator, name)
-    if name == "check_motions":
-        from ressafe_jax.motions.checks import check_motions
-        return check_motions
-    raise AttributeError(f"module 'ressafe_jax.motions' has no attribute '{name}'")
 
 
 __all__ = ["MotionSet", "load", "save", "GeneratorConfig", "DEFAULT_PATH", "load_default",

@@ -1,7 +1,7 @@
-"""python -m ressafe_jax.motions {generate, info, bench} (see cli.py)."""
+"""python -m ressafe_jax.motions {generate, info, bench}: the command line is cli/motions.py."""
 
 import sys
 
-from ressafe_jax.motions.cli import main
+from ressafe_jax.cli.motions import main
 
 sys.exit(main())

@@ -32,7 +32,8 @@ import jax.numpy as jnp
 import numpy as np
 from mujoco import mjx
 
-from ressafe_jax.motions.robot import Frame, Robot, full_precision
+from ressafe_jax.motions.config import GeneratorConfig, traced_params
+from ressafe_jax.motions.robot import Frame, Robot, full_precision, load_robot
 from ressafe_jax.robot.rotations import quat_to_mat
 
 REASONS = ("nonfinite", "joint_limit", "penetration", "body_low", "self_collision",
@@ -240,8 +241,6 @@ def check_motions(motions, config=None, robot: Robot | None = None, impl: str = 
     and phase_start (as written by the generator). Returns numpy arrays: ok [M], reasons [M]
     and the descriptors [M] of clip_report.
     """
-    from ressafe_jax.motions.config import GeneratorConfig, traced_params
-    from ressafe_jax.motions.robot import load_robot
 
     config = GeneratorConfig() if config is None else config
     robot = load_robot() if robot is None else robot

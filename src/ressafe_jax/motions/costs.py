@@ -82,19 +82,6 @@ def frame_terms(robot: Robot, q: jax.Array, task: Task, tgt: KnotTarget, p: dict
     out = box_outside(com_foot[:2], jnp.zeros(2, q.dtype), half)
 
     sv = p["solver"]
-    lo = jnp.asarray(robot.q_lo, q.dtype) + sv["soft_limit_band"]
-    hi = jnp.asarray(robot.q_hi, q.dtype) - sv["soft_limit_band"]
-    lim = jnp.maximum(lo - q, 0.0) ** 2 + jnp.maximum(q - hi, 0.0) ** 2
-    low = robot.geom_lowest(f)
-    # any geom may touch the floor (down to -ground_slack), fall detectors keep body_clearance
-    floor_min = robot.floor_z + jnp.where(jnp.asarray(robot.fall_geom_mask), sv["body_clearance"],
-                                          -sv["ground_slack"])
-    ground = jnp.maximum(floor_min - low, 0.0) ** 2
-    clear = robot.proxy_clearance(f, s)
-    coll = jnp.maximum(sv["collision_margin"] - clear, 0.0) ** 2
-    fl_low = jnp.where(jnp.asarray(robot.float_geom_mask)[s], low - robot.floor_z, jnp.inf)
-    lift = jnp.maximum(tgt.lift - fl_low, 0.0) ** 2
-
     terms = {
         "feet_down_pos": jnp.sum((fl_pos - tgt.foot_pos) ** 2),
         "feet_down_rot": jnp.sum((fl_rot - home_rot) ** 2),
@@ -107,12 +94,28 @@ def frame_terms(robot: Robot, q: jax.Array, task: Task, tgt: KnotTarget, p: dict
         "upright": jnp.sum((f.xmat[robot.torso][:, 2] - ez) ** 2),
         "tilt_limit": jnp.maximum(jnp.cos(sv["max_torso_tilt"]) - f.xmat[robot.torso][2, 2],
                                   0.0) ** 2,
-        "joint_limit": jnp.sum(lim),
-        "ground": jnp.sum(ground),
-        "collision": jnp.sum(coll),
-        "lift": jnp.sum(lift),
+        **_limit_terms(robot, f, q, s, tgt, sv),
     }
     return jnp.stack([terms[t] for t in TERMS]), com_foot[:2]
+
+
+def _limit_terms(robot: Robot, f, q: jax.Array, s, tgt: KnotTarget, sv: dict) -> dict:
+    """The hinge terms of one pose: joint limits, the floor, self-collision and the
+    floating foot's lift."""
+    lo = jnp.asarray(robot.q_lo, q.dtype) + sv["soft_limit_band"]
+    hi = jnp.asarray(robot.q_hi, q.dtype) - sv["soft_limit_band"]
+    lim = jnp.maximum(lo - q, 0.0) ** 2 + jnp.maximum(q - hi, 0.0) ** 2
+    low = robot.geom_lowest(f)
+    # any geom may touch the floor (down to -ground_slack), fall detectors keep body_clearance
+    floor_min = robot.floor_z + jnp.where(jnp.asarray(robot.fall_geom_mask), sv["body_clearance"],
+                                          -sv["ground_slack"])
+    ground = jnp.maximum(floor_min - low, 0.0) ** 2
+    clear = robot.proxy_clearance(f, s)
+    coll = jnp.maximum(sv["collision_margin"] - clear, 0.0) ** 2
+    fl_low = jnp.where(jnp.asarray(robot.float_geom_mask)[s], low - robot.floor_z, jnp.inf)
+    lift = jnp.maximum(tgt.lift - fl_low, 0.0) ** 2
+    return {"joint_limit": jnp.sum(lim), "ground": jnp.sum(ground),
+            "collision": jnp.sum(coll), "lift": jnp.sum(lift)}
 
 
 def weight_vector(p: dict) -> jax.Array:

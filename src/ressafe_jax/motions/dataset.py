@@ -18,6 +18,7 @@ NaN that surfaces hours later in training.
 
 from __future__ import annotations
 
+import zipfile
 from pathlib import Path
 
 import jax
@@ -26,6 +27,7 @@ import numpy as np
 from flax import struct
 
 from ressafe_jax.config import ConfigError
+from ressafe_jax.robot.constants import JOINTS
 
 NQ = 36  # qpos per frame: root position (3), root quaternion (4), 29 joints
 ZIP_HEADERS = (b"PK\x03\x04", b"PK\x05\x06")  # a zip's first entry; an empty zip
@@ -81,7 +83,6 @@ def save(path: str | Path, motions: MotionSet) -> Path:
 def _savez_deterministic(path: Path, arrays: dict) -> None:
     """Like np.savez_compressed (same format, read by np.load), but with fixed zip entry
     timestamps, so that equal motion sets give byte-identical files."""
-    import zipfile
 
     with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED, allowZip64=True) as zf:
         for name, arr in arrays.items():
@@ -190,7 +191,6 @@ def standing_motions(home_qpos: np.ndarray, num_motions: int = 2, num_frames: in
     home_qpos: [36]. Motion i swings both shoulder-pitch joints by
     sway * sin(2 pi t / 2 s + i) rad; the legs and root stay put.
     """
-    from ressafe_jax.robot.constants import JOINTS
 
     t = np.arange(num_frames) / fps
     qpos = np.repeat(np.asarray(home_qpos, np.float32)[None, None], num_motions, 0)

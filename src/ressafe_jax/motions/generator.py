@@ -16,6 +16,7 @@ import time
 import jax
 import jax.numpy as jnp
 import numpy as np
+from tqdm.auto import tqdm
 
 from ressafe_jax.config import check
 from ressafe_jax.motions import dataset
@@ -247,7 +248,6 @@ def generate(num: int, seed: int = 0, config: GeneratorConfig = GeneratorConfig(
     compile_s = gen.compile(batch, seed) if batch not in gen._jitted else 0.0
     bar = None
     if progress:
-        from tqdm.auto import tqdm
         bar = tqdm(total=num, unit="motion", desc="balance motions", smoothing=0.1)
     t_run = time.perf_counter()
     kept, counts = _sample_accepted(gen, num, seed, batch, max_candidates, bar)

@@ -20,7 +20,8 @@ from typing import Callable, Sequence
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
+from jax.sharding import Mesh, NamedSharding
+from jax.sharding import PartitionSpec as P
 from tqdm.auto import tqdm
 
 from ressafe_jax.config import ConfigError
@@ -61,7 +62,29 @@ def _to_python(tree):
 
 
 class Runner:
-    """Compiles and drives one run (or a vmapped batch of runs)."""
+    """Compiles and drives one run (or a vmapped batch of runs).
+
+    Training (`train`'s options):
+      run_dir:  where checkpoints, metrics.jsonl and TensorBoard events go (None: keep
+                nothing; see `logs.RunLog`; a resumed run's file keeps each chunk once).
+      member_labels: the members' names in the TensorBoard tags (default: indices).
+      curriculum: the curriculum's initial state (`train.TrainState.curriculum`).
+      resume:   continue from the latest checkpoint in run_dir (placed as the compiled
+                chunk returns its state, so the resumed run compiles once). Without it, a
+                run_dir that already holds checkpoints is an error, never overwritten; a
+                finished run trains nothing and writes nothing.
+      on_chunk: on_chunk(chunks_done, state, last) after every chunk (e.g. to export
+                policies at chosen training stages); last: no chunk follows.
+      time_limit_s: stop after the first chunk that ends this many seconds after training
+                began (compile included), as if it were the last: its checkpoint is written
+                and on_chunk sees last=True. For runs that must fit a fixed budget (a GPU
+                call); None: run all chunks.
+      init_fn:  applied to the fresh state before training (not on resume, whose
+                checkpoint already holds it), e.g. `train.warm_start` from an earlier
+                run's learner export.
+      checkpoint_every, eval_every, eval_fn: a checkpoint every N chunks (and after the
+                last); eval_fn(state) every N chunks, kept in the row's "eval".
+    """
 
     def __init__(self, ppo: PPO, num_members: int | None = None, member_mode: str = "auto"):
         """num_members: train M runs at once (leading member axis on state and hparams).
@@ -117,38 +140,25 @@ class Runner:
 
     def train(self, key: jax.Array, hparams: dict, run_dir: str | Path | None = None, *,
               curriculum: dict | None = None, num_chunks: int | None = None,
-              resume: bool = False, meta: dict | None = None,
-              checkpoint_every: int = 10, eval_every: int = 0,
-              eval_fn: Callable[[TrainState], dict] | None = None, desc: str = "train",
-              progress: bool = True,
-              on_chunk: Callable[[int, TrainState], None] | None = None,
+              resume: bool = False, meta: dict | None = None, checkpoint_every: int = 10,
+              eval_every: int = 0, eval_fn: Callable[[TrainState], dict] | None = None,
+              desc: str = "train", progress: bool = True,
+              on_chunk: Callable[[int, TrainState, bool], None] | None = None,
               init_fn: Callable[[TrainState], TrainState] | None = None,
-              time_limit_s: float | None = None,
-              member_labels: Sequence[str] | None = None,
+              time_limit_s: float | None = None, member_labels: Sequence[str] | None = None,
               ) -> tuple[TrainState, list[dict]]:
-        """Trains until `num_chunks` chunks are done (default: `config.num_chunks`).
-
-        run_dir: where checkpoints, metrics.jsonl and TensorBoard events go (None: keep
-                 nothing; see `logs.RunLog`; a resumed run's file keeps each chunk once).
-        member_labels: the members' names in the TensorBoard tags (default: indices).
-        curriculum: the curriculum's initial state (`train.TrainState.curriculum`).
-        resume:  continue from the latest checkpoint in run_dir. Without it, a
-                 run_dir that already holds checkpoints is an error, never overwritten.
-        on_chunk: called as on_chunk(chunks_done, state, last) after every chunk (e.g.
-                 to export policies at chosen training stages); last: no chunk follows.
-        time_limit_s: stop after the first chunk that ends this many seconds after
-                 training began (compile included), as if it were the last: its
-                 checkpoint is written and on_chunk sees last=True. For runs that
-                 must fit a fixed budget (a GPU call); None: run all chunks.
-        init_fn: applied to the fresh state before training (not on resume, whose
-                 checkpoint already holds it), e.g. `train.warm_start` from an earlier
-                 run's learner export.
-        """
+        """Trains until `num_chunks` chunks are done (default: `config.num_chunks`); returns
+        (the last state, one metrics row per chunk trained). The options are the
+        class docstring's ("Training")."""
         num_chunks = self.ppo.config.num_chunks if num_chunks is None else num_chunks
-        meta = dict(meta or {})
         run_dir = Path(run_dir) if run_dir is not None else None
         state, start = self._start(key, hparams, curriculum, run_dir, resume, init_fn)
-
+        if start >= num_chunks:  # a finished run: no chunk, no log, no event file
+            print(f"[{desc}] {run_dir} is finished (chunk {start} of {num_chunks}): nothing "
+                  "to train", flush=True)
+            return state, []
+        after = dict(run_dir=run_dir, meta=meta or {}, checkpoint_every=checkpoint_every,
+                     eval_every=eval_every, eval_fn=eval_fn, on_chunk=on_chunk)
         history: list[dict] = []
         log = RunLog(run_dir, start, member_labels) if run_dir is not None else None
         bar = tqdm(total=num_chunks, initial=start, desc=desc, disable=not progress,
@@ -158,25 +168,12 @@ class Runner:
             for i in range(start, num_chunks):
                 t0 = time.perf_counter()
                 state, metrics = self.chunk(state)
+                last = i + 1 == num_chunks or (time_limit_s is not None and
+                                               time.perf_counter() - t_start >= time_limit_s)
                 row = self._row(i + 1, state, jax.device_get(metrics), time.perf_counter() - t0,
                                 run_dir)
-                out_of_time = (time_limit_s is not None
-                               and time.perf_counter() - t_start >= time_limit_s)
-                last = i + 1 == num_chunks or out_of_time
-                if eval_fn is not None and eval_every and ((i + 1) % eval_every == 0 or last):
-                    row["eval"] = _to_python(eval_fn(state))
                 history.append(row)
-                if log is not None:
-                    log.write(row)
-                ret = np.mean(row["episode/return"])
-                bar.set_postfix({"steps/s": f"{row['steps_per_second']:,.0f}",
-                                 "return": f"{ret:.2f}"}, refresh=False)
-                bar.update(1)
-                if run_dir is not None and (last or (checkpoint_every and
-                                                     (i + 1) % checkpoint_every == 0)):
-                    checkpoint.save(run_dir, i + 1, state, self.policy_params(state), meta)
-                if on_chunk is not None:
-                    on_chunk(i + 1, state, last)
+                self._after_chunk(row, state, last, log, bar, **after)
                 if last:
                     break
         finally:
@@ -184,6 +181,28 @@ class Runner:
             if log is not None:
                 log.close()
         return state, history
+
+    def _after_chunk(self, row: dict, state: TrainState, last: bool, log, bar, run_dir, meta,
+                     checkpoint_every, eval_every, eval_fn, on_chunk) -> None:
+        """What follows a chunk: its evaluation (when due), its row logged and shown, its
+        checkpoint (when due, and always after the last), then `on_chunk`."""
+        chunk = row["chunk"]
+        if eval_fn is not None and eval_every and (chunk % eval_every == 0 or last):
+            row["eval"] = _to_python(eval_fn(state))
+        self._report(row, log, bar)
+        if run_dir is not None and (last or (checkpoint_every and chunk % checkpoint_every == 0)):
+            checkpoint.save(run_dir, chunk, state, self.policy_params(state), meta)
+        if on_chunk is not None:
+            on_chunk(chunk, state, last)
+
+    @staticmethod
+    def _report(row: dict, log: RunLog | None, bar) -> None:
+        """One chunk's row to metrics.jsonl and TensorBoard, and to the progress bar."""
+        if log is not None:
+            log.write(row)
+        bar.set_postfix({"steps/s": f"{row['steps_per_second']:,.0f}",
+                         "return": f"{np.mean(row['episode/return']):.2f}"}, refresh=False)
+        bar.update(1)
 
     def _start(self, key, hparams, curriculum, run_dir: Path | None, resume: bool, init_fn):
         """(the state training starts from, chunks already done): fresh (warm-started by
@@ -202,6 +221,10 @@ class Runner:
                 raise checkpoint.CheckpointError(
                     f"checkpoint path: {run_dir} holds no checkpoint to resume from")
             state, _, start = checkpoint.restore_state(run_dir, state)
+            # The restored arrays placed as the compiled chunk returns its state, so that
+            # the resumed run compiles the chunk once, not once more for its own output.
+            state = jax.device_put(state, state_shardings(state, self.mesh, self.env_axis))
+            print(f"[train] resuming {run_dir} from its checkpoint at chunk {start}", flush=True)
         elif have is not None:
             raise FileExistsError(
                 f"run_dir: {run_dir} already holds checkpoints (step {have}); pass "

@@ -5,11 +5,11 @@ No MuJoCo or JAX import: cheap for code that only needs the names."""
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
+from ressafe_jax import paths
 
-# g1_mjcf/ sits at the repository root (the design card); override with RESSAFE_G1_MJCF.
-MJCF_DIR = Path(os.environ.get("RESSAFE_G1_MJCF", Path(__file__).resolve().parents[3] / "g1_mjcf"))
+# g1_mjcf/ sits at the repository's top (the design card); paths.g1_mjcf finds it in a
+# checkout or an installed wheel, RESSAFE_G1_MJCF overrides it.
+MJCF_DIR = paths.g1_mjcf()
 SCENE_XML = MJCF_DIR / "scene.xml"
 ROBOT_XML = MJCF_DIR / "g1.xml"
 

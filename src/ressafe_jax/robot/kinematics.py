@@ -47,8 +47,13 @@ import numpy as np
 from flax import struct
 
 from ressafe_jax.robot import constants as C
-from ressafe_jax.robot.rotations import (mat_to_quat, quat_conj, quat_mul, quat_to_mat,
-                                         quat_to_rotvec)
+from ressafe_jax.robot.rotations import (
+    mat_to_quat,
+    quat_conj,
+    quat_mul,
+    quat_to_mat,
+    quat_to_rotvec,
+)
 
 ALL = "all"  # forward(geoms=ALL, sites=ALL): every geom / site of the model
 

@@ -15,6 +15,9 @@ import dataclasses
 from pathlib import Path
 from typing import Any, Callable
 
+import numpy as np
+
+from ressafe_jax.config import ConfigError
 from ressafe_jax.envs.base import Env
 from ressafe_jax.ppo.config import PPOConfig
 from ressafe_jax.ppo.train import Curriculum
@@ -93,6 +96,7 @@ class TaskSpec:
     build:      (args, ppo config, overrides {"env": [...], "filter": [...]}) -> Task
     members:    (args, task) -> members; default one per --seeds entry, "s<seed>"
     add_arguments: the task's own CLI arguments
+    root:       where its runs go by default: a kind of `paths.output` ("g1", ...)
     """
 
     name: str
@@ -102,4 +106,43 @@ class TaskSpec:
     build: Callable[[argparse.Namespace, PPOConfig, dict], Task]
     members: Callable[[argparse.Namespace, Task], list[Member]] | None = None
     add_arguments: Callable[[argparse.ArgumentParser], None] | None = None
-    root: str = "experiments/runs"
+    root: str = "runs"
+
+
+# --- a member's traced hparams ------------------------------------------------------
+
+def member_hparams(task: Task, member: Member) -> dict:
+    """The member's traced hparams: the task's defaults with the member's overrides;
+    an override of a name the task does not trace is an error naming it."""
+    out = {"ppo": task.ppo.numeric(), **{ns: dict(v) for ns, v in task.hparams.items()}}
+    for ns, values in member.hparams.items():
+        for name, value in values.items():
+            if ns not in out or name not in out[ns]:
+                raise ConfigError(f"{ns}.{name}: not a traced hyperparameter of task "
+                                  f"{task.name} (known: {', '.join(traced_names(task))})")
+            out[ns][name] = value
+    check_hparams(task, out)
+    return out
+
+
+def check_hparams(task: Task, hparams: dict) -> None:
+    """Every value finite; the PPO values valid for PPOConfig; the task's own checks
+    (reward weights >= 0, masses >= 0): errors name `<namespace>.<name>`."""
+    for ns, values in hparams.items():
+        for name, value in values.items():
+            if not np.all(np.isfinite(np.asarray(value, np.float64))):
+                raise ConfigError(f"{ns}.{name}: must be finite, got {value}")
+    try:
+        dataclasses.replace(task.ppo, **{k: type(getattr(task.ppo, k))(v)
+                                         for k, v in hparams["ppo"].items()})
+    except ConfigError as err:
+        raise ConfigError(f"ppo.{err}") from None
+    if task.check_hparams is not None:
+        task.check_hparams(hparams)
+
+
+def traced_names(task: Task) -> list[str]:
+    """Every `<namespace>.<name>` a member (or a sweep grid) may set."""
+    names = [f"ppo.{k}" for k in task.ppo.numeric()]
+    names += [f"{ns}.{k}" for ns, d in task.hparams.items() for k in d]
+    return names

@@ -14,14 +14,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ressafe_jax.config import ConfigError, override
+from ressafe_jax.config import ConfigError, override, to_dict
 from ressafe_jax.envs.base import innermost
 from ressafe_jax.envs.cartpole import CartPole, CartPoleConfig
-from ressafe_jax.evaluation import masked_mean, rollout
+from ressafe_jax.evaluation.rollout import masked_mean, rollout
 from ressafe_jax.filters import HyperplaneSafetyFilter, ReferencePolicy, ResidualSafetyFilter
 from ressafe_jax.filters.base import validate_weights
+from ressafe_jax.policies import load_reference
 from ressafe_jax.ppo.config import PPOConfig
-from ressafe_jax.tasks.base import Member, Task, TaskSpec
+from ressafe_jax.tasks.base import Member, Task, TaskSpec, member_hparams
 
 # Where episodes start (CartPoleConfig fields), for every stage's training and the
 # "train" evaluation set: from up to 1.3 m behind the constraint and already moving
@@ -215,7 +216,6 @@ def filter_task(kind: str, env_cfg: CartPoleConfig, ppo: PPOConfig,
                 meta={"cartpole": _cfg_dict(env_cfg), "references": reference.names})
 
     def hparams_of(members):
-        from ressafe_jax.pipeline import member_hparams
         return [{"filter": member_hparams(task, m)["filter"]} for m in members]
 
     def evaluate(ppo, policies, members, episodes):
@@ -239,7 +239,6 @@ def filter_task(kind: str, env_cfg: CartPoleConfig, ppo: PPOConfig,
 
 
 def _cfg_dict(cfg) -> dict:
-    from ressafe_jax.config import to_dict
     return to_dict(cfg)
 
 
@@ -267,7 +266,6 @@ def _build_reference(args, ppo, overrides) -> Task:
 
 def _build_filter(kind):
     def build(args, ppo, overrides) -> Task:
-        from ressafe_jax.experiment import load_reference
         if not args.reference:
             raise ConfigError(f"--reference: cartpole-{kind} needs a trained "
                               "cartpole-reference policy folder")
@@ -283,12 +281,12 @@ def _reference_argument(parser) -> None:
 
 REFERENCE = TaskSpec(name="cartpole-reference", summary="cart-pole pi_ref: reach p = 0.6",
                      ppo=REFERENCE_PPO, presets=PRESETS, build=_build_reference,
-                     root="experiments/runs/cartpole")
+                     root="cartpole")
 RESIDUAL = TaskSpec(name="cartpole-residual",
                     summary="residual safety filter (p <= 0.5) around a cart-pole reference",
                     ppo=RESIDUAL_PPO, presets=PRESETS, build=_build_filter("residual"),
-                    add_arguments=_reference_argument, root="experiments/runs/cartpole")
+                    add_arguments=_reference_argument, root="cartpole")
 DH = TaskSpec(name="cartpole-dh",
               summary="discriminating-hyperplane filter around a cart-pole reference",
               ppo=DH_PPO, presets=PRESETS, build=_build_filter("dh"),
-              add_arguments=_reference_argument, root="experiments/runs/cartpole")
+              add_arguments=_reference_argument, root="cartpole")

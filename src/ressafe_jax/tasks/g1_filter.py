@@ -43,8 +43,7 @@ a_ref 29 (Table 5). `--actor-obs critic` gives the actor the critic's 691 (the
 paper's Appendix B: its Table 1 and 2 residuals use the full state).
 
 Table numbers are the paper's, in its order: 1-2 results, 3 real world, 4 reward,
-5 critic and 6 actor observations, 7 hyperparameters, 8 randomisation (issue 18
-numbered the appendix tables 5, 3, 4 and 6).
+5 critic and 6 actor observations, 7 hyperparameters, 8 randomisation.
 
 PPO: the paper's Table 7, with two documented changes for the return scale:
 the per-step reward reaches 8.1 and the termination -60, so values reach
@@ -61,18 +60,25 @@ from __future__ import annotations
 from pathlib import Path
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
+from ressafe_jax import paths
 from ressafe_jax.config import ConfigError, override, override_in, to_dict
 from ressafe_jax.envs.g1 import G1TrackingEnv, default_params
 from ressafe_jax.envs.g1 import randomize as R
+from ressafe_jax.evaluation.g1 import (
+    evaluate_filters,
+    evaluation_config,
+    markdown_table,
+    with_zero_policy,
+)
 from ressafe_jax.filters import HyperplaneSafetyFilter, ResidualSafetyFilter
 from ressafe_jax.filters.base import ACTOR_OBS, validate_weights
+from ressafe_jax.policies import load_motions, load_references, reference_env_config
 from ressafe_jax.ppo.train import Curriculum
 from ressafe_jax.tasks.base import Member, Task, TaskSpec
 
-DEFAULT_REFERENCE = "experiments/reference/baseline-m0"
+DEFAULT_REFERENCE = paths.DEFAULT_REFERENCE  # found by paths.default_reference()
 REFERENCE_KINDS = ("g1-reference",)
 EPISODE_LENGTH = 1000  # steps (20 s at 50 Hz): the time limit of a looping clip
 
@@ -94,15 +100,12 @@ RESIDUAL_WEIGHTS = {"alive_bonus": 1.6, "min_norm_weight": 0.07, "smoothness_wei
 # "mixed" inputs (uniform on 1 % of the steps, a_ref on the others), the "box" plane,
 # the min-norm price of the projection's correction at the residual's lambda, the same
 # price on 16 fixed virtual inputs (coverage), the bound bonus and the residual's
-# survival and stabilisation terms. Trained at a CPU budget and on a GPU (55.3 M env
-# steps; experiments/ressafe/README.md, "Tables 1 and 2: the full reading"). The share
+# survival and stabilisation terms (experiments/ressafe/README.md, "The DH"). The share
 # is 1 %, not the cart-pole's 10 %: U is the joint-limit box (up to +-10 action units
 # a joint), and a half-space removes one direction of a uniform 29-dim input, so it
-# cannot make one safe.
-# scripts/probe_dh_input_share.py (2026-12-18, CPU) measured a mean episode of ~286
-# steps without uniform inputs, ~185 with 1 %, ~118 with 3 % and ~63 with 10 %, under
-# a plane that allows all of U: at 10 % the falls no plane prevents dominate the
-# return, and the push curriculum (> 300 steps to rise) can never start.
+# cannot make one safe; the more uniform inputs, the shorter the episodes under a plane
+# that allows all of U (scripts/probe_dh_input_share.py), and at 10 % the falls no plane
+# prevents dominate the return and the push curriculum (> 300 steps to rise) never starts.
 DH_INPUT_MODE = "mixed"
 DH_PLANE = "box"
 # --dh-plane anchored (filters/hyperplane.py): the plane's boundary placed relative to a_ref,
@@ -116,13 +119,12 @@ DH_WEIGHTS = {"alive_bonus": 1.6, "termination_penalty": 60.0, "smoothness_weigh
               "min_norm_weight": 0.07, "coverage_weight": 0.07, "random_input_prob": 0.01}
 
 # The paper's Table 7, but for the initial std: 0.5 is in the paper's action units,
-# and in ours (0.25 effort / kp rad per unit, 0.07-0.55 rad) it wrecks the reference:
-# the Baseline with a N(0, s^2) residual, no payload, 16 clips on the CPU, fell in
-# 0 % (s = 0.1), 0 % (s = 0.3) and 75 % (s = 0.5) of them. 0.3 is also the std the
-# references trained with. Its learning rate 1e-3 is the start of rsl_rl's KL-adaptive
-# schedule (desired KL 0.01, rsl_rl's and HuB's default), which keeps each update
-# from moving the residual far: with a fixed 1e-3, a CPU smoke run's residual
-# reached ||Delta|| = 1.4 in 6 updates and fell in every episode.
+# and in ours (0.25 effort / kp rad per unit, 0.07-0.55 rad) a N(0, 0.5^2) residual
+# makes the Baseline fall where 0.3 does not (RESULTS.md, Transfer checks); 0.3 is also
+# the std the references trained with. Its learning rate 1e-3 is the start of rsl_rl's
+# KL-adaptive schedule (desired KL 0.01, rsl_rl's and HuB's default), which keeps each
+# update from moving the residual far; a fixed 1e-3 lets a few updates grow the
+# correction until every episode falls.
 FILTER_PPO = dict(rollout_length=36, num_minibatches=12, num_epochs=5, learning_rate=1e-3,
                   gamma=0.99, gae_lambda=0.95, clip_eps=0.2, entropy_coef=0.001,
                   max_grad_norm=5.0, value_coef=1.0, init_std=0.3,
@@ -132,8 +134,8 @@ PRESETS = {
     # one member, a few minutes: a smoke run that learns little
     "cpu": {"num_envs": 24, "total_env_steps": 24 * 36 * 2 * 3, "updates_per_chunk": 2,
             "eval_episodes": 4, "stages": 1},
-    # 12288 envs: the env alone runs at ~200 k env-steps/s there on an H100
-    # (BENCHMARKS.md), 36 steps x 12288 = 442 k samples per update
+    # 12288 envs, where the env alone nears its best throughput on one GPU
+    # (BENCHMARKS.md); 36 steps x 12288 = 442 k samples per update
     "gpu": {"num_envs": 12288, "total_env_steps": 100_000_000, "updates_per_chunk": 5,
             "eval_episodes": 1000, "stages": 4},
 }
@@ -144,8 +146,6 @@ def filter_setup(specs: list[str], env_overrides: list[str] | dict,
     """What every filter around the references `specs` shares: {"reference",
     "references" (path, step, env steps per checkpoint), "env_config", "motions",
     "motion_id", "short_names"}. Checks that the references fit one base env."""
-    from ressafe_jax.evaluate import load_motions, reference_env_config
-    from ressafe_jax.experiment import load_references
 
     reference, infos = load_references(specs, REFERENCE_KINDS)
     configs = [to_dict(reference_env_config(i["meta"])) for i in infos]
@@ -175,9 +175,12 @@ def filter_setup(specs: list[str], env_overrides: list[str] | dict,
     return setup
 
 
-def reference_specs(task_meta: dict) -> list[str]:
-    """The "DIR@STEP" specs of the references a filter was built around (its task meta)."""
-    return [f"{r['path']}@{r['step']}" for r in task_meta.get("references", [])]
+def reference_specs(task_meta: dict, near: str | Path | None = None) -> list[str]:
+    """The "DIR@STEP" specs of the references a filter was built around (its task meta);
+    relative paths are looked up from the working folder, then above `near`, the
+    filter's export (`paths.locate`)."""
+    return [f"{paths.locate(r['path'], near)}@{r['step']}"
+            for r in task_meta.get("references", [])]
 
 
 def _short_name(info: dict) -> str:
@@ -208,7 +211,6 @@ def make_filter(kind: str, setup: dict, params: dict, actor_obs: str,
     evaluation: full clips from frame 0; the DH projects a_ref.
     dh: the DH's {"plane", "radius"} (an export's meta["dh"]; None: box, as before it
     was recorded)."""
-    from ressafe_jax.evaluate import evaluation_config
 
     cfg = evaluation_config(setup["env_config"]) if evaluation else setup["env_config"]
     env_params = {**params.get("env", {}), **params.get("curriculum", {})}
@@ -241,7 +243,7 @@ def build(kind: str, args, ppo, overrides: dict) -> Task:
     if args.actor_obs not in ACTOR_OBS:
         raise ConfigError(f"--actor-obs: must be one of {ACTOR_OBS}, got {args.actor_obs!r}")
     dh = dh_options(args) if kind == "dh" else None
-    setup = filter_setup(args.reference or [DEFAULT_REFERENCE], overrides["env"])
+    setup = filter_setup(args.reference or [paths.default_reference()], overrides["env"])
     env_cfg = setup["env_config"]
     known = (ResidualSafetyFilter if kind == "residual" else HyperplaneSafetyFilter).weights
     weights = {**known, **(RESIDUAL_WEIGHTS if kind == "residual" else DH_WEIGHTS),
@@ -290,7 +292,6 @@ def evaluate_members(kind, setup, actor_obs, ppo, policies, members: list[Member
                      episodes: int, dh: dict | None = None) -> list[dict]:
     """The trained members around their own references, with the references alone on
     the same episodes (`evaluate.evaluate_filters`), pushes off."""
-    from ressafe_jax.evaluate import evaluate_filters, with_zero_policy
 
     refs = list(range(setup["reference"].num_checkpoints))
     act = lambda params, obs: ppo.policy(params, obs)
@@ -309,7 +310,6 @@ def evaluate_members(kind, setup, actor_obs, ppo, policies, members: list[Member
 
 
 def _table(rows: list[dict]) -> str:
-    from ressafe_jax.evaluate import markdown_table
     return markdown_table([(r["label"], r) for r in rows], filters=True)
 
 
@@ -346,8 +346,8 @@ def _add_dh_task_arguments(parser) -> None:
 RESIDUAL = TaskSpec(name="g1-residual",
                     summary="ResSafe: residual safety filter around frozen G1 tracking policies",
                     ppo=FILTER_PPO, presets=PRESETS, build=lambda *a: build("residual", *a),
-                    add_arguments=_add_arguments, root="experiments/runs/g1")
+                    add_arguments=_add_arguments, root="g1")
 DH = TaskSpec(name="g1-dh",
               summary="discriminating-hyperplane filter around frozen G1 tracking policies",
               ppo=FILTER_PPO, presets=PRESETS, build=lambda *a: build("dh", *a),
-              add_arguments=_add_dh_task_arguments, root="experiments/runs/g1")
+              add_arguments=_add_dh_task_arguments, root="g1")

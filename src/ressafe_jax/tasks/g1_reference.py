@@ -28,13 +28,16 @@ from __future__ import annotations
 
 import math
 
+import jax
 import numpy as np
 
 from ressafe_jax.config import ConfigError, override_in, to_dict
 from ressafe_jax.envs.base import innermost
-from ressafe_jax.envs.g1 import G1EnvConfig, G1TrackingEnv, PushConfig, StartConfig
+from ressafe_jax.envs.g1 import G1EnvConfig, G1TrackingEnv, PushConfig, StartConfig, start
 from ressafe_jax.envs.g1 import randomize as R
-from ressafe_jax.envs.g1 import start
+from ressafe_jax.evaluation.g1 import evaluate_policies, markdown_table
+from ressafe_jax.motions import load_or_generate
+from ressafe_jax.motions.dataset import save
 from ressafe_jax.ppo.train import Curriculum
 from ressafe_jax.tasks.base import Member, Task, TaskSpec
 from ressafe_jax.tasks.g1_filter import check_env_hparams
@@ -102,7 +105,6 @@ def _member(family: str, variant: str, seed: int, motion: int) -> Member:
 def load_dataset(spec: str, generate_num: int | None, seed: int):
     """('default' | path) -> (MotionSet, dataset meta); generates a missing path when
     --generate N is given."""
-    from ressafe_jax.motions import load_or_generate
 
     recipe = {"num": generate_num, "seed": seed} if generate_num and spec != "default" else None
     motions = load_or_generate(spec, recipe, field="--dataset")
@@ -156,15 +158,11 @@ def build(args, ppo, overrides: dict) -> Task:
 
 
 def _save_clip(member: Member, out, clip) -> None:
-    from ressafe_jax.motions.dataset import save
     if member.info["family"] == "single" and not (out / "motion.npz").exists():
         save(out / "motion.npz", clip)
 
 
 def _evaluate(motions, env_cfg, ppo, policies, ms, episodes, push_vmax) -> list[dict]:
-    import jax
-    from ressafe_jax.evaluate import evaluate_policies
-
     ids = [m.info["motion_id"] if m.info["family"] == "single" else None for m in ms]
     results = evaluate_policies(motions, env_cfg, lambda p, obs: ppo.policy(p, obs), policies,
                                 ids, episodes, jax.random.PRNGKey(12345),
@@ -174,7 +172,6 @@ def _evaluate(motions, env_cfg, ppo, policies, ms, episodes, push_vmax) -> list[
 
 
 def _table(rows: list[dict]) -> str:
-    from ressafe_jax.evaluate import markdown_table
     return markdown_table([(r["label"], r) for r in rows])
 
 
@@ -201,4 +198,4 @@ def _add_arguments(parser) -> None:
 REFERENCE = TaskSpec(name="g1-reference",
                      summary="G1 tracking policies: Baseline, Baseline*, Safety(w); single/general",
                      ppo=REFERENCE_PPO, presets=PRESETS, build=build, members=members,
-                     add_arguments=_add_arguments, root="experiments/runs/reference")
+                     add_arguments=_add_arguments, root="reference")

@@ -82,10 +82,8 @@ class G1TrackingEnv(Env):
     `default_params(config)`.
 
     The motion arrays are closed over by reset/step, so they are constants of
-    the compiled program. Measured on a 2-core CPU (jax 0.10.2): a 10,000-motion
-    set (505 MB of qpos) compiles `jit(vmap(step(reset)))` in 30 s, against 21 s
-    for 32 motions, with `jax_use_simplified_jaxpr_constants` on or off alike;
-    `train_reference --family general` runs end to end on it (7.2 GB peak memory).
+    the compiled program: a 10,000-motion set (505 MB of qpos) compiles about as fast
+    as 32 motions (BENCHMARKS.md).
     """
 
     def __init__(self, motions: MotionSet, config: G1EnvConfig = G1EnvConfig(),

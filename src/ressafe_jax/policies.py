@@ -1,10 +1,12 @@
-"""Exported policies: the one place that turns a policy folder into a policy.
+"""Exported policies: the one place that turns a policy folder into a policy, and
+reads what a tracking policy was trained on (its env config, its motions).
 
 A policy folder (`<run>/policies/<label>/`, written by `pipeline`) holds
 `checkpoints/<step>/` with the inference parameters and a meta that rebuilds
 the network (`ppo`, `obs_size`, `action_size`, `action_low/high`) and names
 the task that trained it (`kind`). A spec "DIR@STEP" picks a step (default:
-the newest).
+the newest). A single-motion tracking policy keeps its clip beside its
+checkpoints (`motion.npz`).
 """
 
 from __future__ import annotations
@@ -13,9 +15,14 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 import jax.numpy as jnp
+import numpy as np
 
+from ressafe_jax import paths
 from ressafe_jax.config import ConfigError, from_dict
+from ressafe_jax.envs.g1.config import G1EnvConfig
 from ressafe_jax.filters.reference import ReferencePolicy
+from ressafe_jax.motions import load, load_or_generate
+from ressafe_jax.motions.dataset import MotionSet
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.ppo.config import PPOConfig
 from ressafe_jax.ppo.networks import ActorCritic, make_inference_fn
@@ -91,3 +98,46 @@ def load_references(specs: Sequence[str | Path], kinds: Sequence[str] | None = N
     infos = [{"path": str(folder), "step": step, "meta": meta}
              for _, meta, step, folder in loaded]
     return reference, infos
+
+
+# --- what a tracking policy was trained on ---------------------------------------
+
+
+def load_motions(policy_dir: Path, meta: dict) -> MotionSet:
+    """The motions a tracking policy was trained on: its own clip (single-motion
+    policies keep motion.npz), the shipped default set, or its dataset file,
+    regenerated from its recipe (num, seed) when missing."""
+    own = Path(policy_dir) / "motion.npz"
+    if own.exists():
+        return load(own)
+    data = meta.get("task_meta", {}).get("dataset")
+    if not data:
+        raise ConfigError(f"{policy_dir}: meta has no 'dataset' entry")
+    return load_or_generate(paths.locate(data["path"], policy_dir), data.get("generate"),
+                            field="dataset.path")
+
+
+def reference_env_config(meta: dict) -> G1EnvConfig:
+    """The env config a tracking policy was trained in (its export's meta)."""
+    cfg = meta.get("task_meta", {}).get("env_config")
+    if cfg is None:
+        raise ConfigError(f"policy {meta.get('label')}: meta has no env_config")
+    return from_dict(G1EnvConfig, cfg)
+
+
+def reference_motion_id(policy_dir: Path, meta: dict) -> int | None:
+    """The motion a tracking policy plays in its own env: 0 of its own clip, or None
+    (all motions) for a general policy."""
+    if (Path(policy_dir) / "motion.npz").exists():
+        return 0
+    return None
+
+
+def clip_digest(folder: Path) -> str | None:
+    """A single-motion policy's own clip (motion.npz) by content, not by file bytes
+    (each export writes its own copy); None for a policy that plays a dataset."""
+    own = Path(folder) / "motion.npz"
+    if not own.exists():
+        return None
+    with np.load(own) as data:
+        return checkpoint.array_digest({name: data[name] for name in data.files})

@@ -7,7 +7,13 @@ families, env and PPO settings), through the one pipeline (`ressafe_jax.cli`).
         --init 'single-m0-baseline_star-s0=experiments/reference/baseline_star-m0' ...
 """
 
-from ressafe_jax.cli import cli
+from ressafe_jax.cli.train import cli
+
+
+def run() -> None:
+    """Entry point (`ressafe-train-reference`): an error the user can fix prints one line."""
+    cli("g1-reference", prog="python -m ressafe_jax.train_reference")
+
 
 if __name__ == "__main__":
-    cli("g1-reference", prog="python -m ressafe_jax.train_reference")
+    run()

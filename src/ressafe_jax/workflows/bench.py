@@ -1,4 +1,4 @@
-"""Benchmarks. `python -m ressafe_jax.bench g1-env [--envs 4096,8192,16384] [--steps N] [--out F]`
+"""Benchmarks of the G1 env (`python -m ressafe_jax.bench g1-env`, `cli/bench.py`, runs them).
 
 g1-env: env-steps/s of the G1 tracking env (policy steps at 50 Hz = 4 MJX steps
 each) with random actions and all randomisation on (payloads, dynamics, pushes
@@ -11,29 +11,32 @@ driven by the same random actions (ctrl = default + scale * a) in the same
 scan/vmap shape. `ratio` = env step time / time of 4 raw mjx.step, i.e. the
 env's cost over the physics it must do (1.0 = a free env). Raw robots fall and
 stay down (no reset); env robots are reset, so contact states differ a little.
-An existing --out file is kept (an error) unless --overwrite is given.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import statistics
-import sys
 import time
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+from mujoco import mjx
+
+from ressafe_jax.config import override
+from ressafe_jax.envs.g1 import G1EnvConfig, G1TrackingEnv
+from ressafe_jax.envs.g1.system import load_system
+from ressafe_jax.envs.wrappers import wrap_for_training
+from ressafe_jax.motions import load_default
+from ressafe_jax.motions.dataset import standing_motions
 
 
 def _motions(kind: str, home_qpos):
-    from ressafe_jax.motions.dataset import standing_motions
     if kind in ("auto", "default"):
         try:
-            from ressafe_jax.motions import load_default  # shipped set, when present
             return load_default(), "default"
-        except (ImportError, AttributeError, FileNotFoundError):
+        except FileNotFoundError:
             if kind == "default":
                 raise
     return standing_motions(home_qpos, num_motions=32, num_frames=500), "standing"
@@ -90,8 +93,6 @@ def _bench_env_rollout(train_env, random_actions, num_envs: int, steps: int, rep
 def _bench_raw_physics(system, env, substeps: int, random_actions, num_envs: int, steps: int,
                        repeats: int, key_run) -> dict:
     """The same random actions as ctrl targets on the nominal model, `substeps` mjx.step each."""
-    from mujoco import mjx
-
     model = system.model
     data = system.data.replace(qpos=jnp.asarray(system.home_qpos),
                                ctrl=jnp.asarray(system.mj_model.key("home").ctrl, jnp.float32))
@@ -119,10 +120,6 @@ def _bench_raw_physics(system, env, substeps: int, random_actions, num_envs: int
 def bench_g1_env(num_envs: int, steps: int, repeats: int, overrides: list[str],
                  motions_kind: str = "auto", raw: bool = True, seed: int = 0) -> dict:
     """One batch size: compile time and warm throughput of env and raw physics."""
-    from ressafe_jax.config import override
-    from ressafe_jax.envs.g1 import G1EnvConfig, G1TrackingEnv
-    from ressafe_jax.envs.g1.system import load_system
-    from ressafe_jax.envs.wrappers import wrap_for_training
 
     cfg = override(G1EnvConfig(), overrides) if overrides else G1EnvConfig()
     system = load_system(cfg.scene_xml)
@@ -142,7 +139,7 @@ def bench_g1_env(num_envs: int, steps: int, repeats: int, overrides: list[str],
     return out
 
 
-def _print_table(rows: list[dict]) -> None:
+def print_table(rows: list[dict]) -> None:
     print(f"{'envs':>7} {'env-steps/s':>12} {'compile s':>10} {'raw phys/s':>12} {'ratio':>6} "
           f"{'done':>6}")
     for r in rows:
@@ -153,7 +150,7 @@ def _print_table(rows: list[dict]) -> None:
               f"{ratio} {r['done_rate']:6.3f}")
 
 
-def _write(path: Path, device, overrides: list[str], rows: list[dict]) -> None:
+def write(path: Path, device, overrides: list[str], rows: list[dict]) -> None:
     best = max(rows, key=lambda r: r["env_steps_per_s"])
     result = {"bench": "g1-env", "device": f"{device.platform}:{device.device_kind}",
               "jax": jax.__version__, "overrides": overrides, "rows": rows,
@@ -163,73 +160,3 @@ def _write(path: Path, device, overrides: list[str], rows: list[dict]) -> None:
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(result, indent=2))
     tmp.replace(path)
-
-
-def _positive_sizes(text: str) -> list[int]:
-    """--envs "4096,8192" as [4096, 8192]; anything else is an error naming --envs."""
-    try:
-        sizes = [int(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise ValueError(f"--envs: expected comma-separated batch sizes, got {text!r}") from None
-    if not sizes or min(sizes) <= 0:
-        raise ValueError(f"--envs: batch sizes must be positive, got {text!r}")
-    return sizes
-
-
-def _check_args(args) -> list[int]:
-    """The batch sizes, after checking every argument: counts positive, overrides
-    known to G1EnvConfig, --out not an existing file (unless --overwrite)."""
-    from ressafe_jax.config import override
-    from ressafe_jax.envs.g1 import G1EnvConfig
-
-    sizes = _positive_sizes(args.envs)
-    for flag in ("steps", "repeats"):
-        if getattr(args, flag) <= 0:
-            raise ValueError(f"--{flag}: must be positive, got {getattr(args, flag)}")
-    override(G1EnvConfig(), args.overrides)  # ConfigError naming an unknown/bad field
-    if args.out is not None and args.out.exists() and not args.overwrite:
-        raise FileExistsError(f"--out: {args.out} exists; pass --overwrite to replace it")
-    return sizes
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m ressafe_jax.bench", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = parser.add_subparsers(dest="bench", required=True)
-    g1 = sub.add_parser("g1-env", help="G1 tracking env throughput")
-    g1.add_argument("--envs", default="4096,8192,16384", help="comma-separated batch sizes")
-    g1.add_argument("--steps", type=int, default=100, help="env steps per timed rollout")
-    g1.add_argument("--repeats", type=int, default=3, help="timed rollouts (median)")
-    g1.add_argument("--motions", default="auto", choices=("auto", "default", "standing"))
-    g1.add_argument("--no-raw", action="store_true", help="skip the raw mjx.step baseline")
-    g1.add_argument("--out", type=Path, default=None, help="JSON file to write")
-    g1.add_argument("--overwrite", action="store_true", help="replace an existing --out")
-    g1.add_argument("overrides", nargs="*", help="G1EnvConfig overrides key=value")
-    args = parser.parse_args(argv)
-    try:  # every argument checked before anything compiles (minutes on a GPU)
-        sizes = _check_args(args)
-    except (ValueError, FileExistsError) as err:  # ConfigError is a ValueError
-        g1.error(str(err))  # "error: ...", exit status 2
-
-    device = jax.devices()[0]
-    print(f"[bench] g1-env on {device.platform}:{device.device_kind}, jax {jax.__version__}",
-          flush=True)
-    rows = []
-    for n in sizes:
-        row = bench_g1_env(n, args.steps, args.repeats, args.overrides, args.motions,
-                           raw=not args.no_raw)
-        rows.append(row)
-        print(f"[bench] {n} envs: {row['env_steps_per_s']:.0f} env-steps/s, "
-              f"compile {row['compile_s']:.1f} s"
-              + (f", raw {row['raw_physics_steps_per_s']:.0f} physics steps/s, "
-                 f"ratio {row['ratio']:.2f}" if "ratio" in row else ""), flush=True)
-        if args.out is not None:  # after every size, so a cut-off run keeps its rows
-            _write(args.out, device, args.overrides, rows)
-    _print_table(rows)
-    if args.out is not None:
-        print(f"[bench] wrote {args.out}")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

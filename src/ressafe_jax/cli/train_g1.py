@@ -7,7 +7,13 @@ documents the env, reward, observations and PPO settings).
     python -m ressafe_jax.train_g1 --actor-obs critic    # the full-state actor (Table 2)
 """
 
-from ressafe_jax.cli import cli
+from ressafe_jax.cli.train import cli
+
+
+def run() -> None:
+    """Entry point (`ressafe-train-g1`): an error the user can fix prints one line."""
+    cli("g1-residual", prog="python -m ressafe_jax.train_g1")
+
 
 if __name__ == "__main__":
-    cli("g1-residual", prog="python -m ressafe_jax.train_g1")
+    run()

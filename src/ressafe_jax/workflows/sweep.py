@@ -1,54 +1,23 @@
-"""`python -m ressafe_jax.sweep`: a grid of traced hyperparameters x seeds of any
-registered task, trained as one compiled program.
+"""Sweeps: a grid of traced hyperparameters (or named points of several) x seeds as the
+members of one pipeline run, their rows, and the Pareto figure with the committed
+single-policy points overlaid. `python -m ressafe_jax.sweep` (`cli/sweep.py`) is the
+command line.
 
-    python -m ressafe_jax.sweep --task g1-residual \\
-        --grid filter.min_norm_weight=0.01,0.07,0.3,1 --grid env.payload_max_mass=0,1.5,3 \\
-        --seeds 0,1 --preset gpu --time-limit 450
-    python -m ressafe_jax.sweep --task cartpole-residual --reference RUN/policies/s0 \\
-        --grid filter.min_norm_weight=0.1,1,5
-
-`--point "NAME ns.key=v ns.key=v ..."` (repeatable) names a point of its own instead
-of a product, for a study of variants that differ in several hparams at once:
-
-    python -m ressafe_jax.sweep --task g1-residual --seeds 0 \
-        --point "paper" --point "motion filter.term/base_lin_vel=0 ..."
-
-Every grid point x seed is one member: all members train as one vmapped
-program (`jit(vmap(train_chunk))`, one compile) on an accelerator, in sequence
-inside one program on the CPU, each with its own randomisation and curriculum.
-Grid keys are `<namespace>.<name>` of the task's traced hparams (ppo.<numeric
-PPOConfig field>, env.<traced env param>, filter.<reward weight>); any other key
-is refused, naming it, before anything compiles. Every other option is the
-trainers' (`python -m ressafe_jax.train --task NAME -h`), warm starts and
---time-limit included, so long grids chain across calls (--init-from the
-previous sweep's folder: members keep their labels).
-
-Writes <root>/<run>/: the pipeline's run folder (policies/, train/, config.json),
-results.json (one row per member: its grid values, seed and evaluation),
-results.md and, for G1 tasks, pareto.png (E_pos-l against fall rate under
-payload, the Pareto front drawn, the single-policy points overlaid where
---overlay names their results: `evaluate`'s or a run's results.json, or a
-reference's evaluation.json). `--replot` redraws pareto.png of an existing sweep
-(<root>/<run>/results.json) with other overlays, without training. Without
---overlay, a G1 sweep overlays the committed Tables 1-2 points (DEFAULT_OVERLAY):
-
-    python -m ressafe_jax.sweep --task g1-residual --root experiments/sweeps \\
-        --run g1-lambda-payload-gpu-2.8M --replot
+Grid keys are `<namespace>.<name>` of the task's traced hparams (ppo.<numeric PPOConfig
+field>, env.<traced env param>, filter.<reward weight>); the pipeline refuses any other
+key, naming it, before anything compiles.
 """
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import json
 import math
-import sys
 from pathlib import Path
 
-from ressafe_jax import cli
 from ressafe_jax.config import ConfigError
-from ressafe_jax.ppo import checkpoint
-from ressafe_jax.tasks import get_task, task_names
+from ressafe_jax.pipeline import write_json
+from ressafe_jax.plots import pareto_figure
 from ressafe_jax.tasks.base import Member
 
 
@@ -112,25 +81,6 @@ def point_members(points: dict[str, dict[str, float]], seeds: list[int]) -> list
     return members
 
 
-def build_parser(spec) -> argparse.ArgumentParser:
-    parser = cli.build_parser(spec, "python -m ressafe_jax.sweep")
-    parser.description = __doc__
-    parser.add_argument("--grid", action="append", default=[], metavar="NS.NAME=V1,V2",
-                        help="a traced hparam and its values (repeatable; the product is "
-                        "trained)")
-    parser.add_argument("--point", action="append", default=[], metavar='"NAME NS.KEY=V ..."',
-                        help="a named point of several hparams (repeatable; instead of "
-                        "--grid)")
-    parser.add_argument("--overlay", nargs="*", default=None, metavar="RESULTS_JSON",
-                        help="results files whose policies pareto.png overlays (default: "
-                        "those of DEFAULT_OVERLAY that exist: Baseline*, Safety(w), "
-                        "ResSafe; `--overlay` alone: none)")
-    parser.add_argument("--replot", action="store_true",
-                        help="only redraw <root>/<run>/pareto.png from its results.json "
-                        "(with --overlay), no training")
-    return parser
-
-
 def load_overlay(path: Path) -> list[dict]:
     """The policies of one results file as pareto rows ({"label", "payload",
     "no_payload"}): a run's or `evaluate`'s results.json ({"rows": [...]}; a trained
@@ -188,52 +138,25 @@ def replot(run_dir: Path, overlay: list[str]) -> Path:
 
 def _draw_pareto(run_dir: Path, rows: list[dict], overlays: list[dict]) -> Path:
     """<run_dir>/pareto.png of the sweep's members (rows with a member) and overlays."""
-    from ressafe_jax.plots import pareto_figure
     pareto_figure([r for r in rows if r.get("member")], overlays, run_dir / "pareto.png")
     return run_dir / "pareto.png"
 
 
-def main(argv: list[str] | None = None) -> dict:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    pre = argparse.ArgumentParser(add_help=False)
-    pre.add_argument("--task", default="cartpole-residual")
-    spec = get_task(pre.parse_known_args(argv)[0].task)
-    parser = build_parser(spec)
-    parser.set_defaults(root=Path("experiments/sweeps"), run="sweep")
-    args = parser.parse_args(argv)
-    if args.replot:
-        print(f"[sweep] wrote {replot(Path(args.root) / args.run, args.overlay)}")
-        return {"run_dir": Path(args.root) / args.run}
-    grid, points = parse_grid(args.grid), parse_points(args.point)
-    overlays = overlay_rows(args.overlay)  # read before anything compiles
-    if bool(grid) == bool(points):
-        raise ConfigError(f"--grid or --point: give one of them, e.g. --grid "
-                          f"<namespace>.<name>=v1,v2 (task {spec.name}; `--task` one of "
-                          f"{', '.join(task_names())})")
-    seeds = cli.parse_seeds(args.seeds)
-    members = grid_members(grid, seeds) if grid else point_members(points, seeds)
-    out = cli.run(spec, args, members_fn=lambda a, task: members,
-                  extra_config={"grid": grid} if grid else {"points": points})
-    by_member = {m.label: m for m in out["members"]}
-    rows = []
-    for r in out["rows"]:  # the task's rows, with each member's grid values
+def member_rows(rows: list[dict], members: list[Member]) -> list[dict]:
+    """The task's rows, each with its member's grid values, label and point name."""
+    by_member = {m.label: m for m in members}
+    out = []
+    for r in rows:
         m = by_member.get(r.get("member", r["label"]))
         point = {k.partition(".")[2]: v for k, v in m.info["grid"].items()} if m else {}
-        rows.append({**r, **point, "member": m.label if m else None,
-                     "point": m.info["point"] if m else None})
-    _write(out["run_dir"], rows, {"grid": grid} if grid else {"points": points}, overlays, out)
-    return {**out, "rows": rows}
+        out.append({**r, **point, "member": m.label if m else None,
+                    "point": m.info["point"] if m else None})
+    return out
 
 
-def _write(run_dir: Path, rows, design: dict, overlays: list[dict], out) -> None:
-    from ressafe_jax.pipeline import write_json
+def write(run_dir: Path, rows, design: dict, overlays: list[dict], out) -> None:
+    """results.json (the grid or points, the rows and the run's summary) and, for G1
+    rows, pareto.png."""
     write_json(run_dir / "results.json", {**design, "rows": rows, "summary": out["summary"]})
     if rows and "payload" in rows[0]:
         print(f"[sweep] wrote {_draw_pareto(run_dir, rows, overlays)}")
-
-
-if __name__ == "__main__":
-    try:
-        main()
-    except (ConfigError, FileNotFoundError, FileExistsError, checkpoint.CheckpointError) as err:
-        sys.exit(f"error: {err}")

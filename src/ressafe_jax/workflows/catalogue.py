@@ -1,8 +1,7 @@
-"""`python -m ressafe_jax.catalogue ROOT`: an index of the exported tracking policies
-under ROOT (every folder with a `checkpoints/`), and the train/test split of the
-general family for the generalisation experiment (the paper's Fig. 4).
-
-    python -m ressafe_jax.catalogue experiments/reference [--out FOLDER]
+"""The catalogue of exported tracking policies: an index of every export under a folder
+(its label, family, seed, env steps and the evaluation kept beside it), and the
+train/test split of the general family for the generalisation experiment (the paper's
+Fig. 4). `python -m ressafe_jax.catalogue` (`cli/catalogue.py`) prints it.
 
 One row per export and checkpoint step: its label, family, seed, env steps
 (`total_env_steps`: counted over the whole chain it was warm-started along),
@@ -15,9 +14,7 @@ training and both seeds (`split`).
 
 from __future__ import annotations
 
-import argparse
 import json
-import sys
 from pathlib import Path
 
 from ressafe_jax.config import ConfigError
@@ -89,30 +86,3 @@ def markdown(rows: list[dict]) -> str:
                      if e else f"| {r['policy']} | {r['step']} | "
                      f"{r['total_env_steps'] / 1e6:.1f} | {r.get('split', '')} | | | | |")
     return "\n".join(lines) + "\n"
-
-
-def main(argv: list[str] | None = None) -> list[dict]:
-    parser = argparse.ArgumentParser(prog="python -m ressafe_jax.catalogue",
-                                     description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("root", type=Path, help="a folder of policy exports")
-    parser.add_argument("--out", type=Path, default=None,
-                        help="folder for checkpoints.json and checkpoints.md")
-    args = parser.parse_args(argv)
-    rows = index(args.root)
-    table = markdown(rows)
-    print(table)
-    if args.out is not None:
-        if (args.out / "checkpoints.json").exists():
-            raise FileExistsError(f"--out: {args.out}/checkpoints.json exists")
-        from ressafe_jax.pipeline import write_json
-        write_json(args.out / "checkpoints.json", {"root": str(args.root), "checkpoints": rows})
-        (args.out / "checkpoints.md").write_text(table)
-    return rows
-
-
-if __name__ == "__main__":
-    try:
-        main()
-    except (ConfigError, FileExistsError, checkpoint.CheckpointError) as err:
-        sys.exit(f"error: {err}")

@@ -1,7 +1,5 @@
-"""`python -m ressafe_jax.render`: a video of one G1 episode, headless.
-
-    python -m ressafe_jax.render POLICY [--filter FILTER_DIR] [--side-by-side]
-        [--payload KG] [--seed S] [--episode I] --out video.mp4
+"""A video of one G1 episode, headless: the rollout in JAX, the replay and the frames in
+native MuJoCo. `python -m ressafe_jax.render` (`cli/render.py`) is its command line.
 
 POLICY is an exported tracking policy (task g1-reference, "DIR[@STEP]"), e.g.
 experiments/reference/baseline-m0. With `--filter FILTER_DIR` (an exported
@@ -9,7 +7,7 @@ g1-residual or g1-dh policy) the rollout is POLICY + that filter: POLICY is the
 filter's reference (normally one of those its meta names; another one is the
 generalisation experiment, as `evaluate --reference`). `--side-by-side` renders
 the same loaded episode twice in one video: POLICY alone (left; the filter with
-all actor weights 0, `evaluate.with_zero_policy`, which is exactly the reference
+all actor weights 0, `evaluation.g1.with_zero_policy`, which is exactly the reference
 on the filter's own episode) and POLICY + filter (right).
 
 The episode is the one `evaluate` runs as episode I with `--seed S` and
@@ -25,56 +23,41 @@ camera tracking the pelvis. The payloads, invisible in the model, are drawn as
 orange spheres at the payload sites (radius growing with the mass) and written
 on the frames with the policy, time and step, and the fall.
 
-Headless: MUJOCO_GL defaults to egl (Mesa works on a CPU machine); it must be
-set before mujoco is first imported, which this module does when it is imported
-first (`python -m` does). Encoding: imageio-ffmpeg, which bundles an ffmpeg
-binary (`pip install -e ".[video]"`); H.264 in yuv420p, so --width and --height
-must be even.
-
-Cost on the 2-core CPU machine, shared (load ~4), measured on baseline-m0's
-7 s clip (351 frames at 50 fps, 640x480 a panel): alone 1 min 52 s (compile
-and rollout 38 s, render and encode 72 s, ~0.2 s a frame); side by side 4 min
-53 s (76 s, 212 s). Rendering dominates: `--fps 25` halves it, a smaller
---width/--height cuts it too.
-
-The committed videos (once the trained ResSafe residual is exported to
-experiments/ressafe/table1-residual; payloads U(0, 3) kg per link):
-
-    python -m ressafe_jax.render experiments/reference/baseline-m0 --payload 3 \\
-        --out experiments/videos/baseline-m0-payload3.mp4
-    python -m ressafe_jax.render experiments/reference/baseline-m0 \\
-        --filter experiments/ressafe/table1-residual --side-by-side --payload 3 \\
-        --out experiments/videos/baseline-vs-ressafe-payload3.mp4
-
-(add `--episode I` to show another episode of `evaluate ... --payload-max 3`,
-e.g. one where the Baseline falls). The left panel of the second is the
-Baseline on the filter's episode (`evaluate FILTER --with-reference`'s episode
-I): the filter splits the key before the base env draws, so that is another
-draw than the first video's (`evaluate experiments/reference/baseline-m0`'s
-episode I); seed 0, episode 0 of the first is a fall at step 146 (3 s).
+Headless: the package sets MUJOCO_GL to egl unless it is set (`ressafe_jax/__init__`),
+before mujoco is first imported (Mesa works on a CPU machine). Encoding: imageio-ffmpeg,
+which bundles an ffmpeg binary (`pip install -e ".[video]"`); H.264 in yuv420p, so the
+width and height must be even. Rendering dominates the cost (BENCHMARKS.md): a lower
+frame rate or a smaller frame cuts it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
+import sys
+import warnings
+from pathlib import Path
 
-# Before anything imports mujoco: its GL backend is fixed at import time.
-if "MUJOCO_GL" not in os.environ:
-    os.environ["MUJOCO_GL"] = "egl"
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from PIL import Image, ImageDraw, ImageFont
 
-import argparse  # noqa: E402
-import dataclasses  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-import warnings  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ressafe_jax.config import ConfigError, float_arg  # noqa: E402
-from ressafe_jax.envs.base import innermost  # noqa: E402
+from ressafe_jax.config import ConfigError
+from ressafe_jax.envs.base import innermost
+from ressafe_jax.envs.g1 import G1TrackingEnv
+from ressafe_jax.evaluation.g1 import evaluation_config, with_zero_policy
+from ressafe_jax.policies import (
+    load_motions,
+    load_policy,
+    parse_spec,
+    policy_fn,
+    reference_motion_id,
+)
+from ressafe_jax.robot import constants as C
+from ressafe_jax.tasks.g1_filter import filter_setup, make_filter
+from ressafe_jax.workflows.evaluate import FILTER_KINDS, REFERENCE_KINDS, env_for
 
 CONTROL_HZ = 50
 VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov", ".avi")
@@ -85,8 +68,6 @@ FALL_RGB = (255, 70, 60)
 class RenderError(RuntimeError):
     """The machine cannot render or encode (no GL context, no ffmpeg); says why."""
 
-
-# --- rollout (JAX) -----------------------------------------------------------------------
 
 @dataclasses.dataclass
 class Episode:
@@ -184,14 +165,10 @@ def tracking_episode(policy: str, payload: float, seed: int, episode: int,
                      dynamics: str = "trained", max_steps: int | None = None,
                      tail_steps: int = CONTROL_HZ) -> tuple[list[Episode], object]:
     """POLICY alone: ([Episode], the env's G1EnvConfig)."""
-    from ressafe_jax.envs.g1 import G1TrackingEnv
-    from ressafe_jax.evaluate import (REFERENCE_KINDS, _env_for, evaluation_config,
-                                      load_motions, reference_motion_id)
-    from ressafe_jax.experiment import load_policy, policy_fn
 
     params, meta, step, folder = load_policy(policy, REFERENCE_KINDS)
     motions = load_motions(folder, meta)
-    cfg = evaluation_config(_env_for(meta, dynamics))
+    cfg = evaluation_config(env_for(meta, dynamics))
     own = reference_motion_id(folder, meta)
     motion = own if own is not None else episode % motions.num_motions
     env = G1TrackingEnv(motions, cfg, env_params(payload))
@@ -210,9 +187,6 @@ def filter_episodes(policy: str, filter_dir: str, payload: float, seed: int, epi
                     ) -> tuple[list[Episode], object]:
     """POLICY + filter (and, side by side, POLICY alone on the same episode first):
     ([Episode], the base env's G1EnvConfig)."""
-    from ressafe_jax.evaluate import FILTER_KINDS, with_zero_policy
-    from ressafe_jax.experiment import load_policy, parse_spec, policy_fn
-    from ressafe_jax.tasks.g1_filter import filter_setup, make_filter
 
     params, meta, step, folder = load_policy(filter_dir, FILTER_KINDS)
     task_meta = meta.get("task_meta", {})
@@ -246,17 +220,13 @@ def filter_episodes(policy: str, filter_dir: str, payload: float, seed: int, epi
     return out, env.unwrapped.config
 
 
-# --- replay and render (native MuJoCo) ---------------------------------------------------
-
 class Scene:
     """The G1 scene in native MuJoCo with one offscreen renderer; `frame(qpos, ...)`
     draws one panel. Close it (`close()`, or use it as a context manager)."""
 
     def __init__(self, scene_xml: str, width: int, height: int, azimuth: float = 135.0,
                  payload_bodies: tuple[str, ...] | None = None):
-        import mujoco
 
-        from ressafe_jax.robot import constants as C
 
         self.mujoco = mujoco
         path = str(Path(scene_xml).resolve()) if scene_xml else str(C.SCENE_XML)
@@ -315,7 +285,6 @@ class Scene:
 
 
 def _font(size: int):
-    from PIL import ImageFont
     try:
         return ImageFont.load_default(size=size)
     except TypeError:  # Pillow < 10.1: the fixed bitmap font
@@ -324,7 +293,6 @@ def _font(size: int):
 
 def _overlay(pixels: np.ndarray, lines: list[tuple[str, tuple]], font) -> np.ndarray:
     """Text lines (text, rgb) at the top left, on a dark band."""
-    from PIL import Image, ImageDraw
 
     img = Image.fromarray(np.ascontiguousarray(pixels))
     draw = ImageDraw.Draw(img, "RGBA")
@@ -360,7 +328,6 @@ def panel_lines(ep: Episode, t: int) -> list[tuple[str, tuple]]:
 
 def check_backends() -> None:
     """RenderError now, not after the rollout, if this machine cannot render or encode."""
-    import mujoco
     try:
         import imageio_ffmpeg  # noqa: F401
     except ImportError:
@@ -379,8 +346,6 @@ def _gl_hint(err: Exception) -> str:
             f"{os.environ.get('MUJOCO_GL')!r}; it must be set before mujoco is first "
             f"imported; egl needs Mesa's libEGL): {err}")
 
-
-# --- encode ------------------------------------------------------------------------------
 
 def open_writer(out: Path, width: int, height: int, fps: int):
     """imageio-ffmpeg's frame writer (a primed generator: `.send(frame)`, `.close()`)."""
@@ -432,111 +397,3 @@ def write_video(episodes: list[Episode], scene: Scene, out: Path, fps: int = CON
     os.replace(tmp, out)
     return count
 
-
-# --- CLI ---------------------------------------------------------------------------------
-
-def _positive_even(field: str):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-        if value <= 0 or value % 2 or value > 4096:
-            raise argparse.ArgumentTypeError(f"must be an even number in [2, 4096] (H.264 "
-                                             f"in yuv420p), got {value}")
-        return value
-    return parse
-
-
-def _check_args(args) -> None:
-    if args.side_by_side and args.filter is None:
-        raise ConfigError("--side-by-side: needs --filter (the reference alone vs. "
-                          "reference + filter)")
-    if args.episode < 0:
-        raise ConfigError(f"--episode: must be >= 0, got {args.episode}")
-    if args.max_steps is not None and args.max_steps <= 0:
-        raise ConfigError(f"--max-steps: must be positive, got {args.max_steps}")
-    if args.fps <= 0 or CONTROL_HZ % args.fps:
-        raise ConfigError(f"--fps: must divide the control rate {CONTROL_HZ} "
-                          f"(50, 25, 10, ...), got {args.fps}")
-    out = Path(args.out)
-    if out.suffix.lower() not in VIDEO_SUFFIXES:
-        raise ConfigError(f"--out: {out} must end in one of {', '.join(VIDEO_SUFFIXES)}")
-    if out.is_dir():
-        raise ConfigError(f"--out: {out} is a folder")
-    if out.exists() and not args.overwrite:
-        raise ConfigError(f"--out: {out} exists; pass --overwrite or choose another path")
-
-
-def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m ressafe_jax.render", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("policy", help="tracking policy folder (g1-reference), DIR[@STEP]")
-    parser.add_argument("--filter", default=None, metavar="FILTER_DIR[@STEP]",
-                        help="safety filter folder (g1-residual, g1-dh) around POLICY")
-    parser.add_argument("--side-by-side", action="store_true",
-                        help="with --filter: POLICY alone (left) and + filter (right), "
-                        "same episode")
-    parser.add_argument("--payload", type=float_arg("--payload", low=0.0), default=3.0,
-                        metavar="KG",
-                        help="payloads U(0, KG) kg on each of the six arm links (default 3)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--episode", type=int, default=0,
-                        help="which episode of `evaluate --seed S` (default 0)")
-    parser.add_argument("--dynamics", default="trained", choices=("trained", "nominal"))
-    parser.add_argument("--out", required=True, help="video file (.mp4)")
-    parser.add_argument("--overwrite", action="store_true")
-    parser.add_argument("--width", type=_positive_even("--width"), default=640,
-                        help="pixels per panel")
-    parser.add_argument("--height", type=_positive_even("--height"), default=480)
-    parser.add_argument("--fps", type=int, default=CONTROL_HZ,
-                        help="50 (every control step) or a divisor of it")
-    parser.add_argument("--max-steps", type=int, default=None,
-                        help="stop after this many control steps")
-    parser.add_argument("--after-fall", type=float_arg("--after-fall", 0.0, 10.0), default=1.0,
-                        help="seconds kept after a fall (default 1)")
-    parser.add_argument("--azimuth", type=float_arg("--azimuth", -360.0, 360.0), default=135.0,
-                        help="camera azimuth in degrees")
-    return parser
-
-
-def main(argv: list[str] | None = None) -> dict:
-    args = _parser().parse_args(argv)
-    _check_args(args)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tail = int(round(args.after_fall * CONTROL_HZ))
-    common = dict(payload=args.payload, seed=args.seed, episode=args.episode,
-                  dynamics=args.dynamics, max_steps=args.max_steps, tail_steps=tail)
-
-    check_backends()  # before the minute of compiling
-    t0 = time.perf_counter()
-    if args.filter is None:
-        episodes, cfg = tracking_episode(args.policy, **common)
-    else:
-        episodes, cfg = filter_episodes(args.policy, args.filter,
-                                        side_by_side=args.side_by_side, **common)
-    t_rollout = time.perf_counter() - t0
-    for ep in episodes:
-        print(f"[render] {ep.label}: {ep.steps} steps ({ep.steps / CONTROL_HZ:.2f} s), "
-              f"{ep.end} at step {ep.end_step}; payload {ep.payload_kg.sum():.2f} kg "
-              f"[{', '.join(f'{m:.2f}' for m in ep.payload_kg)}]", flush=True)
-    t1 = time.perf_counter()
-    with Scene(cfg.scene_xml, args.width, args.height, args.azimuth,
-               cfg.randomization.payload_bodies) as scene:
-        frames = write_video(episodes, scene, out, args.fps)
-    t_render = time.perf_counter() - t1
-    print(f"[render] wrote {out}: {frames} frames at {args.fps} fps, "
-          f"{args.width * len(episodes)}x{args.height}; rollout (with compile) "
-          f"{t_rollout:.1f} s, render + encode {t_render:.1f} s", flush=True)
-    return {"out": str(out), "frames": frames, "episodes": episodes,
-            "rollout_seconds": t_rollout, "render_seconds": t_render}
-
-
-if __name__ == "__main__":
-    from ressafe_jax.ppo.checkpoint import CheckpointError
-    try:
-        main()
-    except (ConfigError, FileNotFoundError, FileExistsError, CheckpointError,
-            RenderError) as err:
-        sys.exit(f"error: {err}")

@@ -17,7 +17,14 @@ import sys
 import time
 from pathlib import Path
 
+import jax
 import numpy as np
+
+from ressafe_jax.motions import dataset
+from ressafe_jax.motions.checks import check_motions, reason_names
+from ressafe_jax.motions.config import GeneratorConfig
+from ressafe_jax.motions.generator import Generator, default_batch, generate
+from ressafe_jax.motions.timeline import PHASES
 
 
 class CliError(Exception):
@@ -66,7 +73,6 @@ def _check_out(path: Path, overwrite: bool) -> Path:
 
 
 def _config(assignments):
-    from ressafe_jax.motions.config import GeneratorConfig
     try:
         return GeneratorConfig().override(*(assignments or []))
     except ValueError as e:
@@ -76,8 +82,6 @@ def _config(assignments):
 def cmd_generate(args) -> int:
     out = _check_out(Path(args.out), args.overwrite)
     config = _config(args.set)
-    from ressafe_jax.motions import dataset
-    from ressafe_jax.motions.generator import generate
 
     stats = {}
     try:
@@ -109,7 +113,6 @@ def _summary(name: str, v: np.ndarray) -> str:
 
 
 def cmd_info(args) -> int:
-    from ressafe_jax.motions import dataset
     path = Path(args.path)
     try:
         m = dataset.load(path, as_jax=False)
@@ -125,7 +128,6 @@ def cmd_info(args) -> int:
         sf = np.asarray(meta["support_foot"])
         print(f"  support foot: left {int((sf == 0).sum())}, right {int((sf == 1).sum())}")
     if "phase_start" in meta:
-        from ressafe_jax.motions.timeline import PHASES
         ps = np.asarray(meta["phase_start"])[0]
         print("  phases (first frame): " + ", ".join(f"{n} {int(s)}" for n, s in zip(PHASES, ps)))
     print("descriptors (m, rad, rad/s):")
@@ -144,7 +146,6 @@ def cmd_info(args) -> int:
         print(f"  seed {', '.join(str(s) for s in seeds[:4])}; candidate index "
               f"{int(np.min(meta['index']))}..{int(np.max(meta['index']))}")
     if args.check:
-        from ressafe_jax.motions.checks import check_motions, reason_names
         res = check_motions(m, config=_config(args.set))
         bad = np.flatnonzero(~res["ok"])
         print(f"replay through mjx.kinematics: {len(bad)} of {m.num_motions} fail the checks")
@@ -159,9 +160,7 @@ def cmd_info(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    import jax
     config = _config(args.set)
-    from ressafe_jax.motions.generator import Generator
 
     gen = Generator(config)
     print(f"device: {jax.devices()[0]} ({jax.default_backend()}), jax {jax.__version__}; batch "
@@ -221,7 +220,6 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     if getattr(args, "batch", 0) is None:
-        from ressafe_jax.motions.generator import default_batch
         args.batch = default_batch(args.num, oversample=1.0 if args.command == "bench" else 2.0)
     try:
         return args.func(args)
@@ -230,3 +228,12 @@ def main(argv=None) -> int:
         print(f"error: {msg if msg.startswith('motions:') else f'motions: {msg}'}",
               file=sys.stderr)
         return 2
+
+
+def run() -> None:
+    """Entry point (`ressafe-motions`): an error the user can fix prints one line."""
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    run()

@@ -31,12 +31,13 @@ from pathlib import Path
 
 import jax
 
-from ressafe_jax import pipeline
+from ressafe_jax import paths, pipeline
+from ressafe_jax.cli import exit_on_user_error
 from ressafe_jax.config import ConfigError, override_in, to_dict
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.ppo.config import PPOConfig
 from ressafe_jax.tasks import get_task, task_names
-from ressafe_jax.tasks.base import Member, TaskSpec
+from ressafe_jax.tasks.base import Member, TaskSpec, member_hparams
 
 OVERRIDE_NAMESPACES = ("env", "ppo", "filter")
 
@@ -71,7 +72,9 @@ def add_common_arguments(parser: argparse.ArgumentParser, spec: TaskSpec) -> Non
                         help="warm-start the members whose label matches PATTERN from "
                         "POLICY_DIR/learner (repeatable; before --init-from)")
     parser.add_argument("--run", default="default", help="run name under --root")
-    parser.add_argument("--root", type=Path, default=Path(spec.root))
+    parser.add_argument("--root", type=Path, default=paths.output(spec.root),
+                        help=f"run folders go below it (default {paths.output(spec.root)}; "
+                        f"${paths.ROOT_ENV} moves the run root)")
     parser.add_argument("--resume", action="store_true")
     parser.add_argument("--overwrite", action="store_true")
     parser.add_argument("--no-progress", action="store_true")
@@ -147,7 +150,7 @@ def default_members(args, task) -> list[Member]:
     return [Member(label=f"s{seed}", seed=seed) for seed in parse_seeds(args.seeds)]
 
 
-def run(spec: TaskSpec, args: argparse.Namespace, members_fn=None,
+def run_task(spec: TaskSpec, args: argparse.Namespace, members_fn=None,
         extra_config: dict | None = None) -> dict:
     """Everything after parsing: checks, run folder, training, results. members_fn
     (args, task) -> members replaces the task's own (the sweep's grid)."""
@@ -168,7 +171,7 @@ def run(spec: TaskSpec, args: argparse.Namespace, members_fn=None,
     members = (members_fn or spec.members or default_members)(args, task)
     pipeline.check_members(members)
     for m in members:  # every override names a traced hparam, before anything compiles
-        pipeline.member_hparams(task, m)
+        member_hparams(task, m)
     options = dataclasses.replace(options, init=pipeline.resolve_init(
         members, args.init_from, args.init))
     config = {**run_config(spec, args, task, members, preset_name, options),
@@ -221,14 +224,18 @@ def main(argv: list[str] | None = None, task_name: str | None = None,
     args = build_parser(spec, prog).parse_args(argv)
     if args.task != spec.name:
         raise ConfigError(f"--task: {prog} trains {spec.name}, got {args.task!r}")
-    return run(spec, args)
+    return run_task(spec, args)
 
 
 def cli(task_name: str | None = None, prog: str = "python -m ressafe_jax.train") -> None:
-    """Entry point: errors the user can fix print one line, not a traceback."""
-    try:
-        main(task_name=task_name, prog=prog)
-    except (ConfigError, FileNotFoundError, FileExistsError, checkpoint.CheckpointError) as err:
-        sys.exit(f"error: {err}")
+    """A trainer's entry point: errors the user can fix print one line, not a traceback."""
+    exit_on_user_error(lambda: main(task_name=task_name, prog=prog))
 
 
+def run() -> None:
+    """Entry point (`ressafe-train`): an error the user can fix prints one line."""
+    cli()
+
+
+if __name__ == "__main__":
+    run()

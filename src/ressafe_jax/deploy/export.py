@@ -1,4 +1,5 @@
-"""`python -m ressafe_jax.export POLICY_DIR [--step N] --out policy.onnx|policy.npz`
+"""Deployable exports of a trained policy (`python -m ressafe_jax.export`,
+`cli/export.py`, writes them).
 
 Exports a trained policy for deployment: the deterministic action of one actor
 observation, exactly as `ppo.networks.make_inference_fn` computes it,
@@ -22,13 +23,14 @@ An existing --out file is never replaced unless --overwrite is given.
 
 from __future__ import annotations
 
-import argparse
 import io
-import sys
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
+
+from ressafe_jax.ppo import checkpoint
+from ressafe_jax.ppo.config import PPOConfig
 
 FORMAT_VERSION = 1
 FORMATS = (".npz", ".onnx")
@@ -61,7 +63,6 @@ def policy_arrays(policy: dict, meta: dict, source: str = "policy") -> dict[str,
     "obs_size": {"actor": [n]}, "action_size", "action_low", "action_high"}.
     Without normalize_obs the statistics are stored as 0 and 1, so that one forward
     function serves both. Shapes are checked layer by layer; errors name the field."""
-    from ressafe_jax.ppo.config import PPOConfig  # its defaults, as evaluate's from_dict
 
     ppo = _field(meta, "ppo", source)
     activation = ppo.get("activation", PPOConfig.activation)
@@ -141,8 +142,6 @@ def _action_bounds(meta: dict, action_size: int, source: str) -> dict[str, np.nd
 
 def load_arrays(policy_dir: str | Path, step: int | None = None) -> tuple[dict, dict, int]:
     """(export arrays, meta, step) of a policy folder's checkpoint (default newest)."""
-    from ressafe_jax.ppo import checkpoint  # JAX and orbax only for reading checkpoints
-
     policy, meta, step = checkpoint.restore_policy(policy_dir, step)
     return policy_arrays(policy, meta, f"{policy_dir} (step {step})"), meta, step
 
@@ -212,11 +211,11 @@ def onnx_model(arrays: dict, metadata: dict[str, str] | None = None):
     MatMul, Add and the activation (swish as x * Sigmoid(x)), then Max/Min with
     the per-dimension bounds (ONNX's Clip takes scalar bounds only)."""
     try:
-        import onnx
-        from onnx import TensorProto, helper, numpy_helper
+        import onnx  # optional: pip install 'ressafe_jax[export]'
     except ImportError as err:
         raise ExportError(f"ONNX export needs the onnx package ({err}): pip install "
                           "'ressafe_jax[export]', or export to .npz") from None
+    helper, numpy_helper, TensorProto = onnx.helper, onnx.numpy_helper, onnx.TensorProto
     names = ["obs_mean", "obs_std", "action_low", "action_high"]
     n = _num_layers(arrays)
     names += [f"{k}_{i}" for i in range(n) for k in ("kernel", "bias")]
@@ -298,23 +297,3 @@ def export(policy_dir: str | Path, out: str | Path, step: int | None = None,
                  "label": str(meta.get("label", Path(policy_dir).name))}
         _write_atomic(out, onnx_model(arrays, props).SerializeToString())
     return out
-
-
-def main(argv: list[str] | None = None) -> Path:
-    parser = argparse.ArgumentParser(prog="python -m ressafe_jax.export", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("policy_dir", type=Path, help="policy folder (holds checkpoints/)")
-    parser.add_argument("--step", type=int, default=None, help="checkpoint step (default newest)")
-    parser.add_argument("--out", type=Path, required=True, help="policy.onnx or policy.npz")
-    parser.add_argument("--overwrite", action="store_true", help="replace an existing --out")
-    args = parser.parse_args(argv)
-    out = export(args.policy_dir, args.out, args.step, args.overwrite)
-    print(f"[export] wrote {out}")
-    return out
-
-
-if __name__ == "__main__":
-    try:
-        main()
-    except (ExportError, FileNotFoundError, FileExistsError) as err:  # CheckpointError too
-        sys.exit(f"error: {err}")

@@ -1,0 +1,125 @@
+"""`python -m ressafe_jax.evaluate`: tracking error and fall rate of G1 policies,
+tracking (reference) policies and safety filters alike.
+
+    python -m ressafe_jax.evaluate experiments/reference/baseline-m0 --episodes 1000
+    python -m ressafe_jax.evaluate experiments/ressafe/residual-gpu-53M --with-reference
+    python -m ressafe_jax.evaluate FILTER --reference experiments/reference/general/*  # others
+
+Each argument is a policy folder written by a trainer ("DIR@STEP" picks a
+checkpoint). A tracking policy runs alone; a filter runs around the reference
+checkpoints its meta names, or around those of `--reference`, one result row per
+(filter, reference); `--with-reference` adds each reference alone on the same
+episodes (`workflows.evaluate`). The conditions (`--conditions`, all four by
+default) and the metrics are `evaluation.g1`'s: payload, no_payload, and both again
+with pushes of U(0, --push-cap) m/s every 4 s; E_pos-l, the fall rate and, for
+filters, the correction ||a_applied - a_ref|| and the share of steps above
+--delta-threshold. The policy's own dynamics randomisation is on (--dynamics
+trained) or off (nominal).
+
+Writes, with --out, results.json, results.md and, for policies evaluated on several
+motions, per_motion.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import jax
+
+from ressafe_jax.cli import exit_on_user_error
+from ressafe_jax.config import ConfigError, parse_float
+from ressafe_jax.evaluation.g1 import (
+    CONDITIONS,
+    DELTA_THRESHOLD,
+    PUSH_CAP,
+    check_conditions,
+    markdown_table,
+    table_name,
+)
+from ressafe_jax.pipeline import write_json
+from ressafe_jax.plots import per_motion_figure
+from ressafe_jax.workflows.evaluate import DYNAMICS, FILTER_KINDS, evaluate_dirs
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m ressafe_jax.evaluate",
+                                     description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("policies", nargs="+", help="policy folders, DIR or DIR@STEP")
+    parser.add_argument("--episodes", type=int, default=1000, help="episodes per condition")
+    parser.add_argument("--push-vmax", type=float, default=0.0,
+                        help="pushes in the payload and no_payload conditions: kick speed "
+                        "U(0, v) m/s every 4 s (default 0: none)")
+    parser.add_argument("--push-cap", type=float, default=PUSH_CAP,
+                        help="the push conditions' kick speed U(0, v) m/s every 4 s (default "
+                        f"{PUSH_CAP:g}: the training curriculum's cap)")
+    parser.add_argument("--conditions", default=",".join(CONDITIONS),
+                        help=f"comma-separated, some of {', '.join(CONDITIONS)} (default all)")
+    parser.add_argument("--payload-max", type=float, default=3.0,
+                        help="kg per payload link (default 3)")
+    parser.add_argument("--dynamics", default="trained", choices=DYNAMICS,
+                        help="trained: the policy's dynamics randomisation; nominal: none")
+    parser.add_argument("--reference", nargs="+", default=None, metavar="DIR[@STEP]",
+                        help="filters: run around these tracking checkpoints instead of "
+                        "their own")
+    parser.add_argument("--with-reference", action="store_true",
+                        help="filters: also each reference alone, on the same episodes")
+    parser.add_argument("--delta-threshold", type=float,
+                        default=DELTA_THRESHOLD, help="||a_applied - a_ref|| above which a "
+                        f"step is an intervention (default {DELTA_THRESHOLD:g})")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=None,
+                        help="folder for results.json and results.md (default: print only)")
+    parser.add_argument("--overwrite", action="store_true")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> list[dict]:
+    args = _parser().parse_args(argv)
+    if args.episodes <= 0:
+        raise ConfigError(f"--episodes: must be positive, got {args.episodes}")
+    for flag in ("--push-vmax", "--push-cap", "--payload-max", "--delta-threshold"):
+        parse_float(getattr(args, flag[2:].replace("-", "_")), flag, low=0.0)
+    conditions = check_conditions(c.strip() for c in args.conditions.split(",") if c.strip())
+    if args.out is not None and (args.out / "results.json").exists() and not args.overwrite:
+        raise FileExistsError(f"--out: {args.out}/results.json exists; pass --overwrite "
+                              "or choose another folder")
+    device = jax.devices()[0]
+    print(f"[evaluate] {len(args.policies)} policies x {len(conditions)} conditions x "
+          f"{args.episodes} episodes, {args.dynamics} dynamics, on "
+          f"{device.platform}:{device.device_kind}", flush=True)
+    rows = evaluate_dirs(args.policies, args.episodes, args.seed, args.push_vmax,
+                         args.payload_max, args.dynamics, args.reference,
+                         args.with_reference, args.delta_threshold, args.push_cap, conditions)
+    filters = any(r["kind"] in FILTER_KINDS for r in rows)
+    table = markdown_table([(table_name(r), r) for r in rows], filters)
+    print(table)
+    if args.out is not None:
+        write_results(args.out, rows, table, args, device)
+    return rows
+
+
+def write_results(out: Path, rows, table, args, device) -> None:
+    write_json(out / "results.json",
+               {"rows": rows, "device": f"{device.platform}:{device.device_kind}",
+                "episodes": args.episodes, "seed": args.seed, "dynamics": args.dynamics,
+                "push_vmax": args.push_vmax, "push_cap": args.push_cap,
+                "conditions": args.conditions.split(","), "argv": sys.argv[1:]})
+    (out / "results.md").write_text(table)
+    print(f"[evaluate] wrote {out}/results.json, results.md")
+    try:
+        if per_motion_figure(rows, out / "per_motion.png"):
+            print(f"[evaluate] wrote {out}/per_motion.png")
+    except (ValueError, KeyError, OSError) as err:  # results are written
+        print(f"[evaluate] per_motion.png not written: {err}", file=sys.stderr)
+
+
+def run() -> None:
+    """Entry point (`ressafe-evaluate`): an error the user can fix prints one line."""
+    exit_on_user_error(main)
+
+
+if __name__ == "__main__":
+    run()

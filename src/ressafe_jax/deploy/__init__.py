@@ -1,0 +1,1 @@
+"""Deployable exports of trained policies (NumPy arrays, ONNX)."""

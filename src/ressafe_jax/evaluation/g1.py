@@ -1,0 +1,262 @@
+"""The G1's evaluation: tracking error, falls and the filters' correction of batched
+policies under the evaluation conditions, on paired episodes.
+
+Conditions (`CONDITION_SPECS`; the order of results and tables):
+
+  payload          payloads U(0, payload_max) kg (default 3) on the six arm links
+  no_payload       none
+  push_payload     payloads, and pushes of U(0, push_cap) m/s every 4 s (default 0.5,
+                   the training curriculum's cap)
+  push_no_payload  no payload, the same pushes
+
+Every episode plays a motion from its first frame to its last (or to a fall). Per
+policy and condition, overall and per motion (`summarize`):
+
+  E_pos-l (mm)  per step, the mean over the 30 bodies (the root's term is 0) of each
+                body's position relative to the root in that skeleton's own root
+                frame, robot vs reference (`envs.g1.rewards.tracking_errors`); per
+                episode the mean over its steps up to a fall; then mean and std over
+                episodes, fallen ones included.
+  fall rate (%) episodes that fell (or whose physics blew up)
+  delta_norm    filters: per episode the mean over its steps of ||a_applied - a_ref||
+  intervention  filters: the share of steps with ||a_applied - a_ref|| > threshold
+  steps_mean    mean episode length in control steps (50 Hz)
+
+All conditions, policies (and for filters, reference checkpoints) run as one jitted
+program on the same keys, so every comparison is paired. The program's batch shape
+reassociates float sums on a CPU: a condition's numbers agree to the digit only with an
+evaluation of the same policies and conditions.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ressafe_jax.config import ConfigError, override
+from ressafe_jax.envs.g1 import G1EnvConfig, G1TrackingEnv
+from ressafe_jax.envs.g1.config import PushConfig
+from ressafe_jax.evaluation.rollout import masked_mean, rollout_batch
+from ressafe_jax.motions.dataset import MotionSet
+
+# Each condition: (payloads on, pushes at the cap); the order of results and tables.
+CONDITION_SPECS = {"payload": (True, False), "no_payload": (False, False),
+                   "push_payload": (True, True), "push_no_payload": (False, True)}
+
+CONDITIONS = tuple(CONDITION_SPECS)
+
+PUSH_CAP = PushConfig().vmax_limit  # m/s: the push curriculum's cap, the push conditions' speed
+
+DELTA_THRESHOLD = 0.5  # ||a_applied - a_ref|| above which a step counts as an intervention
+
+
+def check_conditions(conditions) -> tuple[str, ...]:
+    """The conditions as a tuple of known names, refusing others by name."""
+    conditions = tuple(conditions)
+    unknown = [c for c in conditions if c not in CONDITION_SPECS]
+    if unknown or not conditions:
+        raise ConfigError(f"--conditions: {unknown[0] if unknown else 'none given'}: expected "
+                          f"some of {', '.join(CONDITIONS)}")
+    return conditions
+
+
+def condition_params(env_params: dict, payload_max: float, push_cap: float = PUSH_CAP,
+                     conditions=CONDITIONS) -> dict:
+    """The env's traced params of each condition, stacked [K] in the order of
+    `conditions`: payload_max_mass per condition, push_vmax the cap where the condition
+    pushes (else env_params' own, 0 unless given)."""
+    base = {k: jnp.asarray(v, jnp.float32) for k, v in
+            {"push_vmax": 0.0, **env_params, "safety_weight": 0.0, "motion_id": -1.0}.items()}
+    out = {k: jnp.stack([v] * len(conditions)) for k, v in base.items()}
+    specs = [CONDITION_SPECS[c] for c in conditions]
+    out["payload_max_mass"] = jnp.asarray([payload_max if load else 0.0 for load, _ in specs],
+                                          jnp.float32)
+    out["push_vmax"] = jnp.asarray([push_cap if push else float(base["push_vmax"])
+                                    for _, push in specs], jnp.float32)
+    return out
+
+
+def evaluation_config(env_config: G1EnvConfig) -> G1EnvConfig:
+    """Full clips from frame 0, played once; the payload links randomised in every
+    episode (the conditions set their mass range), whatever share of the training
+    episodes carried them (randomization.payload_prob); pushes on, their speed set by
+    each condition (0 in the conditions without pushes: no kick)."""
+    return override(env_config, {"random_start": False, "loop": False,
+                                 "randomization.payload": True,
+                                 "randomization.payload_prob": 1.0, "push.enabled": True})
+
+
+def _record(state) -> dict:
+    zero = jnp.zeros_like(state.metrics["e_pos_l_mm"])
+    return {"e_pos_l_mm": state.metrics["e_pos_l_mm"],
+            "fell": jnp.maximum(state.metrics["fall"], state.metrics["nan"]),
+            "payload_mass": state.metrics["payload_mass"],
+            "delta_norm": state.metrics.get("filter/delta_norm", zero)}
+
+
+def _statistics(traj: dict, threshold: float) -> dict:
+    """Per-episode statistics [*B] of a `rollout_batch` trajectory [T, *B]."""
+    alive = traj["alive"]
+    return {"e_pos_l_mm": masked_mean(traj["e_pos_l_mm"], alive),
+            "fell": (traj["fell"] * alive).max(0), "steps": alive.sum(0),
+            "payload_mass": traj["initial"]["payload_mass"],
+            "delta_norm": masked_mean(traj["delta_norm"], alive),
+            "intervened": masked_mean((traj["delta_norm"] > threshold).astype(jnp.float32),
+                                      alive)}
+
+
+def _vmap_levels(fn, *in_axes):
+    """`fn` vmapped once per batch level, the innermost (episodes) first."""
+    for axes in in_axes:
+        fn = jax.vmap(fn, in_axes=axes)
+    return fn
+
+
+def _run_episodes(reset, step, policy, num_episodes: int, horizon: int, threshold: float,
+                  params, p_env: dict, key: jax.Array, *reset_args) -> dict:
+    """One jitted program: `reset(p_env, *reset_args, keys)`, the rollout with
+    `step(p_env, s, a)` and `policy(params, obs)` (all batched, see `_vmap_levels`),
+    then per-episode statistics [*B] on the host."""
+    def run(params, p_env, key, *reset_args):
+        state0 = reset(p_env, *reset_args, jax.random.split(key, num_episodes))
+        traj = rollout_batch(lambda s, a: step(p_env, s, a), lambda obs: policy(params, obs),
+                             state0, horizon, _record)
+        return _statistics(traj, threshold)
+
+    return jax.device_get(jax.jit(run)(params, p_env, key, *reset_args))
+
+
+def _horizon(motions: MotionSet, ids: np.ndarray) -> int:
+    return int(np.max(np.asarray(motions.length)[np.unique(ids)])) - 1
+
+
+def episode_motions(motion_ids: list[int | None], num_episodes: int, num_motions: int):
+    """[P, E] the motion of every episode: a pinned one, or i mod M."""
+    return np.stack([np.full(num_episodes, m) if m is not None
+                     else np.arange(num_episodes) % num_motions
+                     for m in motion_ids]).astype(np.int32)
+
+
+def evaluate_policies(motions: MotionSet, env_config: G1EnvConfig, apply_fn, params,
+                      motion_ids: list[int | None], num_episodes: int, key: jax.Array,
+                      env_params: dict[str, float], payload_max: float = 3.0,
+                      push_cap: float = PUSH_CAP, conditions=CONDITIONS) -> list[dict]:
+    """Tracking policies: P policies (params stacked on a leading axis, one `apply_fn`)
+    under each condition; one result dict per policy (see `summarize`).
+
+    motion_ids[p]: the motion policy p plays (None: episode i plays motion i mod M).
+    env_params: the env's traced params (push_vmax, ...); payload_max_mass and the
+    push conditions' push_vmax are set per condition (`condition_params`). Every
+    policy sees the same keys."""
+    cfg = evaluation_config(env_config)
+    ids = episode_motions(motion_ids, num_episodes, motions.num_motions)
+    horizon = _horizon(motions, ids)
+    env = lambda p_env: G1TrackingEnv(motions, cfg, p_env)
+    # Batch levels, innermost first: episodes [E], conditions [K], policies [P].
+    reset = _vmap_levels(lambda p_env, m, k: env(p_env).reset_to(k, m, jnp.zeros_like(m)),
+                         (None, 0, 0), (0, None, None), (None, 0, None))
+    step = _vmap_levels(lambda p_env, s, a: env(p_env).step(s, a),
+                        (None, 0, 0), (0, 0, 0), (None, 0, 0))
+    policy = _vmap_levels(apply_fn, (None, 0), (None, 0), (0, 0))
+
+    out = _run_episodes(reset, step, policy, num_episodes, horizon, DELTA_THRESHOLD, params,
+                        condition_params(env_params, payload_max, push_cap, conditions), key,
+                        jnp.asarray(ids))
+    return [{c: summarize({k: np.asarray(v[p, ci]) for k, v in out.items()}, ids[p])
+             for ci, c in enumerate(conditions)} for p in range(len(motion_ids))]
+
+
+def with_zero_policy(params):
+    """`params` (stacked [P]) and one more policy whose actor weights are all 0 (its
+    observation statistics those of the first, so it stays finite): a residual
+    that never corrects, a hyperplane (a, b) = 0 that allows every input. Around a
+    reference it is that reference alone, on the filters' own episodes (same keys),
+    in the same compiled program."""
+    first = jax.tree_util.tree_map(lambda x: x[:1], params)
+    zero = {**first, "actor": jax.tree_util.tree_map(jnp.zeros_like, first["actor"])}
+    return jax.tree_util.tree_map(lambda x, z: jnp.concatenate([x, z]), params, zero)
+
+
+def evaluate_filters(make_filter, act, params, ref_indices: list[int], motions: MotionSet,
+                     motion_ids: list[int | None], num_episodes: int, key: jax.Array,
+                     env_params: dict, payload_max: float = 3.0,
+                     threshold: float = DELTA_THRESHOLD, push_cap: float = PUSH_CAP,
+                     conditions=CONDITIONS) -> list[list[dict]]:
+    """Safety filters: P filter policies (stacked params, one `act(params, obs)`), each
+    around every reference checkpoint in `ref_indices` [C], under each condition.
+    make_filter(base_params) -> a filter env around `G1TrackingEnv(motions, ...)`.
+    Returns results[p][c] (see `summarize`). Every (policy, reference) sees the same
+    keys, so episodes are paired across filters and references."""
+    ids = episode_motions(motion_ids, num_episodes, motions.num_motions)
+    horizon = _horizon(motions, ids)
+    reset_one = lambda p_env, r, m, k: make_filter(p_env).reset_to(
+        k, ref_index=r, motion=m, frame=jnp.zeros_like(m))
+    # Batch levels, innermost first: episodes [E], conditions [K], references [C],
+    # policies [P].
+    reset = _vmap_levels(reset_one, (None, None, 0, 0), (0, None, None, None),
+                         (None, 0, None, None), (None, None, 0, None))
+    step = _vmap_levels(lambda p_env, s, a: make_filter(p_env).step(s, a),
+                        (None, 0, 0), (0, 0, 0), (None, 0, 0), (None, 0, 0))
+    policy = _vmap_levels(act, (None, 0), (None, 0), (None, 0), (0, 0))
+
+    out = _run_episodes(reset, step, policy, num_episodes, horizon, threshold, params,
+                        condition_params(env_params, payload_max, push_cap, conditions), key,
+                        jnp.asarray(ref_indices, jnp.int32), jnp.asarray(ids))
+    return [[{cond: summarize({k: np.asarray(v[p, c, ci]) for k, v in out.items()}, ids[p])
+              for ci, cond in enumerate(conditions)} for c in range(len(ref_indices))]
+            for p in range(len(motion_ids))]
+
+
+def summarize(episodes: dict, motion_ids: np.ndarray) -> dict:
+    """Overall and per-motion E_pos-l (mean, std), fall rate and, for filters, the
+    mean correction and intervention share of one condition."""
+    def stats(mask):
+        e, f = episodes["e_pos_l_mm"][mask], episodes["fell"][mask]
+        return {"episodes": int(mask.sum()), "e_pos_l_mm_mean": float(e.mean()),
+                "e_pos_l_mm_std": float(e.std()), "fall_rate_pct": 100.0 * float(f.mean()),
+                "steps_mean": float(episodes["steps"][mask].mean()),
+                "delta_norm_mean": float(episodes["delta_norm"][mask].mean()),
+                "intervention_pct": 100.0 * float(episodes["intervened"][mask].mean())}
+    out = stats(np.ones_like(motion_ids, bool))
+    out["payload_mass_mean_kg"] = float(np.mean(episodes["payload_mass"]))
+    out["per_motion"] = {int(m): stats(motion_ids == m) for m in np.unique(motion_ids)}
+    return out
+
+CONDITION_TITLES = {"payload": "w. payload", "no_payload": "w/o payload",
+                    "push_payload": "pushed, w. payload", "push_no_payload": "pushed, w/o payload"}
+
+
+def markdown_table(rows: list[tuple[str, dict]], filters: bool = False) -> str:
+    """Table 1/2 layout: E_pos-l with/without payload and the fall rate of every
+    condition the rows hold; for filters also the mean ||a_applied - a_ref|| with and
+    without payload and the intervention share with payload."""
+    present = [c for c in CONDITIONS if rows and all(c in r for _, r in rows)]
+    tracked = [c for c in ("payload", "no_payload") if c in present]
+    heads = [f"E_pos-l {CONDITION_TITLES[c]} (mm)" for c in tracked]
+    heads += [f"falls {CONDITION_TITLES[c]} (%)" for c in present]
+    if filters:
+        heads += [f"mean ‖Δ‖ {CONDITION_TITLES[c]}" for c in tracked]
+        heads += ["intervention w. payload (%)"] if "payload" in present else []
+    lines = ["| policy | " + " | ".join(heads) + " | episodes |",
+             "| --- " * (len(heads) + 2) + "|"]
+    for name, r in rows:
+        cells = [f"{r[c]['e_pos_l_mm_mean']:.1f} ± {r[c]['e_pos_l_mm_std']:.1f}"
+                 for c in tracked]
+        cells += [f"{r[c]['fall_rate_pct']:.2f}" for c in present]
+        if filters:
+            cells += [f"{r[c]['delta_norm_mean']:.3f}" for c in tracked]
+            cells += [f"{r['payload']['intervention_pct']:.1f}"] if "payload" in present else []
+        episodes = " + ".join(str(r[c]["episodes"]) for c in present)
+        lines.append(f"| {name} | " + " | ".join(cells) + f" | {episodes} |")
+    return "\n".join(lines) + "\n"
+
+
+def table_name(row: dict) -> str:
+    """A result row's name in the table: its label, and for a loaded checkpoint which one
+    (several stages of one policy share a label)."""
+    if row.get("step") is None:
+        return row["label"]
+    steps = row.get("total_env_steps") or row.get("env_steps")
+    at = f"chunk {row['step']}" + (f", {steps / 1e6:.2f} M env steps" if steps else "")
+    return f"{row['label']} ({at})"
