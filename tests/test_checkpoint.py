@@ -1,12 +1,10 @@
 import dataclasses
-import importlib.util
 import json
 import multiprocessing as mp
 import os
 import shutil
 import signal
 import time
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -285,16 +283,22 @@ def test_flipped_bytes_are_a_short_error(tmp_path, kind):
 @pytest.mark.parametrize("kind", KINDS)
 def test_altered_data_fails_the_checksum(tmp_path, kind):
     """Files that decode fine but hold other values (another checkpoint's item of the
-    same shapes): only the checksum can tell, and it does."""
+    same shapes): files.json names a changed file; without it (a step written before
+    it existed) the items' checksum tells, and does."""
     folder = _write(kind, tmp_path / "a")
     other = _write(kind, tmp_path / "b", seed=1)
     shutil.rmtree(folder / ITEM[kind])
     shutil.copytree(other / ITEM[kind], folder / ITEM[kind])
     with pytest.raises(checkpoint.CorruptCheckpointError) as err:
         _restore(kind, tmp_path / "a")
+    _assert_short_error(err, folder, str(folder / ITEM[kind]), "changed after the save")
+    (folder / checkpoint.FILES).unlink()
+    with pytest.raises(checkpoint.CorruptCheckpointError) as err:
+        _restore(kind, tmp_path / "a")
     _assert_short_error(err, folder, ITEM[kind], "checksum")
     # A valid but edited meta fails the same way.
     folder = _write(kind, tmp_path / "c")
+    (folder / checkpoint.FILES).unlink()
     (folder / "meta" / "metadata").write_text(json.dumps({"note": "y", "step": 7}))
     with pytest.raises(checkpoint.CorruptCheckpointError) as err:
         checkpoint.read_meta(tmp_path / "c")
@@ -317,11 +321,13 @@ def test_missing_item_or_checksum_file_is_named(tmp_path):
     with pytest.raises(checkpoint.CheckpointError) as err:
         checkpoint.restore_policy(tmp_path)  # a learner export holds no policy
     _assert_short_error(err, folder, "'policy'", "learner")
+    (folder / checkpoint.FILES).unlink()  # the items' own checks, as for an older step
     (folder / "checksum" / "metadata").write_text("{")
     with pytest.raises(checkpoint.CorruptCheckpointError) as err:
         checkpoint.read_meta(tmp_path)
     _assert_short_error(err, folder, str(folder / "checksum"))
     policy = _write("save_policy", tmp_path / "p")
+    (policy / checkpoint.FILES).unlink()
     (policy / "policy" / "_METADATA").write_text("{")  # orbax's tree of the arrays
     with pytest.raises(checkpoint.CorruptCheckpointError) as err:
         checkpoint.restore_policy(tmp_path / "p")
@@ -345,80 +351,40 @@ def _save_unstamped(kind, run_dir, step):
 
 
 @pytest.mark.parametrize("kind", KINDS)
-def test_pre_checksum_checkpoint_errors_until_stamped(tmp_path, kind):
-    folder = _save_unstamped(kind, tmp_path, 7)
+def test_pre_checksum_checkpoint_is_refused(tmp_path, kind):
     later = _save_unstamped(kind, tmp_path, 9)
-    for read in (lambda: checkpoint.read_meta(tmp_path, 7), lambda: _restore(kind, tmp_path)):
+    for read in (lambda: checkpoint.read_meta(tmp_path, 9), lambda: _restore(kind, tmp_path)):
         with pytest.raises(checkpoint.MissingChecksumError) as err:
             read()
-        assert "checksum" in str(err.value) and "stamp" in str(err.value)
+        assert "no checksum" in str(err.value)
     _assert_short_error(err, later, "no checksum")
 
-    assert checkpoint.stamp(tmp_path, 7) == [folder]  # only the step asked for
-    assert checkpoint.read_meta(tmp_path, 7) == {"note": "x", "step": 7}
-    with pytest.raises(checkpoint.MissingChecksumError):
-        checkpoint.read_meta(tmp_path, 9)
-    assert checkpoint.stamp(tmp_path) == [later]  # all steps; step 7 already verifies
-    assert checkpoint.stamp(tmp_path) == [] and checkpoint.all_steps(tmp_path) == [7, 9]
-    restored, meta = _restore(kind, tmp_path)
-    assert meta == {"note": "x", "step": 7}
-    for got, want in zip(restored, _expected(kind)):
-        _leaves_equal(got, want)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoints"]  # no work left
 
-
-def test_stamp_refuses_a_checksum_that_does_not_verify(tmp_path):
+def test_a_damaged_file_is_named_before_orbax_reads_it(tmp_path):
+    """files.json holds every file's sha256: flipped bytes in the data file or in the
+    manifest, or a deleted file, are one error naming that file."""
     folder = _write("save_policy", tmp_path)
-    other = _write("save_policy", tmp_path / "other", seed=1)
-    shutil.rmtree(folder / "policy")
-    shutil.copytree(other / "policy", folder / "policy")
-    before = sorted(p.relative_to(folder) for p in folder.rglob("*"))
-    with pytest.raises(checkpoint.CorruptCheckpointError) as err:
-        checkpoint.stamp(tmp_path)
-    _assert_short_error(err, folder, "checksum", "not stamped")
-    assert sorted(p.relative_to(folder) for p in folder.rglob("*")) == before
+    assert (folder / checkpoint.FILES).is_file()
+    data = sorted((folder / "policy").rglob("*"), key=lambda f: f.stat().st_size)[-1]
+    for victim in (data, folder / "policy" / "manifest.ocdbt"):
+        original = victim.read_bytes()
+        damaged = bytearray(original)
+        damaged[len(damaged) // 2:len(damaged) // 2 + 8] = b"\xff" * 8
+        victim.write_bytes(bytes(damaged))
+        with pytest.raises(checkpoint.CorruptCheckpointError) as err:
+            checkpoint.restore_policy(tmp_path)
+        _assert_short_error(err, folder, str(victim), "changed after the save")
+        victim.write_bytes(original)
+    checkpoint.restore_policy(tmp_path)  # restored files verify again
+    data.unlink()
+    with pytest.raises(checkpoint.CorruptCheckpointError, match=f"{data}.* is missing"):
+        checkpoint.restore_policy(tmp_path)
 
 
-def test_stamp_recovers_from_a_crash_between_its_renames(tmp_path):
-    folder = _save_unstamped("save_policy", tmp_path, 3)
-    work = tmp_path / ".stamp-3"
-    work.mkdir()
-    folder.rename(work / "old")  # killed after parking the old folder
-    assert checkpoint.stamp(tmp_path) == [folder]
-    assert checkpoint.read_meta(tmp_path) == {"note": "x", "step": 7} and not work.exists()
-
-
-def test_stamp_script(tmp_path, capsys):
-    spec = importlib.util.spec_from_file_location(
-        "stamp_checkpoints", Path(__file__).parents[1] / "scripts" / "stamp_checkpoints.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
-    _save_unstamped("save_policy", tmp_path / "run", 3)
-    _save_unstamped("save_learner", tmp_path / "run" / "learner", 3)
-    assert script.main([str(tmp_path), "--recursive"]) == 0
-    assert "stamped 1 step(s) (3)" in capsys.readouterr().out
-    assert checkpoint.read_meta(tmp_path / "run" / "learner")["step"] == 7
-    assert script.main([str(tmp_path / "missing")]) == 1
-    assert "missing" in capsys.readouterr().err
-
-
-def test_relative_paths_save_stamp_and_restore(tmp_path, monkeypatch):
+def test_relative_paths_save_and_restore(tmp_path, monkeypatch):
     """Run folders are usually given relative to the repository root."""
-    import orbax.checkpoint as ocp
     monkeypatch.chdir(tmp_path)
     policy = {"w": np.arange(6, dtype=np.float32).reshape(2, 3)}
     checkpoint.save_policy("runs/p", 1, policy, {"kind": "test"})
     out, meta, step = checkpoint.restore_policy("runs/p")
     np.testing.assert_array_equal(np.asarray(out["w"]), policy["w"])
-    # A checkpoint written without a checksum (plain orbax) stamps with a relative path.
-    folder = (tmp_path / "runs/old/checkpoints").resolve()
-    with ocp.CheckpointManager(folder, options=ocp.CheckpointManagerOptions(
-            enable_async_checkpointing=False)) as mngr:
-        mngr.save(3, args=ocp.args.Composite(policy=ocp.args.StandardSave(policy),
-                                             meta=ocp.args.JsonSave({"kind": "old"})))
-        mngr.wait_until_finished()
-    with pytest.raises(checkpoint.MissingChecksumError):
-        checkpoint.restore_policy("runs/old")
-    checkpoint.stamp("runs/old")
-    out, meta, _ = checkpoint.restore_policy("runs/old")
-    assert meta == {"kind": "old"}

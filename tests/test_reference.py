@@ -252,7 +252,7 @@ def test_catalogue_indexes_exports_and_splits_the_general_family(tmp_path):
         assert [r["split"] for r in chain] == [("train", "test")[(i + seed) % 2]
                                                for i in range(8)]
     baseline = next(r for r in rows if r["policy"].endswith("baseline-m0"))
-    assert baseline["evaluation"]["fall_rate_pct_no_payload"] == pytest.approx(0.3, abs=0.05)
+    assert baseline["evaluation"]["no_payload"]["fall_rate_pct"] == pytest.approx(0.3, abs=0.05)
     assert baseline["split"] == "" and baseline["total_env_steps"] == pytest.approx(151.6e6,
                                                                                   rel=1e-3)
     for name in ("baseline_star-m0", "safety50-m0", "safety100-m0"):  # Tables 1-2 budgets

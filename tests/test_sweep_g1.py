@@ -9,6 +9,7 @@ import json
 
 import pytest
 
+from ressafe_jax import results
 from ressafe_jax.cli import sweep
 from ressafe_jax.config import ConfigError
 from ressafe_jax.workflows import sweep as sweeps
@@ -54,7 +55,9 @@ def test_pareto_and_results_are_written(tmp_path):
     assert (tmp_path / "pareto.png").stat().st_size > 10_000
 
 
-def test_overlays_of_both_result_formats_and_replot(tmp_path):
+def test_overlays_of_versioned_and_older_results_and_replot(tmp_path):
+    """An overlay is any results file: one of this schema (a reference's evaluation.json
+    here) or an older one without schema and version; anything else is refused."""
     cond = lambda fall, err: {"fall_rate_pct": fall, "e_pos_l_mm_mean": err}
     run = tmp_path / "grid"
     run.mkdir()
@@ -65,9 +68,9 @@ def test_overlays_of_both_result_formats_and_replot(tmp_path):
     (run / "results.json").write_text(json.dumps({"grid": {}, "rows": members}))
     star = tmp_path / "baseline_star-m0"
     star.mkdir()
-    (star / "evaluation.json").write_text(json.dumps(
-        {"fall_rate_pct_payload": 3.3, "e_pos_l_mm_payload": 73.5,
-         "fall_rate_pct_no_payload": 56.4, "e_pos_l_mm_no_payload": 85.2}))
+    results.write(star / "evaluation.json", [{"label": "baseline_star-m0", "kind": "g1-reference",
+                                             "payload": cond(3.3, 73.5),
+                                             "no_payload": cond(56.4, 85.2)}])
     res = tmp_path / "residual-gpu"
     res.mkdir()
     (res / "results.json").write_text(json.dumps({"rows": members}))

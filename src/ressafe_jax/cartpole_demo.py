@@ -47,6 +47,7 @@ from ressafe_jax.plots import cartpole_figure
 from ressafe_jax.policies import load_policy, load_reference, policy_fn
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.ppo.config import PPOConfig
+from ressafe_jax.results import write_json
 from ressafe_jax.tasks import cartpole as tasks
 from ressafe_jax.tasks.base import Member
 
@@ -128,7 +129,7 @@ def _stage(name: str, task, members, run_dir: Path, options) -> dict:
     result = pipeline.train_members(task, members, stage_dir,
                                     dataclasses.replace(options, resume=resume))
     summary = {"summary": result["summary"], "rows": result["rows"]}
-    pipeline.write_json(done, summary)
+    write_json(done, summary)
     return summary
 
 
@@ -186,7 +187,7 @@ def main(argv=None) -> dict:
     metrics["compare_seconds"] = time.perf_counter() - t_eval
     metrics["total_wall_seconds"] = time.perf_counter() - t_all  # this call's (reuse: less)
     metrics["machine"] = machine()
-    pipeline.write_json(run_dir / "metrics.json", metrics)
+    write_json(run_dir / "metrics.json", metrics)
     _print_table(metrics, run_dir)
     return metrics
 

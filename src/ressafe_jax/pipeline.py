@@ -34,12 +34,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ressafe_jax import results
 from ressafe_jax.config import ConfigError, to_dict
 from ressafe_jax.logs import METRICS_FILE, read_rows
 from ressafe_jax.plots import per_motion_figure, training_figure
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.ppo.runner import Runner, stack_hparams, steps_per_second
 from ressafe_jax.ppo.train import as_arrays, make_ppo, warm_start
+from ressafe_jax.results import jsonable, write_json
 from ressafe_jax.tasks.base import Member, Task, member_hparams
 
 NAMESPACES = ("ppo", "env", "filter")
@@ -186,7 +188,7 @@ def prepare_run_dir(root: Path, run: str, config: dict, resume: bool,
             raise FileNotFoundError(f"--resume: {path} holds no run to resume "
                                     "(no config.json)")
         saved = json.loads((path / "config.json").read_text())
-        diff = [d for d in config_diff(saved, _jsonable(config))
+        diff = [d for d in config_diff(saved, jsonable(config))
                 if d.split(".")[0] not in RESUME_MAY_CHANGE]
         if diff:
             raise ConfigError(f"--resume: the config differs from {path}/config.json in "
@@ -216,29 +218,6 @@ def config_diff(a: Any, b: Any, prefix: str = "") -> list[str]:
             out += config_diff(a.get(k), b.get(k), f"{prefix}{k}.")
         return out
     return [] if a == b else [prefix.rstrip(".") or "<root>"]
-
-
-def _jsonable(data: Any) -> Any:
-    return json.loads(json.dumps(data, default=_json_default))
-
-
-def write_json(path: Path, data: Any) -> None:
-    """Writes JSON atomically (temp file + rename); refuses NaN/inf (never valid JSON)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=True, default=_json_default,
-                              allow_nan=True))
-    tmp.replace(path)
-
-
-def _json_default(x):
-    if isinstance(x, (np.ndarray, jax.Array)):
-        return np.asarray(x).tolist()
-    if isinstance(x, (np.floating, np.integer, np.bool_)):
-        return x.item()
-    if isinstance(x, Path):
-        return str(x)
-    raise TypeError(f"not JSON serialisable: {type(x)}")
 
 
 # --- training -------------------------------------------------------------------------
@@ -362,8 +341,8 @@ def _exporter(task: Task, ppo, runner: Runner, members: list[Member], sources: l
                     "chunk": chunk, "env_steps": float(env_steps[i]),
                     "total_env_steps": float(env_steps[i]) + init_steps[i],
                     "init_from": str(sources[i]["path"]) if sources[i] else None,
-                    "hparams": _jsonable(member_hparams(task, m)),
-                    "curriculum": _jsonable(pick(curricula))}
+                    "hparams": jsonable(member_hparams(task, m)),
+                    "curriculum": jsonable(pick(curricula))}
             if selection is not None:
                 meta["selection"] = {"score": selection.best[i], "every": selection.every}
             # a resumed run skips what it exported before the interruption
@@ -449,7 +428,7 @@ class Selection:
 
 
 def export_meta(ppo) -> dict:
-    """What rebuilds the inference network of an export (`experiment.load_policy_fn`)."""
+    """What rebuilds the inference network of an export (`policies.policy_fn`)."""
     return {"ppo": to_dict(ppo.config),
             "obs_size": {k: list(v) for k, v in ppo.net.obs_size.items()},
             "action_size": ppo.net.action_size,
@@ -478,8 +457,7 @@ def _summary(state, history, members, sources, train_seconds) -> dict:
 def write_results(run_dir: Path, task: Task, result: dict, config: dict) -> None:
     """results.json, results.md and training.png of a finished run."""
     rows = result["rows"]
-    write_json(run_dir / "results.json", {"summary": result["summary"], "rows": rows,
-                                          "config": config})
+    results.write(run_dir / "results.json", rows, summary=result["summary"], config=config)
     if rows and task.table is not None:
         (run_dir / "results.md").write_text(task.table(rows))
         print(task.table(rows))

@@ -19,7 +19,7 @@ import argparse
 from pathlib import Path
 
 from ressafe_jax.cli import exit_on_user_error
-from ressafe_jax.pipeline import write_json
+from ressafe_jax.results import write_json
 from ressafe_jax.workflows.catalogue import index, markdown
 
 

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import jax
 
+from ressafe_jax import results
 from ressafe_jax.cli import exit_on_user_error
 from ressafe_jax.config import ConfigError, parse_float
 from ressafe_jax.evaluation.g1 import (
@@ -38,7 +39,6 @@ from ressafe_jax.evaluation.g1 import (
     markdown_table,
     table_name,
 )
-from ressafe_jax.pipeline import write_json
 from ressafe_jax.plots import per_motion_figure
 from ressafe_jax.workflows.evaluate import DYNAMICS, FILTER_KINDS, evaluate_dirs
 
@@ -102,11 +102,10 @@ def main(argv: list[str] | None = None) -> list[dict]:
 
 
 def write_results(out: Path, rows, table, args, device) -> None:
-    write_json(out / "results.json",
-               {"rows": rows, "device": f"{device.platform}:{device.device_kind}",
-                "episodes": args.episodes, "seed": args.seed, "dynamics": args.dynamics,
-                "push_vmax": args.push_vmax, "push_cap": args.push_cap,
-                "conditions": args.conditions.split(","), "argv": sys.argv[1:]})
+    results.write(out / "results.json", rows, device=f"{device.platform}:{device.device_kind}",
+                  episodes=args.episodes, seed=args.seed, dynamics=args.dynamics,
+                  push_vmax=args.push_vmax, push_cap=args.push_cap,
+                  conditions=args.conditions.split(","), argv=sys.argv[1:])
     (out / "results.md").write_text(table)
     print(f"[evaluate] wrote {out}/results.json, results.md")
     try:

@@ -18,16 +18,17 @@ save: {"algorithm": "sha256", "items": {name: hex digest}} for each other item
 (arrays: every leaf's path, dtype, shape and bytes, sorted by path; meta: its
 canonical JSON). Every restore verifies the items it reads, so a truncated or
 altered file is a `CorruptCheckpointError` naming the folder and the item, not
-a tensorstore traceback or a silently wrong policy. Checkpoints written before
-checksums existed are refused (`MissingChecksumError`) until `stamp` adds one
-(`python scripts/stamp_checkpoints.py RUN_DIR`).
+a tensorstore traceback or a silently wrong policy. Beside the items, `files.json`
+(written atomically once the save is complete) holds the sha256 of every file of the
+step; a restore checks them first, so a damaged file is named before orbax reads it
+(a step without `files.json` is checked by its items alone). A checkpoint without a
+checksum (written before checksums existed) is refused (`MissingChecksumError`).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import shutil
 from pathlib import Path
 from typing import Any
 
@@ -46,10 +47,11 @@ class CorruptCheckpointError(CheckpointError):
 
 
 class MissingChecksumError(CheckpointError):
-    """A checkpoint written before checksums existed: `stamp` adds one."""
+    """A checkpoint without a checksum (written before checksums existed)."""
 
 
 CHECKSUM = "checksum"  # the JSON item holding the digests of the others
+FILES = "files.json"  # the sha256 of every file of a step, beside its items
 ARRAY_ITEMS = ("state", "policy", "learner")  # items of arrays (StandardSave)
 
 
@@ -117,7 +119,44 @@ def _save(run_dir: str | Path, step: int, arrays: dict, meta: dict,
             **items, meta=ocp.args.JsonSave(meta), checksum=ocp.args.JsonSave(checksum)),
             force=True)
         mngr.wait_until_finished()
+    write_file_digests(directory / str(step))
     return directory / str(step)
+
+
+def _file_digests(folder: Path) -> dict[str, str]:
+    """{path relative to the step folder: sha256} of every file of a step but FILES."""
+    return {str(f.relative_to(folder)): hashlib.sha256(f.read_bytes()).hexdigest()
+            for f in sorted(folder.rglob("*")) if f.is_file() and f.name != FILES}
+
+
+def write_file_digests(folder: str | Path) -> Path:
+    """Writes `folder`/files.json, the digests of every file of a complete step, atomically."""
+    folder = Path(folder)
+    tmp = folder / (FILES + ".tmp")
+    tmp.write_text(json.dumps({"algorithm": "sha256", "files": _file_digests(folder)},
+                              indent=1, sort_keys=True))
+    tmp.replace(folder / FILES)
+    return folder / FILES
+
+
+def verify_files(folder: str | Path) -> None:
+    """Checks a step's files against its files.json (none: nothing to check); a missing
+    or changed file is a `CorruptCheckpointError` naming it."""
+    folder = Path(folder)
+    if not (folder / FILES).is_file():
+        return
+    try:
+        listed = json.loads((folder / FILES).read_text())["files"]
+    except (ValueError, KeyError, TypeError) as err:
+        raise CorruptCheckpointError(f"checkpoint: {folder / FILES} is unreadable: "
+                                     f"{_brief(err)}") from None
+    for name, digest in listed.items():
+        path = folder / name
+        if not path.is_file():
+            raise CorruptCheckpointError(f"checkpoint: {path} is missing (listed in {FILES})")
+        if hashlib.sha256(path.read_bytes()).hexdigest() != digest:
+            raise CorruptCheckpointError(f"checkpoint: {path} changed after the save (its "
+                                         f"sha256 differs from {FILES}'s)")
 
 
 def array_digest(tree: Any) -> str:
@@ -240,10 +279,11 @@ class _StepReader:
     `CheckpointError` naming the step folder and the item, raised without the
     library's traceback."""
 
-    def __init__(self, mngr, run_dir: str | Path, step: int, verify: bool = True):
+    def __init__(self, mngr, run_dir: str | Path, step: int):
         self.mngr, self.run_dir, self.step = mngr, run_dir, step
         self.folder = checkpoint_dir(run_dir) / str(step)
-        self.checksum = self._read_checksum() if verify else None  # None: `stamp` reading
+        verify_files(self.folder)
+        self.checksum = self._read_checksum()
 
     def meta(self) -> dict:
         meta = self._restore("meta", ocp.args.JsonRestore())
@@ -271,8 +311,7 @@ class _StepReader:
         if not (self.folder / CHECKSUM).is_dir():
             raise MissingChecksumError(
                 f"checkpoint: {self.folder} has no checksum (written before checksums "
-                f"were added); add one with `python scripts/stamp_checkpoints.py "
-                f"{self.run_dir}` (checkpoint.stamp)")
+                f"existed), so nothing vouches for its files; re-export it")
         checksum = self._restore(CHECKSUM, ocp.args.JsonRestore())
         if not isinstance(checksum, dict) or not isinstance(checksum.get("items"), dict):
             raise CorruptCheckpointError(f"checkpoint: {self.folder / CHECKSUM} is not a "
@@ -307,8 +346,6 @@ class _StepReader:
             handler.close()
 
     def _verify(self, name: str, digest: str) -> None:
-        if self.checksum is None:
-            return
         expected = self.checksum["items"].get(name)
         if expected is None:
             raise CorruptCheckpointError(f"checkpoint: {self.folder / CHECKSUM} has no "
@@ -341,64 +378,6 @@ def _brief(err: Exception, limit: int = 200) -> str:
     """The first `limit` characters of an error, on one line."""
     text = " ".join(f"{type(err).__name__}: {err}".split())
     return text if len(text) <= limit else text[:limit - 3] + "..."
-
-
-def stamp(run_dir: str | Path, step: int | None = None) -> list[Path]:
-    """Adds the checksum to checkpoints written before checksums existed: restores each
-    item as stored, re-saves them (same step, arrays, meta) with their checksum
-    atomically, and swaps the new folder in. `step` None stamps every step. Steps that
-    already verify are left alone; one whose checksum does not verify is refused
-    (`CorruptCheckpointError`): re-stamping would bless damaged files. Returns the
-    folders stamped."""
-    directory = _existing(run_dir)
-    _recover_stamps(run_dir)
-    with _manager(directory, create=False) as mngr:
-        steps = sorted(mngr.all_steps()) if step is None else [_resolve_step(mngr, run_dir, step)]
-        folders = [_stamp_step(mngr, run_dir, s) for s in steps]
-    return [f for f in folders if f is not None]
-
-
-def _stamp_step(mngr, run_dir: str | Path, step: int) -> Path | None:
-    folder = checkpoint_dir(run_dir) / str(step)
-    names = sorted(p.name for p in folder.iterdir() if p.is_dir())
-    unknown = sorted(set(names) - {*ARRAY_ITEMS, "meta", CHECKSUM})
-    if unknown:
-        raise CheckpointError(f"checkpoint: {folder} holds items {unknown} that stamp does "
-                              f"not know; not stamped")
-    arrays = [n for n in names if n in ARRAY_ITEMS]
-    if CHECKSUM in names:  # already stamped: it must verify
-        try:
-            reader = _StepReader(mngr, run_dir, step)
-            for name in arrays:
-                reader.arrays(name)
-            reader.meta()
-        except CorruptCheckpointError as err:
-            raise CorruptCheckpointError(f"{err}; not stamped") from None
-        return None
-    reader = _StepReader(mngr, run_dir, step, verify=False)
-    items = {name: _host(reader.arrays(name)) for name in arrays}
-    work = _stamp_dir(run_dir, step)
-    fresh = _save(work / "new", step, items, reader.meta(), max_to_keep=None)
-    folder.rename(work / "old")  # a crash before the next rename: `_recover_stamps`
-    fresh.rename(folder)
-    shutil.rmtree(work)
-    return folder
-
-
-def _stamp_dir(run_dir: str | Path, step: int) -> Path:
-    """Where `stamp` writes a step's new folder and parks the old one: beside
-    checkpoints/, so orbax never takes either for a step."""
-    return Path(run_dir) / f".stamp-{step}"
-
-
-def _recover_stamps(run_dir: str | Path) -> None:
-    """Cleans up after a stamp that crashed: an old folder parked there whose step
-    is missing goes back; the rest of the work folder is removed."""
-    for work in Path(run_dir).glob(".stamp-*"):
-        folder = checkpoint_dir(run_dir) / work.name[len(".stamp-"):]
-        if (work / "old").is_dir() and not folder.exists():
-            (work / "old").rename(folder)
-        shutil.rmtree(work)
 
 
 def _abstract(x):

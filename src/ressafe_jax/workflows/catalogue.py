@@ -14,9 +14,9 @@ training and both seeds (`split`).
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
+from ressafe_jax import results
 from ressafe_jax.config import ConfigError
 from ressafe_jax.ppo import checkpoint
 
@@ -47,12 +47,21 @@ def index(root: Path) -> list[dict]:
                          "family": member.get("family"), "variant": member.get("variant"),
                          "seed": meta.get("seed"), "env_steps": meta.get("env_steps"),
                          "total_env_steps": meta.get("total_env_steps"),
-                         "evaluation": json.loads(evaluation.read_text())
-                         if evaluation.exists() else None, "split": ""})
+                         "evaluation": _evaluation(evaluation), "split": ""})
     for name, part in split(rows).items():
         for r in part:
             r["split"] = name
     return rows
+
+
+def _evaluation(path: Path) -> dict | None:
+    """The evaluation kept beside an export (a results file of one row): that row, with
+    the file's device, episodes and source checkpoint; None where there is none."""
+    if not path.exists():
+        return None
+    data = results.read(path)
+    fields = {k: data[k] for k in ("device", "episodes", "source_checkpoint") if k in data}
+    return {**data["rows"][0], **fields}
 
 
 def split(rows: list[dict]) -> dict[str, list[dict]]:
@@ -78,10 +87,11 @@ def markdown(rows: list[dict]) -> str:
              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
         e = r["evaluation"] or {}
-        cell = lambda k: f"{e[k]:.1f}" if k in e else ""
+        cell = lambda c, k: f"{e[c][k]:.1f}" if c in e else ""
         lines.append(f"| {r['policy']} | {r['step']} | {r['total_env_steps'] / 1e6:.1f} | "
-                     f"{r.get('split', '')} | {cell('fall_rate_pct_no_payload')} | "
-                     f"{cell('fall_rate_pct_payload')} | {cell('e_pos_l_mm_no_payload')} | "
+                     f"{r.get('split', '')} | {cell('no_payload', 'fall_rate_pct')} | "
+                     f"{cell('payload', 'fall_rate_pct')} | "
+                     f"{cell('no_payload', 'e_pos_l_mm_mean')} | "
                      f"{e.get('device', '')}, {e.get('episodes', '')} episodes |"
                      if e else f"| {r['policy']} | {r['step']} | "
                      f"{r['total_env_steps'] / 1e6:.1f} | {r.get('split', '')} | | | | |")

@@ -12,10 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ressafe_jax import results
 from ressafe_jax.config import ConfigError
 from ressafe_jax.evaluation.g1 import markdown_table
-from ressafe_jax.pipeline import write_json
 from ressafe_jax.plots import generalisation_figure
+from ressafe_jax.results import write_json
 from ressafe_jax.tasks.base import Member
 from ressafe_jax.tasks.g1_filter import EVAL_SEED, reference_specs
 from ressafe_jax.workflows import catalogue
@@ -92,7 +93,7 @@ def finished_kind(run_dir: Path, specs: list[str], eval_episodes: int | None) ->
     path = run_dir / "results.json"
     if not path.exists():
         return None
-    prior = json.loads(path.read_text())
+    prior = results.read(path)
     config = prior.get("config", {})
     _check_checkpoints(config, specs, run_dir)
     finished = {"rows": prior.get("rows", []), "config": config, "run_dir": run_dir}
@@ -146,7 +147,7 @@ def reevaluate(source: Path, kind: str, specs: list[str], episodes: int,
     config = {**config, "eval_episodes": episodes, "reevaluated_from": str(src)}
     dest.mkdir(parents=True)
     write_json(dest / "config.json", config)
-    write_json(dest / "results.json", {"config": config, "rows": rows})
+    results.write(dest / "results.json", rows, config=config)
     (dest / "results.md").write_text(markdown_table([(r["label"], r) for r in rows],
                                                     filters=True))
     return rows

@@ -11,12 +11,11 @@ key, naming it, before anything compiles.
 from __future__ import annotations
 
 import itertools
-import json
 import math
 from pathlib import Path
 
+from ressafe_jax import results
 from ressafe_jax.config import ConfigError
-from ressafe_jax.pipeline import write_json
 from ressafe_jax.plots import pareto_figure
 from ressafe_jax.tasks.base import Member
 
@@ -82,25 +81,17 @@ def point_members(points: dict[str, dict[str, float]], seeds: list[int]) -> list
 
 
 def load_overlay(path: Path) -> list[dict]:
-    """The policies of one results file as pareto rows ({"label", "payload",
-    "no_payload"}): a run's or `evaluate`'s results.json ({"rows": [...]}; a trained
-    member labelled by the folder, a reference alone by its row's label), or a
-    reference's evaluation.json (flat `e_pos_l_mm_<condition>` /
-    `fall_rate_pct_<condition>`, labelled by the folder)."""
+    """The policies of one results file (`results.read`: a run's, `evaluate`'s, or a
+    reference's evaluation.json) as pareto rows: a trained member labelled by its
+    file's folder, a policy alone by its row's label."""
     path = Path(path)
-    data = json.loads(path.read_text())
+    try:
+        rows = results.read(path)["rows"]
+    except ConfigError as err:
+        raise ConfigError(f"--overlay {err}") from None
     folder = path.parent.name
-    if isinstance(data, dict) and isinstance(data.get("rows"), list):
-        # A trained member is named by its folder; a reference alone by its own label.
-        return [{**r, "label": folder if r.get("member") else r.get("label", folder)}
-                for r in data["rows"] if "payload" in r]
-    conditions = ("payload", "no_payload")
-    if isinstance(data, dict) and all(f"fall_rate_pct_{c}" in data for c in conditions):
-        return [{"label": folder, **{c: {"fall_rate_pct": data[f"fall_rate_pct_{c}"],
-                                         "e_pos_l_mm_mean": data[f"e_pos_l_mm_{c}"]}
-                                     for c in conditions}}]
-    raise ConfigError(f"--overlay {path}: neither a results.json with 'rows' nor a "
-                      "reference's evaluation.json (fall_rate_pct_payload, ...)")
+    return [{**r, "label": folder if r.get("member") else r.get("label", folder)}
+            for r in rows if "payload" in r and "no_payload" in r]
 
 
 # The single-policy and ResSafe points of experiments/RESULTS.md (Tables 1-2), drawn on a G1
@@ -129,10 +120,10 @@ def overlay_rows(paths: list[str] | None) -> list[dict]:
 
 def replot(run_dir: Path, overlay: list[str]) -> Path:
     """pareto.png of an existing sweep folder, redrawn from its results.json."""
-    results = Path(run_dir) / "results.json"
-    if not results.is_file():
-        raise FileNotFoundError(f"--replot: no sweep results at {results}")
-    rows = json.loads(results.read_text())["rows"]
+    path = Path(run_dir) / "results.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"--replot: no sweep results at {path}")
+    rows = results.read(path)["rows"]
     return _draw_pareto(Path(run_dir), rows, overlay_rows(overlay))
 
 
@@ -157,6 +148,6 @@ def member_rows(rows: list[dict], members: list[Member]) -> list[dict]:
 def write(run_dir: Path, rows, design: dict, overlays: list[dict], out) -> None:
     """results.json (the grid or points, the rows and the run's summary) and, for G1
     rows, pareto.png."""
-    write_json(run_dir / "results.json", {**design, "rows": rows, "summary": out["summary"]})
+    results.write(run_dir / "results.json", rows, **design, summary=out["summary"])
     if rows and "payload" in rows[0]:
         print(f"[sweep] wrote {_draw_pareto(run_dir, rows, overlays)}")

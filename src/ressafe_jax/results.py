@@ -1,0 +1,78 @@
+"""One results schema for training and evaluation, and the reader every consumer uses.
+
+A results file (a run's results.json, `evaluate --out`'s results.json, a sweep's, a
+reference's evaluation.json) is one JSON object:
+
+  schema    "ressafe_jax.results"
+  version   1
+  rows      one row per evaluated policy: its "label", "kind" (the task that trained it),
+            "policy" (its folder), "step", and per condition ("payload", "no_payload",
+            "push_payload", "push_no_payload"; `evaluation.g1.summarize`) a dict with
+            "episodes", "fall_rate_pct", "e_pos_l_mm_mean", ...
+  ...       what made the rows: "summary" and "config" of a training run, "device",
+            "episodes", "seed" ... of an evaluation, "grid" or "points" of a sweep
+
+Files written before the schema existed hold the same rows without "schema" and
+"version"; `read` takes them as version 0. Writing is atomic (`write_json`).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+
+from ressafe_jax.config import ConfigError
+
+SCHEMA, VERSION = "ressafe_jax.results", 1
+
+
+def write(path: str | Path, rows: list[dict], **fields) -> Path:
+    """A results file of `rows` and the `fields` that made them, atomically."""
+    write_json(Path(path), {"schema": SCHEMA, "version": VERSION, **fields, "rows": rows})
+    return Path(path)
+
+
+def read(path: str | Path) -> dict:
+    """A results file, checked: this schema (any version up to VERSION; none: 0) with a
+    list of rows. Anything else is a `ConfigError` naming the file."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except ValueError as err:
+        raise ConfigError(f"{path}: not a JSON results file ({err})") from None
+    if not isinstance(data, dict) or not isinstance(data.get("rows"), list):
+        raise ConfigError(f"{path}: not a results file (no 'rows' list)")
+    if data.get("schema", SCHEMA) != SCHEMA or int(data.get("version", 0)) > VERSION:
+        raise ConfigError(f"{path}: schema {data.get('schema')!r} version "
+                          f"{data.get('version')}, expected {SCHEMA!r} <= {VERSION}")
+    return {"version": 0, **data}
+
+
+def write_json(path: Path, data: Any) -> None:
+    """Writes JSON atomically (a temp file, then a rename). NaN and inf are written as
+    JSON's NaN / Infinity tokens (Python's json reads them back): a metric that is
+    undefined, such as the rate of a run that trained no chunk, stays visible as such."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, sort_keys=True, default=_json_default))
+    tmp.replace(path)
+
+
+def jsonable(data: Any) -> Any:
+    """`data` as it reads back from JSON (arrays as lists, paths as strings)."""
+    return json.loads(json.dumps(data, default=_json_default))
+
+
+def _json_default(x):
+    if isinstance(x, (np.ndarray, jax.Array)):
+        return np.asarray(x).tolist()
+    if isinstance(x, (np.floating, np.integer, np.bool_)):
+        return x.item()
+    if isinstance(x, Path):
+        return str(x)
+    raise TypeError(f"not JSON serialisable: {type(x)}")

@@ -1,0 +1,53 @@
+"""The one results schema: written atomically with its schema and version, read back by
+every consumer; older files (the same rows, no schema) read as version 0, other
+schemas, newer versions and files without rows are refused naming the file."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ressafe_jax import results
+from ressafe_jax.config import ConfigError
+
+ROW = {"label": "p", "kind": "g1-reference", "payload": {"fall_rate_pct": 1.0},
+       "no_payload": {"fall_rate_pct": 0.0}}
+
+
+def test_written_results_read_back_with_their_fields(tmp_path):
+    path = results.write(tmp_path / "r" / "results.json", [ROW], seed=np.int64(3),
+                         summary={"rate": np.float32(2.5), "steps": np.arange(2)})
+    data = results.read(path)
+    assert (data["schema"], data["version"]) == (results.SCHEMA, results.VERSION)
+    assert data["rows"] == [ROW] and data["seed"] == 3
+    assert data["summary"] == {"rate": 2.5, "steps": [0, 1]}
+    assert not list(path.parent.glob("*.tmp"))
+
+
+def test_older_files_read_as_version_0_and_others_are_refused(tmp_path):
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps({"rows": [ROW], "summary": {}}))
+    assert results.read(old)["version"] == 0
+    for name, data in (("flat", {"fall_rate_pct_payload": 1.0}),
+                       ("other", {"schema": "another", "rows": []}),
+                       ("newer", {"schema": results.SCHEMA, "version": results.VERSION + 1,
+                                  "rows": []})):
+        path = tmp_path / f"{name}.json"
+        path.write_text(json.dumps(data))
+        with pytest.raises(ConfigError, match=f"{name}.json"):
+            results.read(path)
+    (tmp_path / "broken.json").write_text("{")
+    with pytest.raises(ConfigError, match="broken.json: not a JSON"):
+        results.read(tmp_path / "broken.json")
+
+
+def test_every_committed_results_file_reads():
+    """Every committed results.json and evaluation.json is a results file."""
+    root = Path(__file__).resolve().parents[1] / "experiments"
+    files = sorted(root.rglob("results.json")) + sorted(root.rglob("evaluation.json"))
+    assert len(files) > 40
+    for path in files:
+        assert results.read(path)["rows"] is not None, path
