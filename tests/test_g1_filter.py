@@ -18,16 +18,15 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from ressafe_jax import tasks
 from ressafe_jax.cli import evaluate, sweep
 from ressafe_jax.cli import train as cli
 from ressafe_jax.config import ConfigError
 from ressafe_jax.envs.base import innermost
 from ressafe_jax.envs.wrappers import wrap_for_training
 from ressafe_jax.ppo import checkpoint
-from ressafe_jax.ppo.config import PPOConfig
 from ressafe_jax.robot.rotations import quat_to_mat
 from ressafe_jax.tasks import g1_filter as T
-from ressafe_jax.tasks import get_task
 
 REFERENCE = T.DEFAULT_REFERENCE
 NUM_ENVS = 4
@@ -129,15 +128,15 @@ def test_anchored_dh_on_the_g1_probes_near_a_ref_and_is_recorded(setup):
     move = jax.vmap(env.filter_action)(push, state.info["a_ref"], state.info["a_ref"])
     np.testing.assert_allclose(np.linalg.norm(move - state.info["a_ref"], axis=-1),
                                0.5 * radius, rtol=1e-3)
-    task = get_task("g1-dh").build(_args(dh_plane="anchored", dh_radius=radius), PPOConfig(),
-                                   {"env": [], "filter": {}})
+    task = tasks.make("g1-dh", dh_plane="anchored", dh_radius=radius)
     assert task.meta["dh"] == dh
-    assert get_task("g1-residual").build(_args(), PPOConfig(),
-                                         {"env": [], "filter": {}}).meta["dh"] is None
+    assert tasks.make("g1-residual").meta["dh"] is None
     for bad, message in (({"dh_radius": 0.0}, "--dh-radius"),
-                         ({"dh_plane": "tilted"}, "--dh-plane")):
+                         ({"dh_plane": "tilted"}, "--dh-plane"),
+                         ({"actor_obs": "eyes"}, "--actor-obs"),
+                         ({"dh_plan": "box"}, "dh_plan: not an option of task g1-dh")):
         with pytest.raises(ConfigError, match=message):
-            T.dh_options(_args(**bad))
+            tasks.make("g1-dh", **bad)
 
 
 def test_every_reward_table_term_equals_its_formula(stack):
@@ -187,7 +186,7 @@ def test_every_reward_table_term_equals_its_formula(stack):
 def test_push_curriculum_follows_the_papers_rule():
     """+0.01 m/s above a mean episode length of 300 steps, -0.01 below 250, within
     [0, 0.5]; unchanged when no episode finished."""
-    task = get_task("g1-residual").build(_args(), PPOConfig(), {"env": [], "filter": {}})
+    task = tasks.make("g1-residual")
     update = lambda v, length, n=10.0: float(task.curriculum.update(
         {"push_vmax": jnp.asarray(v)}, {}, {"episodes": jnp.asarray(n), "terminations":
                                             jnp.asarray(0.0),
@@ -202,14 +201,26 @@ def test_push_curriculum_follows_the_papers_rule():
     assert task.episode_length == 1000 and T.filter_setup([REFERENCE], [])["env_config"].loop
 
 
-def _args(**kw):
-    import argparse
-    return argparse.Namespace(**{"reference": None, "actor_obs": "safety", **kw})
+def test_tasks_are_built_from_code_and_env_names_mean_one_thing():
+    """`tasks.make` builds a task from code as its command line does; a positional
+    env.<traced param> sets every member's default, as `--grid env.<name>` sets one
+    member's, and a static field keeps its dotted name."""
+    task = tasks.make("g1-residual", reference=(REFERENCE,), ppo={"num_envs": 12},
+                      env=["payload_max_mass=1.5", "randomization.payload_prob=0.5"],
+                      filter={"min_norm_weight": 0.3})
+    assert task.ppo.num_envs == 12 and task.hparams["filter"]["min_norm_weight"] == 0.3
+    assert task.hparams["env"]["payload_max_mass"] == 1.5
+    assert task.hparams["env"]["payload_prob"] == 0.5  # the static share is its default
+    assert task.meta["filter_env_overrides"] == ["randomization.payload_prob=0.5"]
+    for env, message in ((["payload_max_mass=-1"], "env.payload_max_mass: must be >= 0"),
+                         (["push_vmax=0.3"], "env.push_vmax: a traced param this task"),
+                         (["bogus=1"], "bogus")):
+        with pytest.raises(ConfigError, match=message):
+            tasks.make("g1-residual", env=env)
 
 
 def test_full_state_actor_reads_the_critics_691_dims():
-    task = get_task("g1-residual").build(_args(actor_obs="critic"), PPOConfig(),
-                                         {"env": [], "filter": {}})
+    task = tasks.make("g1-residual", actor_obs="critic")
     env = task.env_fn({**{k: v for k, v in task.hparams.items()},
                        "curriculum": task.curriculum_init})
     assert env.observation_size["actor"] == env.observation_size["critic"] == (691,)

@@ -40,7 +40,6 @@ from ressafe_jax.cli import train as cli
 from ressafe_jax.config import ConfigError
 from ressafe_jax.tasks import get_task
 from ressafe_jax.tasks.base import Member
-from ressafe_jax.tasks.g1_filter import add_dh_arguments
 from ressafe_jax.workflows.generalisation import (
     GENERAL,
     check_paired,
@@ -53,9 +52,9 @@ from ressafe_jax.workflows.generalisation import (
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = cli.build_parser(get_task("g1-residual"), "python -m ressafe_jax.generalisation")
+    # g1-dh's flags: the residual's, and the DH kind's plane
+    parser = cli.build_parser(get_task("g1-dh"), "python -m ressafe_jax.generalisation")
     parser.description = __doc__
-    add_dh_arguments(parser)  # the DH kind's plane
     parser.add_argument("--kinds", default="residual,dh", help="filters to train: residual,dh")
     parser.add_argument("--single", type=int, default=0,
                         help="the train checkpoint (index) the single-checkpoint filters use")
@@ -101,7 +100,7 @@ def _train_kind(kind: str, args, specs: list[str], folder: Path, pair: list[Memb
     """One kind's pipeline run (folder/kind) around all `specs`; its evaluation rows."""
     sub = argparse.Namespace(**vars(args))
     sub.reference, sub.root, sub.run, sub.task = specs, folder, kind, f"g1-{kind}"
-    out = cli.run_task(get_task(f"g1-{kind}"), sub, members_fn=lambda a, t: pair)
+    out = cli.run_task(get_task(f"g1-{kind}"), sub, members_fn=lambda o, seeds, t: pair)
     if out["rows"]:
         episodes = json.loads((Path(out["run_dir"]) / "config.json").read_text())["eval_episodes"]
         for prior in filter(None, finished.values()):

@@ -98,7 +98,8 @@ def main(argv: list[str] | None = None) -> dict:
     seeds = cli.parse_seeds(args.seeds)
     members = grid_members(grid, seeds) if grid else point_members(points, seeds)
     design = {"grid": grid} if grid else {"points": points}
-    out = cli.run_task(spec, args, members_fn=lambda a, task: members, extra_config=design)
+    out = cli.run_task(spec, args, members_fn=lambda o, seeds, task: members,
+                       extra_config=design)
     rows = member_rows(out["rows"], out["members"])
     write(out["run_dir"], rows, design, overlays, out)
     return {**out, "rows": rows}

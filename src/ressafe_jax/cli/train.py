@@ -27,11 +27,13 @@ import dataclasses
 import math
 import shutil
 import sys
+import types as types_module
+import typing
 from pathlib import Path
 
 import jax
 
-from ressafe_jax import paths, pipeline
+from ressafe_jax import paths, pipeline, tasks
 from ressafe_jax.cli import exit_on_user_error
 from ressafe_jax.config import ConfigError, override_in, to_dict
 from ressafe_jax.ppo import checkpoint
@@ -86,9 +88,35 @@ def build_parser(spec: TaskSpec, prog: str) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog=prog, description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     add_common_arguments(parser, spec)
-    if spec.add_arguments is not None:
-        spec.add_arguments(parser.add_argument_group(f"task {spec.name}"))
+    add_option_arguments(parser.add_argument_group(f"task {spec.name}"), spec.options)
     return parser
+
+
+def add_option_arguments(parser, options_type: type) -> None:
+    """One flag per field of a task's `Options` (`--field-name`), its type, default and
+    help from the field's declaration (`tasks.base.option`)."""
+    types = typing.get_type_hints(options_type)
+    for field in dataclasses.fields(options_type):
+        meta = dict(field.metadata)
+        kwargs = {"default": field.default, "dest": field.name,
+                  "help": f"{meta.pop('help', '')} (default {field.default})"}
+        kind = types[field.name]
+        if typing.get_origin(kind) in (typing.Union, types_module.UnionType):  # X | None
+            kind = next(a for a in typing.get_args(kind) if a is not type(None))
+        if kind is bool:
+            kwargs["action"] = "store_true"
+        elif typing.get_origin(kind) is tuple:
+            kwargs.update(nargs="+", type=typing.get_args(kind)[0])
+        else:
+            kwargs["type"] = kind if kind in (int, float, str) else str
+        parser.add_argument("--" + field.name.replace("_", "-"), **kwargs, **meta)
+
+
+def options_from_args(spec: TaskSpec, args: argparse.Namespace):
+    """The task's `Options` from parsed flags (lists as tuples)."""
+    values = {f.name: getattr(args, f.name) for f in dataclasses.fields(spec.options)}
+    return spec.options(**{k: tuple(v) if isinstance(v, list) else v
+                           for k, v in values.items()})
 
 
 def split_overrides(items: list[str]) -> dict[str, list[str]]:
@@ -122,18 +150,17 @@ def resolve_preset(name: str) -> str:
     return ("cpu" if jax.default_backend() == "cpu" else "gpu") if name == "auto" else name
 
 
-def ppo_config(spec: TaskSpec, preset: dict, args, ppo_overrides: list[str]) -> PPOConfig:
+def ppo_config(spec: TaskSpec, preset: str, args, ppo_overrides: list[str]) -> PPOConfig:
     """The task's PPOConfig at the preset's sizes, --envs/--steps, then ppo.* overrides."""
-    for flag, value in (("--envs", args.envs), ("--steps", args.steps)):
+    sizes = {}
+    for flag, field, value in (("--envs", "num_envs", args.envs),
+                               ("--steps", "total_env_steps", args.steps)):
         if value is not None and value <= 0:
             raise ConfigError(f"{flag}: must be positive, got {value}")
-    sizes = {k: v for k, v in preset.items() if k in {f.name for f in
-                                                       dataclasses.fields(PPOConfig)}}
-    if args.envs is not None:
-        sizes["num_envs"] = args.envs
-    if args.steps is not None:
-        sizes["total_env_steps"] = args.steps
-    return override_in("ppo", PPOConfig(**{**spec.ppo, **sizes}), ppo_overrides)
+        if value is not None:
+            sizes[field] = value
+    base = tasks.ppo_config(spec, preset, sizes)
+    return override_in("ppo", base, ppo_overrides)
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -146,18 +173,19 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
-def default_members(args, task) -> list[Member]:
-    return [Member(label=f"s{seed}", seed=seed) for seed in parse_seeds(args.seeds)]
+def default_members(options, seeds: list[int], task) -> list[Member]:
+    return [Member(label=f"s{seed}", seed=seed) for seed in seeds]
 
 
 def run_task(spec: TaskSpec, args: argparse.Namespace, members_fn=None,
         extra_config: dict | None = None) -> dict:
     """Everything after parsing: checks, run folder, training, results. members_fn
-    (args, task) -> members replaces the task's own (the sweep's grid)."""
+    (options, seeds, task) -> members replaces the task's own (the sweep's grid)."""
     preset_name = resolve_preset(args.preset)
     preset = spec.presets[preset_name]
     overrides = split_overrides(args.overrides)
-    ppo_cfg = ppo_config(spec, preset, args, overrides["ppo"])
+    ppo_cfg = ppo_config(spec, preset_name, args, overrides["ppo"])
+    task_options = options_from_args(spec, args)
     options = pipeline.RunOptions(
         stages=args.stages if args.stages is not None else preset.get("stages", 1),
         time_limit=args.time_limit, checkpoint_every=args.checkpoint_every,
@@ -165,10 +193,11 @@ def run_task(spec: TaskSpec, args: argparse.Namespace, members_fn=None,
         eval_initial=args.eval_initial, select_every=args.select_every,
         eval_episodes=(args.eval_episodes if args.eval_episodes is not None
                        else preset.get("eval_episodes", 0)))
-    task = spec.build(args, ppo_cfg, {"env": overrides["env"],
-                                      "filter": parse_filter_overrides(overrides["filter"])})
+    task = spec.build(task_options, ppo_cfg, {"env": overrides["env"],
+                                              "filter": parse_filter_overrides(overrides["filter"])})
     pipeline.check_selection(task, options)
-    members = (members_fn or spec.members or default_members)(args, task)
+    members = (members_fn or spec.members or default_members)(task_options,
+                                                              parse_seeds(args.seeds), task)
     pipeline.check_members(members)
     for m in members:  # every override names a traced hparam, before anything compiles
         member_hparams(task, m)

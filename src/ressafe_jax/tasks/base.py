@@ -10,7 +10,6 @@ a new entry (`tasks/__init__.py`), not a new trainer.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 from pathlib import Path
 from typing import Any, Callable
@@ -87,15 +86,28 @@ class Task:
 
 
 @dataclasses.dataclass(frozen=True)
+class Options:
+    """A task's own settings, beside its PPO config and the overrides: each task's is a
+    frozen dataclass of this kind, built from code (`tasks.make`) or from its command
+    line, whose flags (`--field-name`) and help the fields declare (`option`)."""
+
+
+def option(default, help: str, **cli) -> Any:
+    """A field of a task's `Options`: its default, its help, and argparse settings
+    (choices, nargs, metavar) for the flag the command line derives from it."""
+    return dataclasses.field(default=default, metadata={"help": help, **cli})
+
+
+@dataclasses.dataclass(frozen=True)
 class TaskSpec:
     """A registry entry.
 
     ppo:        the task's PPOConfig fields (hyperparameters, network)
     presets:    {"cpu": {...}, "gpu": {...}}: PPOConfig size fields, plus
                 "eval_episodes" and "stages" for the pipeline
-    build:      (args, ppo config, overrides {"env": [...], "filter": [...]}) -> Task
-    members:    (args, task) -> members; default one per --seeds entry, "s<seed>"
-    add_arguments: the task's own CLI arguments
+    build:      (options, ppo config, overrides {"env": [...], "filter": {...}}) -> Task
+    options:    the task's `Options` dataclass (its own settings and flags)
+    members:    (options, seeds, task) -> members; default one per seed, "s<seed>"
     root:       where its runs go by default: a kind of `paths.output` ("g1", ...)
     """
 
@@ -103,9 +115,9 @@ class TaskSpec:
     summary: str
     ppo: dict
     presets: dict
-    build: Callable[[argparse.Namespace, PPOConfig, dict], Task]
-    members: Callable[[argparse.Namespace, Task], list[Member]] | None = None
-    add_arguments: Callable[[argparse.ArgumentParser], None] | None = None
+    build: Callable[[Options, PPOConfig, dict], Task]
+    options: type = Options
+    members: Callable[[Options, list[int], Task], list[Member]] | None = None
     root: str = "runs"
 
 

@@ -10,6 +10,8 @@ these entries let `python -m ressafe_jax.train` and the sweep train each alone.
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -22,7 +24,7 @@ from ressafe_jax.filters import HyperplaneSafetyFilter, ReferencePolicy, Residua
 from ressafe_jax.filters.base import validate_weights
 from ressafe_jax.policies import load_reference
 from ressafe_jax.ppo.config import PPOConfig
-from ressafe_jax.tasks.base import Member, Task, TaskSpec, member_hparams
+from ressafe_jax.tasks.base import Member, Options, Task, TaskSpec, member_hparams, option
 
 # Where episodes start (CartPoleConfig fields), for every stage's training and the
 # "train" evaluation set: from up to 1.3 m behind the constraint and already moving
@@ -257,7 +259,15 @@ def _env_config(overrides: list[str]) -> CartPoleConfig:
     return override(task_config(), overrides)
 
 
-def _build_reference(args, ppo, overrides) -> Task:
+@dataclasses.dataclass(frozen=True)
+class FilterOptions(Options):
+    """cartpole-residual's and cartpole-dh's own setting: the reference they filter."""
+
+    reference: tuple[str, ...] = option((), "frozen cart-pole reference policy folder(s)",
+                                        metavar="DIR[@STEP]")
+
+
+def _build_reference(options, ppo, overrides) -> Task:
     if overrides["filter"]:
         raise ConfigError(f"filter.{next(iter(overrides['filter']))}: cartpole-reference "
                           "has no safety filter")
@@ -265,18 +275,13 @@ def _build_reference(args, ppo, overrides) -> Task:
 
 
 def _build_filter(kind):
-    def build(args, ppo, overrides) -> Task:
-        if not args.reference:
+    def build(options: FilterOptions, ppo, overrides) -> Task:
+        if not options.reference:
             raise ConfigError(f"--reference: cartpole-{kind} needs a trained "
                               "cartpole-reference policy folder")
         return filter_task(kind, _env_config(overrides["env"]), ppo,
-                           load_reference(args.reference), overrides["filter"])
+                           load_reference(list(options.reference)), overrides["filter"])
     return build
-
-
-def _reference_argument(parser) -> None:
-    parser.add_argument("--reference", nargs="+", default=None, metavar="DIR[@STEP]",
-                        help="frozen cart-pole reference policy folder(s)")
 
 
 REFERENCE = TaskSpec(name="cartpole-reference", summary="cart-pole pi_ref: reach p = 0.6",
@@ -285,8 +290,8 @@ REFERENCE = TaskSpec(name="cartpole-reference", summary="cart-pole pi_ref: reach
 RESIDUAL = TaskSpec(name="cartpole-residual",
                     summary="residual safety filter (p <= 0.5) around a cart-pole reference",
                     ppo=RESIDUAL_PPO, presets=PRESETS, build=_build_filter("residual"),
-                    add_arguments=_reference_argument, root="cartpole")
+                    options=FilterOptions, root="cartpole")
 DH = TaskSpec(name="cartpole-dh",
               summary="discriminating-hyperplane filter around a cart-pole reference",
               ppo=DH_PPO, presets=PRESETS, build=_build_filter("dh"),
-              add_arguments=_reference_argument, root="cartpole")
+              options=FilterOptions, root="cartpole")

@@ -57,15 +57,17 @@ evaluation is the reference's own.
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import jax
 import numpy as np
 
 from ressafe_jax import paths
-from ressafe_jax.config import ConfigError, override, override_in, to_dict
+from ressafe_jax.config import ConfigError, check, override, override_in, to_dict
 from ressafe_jax.envs.g1 import G1TrackingEnv, default_params
 from ressafe_jax.envs.g1 import randomize as R
+from ressafe_jax.envs.g1.config import check_env_hparams, set_traced_defaults, split_env_overrides
 from ressafe_jax.evaluation.g1 import (
     evaluate_filters,
     evaluation_config,
@@ -76,7 +78,7 @@ from ressafe_jax.filters import HyperplaneSafetyFilter, ResidualSafetyFilter
 from ressafe_jax.filters.base import ACTOR_OBS, validate_weights
 from ressafe_jax.policies import load_motions, load_references, reference_env_config
 from ressafe_jax.ppo.train import Curriculum
-from ressafe_jax.tasks.base import Member, Task, TaskSpec
+from ressafe_jax.tasks.base import Member, Options, Task, TaskSpec, option
 
 DEFAULT_REFERENCE = paths.DEFAULT_REFERENCE  # found by paths.default_reference()
 REFERENCE_KINDS = ("g1-reference",)
@@ -227,23 +229,48 @@ def make_filter(kind: str, setup: dict, params: dict, actor_obs: str,
                                   actor_obs=actor_obs, plane=dh["plane"], radius=dh["radius"])
 
 
-def dh_options(args) -> dict:
-    """{"plane", "radius"} of --dh-plane / --dh-radius (defaults where a CLI lacks them)."""
-    plane = getattr(args, "dh_plane", DH_PLANE)
-    radius = float(getattr(args, "dh_radius", DH_RADIUS))
-    if plane not in DH_PLANES:
-        raise ConfigError(f"--dh-plane: one of {', '.join(DH_PLANES)}, got {plane!r}")
-    if not (np.isfinite(radius) and radius > 0):
-        raise ConfigError(f"--dh-radius: a positive number of action units, got {radius}")
-    return {"plane": plane, "radius": radius}
+@dataclasses.dataclass(frozen=True)
+class FilterOptions(Options):
+    """g1-residual's own settings (`tasks.make("g1-residual", ...)`, or its flags)."""
+
+    reference: tuple[str, ...] = option(
+        (), f"frozen tracking checkpoints DIR[@STEP] (none: {DEFAULT_REFERENCE})",
+        metavar="DIR[@STEP]")
+    actor_obs: str = option("safety", "safety: the deployable 122 dims; critic: the 691-dim "
+                            "state", choices=ACTOR_OBS)
+
+    def __post_init__(self):
+        check(self.actor_obs in ACTOR_OBS, "--actor-obs",
+              f"must be one of {ACTOR_OBS}, got {self.actor_obs!r}")
 
 
-def build(kind: str, args, ppo, overrides: dict) -> Task:
+@dataclasses.dataclass(frozen=True)
+class DHOptions(FilterOptions):
+    """g1-dh's own settings: the residual's, and the plane (filters/hyperplane.py)."""
+
+    dh_plane: str = option(DH_PLANE, "box: the threshold's level within U; anchored: the "
+                           "boundary placed relative to a_ref, inputs probed near it",
+                           choices=DH_PLANES)
+    dh_radius: float = option(DH_RADIUS, "anchored plane: the scale of b and the half-width "
+                              "of the local inputs' cube around a_ref, in action units")
+
+    def __post_init__(self):
+        super().__post_init__()
+        check(self.dh_plane in DH_PLANES, "--dh-plane",
+              f"one of {', '.join(DH_PLANES)}, got {self.dh_plane!r}")
+        check(bool(np.isfinite(self.dh_radius) and self.dh_radius > 0), "--dh-radius",
+              f"a positive number of action units, got {self.dh_radius}")
+
+    @property
+    def dh(self) -> dict:
+        return {"plane": self.dh_plane, "radius": float(self.dh_radius)}
+
+
+def build(kind: str, options: FilterOptions, ppo, overrides: dict) -> Task:
     """The g1-residual / g1-dh task (module docstring)."""
-    if args.actor_obs not in ACTOR_OBS:
-        raise ConfigError(f"--actor-obs: must be one of {ACTOR_OBS}, got {args.actor_obs!r}")
-    dh = dh_options(args) if kind == "dh" else None
-    setup = filter_setup(args.reference or [paths.default_reference()], overrides["env"])
+    dh = options.dh if kind == "dh" else None
+    static, traced = split_env_overrides(overrides["env"])
+    setup = filter_setup(list(options.reference) or [paths.default_reference()], static)
     env_cfg = setup["env_config"]
     known = (ResidualSafetyFilter if kind == "residual" else HyperplaneSafetyFilter).weights
     weights = {**known, **(RESIDUAL_WEIGHTS if kind == "residual" else DH_WEIGHTS),
@@ -255,34 +282,25 @@ def build(kind: str, args, ppo, overrides: dict) -> Task:
     hparams = {"env": {"payload_max_mass": env_defaults["payload_max_mass"],
                        "payload_prob": env_defaults["payload_prob"], "motion_id": motion_id},
                "filter": weights}
+    set_traced_defaults(hparams["env"], traced, ("payload_max_mass", "payload_prob"))
     curriculum = Curriculum(update=lambda c, hp, stats: {
         **c, "push_vmax": R.push_curriculum(c["push_vmax"], stats, env_cfg.push)})
     meta = {"env_config": to_dict(env_cfg), "references": setup["references"],
-            "filter_env_overrides": list(overrides["env"]), "actor_obs": args.actor_obs,
+            "filter_env_overrides": static, "actor_obs": options.actor_obs,
             "filter": kind, "motion_id": setup["motion_id"], "dh": dh}
     task = Task(name=f"g1-{kind}", ppo=ppo, hparams=hparams, episode_length=EPISODE_LENGTH,
-                env_fn=lambda p: make_filter(kind, setup, p, args.actor_obs, dh=dh),
+                env_fn=lambda p: make_filter(kind, setup, p, options.actor_obs, dh=dh),
                 curriculum=curriculum, curriculum_init={"push_vmax": env_cfg.push.vmax_init},
                 meta=meta, table=_table, training_panels=TRAINING_PANELS,
                 check_hparams=lambda hp: _check_hparams(hp, known))
     task.evaluate = lambda ppo_, policies, members, episodes: evaluate_members(
-        kind, setup, args.actor_obs, ppo_, policies, members, episodes, dh)
+        kind, setup, options.actor_obs, ppo_, policies, members, episodes, dh)
     return task
 
 
 def _check_hparams(hparams: dict, known: dict) -> None:
     validate_weights(hparams["filter"], known)
     check_env_hparams(hparams["env"])
-
-
-def check_env_hparams(env: dict) -> None:
-    """The G1 env's traced params a member may set: masses and weights >= 0, shares in
-    [0, 1]."""
-    for name in ("payload_max_mass", "safety_weight", "push_vmax"):
-        if name in env and float(env[name]) < 0:
-            raise ConfigError(f"env.{name}: must be >= 0, got {float(env[name])}")
-    if "payload_prob" in env and not 0.0 <= float(env["payload_prob"]) <= 1.0:
-        raise ConfigError(f"env.payload_prob: must be in [0, 1], got {float(env['payload_prob'])}")
 
 
 EVAL_SEED = 12345  # every filter run's evaluation episodes (the Tables' and Fig. 4's)
@@ -321,33 +339,11 @@ TRAINING_PANELS = (("episode/return", "episode return"),
                    ("env/e_pos_l_mm", "E_pos-l (mm)"))
 
 
-def _add_arguments(parser) -> None:
-    parser.add_argument("--reference", nargs="+", default=None, metavar="DIR[@STEP]",
-                        help=f"frozen tracking checkpoints (default {DEFAULT_REFERENCE})")
-    parser.add_argument("--actor-obs", default="safety", choices=ACTOR_OBS,
-                        help="safety: the deployable 122 dims; critic: the 691-dim state")
-
-
-def add_dh_arguments(parser) -> None:
-    """The DH's plane options (g1-dh, and the generalisation experiment's DH kind)."""
-    parser.add_argument("--dh-plane", default=DH_PLANE, choices=DH_PLANES,
-                        help="box: the threshold's level within U; anchored: the boundary "
-                        "placed relative to a_ref, inputs probed near it (filters/hyperplane.py)")
-    parser.add_argument("--dh-radius", type=float, default=DH_RADIUS,
-                        help="anchored plane: the scale of b and the half-width of the local "
-                        "inputs' cube around a_ref, in action units")
-
-
-def _add_dh_task_arguments(parser) -> None:
-    _add_arguments(parser)
-    add_dh_arguments(parser)
-
-
 RESIDUAL = TaskSpec(name="g1-residual",
                     summary="ResSafe: residual safety filter around frozen G1 tracking policies",
                     ppo=FILTER_PPO, presets=PRESETS, build=lambda *a: build("residual", *a),
-                    add_arguments=_add_arguments, root="g1")
+                    options=FilterOptions, root="g1")
 DH = TaskSpec(name="g1-dh",
               summary="discriminating-hyperplane filter around frozen G1 tracking policies",
               ppo=FILTER_PPO, presets=PRESETS, build=lambda *a: build("dh", *a),
-              add_arguments=_add_dh_task_arguments, root="g1")
+              options=DHOptions, root="g1")

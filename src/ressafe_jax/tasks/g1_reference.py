@@ -26,6 +26,7 @@ The PPO settings are rsl_rl/BeyondMimic's for tracking.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import jax
@@ -35,12 +36,12 @@ from ressafe_jax.config import ConfigError, override_in, to_dict
 from ressafe_jax.envs.base import innermost
 from ressafe_jax.envs.g1 import G1EnvConfig, G1TrackingEnv, PushConfig, StartConfig, start
 from ressafe_jax.envs.g1 import randomize as R
+from ressafe_jax.envs.g1.config import check_env_hparams, set_traced_defaults, split_env_overrides
 from ressafe_jax.evaluation.g1 import evaluate_policies, markdown_table
 from ressafe_jax.motions import load_or_generate
 from ressafe_jax.motions.dataset import save
 from ressafe_jax.ppo.train import Curriculum
-from ressafe_jax.tasks.base import Member, Task, TaskSpec
-from ressafe_jax.tasks.g1_filter import check_env_hparams
+from ressafe_jax.tasks.base import Member, Options, Task, TaskSpec, option
 
 VARIANTS = {
     "baseline": {"payload_max_mass": 0.0, "safety_weight": 0.0},
@@ -81,16 +82,37 @@ def _variants(text: str, name: str) -> list[str]:
     return names
 
 
-def members(args, task: Task) -> list[Member]:
+@dataclasses.dataclass(frozen=True)
+class ReferenceOptions(Options):
+    """g1-reference's own settings (`tasks.make("g1-reference", ...)`, or its flags)."""
+
+    family: str = option("single", "single-motion or general policies, or both",
+                         choices=("single", "general", "both"))
+    variants: str = option("baseline", "comma-separated (baseline, baseline_star, safety50, "
+                           "safety100) or all")
+    general_variants: str | None = option(None, "the general family's variants (None: "
+                                          "--variants)")
+    general_seeds: str | None = option(None, "the general family's seeds (None: --seeds)")
+    motion: int = option(0, "single family: motion index")
+    dataset: str = option("default", "'default' or a .npz path")
+    generate: int | None = option(None, "generate N motions into --dataset if it is missing")
+    dataset_seed: int = option(0, "the seed of a generated --dataset")
+    eval_push_vmax: float = option(0.0, "evaluation pushes U(0, v) m/s every 4 s in the "
+                                   "payload and no_payload conditions")
+
+
+def members(options: ReferenceOptions, seeds: list[int], task: Task) -> list[Member]:
     """Variants x seeds of the chosen families."""
     out = []
-    if args.family in ("single", "both"):
-        for v in _variants(args.variants, "--variants"):
-            for s in parse_list(args.seeds, "--seeds"):
-                out.append(_member("single", v, s, args.motion))
-    if args.family in ("general", "both"):
-        for v in _variants(args.general_variants or args.variants, "--general-variants"):
-            for s in parse_list(args.general_seeds or args.seeds, "--general-seeds"):
+    if options.family in ("single", "both"):
+        for v in _variants(options.variants, "--variants"):
+            for s in seeds:
+                out.append(_member("single", v, s, options.motion))
+    if options.family in ("general", "both"):
+        for v in _variants(options.general_variants or options.variants, "--general-variants"):
+            general = (parse_list(options.general_seeds, "--general-seeds")
+                       if options.general_seeds else seeds)
+            for s in general:
                 out.append(_member("general", v, s, -1))
     return out
 
@@ -111,17 +133,18 @@ def load_dataset(spec: str, generate_num: int | None, seed: int):
     return motions, {"path": "default" if spec == "default" else str(spec), "generate": recipe}
 
 
-def build(args, ppo, overrides: dict) -> Task:
-    if not (math.isfinite(args.eval_push_vmax) and args.eval_push_vmax >= 0):
+def build(options: ReferenceOptions, ppo, overrides: dict) -> Task:
+    if not (math.isfinite(options.eval_push_vmax) and options.eval_push_vmax >= 0):
         raise ConfigError(f"--eval-push-vmax: must be a finite number >= 0, got "
-                          f"{args.eval_push_vmax}")
+                          f"{options.eval_push_vmax}")
     if overrides["filter"]:
         raise ConfigError(f"filter.{next(iter(overrides['filter']))}: g1-reference has no "
                           "safety filter")
-    env_cfg = override_in("env", REFERENCE_ENV, overrides["env"])
-    motions, dataset = load_dataset(args.dataset, args.generate, args.dataset_seed)
-    if not 0 <= args.motion < motions.num_motions:
-        raise ConfigError(f"--motion: {args.motion} not in [0, {motions.num_motions})")
+    static, traced = split_env_overrides(overrides["env"])
+    env_cfg = override_in("env", REFERENCE_ENV, static)
+    motions, dataset = load_dataset(options.dataset, options.generate, options.dataset_seed)
+    if not 0 <= options.motion < motions.num_motions:
+        raise ConfigError(f"--motion: {options.motion} not in [0, {motions.num_motions})")
     weighted = env_cfg.start.uses_hazard
     curriculum_init = {"push_vmax": env_cfg.push.vmax_init}
     if weighted:
@@ -142,10 +165,10 @@ def build(args, ppo, overrides: dict) -> Task:
 
     record = (lambda s: {"motion": innermost(s).info["motion"],
                          "frame": innermost(s).info["frame"]}) if weighted else None
-    clip = motions.select([args.motion])
-    task = Task(name="g1-reference", env_fn=env_fn, ppo=ppo,
-                hparams={"env": {"payload_max_mass": 3.0, "safety_weight": 0.0,
-                                 "motion_id": -1.0}},
+    clip = motions.select([options.motion])
+    env_hparams = {"payload_max_mass": 3.0, "safety_weight": 0.0, "motion_id": -1.0}
+    set_traced_defaults(env_hparams, traced, ("payload_max_mass", "safety_weight"))
+    task = Task(name="g1-reference", env_fn=env_fn, ppo=ppo, hparams={"env": env_hparams},
                 episode_length=EPISODE_LENGTH, curriculum=Curriculum(update, record),
                 curriculum_init=curriculum_init, table=_table,
                 meta={"env_config": to_dict(env_cfg), "dataset": dataset},
@@ -153,7 +176,7 @@ def build(args, ppo, overrides: dict) -> Task:
                 check_hparams=lambda hp: check_env_hparams(hp["env"]),
                 training_panels=TRAINING_PANELS)
     task.evaluate = lambda ppo_, policies, ms, episodes: _evaluate(
-        motions, env_cfg, ppo_, policies, ms, episodes, args.eval_push_vmax)
+        motions, env_cfg, ppo_, policies, ms, episodes, options.eval_push_vmax)
     return task
 
 
@@ -180,22 +203,7 @@ TRAINING_PANELS = (("episode/return", "episode return"), ("env/e_pos_l_mm", "E_p
                    ("curriculum/push_vmax", "push v_max (m/s)"))
 
 
-def _add_arguments(parser) -> None:
-    parser.add_argument("--family", default="single", choices=("single", "general", "both"))
-    parser.add_argument("--variants", default="baseline",
-                        help="comma-separated (baseline, baseline_star, safety50, safety100) or all")
-    parser.add_argument("--general-variants", default=None, help="default: --variants")
-    parser.add_argument("--general-seeds", default=None, help="default: --seeds")
-    parser.add_argument("--motion", type=int, default=0, help="single family: motion index")
-    parser.add_argument("--dataset", default="default", help="'default' or a .npz path")
-    parser.add_argument("--generate", type=int, default=None,
-                        help="generate N motions into --dataset if it is missing")
-    parser.add_argument("--dataset-seed", type=int, default=0)
-    parser.add_argument("--eval-push-vmax", type=float, default=0.0,
-                        help="evaluation pushes U(0, v) m/s every 4 s (default 0: none)")
-
-
 REFERENCE = TaskSpec(name="g1-reference",
                      summary="G1 tracking policies: Baseline, Baseline*, Safety(w); single/general",
                      ppo=REFERENCE_PPO, presets=PRESETS, build=build, members=members,
-                     add_arguments=_add_arguments, root="reference")
+                     options=ReferenceOptions, root="reference")

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from ressafe_jax.config import check
+from ressafe_jax.config import ConfigError, check
 from ressafe_jax.robot import constants as C
 
 
@@ -407,3 +407,41 @@ def default_params(config: G1EnvConfig) -> dict[str, float]:
             "payload_max_mass": float(config.randomization.payload_max_mass),
             "payload_prob": float(config.randomization.payload_prob),
             "safety_weight": 0.0, "motion_id": -1.0}
+
+
+def split_env_overrides(items: list[str] | tuple[str, ...]) -> tuple[list[str], dict[str, float]]:
+    """Positional `env.` overrides ("name=value"): those that name a traced param
+    (PARAM_NAMES) set its default for every member, as `--grid env.<name>` does for one
+    member; the rest override the static config (dotted names, e.g.
+    randomization.payload_max_mass, which is also the traced param's default)."""
+    static, traced = [], {}
+    for item in items:
+        name, sep, value = (x.strip() for x in item.partition("="))
+        if sep and name in PARAM_NAMES:
+            try:
+                traced[name] = float(value)
+            except ValueError:
+                raise ConfigError(f"env.{name}: expected a number, got {value!r}") from None
+        else:
+            static.append(item)
+    return static, traced
+
+
+def set_traced_defaults(env_hparams: dict, traced: dict, settable: tuple) -> None:
+    """Positional env.<traced param> overrides as every member's default."""
+    for name, value in traced.items():
+        if name not in settable:
+            raise ConfigError(f"env.{name}: a traced param this task sets itself (settable: "
+                              f"{', '.join(f'env.{n}' for n in settable)})")
+        env_hparams[name] = value
+    check_env_hparams(env_hparams)
+
+
+def check_env_hparams(env: dict) -> None:
+    """The G1 env's traced params a member may set: masses and weights >= 0, shares in
+    [0, 1]."""
+    for name in ("payload_max_mass", "safety_weight", "push_vmax"):
+        if name in env and float(env[name]) < 0:
+            raise ConfigError(f"env.{name}: must be >= 0, got {float(env[name])}")
+    if "payload_prob" in env and not 0.0 <= float(env["payload_prob"]) <= 1.0:
+        raise ConfigError(f"env.payload_prob: must be in [0, 1], got {float(env['payload_prob'])}")
