@@ -109,3 +109,40 @@ def test_errors_name_the_path_and_field(tmp_path):
     with pytest.raises(export.ExportError, match="not a policy export"):
         np.savez(tmp_path / "other.npz", x=np.zeros(3))
         export.numpy_policy(tmp_path / "other.npz")
+
+
+def test_pair_export_computes_the_applied_action_as_the_filter_env_does(tmp_path):
+    """`export FILTER --pair`: the committed residual and its Baseline as one graph (and
+    .npz) from the two observations to a_applied, equal to the JAX reference, filter and
+    clip on random observations; a DH or a missing reference is refused."""
+    import jax.numpy as jnp
+    import onnxruntime as ort
+
+    from ressafe_jax.policies import load_policy, policy_fn
+
+    folder = "experiments/ressafe/residual-gpu-53M"
+    onnx_path = export_cli.main([folder, "--pair", "--out", str(tmp_path / "pair.onnx")])
+    npz_path = export_cli.main([folder, "--pair", "--out", str(tmp_path / "pair.npz")])
+    f_params, f_meta, _, _ = load_policy(folder)
+    r_params, r_meta, _, _ = load_policy("experiments/reference/baseline-m0")
+    rng = np.random.default_rng(0)
+    ref_obs = rng.normal(size=(5, 158)).astype(np.float32)
+    state = rng.normal(size=(5, 93)).astype(np.float32)
+    a_ref = np.asarray(policy_fn(r_meta)(r_params, {"actor": jnp.asarray(ref_obs)}))
+    delta = np.asarray(policy_fn(f_meta)(f_params,
+                                         {"actor": jnp.concatenate([state, a_ref], -1)}))
+    applied = np.clip(a_ref + delta, r_meta["action_low"], r_meta["action_high"])
+    got = export.numpy_pair(npz_path)(ref_obs, state)
+    session = ort.InferenceSession(str(onnx_path))
+    names = [o.name for o in session.get_outputs()]
+    onnx_out = dict(zip(names, session.run(None, {"reference_obs": ref_obs,
+                                                   "filter_state": state})))
+    for name, want in (("a_ref", a_ref), ("delta", delta), ("a_applied", applied)):
+        np.testing.assert_allclose(got[name], want, atol=2e-5, err_msg=name)
+        np.testing.assert_allclose(onnx_out[name], want, atol=2e-5, err_msg=name)
+    assert np.abs(delta).max() > 1e-3  # the filter really corrects
+    with pytest.raises(export.ExportError, match="g1-residual"):
+        export_cli.main(["experiments/ressafe/dh-gpu-55M", "--pair",
+                         "--out", str(tmp_path / "dh.onnx")])
+    with pytest.raises(export.ExportError, match="no pair export"):
+        export.numpy_pair(tmp_path / "pair.onnx")

@@ -18,6 +18,20 @@ and `meta`); --step picks a checkpoint (default: the newest).
          output "action" [batch, action_size], opset 17), built node by node from
          those arrays; needs the `onnx` package (`pip install 'ressafe_jax[export]'`).
 
+A safety filter deploys with its reference (`--pair`, residual filters): one graph
+(or .npz) computes what reaches the robot from the two observations a controller has,
+
+    a_ref     = reference(reference_obs)        the tracking policy's observation (158)
+    delta     = filter([filter_state, a_ref])   the filter's state: the G1's 93
+                                                proprioceptive dims (691 for the
+                                                full-state actor), then a_ref
+    a_applied = clip(a_ref + delta, base_low, base_high)   the robot's action box
+
+with both normalisers and action clips inside; outputs a_applied, a_ref and delta. Its
+metadata names the reference and filter checkpoints, the filter's actor observation and
+the rule. `numpy_pair(path)` runs the .npz with NumPy alone. The robot applies a_applied
+as the reference's actions are applied (joint targets: envs/g1/tracking.py).
+
 An existing --out file is never replaced unless --overwrite is given.
 """
 
@@ -25,10 +39,11 @@ from __future__ import annotations
 
 import io
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
+from ressafe_jax import paths, policies
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.ppo.config import PPOConfig
 
@@ -206,46 +221,66 @@ def numpy_policy(npz_path: str | Path) -> Callable[[np.ndarray], np.ndarray]:
 
 # --- ONNX --------------------------------------------------------------------------------
 
-def onnx_model(arrays: dict, metadata: dict[str, str] | None = None):
-    """The export's computation as an `onnx.ModelProto`: Sub, Div, then per layer
-    MatMul, Add and the activation (swish as x * Sigmoid(x)), then Max/Min with
-    the per-dimension bounds (ONNX's Clip takes scalar bounds only)."""
+def _onnx() -> Any:
     try:
         import onnx  # optional: pip install 'ressafe_jax[export]'
     except ImportError as err:
         raise ExportError(f"ONNX export needs the onnx package ({err}): pip install "
                           "'ressafe_jax[export]', or export to .npz") from None
-    helper, numpy_helper, TensorProto = onnx.helper, onnx.numpy_helper, onnx.TensorProto
-    names = ["obs_mean", "obs_std", "action_low", "action_high"]
+    return onnx
+
+
+def _mlp_nodes(onnx, arrays: dict, x: str, out: str, prefix: str = "") -> tuple[list, list]:
+    """(nodes, initializers) of one policy's computation from input `x` to `out`: Sub,
+    Div, then per layer MatMul, Add and the activation (swish as x * Sigmoid(x)), then
+    Max/Min with the per-dimension bounds (ONNX's Clip takes scalar bounds only). Every
+    name carries `prefix`, so that two policies share one graph."""
+    helper, numpy_helper = onnx.helper, onnx.numpy_helper
     n = _num_layers(arrays)
+    names = ["obs_mean", "obs_std", "action_low", "action_high"]
     names += [f"{k}_{i}" for i in range(n) for k in ("kernel", "bias")]
-    inits = [numpy_helper.from_array(np.asarray(arrays[k], np.float32), k) for k in names]
-    nodes = [helper.make_node("Sub", ["obs", "obs_mean"], ["centred"]),
-             helper.make_node("Div", ["centred", "obs_std"], ["x0"])]
-    activation = str(arrays["activation"])
-    x = "x0"
+    inits = [numpy_helper.from_array(np.asarray(arrays[k], np.float32), prefix + k)
+             for k in names]
+    p = lambda name: prefix + name
+    nodes = [helper.make_node("Sub", [x, p("obs_mean")], [p("centred")]),
+             helper.make_node("Div", [p("centred"), p("obs_std")], [p("x0")])]
+    activation, x = str(arrays["activation"]), p("x0")
     for i in range(n):
-        nodes += [helper.make_node("MatMul", [x, f"kernel_{i}"], [f"matmul_{i}"]),
-                  helper.make_node("Add", [f"matmul_{i}", f"bias_{i}"], [f"dense_{i}"])]
-        x = f"dense_{i}"
+        nodes += [helper.make_node("MatMul", [x, p(f"kernel_{i}")], [p(f"matmul_{i}")]),
+                  helper.make_node("Add", [p(f"matmul_{i}"), p(f"bias_{i}")], [p(f"dense_{i}")])]
+        x = p(f"dense_{i}")
         if i < n - 1:
-            nodes += _onnx_activation(helper, activation, x, f"hidden_{i}")
-            x = f"hidden_{i}"
-    nodes += [helper.make_node("Max", [x, "action_low"], ["above_low"]),
-              helper.make_node("Min", ["above_low", "action_high"], ["action"])]
-    obs_size, action_size = arrays["obs_mean"].shape[0], arrays["action_low"].shape[0]
-    graph = helper.make_graph(
-        nodes, "ressafe_policy",
-        [helper.make_tensor_value_info("obs", TensorProto.FLOAT, ["batch", obs_size])],
-        [helper.make_tensor_value_info("action", TensorProto.FLOAT, ["batch", action_size])],
-        initializer=inits)
+            nodes += _onnx_activation(helper, activation, x, p(f"hidden_{i}"))
+            x = p(f"hidden_{i}")
+    nodes += [helper.make_node("Max", [x, p("action_low")], [p("above_low")]),
+              helper.make_node("Min", [p("above_low"), p("action_high")], [out])]
+    return nodes, inits
+
+
+def _model(onnx, nodes: list, inits: list, inputs: dict, outputs: dict, props: dict):
+    """A checked ModelProto of float inputs/outputs {name: size} (a batch axis first)."""
+    helper, TensorProto = onnx.helper, onnx.TensorProto
+    info = lambda items: [helper.make_tensor_value_info(k, TensorProto.FLOAT, ["batch", n])
+                          for k, n in items.items()]
+    graph = helper.make_graph(nodes, "ressafe_policy", info(inputs), info(outputs),
+                              initializer=inits)
     model = helper.make_model(graph, producer_name="ressafe_jax.export",
                               opset_imports=[helper.make_opsetid("", ONNX_OPSET)])
     model.ir_version = ONNX_IR_VERSION
-    helper.set_model_props(model, {"activation": activation,
-                                   "format_version": str(FORMAT_VERSION), **(metadata or {})})
+    helper.set_model_props(model, {k: str(v) for k, v in props.items()})
     onnx.checker.check_model(model)
     return model
+
+
+def onnx_model(arrays: dict, metadata: dict[str, str] | None = None):
+    """The export's computation as an `onnx.ModelProto` (input "obs", output "action";
+    `_mlp_nodes`)."""
+    onnx = _onnx()
+    nodes, inits = _mlp_nodes(onnx, arrays, "obs", "action")
+    return _model(onnx, nodes, inits, {"obs": arrays["obs_mean"].shape[0]},
+                  {"action": arrays["action_low"].shape[0]},
+                  {"activation": str(arrays["activation"]), "format_version": FORMAT_VERSION,
+                   **(metadata or {})})
 
 
 def _onnx_activation(helper, name: str, x: str, out: str) -> list:
@@ -257,6 +292,99 @@ def _onnx_activation(helper, name: str, x: str, out: str) -> list:
         return [helper.make_node("Tanh", [x], [out])]
     return [helper.make_node("Sigmoid", [x], [out + "_sigmoid"]),
             helper.make_node("Mul", [x, out + "_sigmoid"], [out])]
+
+
+# --- a safety filter with its reference ---------------------------------------------------
+
+PAIR_FORMAT_VERSION = 1
+
+
+def pair_arrays(filter_dir: str | Path, reference: str | None = None,
+                step: int | None = None) -> tuple[dict, dict]:
+    """(arrays, props) of a residual filter and its reference as one deployable
+    computation (`pair_forward`): "reference/<k>" and "filter/<k>" the two policies'
+    export arrays, "base_low"/"base_high" the robot's action box (the reference's).
+    reference: "DIR[@STEP]" of the reference (default: the one the filter's meta names;
+    a filter trained around several needs it). props name both sources and the rule."""
+    f_policy, f_meta, f_step = checkpoint.restore_policy(filter_dir, step)
+    if f_meta.get("kind") != "g1-residual":
+        raise ExportError(f"--pair: {filter_dir} was trained by {f_meta.get('kind')!r}; a "
+                          "pair export holds a residual filter (g1-residual) and its reference")
+    refs = f_meta.get("task_meta", {}).get("references", [])
+    if reference is None and len(refs) != 1:
+        raise ExportError(f"--reference: {filter_dir} was trained around {len(refs)} "
+                          "reference checkpoints; name the one to export with it")
+    spec = reference or f"{paths.locate(refs[0]['path'], filter_dir)}@{refs[0]['step']}"
+    r_folder, r_step = policies.parse_spec(spec)
+    r_policy, r_meta, r_step = checkpoint.restore_policy(r_folder, r_step)
+    ref = policy_arrays(r_policy, r_meta, f"{r_folder} (step {r_step})")
+    fil = policy_arrays(f_policy, f_meta, f"{filter_dir} (step {f_step})")
+    state_size = fil["obs_mean"].shape[0] - ref["action_low"].shape[0]
+    arrays = {**{f"reference/{k}": v for k, v in ref.items()},
+              **{f"filter/{k}": v for k, v in fil.items()},
+              "base_low": ref["action_low"], "base_high": ref["action_high"],
+              "pair_format_version": np.asarray(PAIR_FORMAT_VERSION)}
+    props = {"reference": f"{r_folder}@{r_step}", "filter": f"{filter_dir}@{f_step}",
+             "actor_obs": f_meta["task_meta"].get("actor_obs", "safety"),
+             "filter_state_size": state_size,
+             "rule": "a_ref = reference(reference_obs); delta = filter([filter_state, "
+                     "a_ref]); a_applied = clip(a_ref + delta, base_low, base_high)"}
+    return arrays, props
+
+
+def _part(arrays: dict, name: str) -> dict:
+    return {k[len(name) + 1:]: v for k, v in arrays.items() if k.startswith(name + "/")}
+
+
+def pair_forward(arrays: dict, reference_obs: np.ndarray, filter_state: np.ndarray) -> dict:
+    """The filtered action of a pair export, NumPy only: {"a_ref", "delta", "a_applied"}
+    for the reference's observation and the filter's state (its actor observation
+    without a_ref: the G1's 93 proprioceptive dims, or 691 for the full-state actor)."""
+    a_ref = forward(_part(arrays, "reference"), reference_obs)
+    delta = forward(_part(arrays, "filter"),
+                    np.concatenate([np.asarray(filter_state, np.float32), a_ref], -1))
+    return {"a_ref": a_ref, "delta": delta,
+            "a_applied": np.clip(a_ref + delta, arrays["base_low"], arrays["base_high"])}
+
+
+def numpy_pair(npz_path: str | Path) -> Callable[[np.ndarray, np.ndarray], dict]:
+    """`filtered(reference_obs, filter_state) -> {"a_ref", "delta", "a_applied"}` from a
+    pair export's .npz, NumPy only."""
+    path = Path(npz_path)
+    if not path.is_file():
+        raise ExportError(f"npz export: {path} does not exist")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+    except (ValueError, OSError) as err:  # not an .npz (e.g. the ONNX file)
+        raise ExportError(f"npz export: {path} is no pair export ({err})") from None
+    if int(arrays.get("pair_format_version", -1)) != PAIR_FORMAT_VERSION:
+        raise ExportError(f"npz export: {path} is no pair export of format "
+                          f"{PAIR_FORMAT_VERSION} (export FILTER --pair writes one)")
+    return lambda reference_obs, state: pair_forward(arrays, reference_obs, state)
+
+
+def pair_onnx_model(arrays: dict, props: dict):
+    """A pair export as one ONNX graph: inputs "reference_obs" and "filter_state",
+    outputs "a_applied", "a_ref" and "delta" (`pair_forward`)."""
+    onnx = _onnx()
+    helper = onnx.helper
+    ref, fil = _part(arrays, "reference"), _part(arrays, "filter")
+    ref_nodes, ref_inits = _mlp_nodes(onnx, ref, "reference_obs", "a_ref", "reference/")
+    fil_nodes, fil_inits = _mlp_nodes(onnx, fil, "filter_obs", "delta", "filter/")
+    bounds = [onnx.numpy_helper.from_array(np.asarray(arrays[k], np.float32), k)
+              for k in ("base_low", "base_high")]
+    nodes = [*ref_nodes, helper.make_node("Concat", ["filter_state", "a_ref"], ["filter_obs"],
+                                          axis=-1), *fil_nodes,
+             helper.make_node("Add", ["a_ref", "delta"], ["unclipped"]),
+             helper.make_node("Max", ["unclipped", "base_low"], ["above_base_low"]),
+             helper.make_node("Min", ["above_base_low", "base_high"], ["a_applied"])]
+    size = ref["action_low"].shape[0]
+    return _model(onnx, nodes, [*ref_inits, *fil_inits, *bounds],
+                  {"reference_obs": ref["obs_mean"].shape[0],
+                   "filter_state": int(props["filter_state_size"])},
+                  {"a_applied": size, "a_ref": size, "delta": size},
+                  {"pair_format_version": PAIR_FORMAT_VERSION, **props})
 
 
 # --- writing -----------------------------------------------------------------------------
@@ -282,18 +410,29 @@ def _write_atomic(path: Path, data: bytes) -> None:
 
 
 def export(policy_dir: str | Path, out: str | Path, step: int | None = None,
-           overwrite: bool = False) -> Path:
+           overwrite: bool = False, pair: bool = False, reference: str | None = None) -> Path:
     """Writes the policy of `policy_dir` (checkpoint `step`, default newest) to `out`
-    (.npz or .onnx, by its suffix); returns `out`."""
+    (.npz or .onnx, by its suffix), or with `pair` the residual filter there together
+    with its reference (`pair_arrays`); returns `out`."""
     out = Path(out)
     fmt = _check_out(out, overwrite)
+    if pair:
+        arrays, props = pair_arrays(policy_dir, reference, step)
+        data = (_npz_bytes(arrays) if fmt == ".npz"
+                else pair_onnx_model(arrays, props).SerializeToString())
+        _write_atomic(out, data)
+        return out
     arrays, meta, step = load_arrays(policy_dir, step)
     if fmt == ".npz":
-        buf = io.BytesIO()
-        np.savez(buf, **arrays)
-        _write_atomic(out, buf.getvalue())
+        _write_atomic(out, _npz_bytes(arrays))
     else:
         props = {"source": str(policy_dir), "step": str(step),
                  "label": str(meta.get("label", Path(policy_dir).name))}
         _write_atomic(out, onnx_model(arrays, props).SerializeToString())
     return out
+
+
+def _npz_bytes(arrays: dict) -> bytes:
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()
