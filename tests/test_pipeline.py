@@ -207,3 +207,24 @@ def test_a_resumed_runs_training_figure_draws_the_chunks_of_every_call(tmp_path,
                         lambda history, *args: drawn.append([r["chunk"] for r in history]))
     pipeline.write_results(tmp_path, task, again, {})
     assert drawn == [[1, 2, 3]]
+
+
+def test_resume_may_change_the_time_limit_and_a_finished_run_keeps_its_results(tmp_path):
+    """A run cut by --time-limit resumes without it; resuming the finished run trains
+    nothing, writes no event file and keeps its results.json."""
+    from ressafe_jax.cli import train as cli
+
+    base = ["--task", "cartpole-reference", "--root", str(tmp_path), "--run", "r",
+            "--no-progress", "--envs", "16", "--steps", str(16 * 32 * 2),
+            "--eval-episodes", "0", "--checkpoint-every", "1", "ppo.hidden_sizes=(8,)",
+            "ppo.updates_per_chunk=1"]
+    first = cli.main([*base, "--time-limit", "1e-6"])
+    assert [r["chunk"] for r in first["history"]] == [1]
+    second = cli.main([*base, "--resume"])
+    assert [r["chunk"] for r in second["history"]] == [2]
+    results = (tmp_path / "r" / "results.json").read_text()
+    events = sorted((tmp_path / "r" / "train").glob("events.out.tfevents*"))
+    third = cli.main([*base, "--resume"])
+    assert third["history"] == []
+    assert (tmp_path / "r" / "results.json").read_text() == results
+    assert sorted((tmp_path / "r" / "train").glob("events.out.tfevents*")) == events

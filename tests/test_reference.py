@@ -138,7 +138,11 @@ def test_train_reference_exports_stages_and_results(trained):
     for label in labels:
         for cond in ("payload", "no_payload"):
             r = rows[label][cond]
-            assert r["episodes"] == 6 and 0.0 <= r["fall_rate_pct"] <= 100.0
+            falls = r["fall_rate_pct"] * r["episodes"] / 100  # a count of the 6 episodes
+            assert r["episodes"] == 6 and falls == pytest.approx(round(falls), abs=1e-4)
+            by_motion = sum(m["fall_rate_pct"] * m["episodes"] / 100
+                            for m in r["per_motion"].values())
+            assert by_motion == pytest.approx(falls, abs=1e-4)
             assert np.isfinite(r["e_pos_l_mm_mean"])
         assert rows[label]["no_payload"]["payload_mass_mean_kg"] == 0.0
     assert rows[labels[0]]["payload"]["payload_mass_mean_kg"] > 0.0

@@ -267,7 +267,7 @@ def train_members(task: Task, members: list[Member], run_dir: Path,
         policies = selection.best_policies()
         summary["selection"] = selection.summary()
     rows = []
-    if options.eval_episodes and task.evaluate is not None:
+    if options.eval_episodes and task.evaluate is not None and history:
         t1 = time.perf_counter()
         rows = task.evaluate(ppo, policies, members, options.eval_episodes)
         summary["eval_seconds"] = time.perf_counter() - t1

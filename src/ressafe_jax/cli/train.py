@@ -216,6 +216,9 @@ def run_task(spec: TaskSpec, args: argparse.Namespace, members_fn=None,
         if created and checkpoint.latest_step(pipeline.train_dir(run_dir)) is None:
             shutil.rmtree(run_dir, ignore_errors=True)  # a failed start leaves nothing
         raise
+    if not result["history"]:  # a finished run, resumed: its results stay as they are
+        print(f"[{spec.name}] {run_dir}: results kept (nothing was trained)")
+        return {**result, "run_dir": run_dir, "task": task, "members": members}
     pipeline.write_results(run_dir, task, result, config)
     print(f"[{spec.name}] wrote {run_dir}")
     return {**result, "run_dir": run_dir, "task": task, "members": members}
