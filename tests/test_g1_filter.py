@@ -24,6 +24,7 @@ from ressafe_jax.cli import train as cli
 from ressafe_jax.config import ConfigError
 from ressafe_jax.envs.base import innermost
 from ressafe_jax.envs.wrappers import wrap_for_training
+from ressafe_jax.evaluation.g1 import by_split
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.robot.rotations import quat_to_mat
 from ressafe_jax.tasks import g1_filter as T
@@ -419,3 +420,40 @@ def test_committed_table1_seeds_share_one_budget_and_their_evaluation():
         [r[c]["fall_rate_pct"] for r in rows[:3]])
     table = Path("experiments/RESULTS.md").read_text()
     assert f"**{spread('payload')} / {spread('no_payload')} %**" in table
+
+
+def test_held_out_motions_never_reach_training_and_are_evaluated_apart():
+    """--held-out-motions N: the split is in the task's meta (and so in every export's),
+    the training env plays the train motions only, evaluation plays all of them, and
+    `by_split` pools a row's per-motion statistics by split."""
+    general = "experiments/reference/general/s0-141.6M"
+    task = tasks.make("g1-residual", reference=(general,), held_out_motions=4)
+    split = task.meta["motion_split"]
+    assert split["held_out"] == list(range(3, 32, 4)) and len(split["train"]) == 24
+    env = task.env_fn({**task.hparams, "curriculum": task.curriculum_init})
+    played = jax.jit(jax.vmap(lambda k: innermost(env.reset(k)).info["motion"]))(
+        jax.random.split(jax.random.PRNGKey(0), 256))
+    everything = T.filter_setup([general], [])["motions"]
+    train_qpos = np.asarray(everything.qpos)[split["train"]]
+    np.testing.assert_array_equal(np.asarray(env.unwrapped.motion_qpos), train_qpos)
+    assert len(set(np.asarray(played).tolist())) > 12  # the train motions, drawn uniformly
+    with pytest.raises(ConfigError, match="--held-out-motions"):
+        tasks.make("g1-residual", held_out_motions=4)  # the Baseline plays one clip
+    stats = lambda falls, eps: {"episodes": eps, "fall_rate_pct": falls,
+                                "e_pos_l_mm_mean": 10.0 + falls, "delta_norm_mean": 0.5,
+                                "intervention_pct": 1.0}
+    row = {c: {"per_motion": {"0": stats(10.0, 2), "1": stats(40.0, 2), "3": stats(0.0, 4)}}
+           for c in evaluate.CONDITIONS}
+    pooled = by_split(row, {"train": [0, 1], "held_out": [3]})
+    assert pooled["train_motions"]["payload"]["fall_rate_pct"] == pytest.approx(25.0)
+    assert pooled["held_out_motions"]["no_payload"]["episodes"] == 4
+    assert pooled["held_out_motions"]["payload"]["e_pos_l_mm_mean"] == pytest.approx(10.0)
+
+
+def test_the_general_filter_is_a_registry_entry_around_the_train_checkpoints():
+    spec = tasks.get_task("g1-residual-general")
+    options = tasks.options(spec)
+    assert options.held_out_motions == 4 and options.reference == ()
+    from ressafe_jax import policies
+    train = policies.split_specs(T.GENERAL)["train"]
+    assert len(train) == 8 and T._default_references(options) == train

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from ressafe_jax import pipeline
+from ressafe_jax import policies as catalogues
 from ressafe_jax.cli import catalogue, evaluate
 from ressafe_jax.cli import train as cli
 from ressafe_jax.config import ConfigError
@@ -24,7 +25,6 @@ from ressafe_jax.policies import load_policy
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.robot import kinematics as K
 from ressafe_jax.tasks.base import Member
-from ressafe_jax.workflows import catalogue as catalogues
 from ressafe_jax.workflows import evaluate as evaluating
 
 # --- reward pieces -----------------------------------------------------------------------

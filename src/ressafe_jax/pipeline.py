@@ -467,6 +467,7 @@ def write_results(run_dir: Path, task: Task, result: dict, config: dict) -> None
                         result["summary"]["members"],
                         run_dir / "training.png", task.training_panels)
         if rows and "payload" in rows[0]:  # G1 rows: per motion, where several were played
-            per_motion_figure(rows, run_dir / "per_motion.png")
+            split = task.meta.get("motion_split") or {}
+            per_motion_figure(rows, run_dir / "per_motion.png", split.get("held_out"))
     except (ImportError, ValueError, KeyError, OSError) as err:  # the results are written
         print(f"[{task.name}] figures not all written: {err}", file=sys.stderr)

@@ -153,11 +153,12 @@ def _motion_value(per_motion: dict, motion: int, key: str) -> float:
     return np.nan if entry is None else entry[key]
 
 
-def per_motion_figure(rows: list[dict], path: Path) -> bool:
+def per_motion_figure(rows: list[dict], path: Path, held_out: list[int] | None = None) -> bool:
     """Per-motion evaluation of tracking policies (evaluate's or train_reference's
     result rows): fall rate and E_pos-l on each motion, without and with payload,
-    one bar per policy. Returns False, writing nothing, when no row covers more
-    than one motion (a single-motion policy's table says it all)."""
+    one bar per policy; motions in `held_out` (those a filter never trained on) are
+    shaded grey. Returns False, writing nothing, when no row covers more than one
+    motion (a single-motion policy's table says it all)."""
     conditions = [("no_payload", "without payload"), ("payload", "with payload")]
     rows = [r for r in rows if len(r["no_payload"]["per_motion"]) > 1]
     if not rows:
@@ -176,6 +177,11 @@ def per_motion_figure(rows: list[dict], path: Path) -> bool:
                 ax.bar(x - 0.4 + (i + 0.5) * width, values, width, label=r["label"])
             overall = " / ".join(f"{r[cond][key]:.1f}" for r in rows)
             ax.set_title(f"{title}, {cond_title} (overall {overall})", fontsize=9)
+            for j, m in enumerate(motions):
+                if m in (held_out or ()):
+                    ax.axvspan(j - 0.5, j + 0.5, color="0.85", zorder=0,
+                               label="held out of training" if j == motions.index(
+                                   min(set(held_out) & set(motions))) else None)
             ax.set_xticks(x, [str(m) for m in motions], fontsize=6)
             ax.set_xlim(-0.6, len(motions) - 0.4)
             ax.grid(axis="y", alpha=0.3)

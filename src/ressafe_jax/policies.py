@@ -7,6 +7,14 @@ the network (`ppo`, `obs_size`, `action_size`, `action_low/high`) and names
 the task that trained it (`kind`). A spec "DIR@STEP" picks a step (default:
 the newest). A single-motion tracking policy keeps its clip beside its
 checkpoints (`motion.npz`).
+
+The catalogue (`index`): every export under a folder, one row per checkpoint step (its
+label, family, seed, env steps counted over the whole chain it was warm-started along,
+and the evaluation kept beside it, `evaluation.json`), and the train/test split of the
+general family for the generalisation experiment (the paper's Fig. 4): each seed's
+general checkpoints in order of env steps alternate train, test, train, ... (seed 0
+starting with train, seed 1 with test), so both halves span the same range of training
+and both seeds (`split`).
 """
 
 from __future__ import annotations
@@ -17,7 +25,7 @@ from typing import Callable, Sequence
 import jax.numpy as jnp
 import numpy as np
 
-from ressafe_jax import paths
+from ressafe_jax import paths, results
 from ressafe_jax.config import ConfigError, from_dict
 from ressafe_jax.envs.g1.config import G1EnvConfig
 from ressafe_jax.filters.reference import ReferencePolicy
@@ -141,3 +149,66 @@ def clip_digest(folder: Path) -> str | None:
         return None
     with np.load(own) as data:
         return checkpoint.array_digest({name: data[name] for name in data.files})
+
+
+# --- the catalogue of exports ------------------------------------------------------
+
+GENERAL = "general"
+
+
+def policy_folders(root: Path) -> list[Path]:
+    """Export folders under root (those holding checkpoints/, learner exports excluded)."""
+    root = Path(root)
+    if not root.is_dir():
+        raise ConfigError(f"root: {root} is not a folder")
+    found = sorted(p.parent for p in root.rglob("checkpoints") if p.is_dir()
+                   and p.parent.name != "learner")
+    if not found:
+        raise ConfigError(f"root: {root} holds no policy exports (no checkpoints/ folder)")
+    return found
+
+
+def index(root: Path) -> list[dict]:
+    """One row per export and step (module docstring), with the split."""
+    rows = []
+    for folder in policy_folders(root):
+        evaluation = folder / "evaluation.json"
+        for step in checkpoint.all_steps(folder):
+            meta = checkpoint.read_meta(folder, step)
+            member = meta.get("member", {})
+            rows.append({"policy": str(folder), "step": step, "label": meta.get("label"),
+                         "family": member.get("family"), "variant": member.get("variant"),
+                         "seed": meta.get("seed"), "env_steps": meta.get("env_steps"),
+                         "total_env_steps": meta.get("total_env_steps"),
+                         "evaluation": _evaluation(evaluation), "split": ""})
+    for name, part in split(rows).items():
+        for r in part:
+            r["split"] = name
+    return rows
+
+
+def _evaluation(path: Path) -> dict | None:
+    """The evaluation kept beside an export (a results file of one row): that row, with
+    the file's device, episodes and source checkpoint; None where there is none."""
+    if not path.exists():
+        return None
+    data = results.read(path)
+    fields = {k: data[k] for k in ("device", "episodes", "source_checkpoint") if k in data}
+    return {**data["rows"][0], **fields}
+
+
+def split(rows: list[dict]) -> dict[str, list[dict]]:
+    """The general checkpoints, alternating train/test per seed by env steps."""
+    out = {"train": [], "test": []}
+    seeds = sorted({r["seed"] for r in rows if r["family"] == GENERAL})
+    for seed in seeds:
+        chain = sorted((r for r in rows if r["family"] == GENERAL and r["seed"] == seed),
+                       key=lambda r: r["total_env_steps"])
+        for i, r in enumerate(chain):
+            out[("train", "test")[(i + seed) % 2]].append(r)
+    return out
+
+
+def split_specs(root: Path) -> dict[str, list[str]]:
+    """{"train": ["DIR@STEP", ...], "test": [...]}: the split as reference specs."""
+    return {k: [f"{r['policy']}@{r['step']}" for r in v] for k, v in split(index(root)).items()}

@@ -19,8 +19,25 @@ import argparse
 from pathlib import Path
 
 from ressafe_jax.cli import exit_on_user_error
+from ressafe_jax.policies import index
 from ressafe_jax.results import write_json
-from ressafe_jax.workflows.catalogue import index, markdown
+
+
+def markdown(rows: list[dict]) -> str:
+    lines = ["| policy | step | env steps (M) | split | falls w/o payload (%) | "
+             "falls w. payload (%) | E_pos-l w/o payload (mm) | evaluated |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        e = r["evaluation"] or {}
+        cell = lambda c, k: f"{e[c][k]:.1f}" if c in e else ""
+        lines.append(f"| {r['policy']} | {r['step']} | {r['total_env_steps'] / 1e6:.1f} | "
+                     f"{r.get('split', '')} | {cell('no_payload', 'fall_rate_pct')} | "
+                     f"{cell('payload', 'fall_rate_pct')} | "
+                     f"{cell('no_payload', 'e_pos_l_mm_mean')} | "
+                     f"{e.get('device', '')}, {e.get('episodes', '')} episodes |"
+                     if e else f"| {r['policy']} | {r['step']} | "
+                     f"{r['total_env_steps'] / 1e6:.1f} | {r.get('split', '')} | | | | |")
+    return "\n".join(lines) + "\n"
 
 
 def main(argv: list[str] | None = None) -> list[dict]:

@@ -109,7 +109,8 @@ def write_results(out: Path, rows, table, args, device) -> None:
     (out / "results.md").write_text(table)
     print(f"[evaluate] wrote {out}/results.json, results.md")
     try:
-        if per_motion_figure(rows, out / "per_motion.png"):
+        held = next((r["motion_split"]["held_out"] for r in rows if r.get("motion_split")), None)
+        if per_motion_figure(rows, out / "per_motion.png", held):
             print(f"[evaluate] wrote {out}/per_motion.png")
     except (ValueError, KeyError, OSError) as err:  # results are written
         print(f"[evaluate] per_motion.png not written: {err}", file=sys.stderr)

@@ -1,6 +1,6 @@
 """`python -m ressafe_jax.generalisation`: generalisation across reference checkpoints
 (the paper's Fig. 4), on the 16 general tracking checkpoints of experiments/reference/
-general (split 8 train / 8 test by `workflows.catalogue.split`).
+general (split 8 train / 8 test by `policies.split`).
 
     python -m ressafe_jax.generalisation --preset gpu --time-limit 420 --run fig4
     python -m ressafe_jax.generalisation --kinds residual --run fig4 --resume ...

@@ -223,6 +223,31 @@ def summarize(episodes: dict, motion_ids: np.ndarray) -> dict:
     out["per_motion"] = {int(m): stats(motion_ids == m) for m in np.unique(motion_ids)}
     return out
 
+SPLITS = ("train_motions", "held_out_motions")
+SPLIT_KEYS = {"train_motions": "train", "held_out_motions": "held_out"}
+
+
+def by_split(row: dict, split: dict[str, list[int]]) -> dict:
+    """A result row's conditions over the train and the held-out motions of `split`
+    ({"train": ids, "held_out": ids}): {"train_motions": {condition: stats}, ...}, each
+    the episode-weighted mean of the row's per-motion statistics."""
+    out = {}
+    for name in SPLITS:
+        ids = set(split[SPLIT_KEYS[name]])
+        out[name] = {c: _pooled([m for k, m in row[c]["per_motion"].items() if int(k) in ids])
+                     for c in CONDITIONS if c in row}
+    return out
+
+
+def _pooled(parts: list[dict]) -> dict:
+    """Episode-weighted means of per-motion statistics (none: zero episodes)."""
+    episodes = sum(p["episodes"] for p in parts)
+    keys = ("fall_rate_pct", "e_pos_l_mm_mean", "delta_norm_mean", "intervention_pct")
+    mean = lambda k: (sum(p[k] * p["episodes"] for p in parts) / episodes if episodes
+                      else float("nan"))
+    return {"episodes": episodes, **{k: mean(k) for k in keys}}
+
+
 CONDITION_TITLES = {"payload": "w. payload", "no_payload": "w/o payload",
                     "push_payload": "pushed, w. payload", "push_no_payload": "pushed, w/o payload"}
 

@@ -63,12 +63,13 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from ressafe_jax import paths
+from ressafe_jax import paths, policies
 from ressafe_jax.config import ConfigError, check, override, override_in, to_dict
 from ressafe_jax.envs.g1 import G1TrackingEnv, default_params
 from ressafe_jax.envs.g1 import randomize as R
 from ressafe_jax.envs.g1.config import check_env_hparams, set_traced_defaults, split_env_overrides
 from ressafe_jax.evaluation.g1 import (
+    by_split,
     evaluate_filters,
     evaluation_config,
     markdown_table,
@@ -210,13 +211,15 @@ def make_filter(kind: str, setup: dict, params: dict, actor_obs: str,
                 evaluation: bool = False, dh: dict | None = None):
     """The filter env of `kind` ("residual" or "dh") around the setup's references, for the traced
     `params` {"env", "filter", "curriculum"} (missing parts take defaults).
-    evaluation: full clips from frame 0; the DH projects a_ref.
+    evaluation: full clips from frame 0 of every motion; the DH projects a_ref. Training
+    plays the setup's "train_motions" where it has them (`hold_out_motions`).
     dh: the DH's {"plane", "radius"} (an export's meta["dh"]; None: box, as before it
     was recorded)."""
 
     cfg = evaluation_config(setup["env_config"]) if evaluation else setup["env_config"]
     env_params = {**params.get("env", {}), **params.get("curriculum", {})}
-    base = G1TrackingEnv(setup["motions"], cfg, env_params)
+    motions = setup["motions"] if evaluation else setup.get("train_motions", setup["motions"])
+    base = G1TrackingEnv(motions, cfg, env_params)
     weights = params.get("filter")
     if kind not in ("residual", "dh"):
         raise ValueError(f"kind: 'residual' or 'dh', got {kind!r}")
@@ -238,10 +241,15 @@ class FilterOptions(Options):
         metavar="DIR[@STEP]")
     actor_obs: str = option("safety", "safety: the deployable 122 dims; critic: the 691-dim "
                             "state", choices=ACTOR_OBS)
+    held_out_motions: int = option(0, "hold every N-th motion of a multi-motion reference "
+                                   "set (i %% N == N - 1) out of training, for evaluation on "
+                                   "motions the filter never saw (0: none)")
 
     def __post_init__(self):
         check(self.actor_obs in ACTOR_OBS, "--actor-obs",
               f"must be one of {ACTOR_OBS}, got {self.actor_obs!r}")
+        check(self.held_out_motions == 0 or self.held_out_motions >= 2, "--held-out-motions",
+              f"0 or >= 2 (every N-th motion), got {self.held_out_motions}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -266,11 +274,27 @@ class DHOptions(FilterOptions):
         return {"plane": self.dh_plane, "radius": float(self.dh_radius)}
 
 
+GENERAL = Path("experiments/reference/general")  # the general tracking checkpoints
+
+
+@dataclasses.dataclass(frozen=True)
+class GeneralOptions(FilterOptions):
+    """g1-residual-general's settings: the residual's, around the general family's train
+    checkpoints (`policies.split`) by default, every 4th motion held out of training."""
+
+    reference: tuple[str, ...] = option(
+        (), f"frozen tracking checkpoints DIR[@STEP] (none: the train half of {GENERAL})",
+        metavar="DIR[@STEP]")
+    held_out_motions: int = option(4, "hold every N-th motion (i %% N == N - 1) out of "
+                                   "training (0: none)")
+
+
 def build(kind: str, options: FilterOptions, ppo, overrides: dict) -> Task:
     """The g1-residual / g1-dh task (module docstring)."""
     dh = options.dh if kind == "dh" else None
     static, traced = split_env_overrides(overrides["env"])
-    setup = filter_setup(list(options.reference) or [paths.default_reference()], static)
+    setup = filter_setup(list(options.reference) or _default_references(options), static)
+    split = hold_out_motions(setup, options.held_out_motions)
     env_cfg = setup["env_config"]
     known = (ResidualSafetyFilter if kind == "residual" else HyperplaneSafetyFilter).weights
     weights = {**known, **(RESIDUAL_WEIGHTS if kind == "residual" else DH_WEIGHTS),
@@ -287,15 +311,46 @@ def build(kind: str, options: FilterOptions, ppo, overrides: dict) -> Task:
         **c, "push_vmax": R.push_curriculum(c["push_vmax"], stats, env_cfg.push)})
     meta = {"env_config": to_dict(env_cfg), "references": setup["references"],
             "filter_env_overrides": static, "actor_obs": options.actor_obs,
-            "filter": kind, "motion_id": setup["motion_id"], "dh": dh}
+            "filter": kind, "motion_id": setup["motion_id"], "dh": dh, "motion_split": split}
     task = Task(name=f"g1-{kind}", ppo=ppo, hparams=hparams, episode_length=EPISODE_LENGTH,
                 env_fn=lambda p: make_filter(kind, setup, p, options.actor_obs, dh=dh),
                 curriculum=curriculum, curriculum_init={"push_vmax": env_cfg.push.vmax_init},
                 meta=meta, table=_table, training_panels=TRAINING_PANELS,
                 check_hparams=lambda hp: _check_hparams(hp, known))
     task.evaluate = lambda ppo_, policies, members, episodes: evaluate_members(
-        kind, setup, options.actor_obs, ppo_, policies, members, episodes, dh)
+        kind, setup, options.actor_obs, ppo_, policies, members, episodes, dh, split)
     return task
+
+
+def _default_references(options: FilterOptions) -> list[str]:
+    """The general filter's train checkpoints, or the single-motion filters' Baseline."""
+    if not isinstance(options, GeneralOptions):
+        return [paths.default_reference()]
+    if not GENERAL.is_dir():
+        raise ConfigError(f"--reference: {GENERAL} (the general checkpoints) is not under the "
+                          "working folder; run from the project's root or name the references")
+    return policies.split_specs(GENERAL)["train"]
+
+
+def motion_split(num_motions: int, every: int) -> dict[str, list[int]]:
+    """{"train", "held_out"} motion ids: every `every`-th motion (i % every == every - 1)
+    held out, the others trained on."""
+    ids = list(range(num_motions))
+    held = [i for i in ids if i % every == every - 1]
+    return {"train": [i for i in ids if i not in held], "held_out": held}
+
+
+def hold_out_motions(setup: dict, every: int) -> dict | None:
+    """The split of a multi-motion setup's motions (None without --held-out-motions); the
+    setup's "train_motions" are then the train ones, which training plays alone."""
+    if not every:
+        return None
+    if setup["motion_id"] is not None or setup["motions"].num_motions < every:
+        raise ConfigError(f"--held-out-motions: needs references that play a motion set of "
+                          f">= {every} motions (these play {setup['motions'].num_motions})")
+    split = motion_split(setup["motions"].num_motions, every)
+    setup["train_motions"] = setup["motions"].select(split["train"])
+    return split
 
 
 def _check_hparams(hparams: dict, known: dict) -> None:
@@ -307,9 +362,11 @@ EVAL_SEED = 12345  # every filter run's evaluation episodes (the Tables' and Fig
 
 
 def evaluate_members(kind, setup, actor_obs, ppo, policies, members: list[Member],
-                     episodes: int, dh: dict | None = None) -> list[dict]:
+                     episodes: int, dh: dict | None = None,
+                     split: dict | None = None) -> list[dict]:
     """The trained members around their own references, with the references alone on
-    the same episodes (`evaluate.evaluate_filters`), pushes off."""
+    the same episodes (`evaluation.g1.evaluate_filters`, every condition); with a motion
+    split, each row also by split (`evaluation.g1.by_split`)."""
 
     refs = list(range(setup["reference"].num_checkpoints))
     act = lambda params, obs: ppo.policy(params, obs)
@@ -324,7 +381,7 @@ def evaluate_members(kind, setup, actor_obs, ppo, policies, members: list[Member
                          "seed": m.seed, "reference_index": r, **m.info, **res})
     rows += [{"label": f"{setup['short_names'][r]} alone", "member": None,
               "reference_index": r, **res} for r, res in enumerate(results[-1])]
-    return rows
+    return [{**r, "splits": by_split(r, split)} for r in rows] if split else rows
 
 
 def _table(rows: list[dict]) -> str:
@@ -347,3 +404,8 @@ DH = TaskSpec(name="g1-dh",
               summary="discriminating-hyperplane filter around frozen G1 tracking policies",
               ppo=FILTER_PPO, presets=PRESETS, build=lambda *a: build("dh", *a),
               options=DHOptions, root="g1")
+GENERAL_RESIDUAL = TaskSpec(
+    name="g1-residual-general",
+    summary="ResSafe over the general tracking checkpoints and motions, motions held out",
+    ppo=FILTER_PPO, presets=PRESETS, build=lambda *a: build("residual", *a),
+    options=GeneralOptions, root="g1")

@@ -23,6 +23,7 @@ from ressafe_jax.evaluation.g1 import (
     CONDITIONS,
     DELTA_THRESHOLD,
     PUSH_CAP,
+    by_split,
     check_conditions,
     evaluate_filters,
     evaluate_policies,
@@ -162,7 +163,9 @@ def _evaluate_filter_group(items, references, with_reference, threshold, **commo
             rows[-1]["label"] = f"{meta.get('label')} + {_short(setup, r)}"
     if with_reference:
         rows += [reference_row(setup, r, res, common) for r, res in zip(refs, results[-1])]
-    return rows
+    split = meta0["task_meta"].get("motion_split")  # a filter trained with motions held out
+    return ([{**r, "motion_split": split, "splits": by_split(r, split)} for r in rows]
+            if split else rows)
 
 
 def _short(setup, r) -> str:

@@ -12,14 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ressafe_jax import results
+from ressafe_jax import policies, results
 from ressafe_jax.config import ConfigError
 from ressafe_jax.evaluation.g1 import markdown_table
 from ressafe_jax.plots import generalisation_figure
 from ressafe_jax.results import write_json
 from ressafe_jax.tasks.base import Member
 from ressafe_jax.tasks.g1_filter import EVAL_SEED, reference_specs
-from ressafe_jax.workflows import catalogue
 from ressafe_jax.workflows.evaluate import evaluate_dirs
 
 GENERAL = Path("experiments/reference/general")
@@ -28,7 +27,7 @@ CONDITIONS = ("payload", "no_payload")
 
 def references(root: Path = GENERAL) -> tuple[list[str], list[int], list[int]]:
     """(all 16 specs "DIR@STEP", train indices, test indices into them)."""
-    parts = catalogue.split_specs(root)
+    parts = policies.split_specs(root)
     specs = parts["train"] + parts["test"]
     return specs, list(range(len(parts["train"]))), list(range(len(parts["train"]),
                                                                len(specs)))
