@@ -141,18 +141,20 @@ def episode_motions(motion_ids: list[int | None], num_episodes: int, num_motions
 def evaluate_policies(motions: MotionSet, env_config: G1EnvConfig, apply_fn, params,
                       motion_ids: list[int | None], num_episodes: int, key: jax.Array,
                       env_params: dict[str, float], payload_max: float = 3.0,
-                      push_cap: float = PUSH_CAP, conditions=CONDITIONS) -> list[dict]:
+                      push_cap: float = PUSH_CAP, conditions=CONDITIONS,
+                      env_class=G1TrackingEnv, per_episode: bool = False) -> list[dict]:
     """Tracking policies: P policies (params stacked on a leading axis, one `apply_fn`)
     under each condition; one result dict per policy (see `summarize`).
 
     motion_ids[p]: the motion policy p plays (None: episode i plays motion i mod M).
     env_params: the env's traced params (push_vmax, ...); payload_max_mass and the
     push conditions' push_vmax are set per condition (`condition_params`). Every
-    policy sees the same keys."""
+    policy sees the same keys. env_class: the env (G1TrackingEnv's signature; another
+    simulator: `workflows.transfer.native_env`)."""
     cfg = evaluation_config(env_config)
     ids = episode_motions(motion_ids, num_episodes, motions.num_motions)
     horizon = _horizon(motions, ids)
-    env = lambda p_env: G1TrackingEnv(motions, cfg, p_env)
+    env = lambda p_env: env_class(motions, cfg, p_env)
     # Batch levels, innermost first: episodes [E], conditions [K], policies [P].
     reset = _vmap_levels(lambda p_env, m, k: env(p_env).reset_to(k, m, jnp.zeros_like(m)),
                          (None, 0, 0), (0, None, None), (None, 0, None))
@@ -163,7 +165,8 @@ def evaluate_policies(motions: MotionSet, env_config: G1EnvConfig, apply_fn, par
     out = _run_episodes(reset, step, policy, num_episodes, horizon, DELTA_THRESHOLD, params,
                         condition_params(env_params, payload_max, push_cap, conditions), key,
                         jnp.asarray(ids))
-    return [{c: summarize({k: np.asarray(v[p, ci]) for k, v in out.items()}, ids[p])
+    return [{c: summarize({k: np.asarray(v[p, ci]) for k, v in out.items()}, ids[p],
+                          per_episode)
              for ci, c in enumerate(conditions)} for p in range(len(motion_ids))]
 
 
@@ -182,7 +185,7 @@ def evaluate_filters(make_filter, act, params, ref_indices: list[int], motions: 
                      motion_ids: list[int | None], num_episodes: int, key: jax.Array,
                      env_params: dict, payload_max: float = 3.0,
                      threshold: float = DELTA_THRESHOLD, push_cap: float = PUSH_CAP,
-                     conditions=CONDITIONS) -> list[list[dict]]:
+                     conditions=CONDITIONS, per_episode: bool = False) -> list[list[dict]]:
     """Safety filters: P filter policies (stacked params, one `act(params, obs)`), each
     around every reference checkpoint in `ref_indices` [C], under each condition.
     make_filter(base_params) -> a filter env around `G1TrackingEnv(motions, ...)`.
@@ -203,14 +206,17 @@ def evaluate_filters(make_filter, act, params, ref_indices: list[int], motions: 
     out = _run_episodes(reset, step, policy, num_episodes, horizon, threshold, params,
                         condition_params(env_params, payload_max, push_cap, conditions), key,
                         jnp.asarray(ref_indices, jnp.int32), jnp.asarray(ids))
-    return [[{cond: summarize({k: np.asarray(v[p, c, ci]) for k, v in out.items()}, ids[p])
+    return [[{cond: summarize({k: np.asarray(v[p, c, ci]) for k, v in out.items()}, ids[p],
+                              per_episode)
               for ci, cond in enumerate(conditions)} for c in range(len(ref_indices))]
             for p in range(len(motion_ids))]
 
 
-def summarize(episodes: dict, motion_ids: np.ndarray) -> dict:
+def summarize(episodes: dict, motion_ids: np.ndarray, per_episode: bool = False) -> dict:
     """Overall and per-motion E_pos-l (mean, std), fall rate and, for filters, the
-    mean correction and intervention share of one condition."""
+    mean correction and intervention share of one condition; with `per_episode`, each
+    episode's fall, E_pos-l and correction too ("episodes_list": the transfer pairs
+    episodes across simulators)."""
     def stats(mask):
         e, f = episodes["e_pos_l_mm"][mask], episodes["fell"][mask]
         return {"episodes": int(mask.sum()), "e_pos_l_mm_mean": float(e.mean()),
@@ -221,6 +227,11 @@ def summarize(episodes: dict, motion_ids: np.ndarray) -> dict:
     out = stats(np.ones_like(motion_ids, bool))
     out["payload_mass_mean_kg"] = float(np.mean(episodes["payload_mass"]))
     out["per_motion"] = {int(m): stats(motion_ids == m) for m in np.unique(motion_ids)}
+    if per_episode:
+        out["episodes_list"] = {"fell": np.asarray(episodes["fell"], bool).tolist(),
+                                "e_pos_l_mm": np.asarray(episodes["e_pos_l_mm"]).tolist(),
+                                "delta_norm": np.asarray(episodes["delta_norm"]).tolist(),
+                                "steps": np.asarray(episodes["steps"]).astype(int).tolist()}
     return out
 
 SPLITS = ("train_motions", "held_out_motions")

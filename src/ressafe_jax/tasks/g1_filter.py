@@ -208,18 +208,18 @@ def _check_reference_fits(setup: dict, meta: dict) -> None:
 
 
 def make_filter(kind: str, setup: dict, params: dict, actor_obs: str,
-                evaluation: bool = False, dh: dict | None = None):
+                evaluation: bool = False, dh: dict | None = None, env_class=G1TrackingEnv):
     """The filter env of `kind` ("residual" or "dh") around the setup's references, for the traced
     `params` {"env", "filter", "curriculum"} (missing parts take defaults).
     evaluation: full clips from frame 0 of every motion; the DH projects a_ref. Training
     plays the setup's "train_motions" where it has them (`hold_out_motions`).
     dh: the DH's {"plane", "radius"} (an export's meta["dh"]; None: box, as before it
-    was recorded)."""
+    was recorded). env_class: the base env (G1TrackingEnv's signature)."""
 
     cfg = evaluation_config(setup["env_config"]) if evaluation else setup["env_config"]
     env_params = {**params.get("env", {}), **params.get("curriculum", {})}
     motions = setup["motions"] if evaluation else setup.get("train_motions", setup["motions"])
-    base = G1TrackingEnv(motions, cfg, env_params)
+    base = env_class(motions, cfg, env_params)
     weights = params.get("filter")
     if kind not in ("residual", "dh"):
         raise ValueError(f"kind: 'residual' or 'dh', got {kind!r}")

@@ -63,16 +63,20 @@ def evaluate_dirs(policy_dirs: list, num_episodes: int, seed: int = 0,
                   dynamics: str = "trained", references: list | None = None,
                   with_reference: bool = False,
                   threshold: float = DELTA_THRESHOLD, push_cap: float = PUSH_CAP,
-                  conditions=CONDITIONS) -> list[dict]:
+                  conditions=CONDITIONS, env_class=G1TrackingEnv,
+                  per_episode: bool = False) -> list[dict]:
     """Evaluates policy folders ("DIR[@STEP]"); tracking policies and filters alike
-    (module docstring). Policies that share a program run as one vmapped group."""
+    (module docstring). Policies that share a program run as one vmapped group.
+    env_class: the simulator (`workflows.transfer.native_env`: native MuJoCo);
+    per_episode: keep each episode's outcome (`evaluation.g1.summarize`)."""
     if dynamics not in DYNAMICS:
         raise ConfigError(f"--dynamics: expected one of {', '.join(DYNAMICS)}, got {dynamics!r}")
     conditions = check_conditions(conditions)
     loaded = [load_policy(d, REFERENCE_KINDS + FILTER_KINDS) for d in policy_dirs]
     common = dict(num_episodes=num_episodes, key=jax.random.PRNGKey(seed),
                   env_params={"push_vmax": push_vmax}, payload_max=payload_max,
-                  dynamics=dynamics, push_cap=push_cap, conditions=conditions)
+                  dynamics=dynamics, push_cap=push_cap, conditions=conditions,
+                  env_class=env_class, per_episode=per_episode)
     rows = []
     for items in _groups(loaded).values():
         if items[0][1]["kind"] in REFERENCE_KINDS:
@@ -126,7 +130,8 @@ def _evaluate_tracking(items, **common) -> list[dict]:
     results = evaluate_policies(motions, env_for(meta0, common["dynamics"]),
                                 policy_fn(meta0), stacked, ids, common["num_episodes"],
                                 common["key"], common["env_params"], common["payload_max"],
-                                common["push_cap"], common["conditions"])
+                                common["push_cap"], common["conditions"], common["env_class"],
+                                common["per_episode"])
     seconds = time.perf_counter() - t0
     return [{**_row(meta, step, folder, seconds, common), "motion_id": mid, **res}
             for (_, meta, step, folder), mid, res in zip(items, ids, results)]
@@ -145,10 +150,10 @@ def _evaluate_filter_group(items, references, with_reference, threshold, **commo
     refs = list(range(setup["reference"].num_checkpoints))
     dh = meta0["task_meta"].get("dh")  # the DH's plane (None: box, older exports)
     build = lambda p_env: make_filter(kind, setup, {"env": p_env}, actor_obs, evaluation=True,
-                                      dh=dh)
+                                      dh=dh, env_class=common["env_class"])
     args = (setup["motions"], ids, common["num_episodes"], common["key"],
             common["env_params"], common["payload_max"], threshold, common["push_cap"],
-            common["conditions"])
+            common["conditions"], common["per_episode"])
     if with_reference:
         stacked = with_zero_policy(stacked)
     t0 = time.perf_counter()

@@ -261,12 +261,17 @@ class G1TrackingEnv(Env):
         return jnp.where(ok, ref_qpos, robot_qpos), jnp.where(ok, ref_qvel, 0.0), ok
 
     def _simulate(self, data: mjx.Data, rand: dict, step, key: jax.Array) -> mjx.Data:
-        """One control step of physics (`substeps` MJX steps) in this episode's randomised
-        model, after the push that falls due at this step, if any."""
+        """One control step of physics in this episode's randomised model, after the push
+        that falls due at this step, if any."""
         if self.config.push.enabled:
             kick = R.push_velocity(jax.random.uniform(key, (2,)), self.params["push_vmax"])
             kick = jnp.where(step % self.push_interval == 0, kick, 0.0)
             data = data.replace(qvel=data.qvel.at[:2].add(kick))
+        return self._physics(data, rand)
+
+    def _physics(self, data: mjx.Data, rand: dict) -> mjx.Data:
+        """`substeps` MJX steps of the episode's model (fields `rand["model"]`); another
+        simulator can stand in here (`workflows.transfer.NativeG1Env`)."""
         model = R.apply_fields(self.system.model, rand["model"])
         data, _ = jax.lax.scan(lambda d, _: (mjx.step(model, d), None), data, None,
                                length=self.config.substeps)

@@ -1,0 +1,72 @@
+"""`python -m ressafe_jax.transfer`: native MuJoCo on a G1 model against MJX on the
+project's. On the project's own model native MuJoCo reproduces MJX episode by episode
+(the same falls, a few steps apart at most, and E_pos-l within 1 % where the clip is
+played through),
+for a tracking policy and for a filter; the shipped variant differs where it says it
+does; a model without the G1's names is refused in one line naming what is missing."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from ressafe_jax.cli import transfer as transfer_cli
+from ressafe_jax.config import ConfigError
+from ressafe_jax.workflows import transfer
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENE, VARIANT = ROOT / "g1_mjcf" / "scene.xml", ROOT / "g1_mjcf" / "scene_variant.xml"
+
+
+def test_native_mujoco_on_the_project_model_reproduces_mjx_episode_by_episode(tmp_path):
+    rows = transfer_cli.main(["experiments/ressafe/residual-gpu-53M",
+                              "experiments/reference/baseline-m0", "--model", str(SCENE),
+                              "--episodes", "2", "--conditions", "payload",
+                              "--out", str(tmp_path)])
+    mjx = [r for r in rows if r["simulator"] == "mjx"]
+    native = [r for r in rows if r["simulator"] == "mujoco"]
+    # the filter, the Baseline alone beside it, the Baseline as a tracking policy
+    assert [r["kind"] for r in mjx] == ["g1-residual", "g1-reference", "g1-reference"]
+    assert [r["label"] for r in native] == [r["label"] for r in mjx]
+    for a, b in zip(native, mjx):
+        ea, eb = a["payload"]["episodes_list"], b["payload"]["episodes_list"]
+        # float64 C against float32 MJX: the same falls, a fall within a few steps, and
+        # for the episodes played through E_pos-l within 1 %
+        assert ea["fell"] == eb["fell"], a["label"]
+        np.testing.assert_allclose(ea["steps"], eb["steps"], atol=5, err_msg=a["label"])
+        through = ~np.asarray(ea["fell"])
+        np.testing.assert_allclose(np.asarray(ea["e_pos_l_mm"])[through],
+                                   np.asarray(eb["e_pos_l_mm"])[through], rtol=1e-2)
+        assert a["pairing"]["payload"]["same_fall"] == 2
+    assert native[0]["payload"]["delta_norm_mean"] > 0.1  # the filter corrects natively too
+    assert (tmp_path / "transfer.json").is_file() and "same falls as MJX" in (
+        tmp_path / "transfer.md").read_text()
+
+
+def test_the_variant_differs_in_collision_integrator_solver_armature_and_damping():
+    project, variant = (mujoco.MjModel.from_xml_path(str(p)) for p in (SCENE, VARIANT))
+    transfer.check_model(variant, VARIANT)
+    assert variant.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    assert (variant.opt.solver, variant.opt.cone) != (project.opt.solver, project.opt.cone)
+    np.testing.assert_allclose(variant.dof_armature[6:] / project.dof_armature[6:], 1.3,
+                               rtol=1e-4)  # the MJCF keeps 6 digits
+    assert np.all(variant.dof_damping[6:] > 0) and np.all(project.dof_damping[6:] == 0)
+    robot = variant.geom_bodyid > 0
+    assert (variant.geom_contype[robot] > 0).sum() > 30 and variant.nexclude > 0
+    assert (project.geom_contype[robot] > 0).sum() == 0
+
+
+def test_a_model_without_the_g1s_names_is_refused_in_one_line(tmp_path):
+    text = SCENE.read_text().replace('<include file="g1.xml"/>', '<include file="robot.xml"/>')
+    robot = (SCENE.parent / "g1.xml").read_text().replace('"left_knee_joint"', '"knee_l"')
+    (tmp_path / "robot.xml").write_text(robot.replace('joint="left_knee_joint"',
+                                                      'joint="knee_l"'))
+    (tmp_path / "scene.xml").write_text(text)
+    with pytest.raises(ConfigError, match="no joint 'left_knee_joint'") as err:
+        transfer.NativeModel(tmp_path / "scene.xml")
+    assert len(str(err.value).splitlines()) == 1
+    with pytest.raises(FileNotFoundError, match="--model"):
+        transfer.NativeModel(tmp_path / "missing.xml")
