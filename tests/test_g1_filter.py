@@ -18,9 +18,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from ressafe_jax import tasks
+from ressafe_jax import cli, tasks
 from ressafe_jax.cli import evaluate, sweep
-from ressafe_jax.cli import train as cli
 from ressafe_jax.config import ConfigError
 from ressafe_jax.envs.base import innermost
 from ressafe_jax.envs.wrappers import wrap_for_training

@@ -80,7 +80,7 @@ def test_stage_chunks_are_evenly_spaced_and_end_with_the_last():
 
 def test_registry_names_every_task_and_refuses_unknown_ones():
     assert task_names() == ["cartpole-reference", "cartpole-residual", "cartpole-dh",
-                            "g1-reference", "g1-residual", "g1-dh"]
+                            "g1-reference", "g1-residual", "g1-residual-general", "g1-dh"]
     for name in task_names():
         spec = get_task(name)
         assert spec.name == name and {"cpu", "gpu"} <= set(spec.presets)
@@ -174,7 +174,7 @@ def test_checkpoint_selection_exports_and_evaluates_each_members_best(tmp_path):
 
 
 def test_cli_refuses_checkpoint_selection_without_a_validation_before_any_folder(tmp_path):
-    from ressafe_jax.cli import train as cli
+    from ressafe_jax import cli
 
     for bad, message in ((["--select-every", "2"], "--select-every: task cartpole-reference "
                                                     "has no validation"),
@@ -212,7 +212,7 @@ def test_a_resumed_runs_training_figure_draws_the_chunks_of_every_call(tmp_path,
 def test_resume_may_change_the_time_limit_and_a_finished_run_keeps_its_results(tmp_path):
     """A run cut by --time-limit resumes without it; resuming the finished run trains
     nothing, writes no event file and keeps its results.json."""
-    from ressafe_jax.cli import train as cli
+    from ressafe_jax import cli
 
     base = ["--task", "cartpole-reference", "--root", str(tmp_path), "--run", "r",
             "--no-progress", "--envs", "16", "--steps", str(16 * 32 * 2),

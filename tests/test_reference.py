@@ -11,10 +11,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from ressafe_jax import pipeline
+from ressafe_jax import cli, pipeline
 from ressafe_jax import policies as catalogues
 from ressafe_jax.cli import catalogue, evaluate
-from ressafe_jax.cli import train as cli
 from ressafe_jax.config import ConfigError
 from ressafe_jax.envs.g1 import PushConfig, RewardConfig, rewards
 from ressafe_jax.envs.g1 import randomize as R

@@ -36,7 +36,7 @@ CARTPOLE = textwrap.dedent("""
 
 G1 = textwrap.dedent("""
     import json, sys, jax, numpy as np
-    from ressafe_jax.cli import train as cli
+    from ressafe_jax import cli
     out = cli.main(["--preset", "cpu", "--envs", "12", "--steps", "432", "--eval-episodes",
                     "0", "--root", sys.argv[1], "--run", "r", "--no-progress",
                     "ppo.updates_per_chunk=1"], task_name="g1-residual")

@@ -34,9 +34,8 @@ import argparse
 import json
 from pathlib import Path
 
+import ressafe_jax.cli as cli
 from ressafe_jax import paths
-from ressafe_jax.cli import exit_on_user_error
-from ressafe_jax.cli import train as cli
 from ressafe_jax.config import ConfigError
 from ressafe_jax.tasks import get_task
 from ressafe_jax.tasks.base import Member
@@ -111,7 +110,7 @@ def _train_kind(kind: str, args, specs: list[str], folder: Path, pair: list[Memb
 
 def run() -> None:
     """Entry point (`ressafe-generalisation`): an error the user can fix prints one line."""
-    exit_on_user_error(main)
+    cli.exit_on_user_error(main)
 
 
 if __name__ == "__main__":

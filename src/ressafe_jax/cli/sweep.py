@@ -42,9 +42,8 @@ import argparse
 import sys
 from pathlib import Path
 
+import ressafe_jax.cli as cli
 from ressafe_jax import paths
-from ressafe_jax.cli import exit_on_user_error
-from ressafe_jax.cli import train as cli
 from ressafe_jax.config import ConfigError
 from ressafe_jax.tasks import get_task, task_names
 from ressafe_jax.workflows.sweep import (
@@ -107,7 +106,7 @@ def main(argv: list[str] | None = None) -> dict:
 
 def run() -> None:
     """Entry point (`ressafe-sweep`): an error the user can fix prints one line."""
-    exit_on_user_error(main)
+    cli.exit_on_user_error(main)
 
 
 if __name__ == "__main__":

@@ -7,7 +7,7 @@ documents the env, reward, observations and PPO settings).
     python -m ressafe_jax.train_g1 --actor-obs critic    # the full-state actor (Table 2)
 """
 
-from ressafe_jax.cli.train import cli
+from ressafe_jax.cli import cli
 
 
 def run() -> None:

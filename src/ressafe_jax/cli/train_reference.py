@@ -7,7 +7,7 @@ families, env and PPO settings), through the one pipeline (`ressafe_jax.cli`).
         --init 'single-m0-baseline_star-s0=experiments/reference/baseline_star-m0' ...
 """
 
-from ressafe_jax.cli.train import cli
+from ressafe_jax.cli import cli
 
 
 def run() -> None:
