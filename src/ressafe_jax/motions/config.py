@@ -23,6 +23,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
+from ressafe_jax.config import override
+
 Range = tuple[float, float]
 
 
@@ -189,53 +191,9 @@ class GeneratorConfig:
 
     def override(self, *assignments: str) -> "GeneratorConfig":
         """New config with dotted `key=value` overrides, e.g. `solver.iterations=100`,
-        `sampling.float_z=0.1,0.5`. Errors name the key."""
-        cfg = self
-        for item in assignments:
-            if "=" not in item:
-                raise ValueError(f"config override '{item}': expected key=value")
-            key, value = item.split("=", 1)
-            cfg = _replace_path(cfg, key.strip().split("."), value.strip(), key.strip())
-        return cfg
-
-
-def _coerce(value: str, current, key: str):
-    try:
-        if isinstance(current, str):
-            return value
-        if isinstance(current, bool):
-            if value.lower() not in ("true", "false", "1", "0"):
-                raise ValueError(value)
-            return value.lower() in ("true", "1")
-        if isinstance(current, int):
-            return int(value)
-        if isinstance(current, float):
-            return float(value)
-        if isinstance(current, tuple):
-            parts = [p for p in value.strip("()[] ").split(",") if p.strip()]
-            if len(parts) != len(current):
-                raise ValueError(value)
-            return tuple(float(p) for p in parts)
-    except ValueError:
-        raise ValueError(f"config override '{key}': cannot read '{value}' as "
-                         f"{type(current).__name__}") from None
-    raise ValueError(f"config override '{key}': not a numeric field")
-
-
-def _replace_path(obj, path: list[str], value: str, key: str):
-    name = path[0]
-    names = {f.name for f in dataclasses.fields(obj)}
-    if name not in names:
-        raise ValueError(f"config override '{key}': {type(obj).__name__} has no field '{name}' "
-                         f"(fields: {', '.join(sorted(names))})")
-    current = getattr(obj, name)
-    if len(path) == 1:
-        if dataclasses.is_dataclass(current):
-            raise ValueError(f"config override '{key}': '{name}' is a group, name a field in it")
-        return dataclasses.replace(obj, **{name: _coerce(value, current, key)})
-    if not dataclasses.is_dataclass(current):
-        raise ValueError(f"config override '{key}': '{name}' is not a group")
-    return dataclasses.replace(obj, **{name: _replace_path(current, path[1:], value, key)})
+        `sampling.float_z=0.1,0.5` (the project's one parser, `config.override`); errors
+        name the key."""
+        return override(self, list(assignments))
 
 
 def traced_params(config: GeneratorConfig) -> dict:
