@@ -116,8 +116,9 @@ def add_option_arguments(parser, options_type: type) -> None:
     types = typing.get_type_hints(options_type)
     for field in dataclasses.fields(options_type):
         meta = dict(field.metadata)
+        shown = "none" if field.default in ((), None) else field.default
         kwargs = {"default": field.default, "dest": field.name,
-                  "help": f"{meta.pop('help', '')} (default {field.default})"}
+                  "help": f"{meta.pop('help', '')} (default {shown})"}
         kind = types[field.name]
         if typing.get_origin(kind) in (typing.Union, types_module.UnionType):  # X | None
             kind = next(a for a in typing.get_args(kind) if a is not type(None))
