@@ -1,7 +1,8 @@
 """Shrinks the GPU machine's MuJoCo/MJX wheels in .whl/ (from ../shared/device/wheels.sh)
 so that more of the 64 MiB a device call carries is left for checkpoints: drops
-MuJoCo's experimental viewer ("studio", 16 MB) and MJX's test models (6 MB), which
-training never imports, and PyOpenGL/ml_collections/jaxopt, which
+MuJoCo's experimental viewer ("studio", 16 MB), its interactive viewer and Filament
+renderer (2.2 MB; the classic offscreen renderer stays), its C headers and MJX's test
+models (6 MB), which training, evaluation and rendering never import, and PyOpenGL/ml_collections/jaxopt, which
 nothing here imports. Rewrites the wheels in place (RECORD updated).
 
     python scripts/slim_wheels.py .whl
@@ -11,7 +12,9 @@ import sys
 import zipfile
 from pathlib import Path
 
-DROP_DIRS = ("mujoco/experimental/", "mujoco/mjx/test_data/")
+DROP_DIRS = ("mujoco/experimental/", "mujoco/mjx/test_data/", "mujoco/include/",
+             "mujoco/_render_filament", "mujoco/mjrf.py", "mujoco/_simulate",
+             "mujoco/viewer.py")
 DROP_WHEELS = ("pyopengl-", "ml_collections-", "jaxopt-")
 
 
