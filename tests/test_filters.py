@@ -286,3 +286,29 @@ def test_bad_weights_are_rejected_by_name(name, value):
 def test_unknown_weight_is_rejected_by_name():
     with pytest.raises(ConfigError, match="bogus_weight"):
         ResidualSafetyFilter(CartPole(), constant_policy(jnp.zeros(1)), {"bogus_weight": 1.0})
+
+
+class _BrakeBonus(ResidualSafetyFilter):
+    """A filter with one term more: the one-module way to add a reward term."""
+    weights = {**ResidualSafetyFilter.weights, "brake_weight": 0.0}
+
+    def reward_terms(self, r):
+        return {**super().reward_terms(r), "brake": -self.params["brake_weight"] * r.u[0]}
+
+
+def test_a_reward_term_is_one_entry_of_reward_terms_and_weights():
+    """The reward is the sum of `reward_terms`, each logged; a new term needs its weight
+    declared in `weights` (unknown weights stay refused) and nothing else."""
+    env = _BrakeBonus(CartPole(), constant_policy(jnp.array([0.5])),
+                      {"brake_weight": 2.0, "min_norm_weight": 0.1})
+    state = env.reset(jax.random.PRNGKey(0))
+    assert float(state.metrics["filter/rew_brake"]) == 0.0
+    nxt = env.step(state, jnp.array([0.2]))
+    terms = {k[len("filter/rew_"):]: float(v) for k, v in nxt.metrics.items()
+             if k.startswith("filter/rew_")}
+    assert set(terms) == {"alive", "min_norm", "smoothness", "termination", "min_norm_l1",
+                          "brake"}
+    np.testing.assert_allclose(terms["brake"], -1.0, rtol=1e-6)
+    np.testing.assert_allclose(float(nxt.reward), sum(terms.values()), atol=1e-6)
+    with pytest.raises(ConfigError, match="filter.brake_weight"):
+        ResidualSafetyFilter(CartPole(), constant_policy(jnp.zeros(1)), {"brake_weight": 1.0})

@@ -4,20 +4,18 @@ A filter's action is not the applied control; `filter_action` turns it (and
 the filtered input u, normally a_ref) into the applied control. The base env
 steps with the applied control; the filter ends the episode on a constraint
 violation (`info["unsafe"]`) and computes its own reward from weights in
-`params` (traced arrays, so reward weights can be swept with `jax.vmap`), the
-paper's Table 4 for the G1:
+`params` (traced arrays, so reward weights can be swept with `jax.vmap`).
 
-  reward = alive_bonus
-           - min_norm_weight     * ||a_applied - u||^2          (lambda; u = a_ref)
-           - smoothness_weight   * ||a_t - a_{t-1}||^2           (applied actions)
-           - termination_penalty * failed   (a violation or base-env failure,
-                                              not the base env's own time limit)
-           + sum_k params["term/<k>"] * info["safety_terms"][k]  (env-specific,
-             e.g. the G1's base velocity stabilisation kernels)
-
-each term logged as metrics["filter/rew_<term>"]. The min-norm term penalises
-the applied correction, after the clip to the action box, so a correction that
-saturates costs what it really changes.
+Each filter defines its whole reward in its own module: `reward_terms` returns
+every weighted term by name (summed into the reward, each logged as
+metrics["filter/rew_<term>"]) and the class's `weights` declares each weight
+with its default. The terms every filter shares are kernels here
+(`survival_terms`: the alive bonus, the min-norm price of the applied
+correction ||a_applied - u||^2, the smoothness price ||a_t - a_{t-1}||^2 and the
+termination penalty; `env_terms`: the base env's own kernels
+info["safety_terms"][k], weighted by params["term/<k>"], e.g. the G1's base
+velocity stabilisation). Adding a term is one entry in the filter's
+`reward_terms` and `weights`, plus its kernel.
 
 State: the filter keeps the base env's whole `State` in `data` and its own
 keys in `info` (ref_index, a_ref, u, last_applied, filter_key), plus the
@@ -36,6 +34,7 @@ from __future__ import annotations
 
 import abc
 import math
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -51,6 +50,37 @@ DEFAULT_WEIGHTS = {
     "termination_penalty": 0.0,
 }
 ARRAY_PARAMS = ("reference_mask",)
+
+
+class RewardInputs(NamedTuple):
+    """What a step's reward terms may read: the filter's action, the filtered input
+    u, the reference's action, the applied control (after the clip), the previous
+    applied control, the failure flag (1.0: a violation or a base-env failure, not
+    the base env's own time limit) and the base env's unweighted kernels."""
+    action: jax.Array
+    u: jax.Array
+    a_ref: jax.Array
+    applied: jax.Array
+    last_applied: jax.Array
+    failed: jax.Array
+    env_terms: dict
+
+
+def survival_terms(p: dict, r: RewardInputs) -> dict[str, jax.Array]:
+    """The terms every filter shares (weights in DEFAULT_WEIGHTS): survival, the
+    min-norm price of the correction that reaches the robot (after the clip, so a
+    saturating correction costs what it really changes) and smoothness."""
+    return {"alive": p["alive_bonus"] * jnp.ones(()),
+            "min_norm": -p["min_norm_weight"] * jnp.sum(jnp.square(r.applied - r.u)),
+            "smoothness": -p["smoothness_weight"]
+            * jnp.sum(jnp.square(r.applied - r.last_applied)),
+            "termination": -p["termination_penalty"] * r.failed}
+
+
+def env_terms(p: dict, kernels: dict) -> dict[str, jax.Array]:
+    """The base env's kernels that params weight (`term/<name>`); others are left out."""
+    return {name: p[f"term/{name}"] * value for name, value in kernels.items()
+            if f"term/{name}" in p}
 ACTOR_OBS = ("safety", "critic")
 
 
@@ -118,10 +148,9 @@ class SafetyFilter(Wrapper, abc.ABC):
         head = base_obs["safety_critic" if self.actor_obs == "critic" else "safety_actor"]
         return jnp.concatenate([head, u])
 
-    def extra_reward(self, action: jax.Array, u: jax.Array, applied: jax.Array,
-                     a_ref: jax.Array) -> dict[str, jax.Array]:
-        """Filter-specific reward terms (weighted), e.g. the hyperplane's bound bonus."""
-        return {}
+    @abc.abstractmethod
+    def reward_terms(self, r: RewardInputs) -> dict[str, jax.Array]:
+        """Every weighted term of this filter's reward, by name (their sum is the reward)."""
 
     # --- env interface ---
     def _obs(self, base_obs: dict, u: jax.Array) -> dict:
@@ -155,9 +184,9 @@ class SafetyFilter(Wrapper, abc.ABC):
         info = {"ref_index": ref_index, "a_ref": a_ref, "u": u,
                 "last_applied": jnp.zeros_like(a_ref), "filter_key": key_filter,
                 "unsafe": inner.info["unsafe"], "time_out": inner.info.get("time_out", zero)}
-        names = ["alive", "min_norm", "smoothness", "termination",
-                 *self.extra_reward(jnp.zeros(self.action_size), u, u, a_ref),
-                 *[k for k in inner.info.get("safety_terms", {}) if f"term/{k}" in self.params]]
+        blank = jnp.zeros(self.action_size)
+        names = self.reward_terms(RewardInputs(blank, u, a_ref, u, u, zero,
+                                               inner.info.get("safety_terms", {})))
         metrics = {**inner.metrics, "filter/delta_sq": zero, "filter/delta_norm": zero,
                    "filter/intervened": zero, "filter/unsafe": zero, "filter/alive": zero,
                    **{f"filter/rew_{k}": zero for k in names}}
@@ -179,17 +208,10 @@ class SafetyFilter(Wrapper, abc.ABC):
         key_u, key_filter = jax.random.split(info["filter_key"])
         a_ref, u_next = self._next_input(info["ref_index"], nxt.obs, key_u)
 
-        p = self.params
         delta_sq = jnp.sum(jnp.square(applied - u))
-        terms = {"alive": p["alive_bonus"] * jnp.ones(()),
-                 "min_norm": -p["min_norm_weight"] * delta_sq,
-                 "smoothness": -p["smoothness_weight"]
-                 * jnp.sum(jnp.square(applied - info["last_applied"])),
-                 "termination": -p["termination_penalty"] * failed,
-                 **self.extra_reward(action, u, applied, a_ref_now)}
-        for name, value in nxt.info.get("safety_terms", {}).items():
-            if f"term/{name}" in p:
-                terms[name] = p[f"term/{name}"] * value
+        terms = self.reward_terms(RewardInputs(action, u, a_ref_now, applied,
+                                               info["last_applied"], failed,
+                                               nxt.info.get("safety_terms", {})))
         reward = sum(terms.values())
 
         metrics = {**nxt.metrics, "filter/delta_sq": delta_sq,

@@ -71,7 +71,7 @@ it learns.
   "reference": every input is a_ref: evaluation, as in the paper (the DH
             filter is the min-norm projection of a_ref onto its set).
 
-Reward: survival (alive bonus, termination penalty) plus
+Reward (`reward_terms`): survival (alive bonus, termination penalty, smoothness) plus
 
   bound_bonus   * 1[the safe set meets the box] (RL-DH's bonus: the only
                   pressure against a hyperplane that excludes every input)
@@ -98,7 +98,14 @@ import numpy as np
 
 from ressafe_jax.config import ConfigError
 from ressafe_jax.envs.base import Env
-from ressafe_jax.filters.base import DEFAULT_WEIGHTS, SafetyFilter, _concrete
+from ressafe_jax.filters.base import (
+    DEFAULT_WEIGHTS,
+    RewardInputs,
+    SafetyFilter,
+    _concrete,
+    env_terms,
+    survival_terms,
+)
 from ressafe_jax.filters.reference import ReferencePolicy
 
 INPUT_MODES = ("reference", "random", "mixed", "local")
@@ -212,14 +219,18 @@ class HyperplaneSafetyFilter(SafetyFilter):
         # (a(x), b(x)): the hyperplane is a function of the state only.
         return base_obs["safety_critic" if self.actor_obs == "critic" else "safety_actor"]
 
-    def extra_reward(self, action, u, applied, a_ref) -> dict[str, jax.Array]:
-        a, b = self.split(action, a_ref)
-        feasible = (jnp.dot(a, applied) >= b - FEASIBLE_TOL).astype(jnp.float32)
-        out = {"bound_bonus": self.params["bound_bonus"] * feasible}
-        if _concrete(self.params["coverage_weight"]) != 0.0:  # traced, or nonzero
-            center = a_ref if self.plane == "anchored" else None
-            out["coverage"] = -self.params["coverage_weight"] * self.excluded(a, b, center)
-        return out
+    def reward_terms(self, r: RewardInputs) -> dict[str, jax.Array]:
+        """The module docstring's reward: survival, min-norm and smoothness (shared),
+        RL-DH's bound bonus, the coverage price (left out when its weight is a
+        concrete 0) and the base env's weighted kernels."""
+        p = self.params
+        a, b = self.split(r.action, r.a_ref)
+        feasible = (jnp.dot(a, r.applied) >= b - FEASIBLE_TOL).astype(jnp.float32)
+        terms = {**survival_terms(p, r), "bound_bonus": p["bound_bonus"] * feasible}
+        if _concrete(p["coverage_weight"]) != 0.0:  # traced, or nonzero
+            center = r.a_ref if self.plane == "anchored" else None
+            terms["coverage"] = -p["coverage_weight"] * self.excluded(a, b, center)
+        return {**terms, **env_terms(p, r.env_terms)}
 
     def excluded(self, a: jax.Array, b: jax.Array, center: jax.Array | None = None
                  ) -> jax.Array:

@@ -6,6 +6,16 @@ penalises ||a_applied - a_ref||^2, the correction that reaches the robot
 (Table 4), so a Delta that pushes past the box is not charged for the part
 the clip removes.
 
+Its reward (`reward_terms`; the paper's Table 4 for the G1, weights in the task):
+
+  reward = alive_bonus
+           - min_norm_weight     * ||a_applied - a_ref||^2          (lambda)
+           - smoothness_weight   * ||a_t - a_{t-1}||^2              (applied actions)
+           - termination_penalty * failed
+           - min_norm_l1_weight  * ||a_applied - a_ref||_1
+           + sum_k params["term/<k>"] * the base env's kernel k   (the G1's base
+             velocity stabilisation: envs.g1.rewards.safety_terms)
+
 min_norm_l1_weight (default 0) adds -w ||a_applied - a_ref||_1: unlike the squared
 norm, whose pull vanishes at Delta = 0, it charges the first bit of a correction as
 much as the last, so it favours corrections that are exactly zero where none is needed.
@@ -17,7 +27,13 @@ import jax
 import jax.numpy as jnp
 
 from ressafe_jax.envs.base import Env
-from ressafe_jax.filters.base import DEFAULT_WEIGHTS, SafetyFilter
+from ressafe_jax.filters.base import (
+    DEFAULT_WEIGHTS,
+    RewardInputs,
+    SafetyFilter,
+    env_terms,
+    survival_terms,
+)
 from ressafe_jax.filters.reference import ReferencePolicy
 
 
@@ -47,7 +63,8 @@ class ResidualSafetyFilter(SafetyFilter):
     def filter_action(self, action: jax.Array, u: jax.Array, a_ref: jax.Array) -> jax.Array:
         return u + jnp.clip(action, -self.max_delta, self.max_delta)
 
-    def extra_reward(self, action: jax.Array, u: jax.Array, applied: jax.Array,
-                     a_ref: jax.Array) -> dict[str, jax.Array]:
-        return {"min_norm_l1": -self.params["min_norm_l1_weight"]
-                * jnp.sum(jnp.abs(applied - u))}
+    def reward_terms(self, r: RewardInputs) -> dict[str, jax.Array]:
+        p = self.params
+        return {**survival_terms(p, r),
+                "min_norm_l1": -p["min_norm_l1_weight"] * jnp.sum(jnp.abs(r.applied - r.u)),
+                **env_terms(p, r.env_terms)}
