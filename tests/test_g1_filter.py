@@ -421,6 +421,26 @@ def test_committed_table1_seeds_share_one_budget_and_their_evaluation():
     assert f"**{spread('payload')} / {spread('no_payload')} %**" in table
 
 
+def test_committed_table2_seeds_hold_the_full_state_target():
+    """Table 2's three full-state seeds: seeds 1 and 2 at Table 1's env steps, the
+    full-state actor (691 dims), around the same Baseline; every seed's loaded falls
+    <= 1 % on 1000 episodes per condition, and RESULTS.md's mean row is their mean."""
+    root = Path("experiments/ressafe")
+    table1 = json.loads((root / "residual-gpu-53M/results.json").read_text())
+    for seed in (1, 2):
+        meta = checkpoint.read_meta(root / f"residual-gpu-53M-full-state-s{seed}")
+        assert meta["total_env_steps"] == table1["summary"]["env_steps"][0]
+        assert meta["seed"] == seed and meta["task_meta"]["actor_obs"] == "critic"
+        assert [r["path"] for r in meta["task_meta"]["references"]] == [REFERENCE]
+    rows = json.loads((root / "seeds-gpu-53M-full-state/evaluation.json").read_text())["rows"]
+    assert [r["kind"] for r in rows] == ["g1-residual"] * 3 + ["g1-reference"]
+    assert all(r[c]["episodes"] == 1000 for r in rows for c in evaluate.CONDITIONS)
+    falls = [r["payload"]["fall_rate_pct"] for r in rows[:3]]
+    assert max(falls) <= 1.0
+    table = Path("experiments/RESULTS.md").read_text()
+    assert f"**{np.mean(falls):.1f} ± {np.std(falls, ddof=1):.1f} %**" in table
+
+
 def test_held_out_motions_never_reach_training_and_are_evaluated_apart():
     """--held-out-motions N: the split is in the task's meta (and so in every export's),
     the training env plays the train motions only, evaluation plays all of them, and
