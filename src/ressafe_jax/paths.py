@@ -22,9 +22,11 @@ from pathlib import Path
 ROOT_ENV = "RESSAFE_ROOT"
 MJCF_ENV = "RESSAFE_G1_MJCF"
 # Each command's default output folder, below the run root.
+# Everything a user runs goes below runs/ (git-ignored), apart from the curated results
+# beside it: a clone writes its own `default` run, never next to a committed one.
 OUTPUTS = {"runs": "runs", "g1": "runs/g1", "reference": "runs/reference",
-           "cartpole": "runs/cartpole", "cartpole-demo": "cartpole", "sweeps": "sweeps",
-           "generalisation": "generalisation"}
+           "cartpole": "runs/cartpole", "cartpole-demo": "runs/cartpole-demo",
+           "sweeps": "runs/sweeps", "generalisation": "runs/generalisation"}
 # The committed Baseline, the filters' default reference, as the repository names it.
 DEFAULT_REFERENCE = "experiments/reference/baseline-m0"
 
