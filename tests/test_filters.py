@@ -65,6 +65,23 @@ def test_box_constrained_projection_is_exact():
         assert np.sum((out - u) ** 2) <= np.sum((best - u) ** 2) + 2e-4
 
 
+def test_one_input_projection_is_the_breakpoint_search_in_closed_form():
+    """m = 1 takes the closed form (the cart-pole's DH): on random problems, u outside
+    the box, empty sets and a = 0 it gives what the breakpoint search gives for the
+    same problem with a second, unconstrained coordinate (a_2 = 0)."""
+    rng = np.random.default_rng(1)
+    low1, high1 = -jnp.ones(1), jnp.ones(1)
+    cases = [(rng.uniform(-1.3, 1.3), rng.uniform(-1, 1), rng.uniform(-1.5, 1.5))
+             for _ in range(300)]
+    cases += [(0.2, 0.0, 0.5), (0.2, 0.0, -0.5), (1.4, 0.5, 0.2), (-0.3, 0.4, 0.6),
+              (0.3, -0.4, 0.6), (0.9, -1.0, -0.2)]  # a = 0, outside U, infeasible
+    for u, a, b in cases:
+        one = project_to_safe_set(jnp.array([u]), jnp.array([a]), jnp.array(b), low1, high1)
+        two = project_to_safe_set(jnp.array([u, 0.3]), jnp.array([a, 0.0]), jnp.array(b),
+                                  LOW, HIGH)
+        assert float(one[0]) == pytest.approx(float(two[0]), abs=1e-6), (u, a, b)
+
+
 def test_projection_29_dims_safe_unchanged_unsafe_on_the_plane():
     """The G1's action: a safe a_ref is left alone, an unsafe one lands on a^T v = b."""
     key = jax.random.PRNGKey(0)

@@ -118,6 +118,8 @@ def project_to_safe_set(u: jax.Array, a: jax.Array, b: jax.Array, low: jax.Array
     """Exact min-norm projection of u onto {v in [low, high] : a^T v >= b} (module
     docstring). u, a, low, high: [m]; b: scalar. A u already in the set is returned
     unchanged (a u outside the box: its clip, if that is in the set)."""
+    if u.shape[-1] == 1:
+        return _project_to_interval(u, a, b, low, high)
     # v(mu) = clip(u + mu a): coordinate i is linear in mu between the two mu where
     # u_i + mu a_i crosses low_i and high_i, constant outside (inf where a_i = 0).
     safe_a = jnp.where(a == 0, 1.0, a)
@@ -140,6 +142,19 @@ def project_to_safe_set(u: jax.Array, a: jax.Array, b: jax.Array, low: jax.Array
     last = jnp.max(jnp.where(finite, mus_f, 0.0))
     mu_star = jnp.where(jnp.any(reached), mu_star, last)
     return jnp.clip(u + mu_star * a, low, high)
+
+
+def _project_to_interval(u: jax.Array, a: jax.Array, b: jax.Array, low: jax.Array,
+                         high: jax.Array) -> jax.Array:
+    """`project_to_safe_set` for one input (m = 1), in closed form: the set is the
+    interval [b / a, high] (a > 0) or [low, b / a] (a < 0) of the box, so the answer is
+    clip(max(u, b / a)) or clip(min(u, b / a)); an empty set gives the box's end
+    furthest along a, and a = 0 gives clip(u), as the breakpoint search does. No sort:
+    the cart-pole's DH calls this for every env and coverage input at every step."""
+    safe_a = jnp.where(a == 0, 1.0, a)
+    level = b / safe_a
+    v = jnp.where(a > 0, jnp.maximum(u, level), jnp.minimum(u, level))
+    return jnp.clip(jnp.where(a == 0, u, v), low, high)
 
 
 class HyperplaneSafetyFilter(SafetyFilter):
