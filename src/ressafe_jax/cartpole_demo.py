@@ -36,6 +36,7 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+import jaxlib
 import numpy as np
 
 from ressafe_jax import pipeline
@@ -44,6 +45,7 @@ from ressafe_jax.envs.cartpole import CartPoleConfig
 from ressafe_jax.experiment import load_policy, load_reference, policy_fn
 from ressafe_jax.filters.hyperplane import INPUT_MODES, PLANES
 from ressafe_jax.ppo import checkpoint
+from ressafe_jax.plots import cartpole_figure
 from ressafe_jax.ppo.config import PPOConfig
 from ressafe_jax.tasks import cartpole as tasks
 from ressafe_jax.tasks.base import Member
@@ -68,6 +70,7 @@ class CartPoleDemoConfig:
     dh_input_mode: str = tasks.DH_INPUT_MODE  # training inputs (filters/hyperplane.py)
     dh_random_input_prob: float = tasks.DH_WEIGHTS["random_input_prob"]
     dh_plane: str = tasks.DH_PLANE  # how b is read (filters/hyperplane.py)
+    dh_radius: float = tasks.DH_RADIUS  # the anchored plane's and local inputs' scale
     # The "wide" evaluation set (tasks.cartpole.WIDE_START).
     wide_init_position: tuple[float, float] = tasks.WIDE_START["init_position"]
     wide_init_noise: float = tasks.WIDE_START["init_noise"]
@@ -88,6 +91,7 @@ class CartPoleDemoConfig:
         check(self.dh_input_mode in INPUT_MODES[1:], "dh_input_mode",
               f"training inputs: one of {INPUT_MODES[1:]}, got {self.dh_input_mode!r}")
         check(self.dh_plane in PLANES, "dh_plane", f"one of {PLANES}, got {self.dh_plane!r}")
+        check(self.dh_radius > 0, "dh_radius", f"must be positive, got {self.dh_radius}")
         lo, hi = self.wide_init_position
         check(lo <= hi < self.cartpole.constraint_position, "wide_init_position",
               f"needs lo <= hi < {self.cartpole.constraint_position}, got "
@@ -138,22 +142,23 @@ def filter_members(cfg: CartPoleDemoConfig, reference) -> list[Member]:
 
 
 def filter_task(kind: str, cfg: CartPoleDemoConfig, reference, env_cfg=None):
+    dh = {"input_mode": cfg.dh_input_mode, "plane": cfg.dh_plane, "radius": cfg.dh_radius}
     return tasks.filter_task(kind, env_cfg or cfg.cartpole, cfg.dh if kind == "dh"
                              else cfg.residual, reference, cfg.weights(kind), cfg.eval_seed,
-                             dh_input_mode=cfg.dh_input_mode, dh_plane=cfg.dh_plane)
+                             dh=dh, one_reference=True)
 
 
 def run_stages(cfg: CartPoleDemoConfig, run_dir: Path, progress: bool):
     """Trains the three stages (or reuses finished ones); returns their summaries and
     the frozen references."""
-    options = pipeline.RunOptions(eval_episodes=cfg.eval_episodes, progress=progress)
+    # No stage evaluates itself: `compare` evaluates all three on both sets at once.
+    options = pipeline.RunOptions(eval_episodes=0, progress=progress,
+                                  select_every=cfg.select_every)
     ref_members = [Member(f"s{s}", s) for s in cfg.seeds]
-    out = {"reference": _stage("reference", tasks.reference_task(cfg.cartpole, cfg.reference,
-                                                                 cfg.eval_seed),
-                               ref_members, run_dir, options)}
+    task = tasks.reference_task(cfg.cartpole, cfg.reference, cfg.eval_seed, validation=True)
+    out = {"reference": _stage("reference", task, ref_members, run_dir, options)}
     reference = load_reference([run_dir / "reference" / "policies" / m.label
                                 for m in ref_members])
-    options = dataclasses.replace(options, select_every=cfg.select_every)
     for kind in ("dh", "residual"):
         out[kind] = _stage(kind, filter_task(kind, cfg, reference),
                            filter_members(cfg, reference), run_dir, options)
@@ -192,7 +197,6 @@ def main(argv=None) -> dict:
 def machine() -> dict:
     """What the numbers were measured on (reproducibility: XLA CPU code depends on the
     CPU's instruction sets and on XLA_FLAGS)."""
-    import jaxlib
     cpu = platform.processor()
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -209,25 +213,27 @@ def machine() -> dict:
 # --- evaluation --------------------------------------------------------------------------
 
 def _policies(run_dir: Path, kind: str, seeds):
+    """(deterministic policy fn, the seeds' exports stacked on the host) of a stage."""
     loaded = [load_policy(run_dir / kind / "policies" / f"s{s}") for s in seeds]
     act = policy_fn(loaded[0][1])
-    stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *[p[0] for p in loaded])
+    stacked = jax.tree_util.tree_map(lambda *x: np.stack(x), *[p[0] for p in loaded])
     return act, stacked
 
 
-def _env_fn(kind: str, env_cfg: CartPoleConfig, reference, cfg: CartPoleDemoConfig):
-    """The evaluation env of `kind` on env_cfg's starts: the task's own env, with DH
-    projecting a_ref (input mode "reference"), as the tasks' evaluate does."""
+def _env_fn(kind: str, cfg: CartPoleDemoConfig, reference):
+    """The evaluation env of `kind`: the task's own env, with DH projecting a_ref
+    (input mode "reference"), as the tasks' evaluate does."""
     if kind == "reference":
-        return tasks.reference_task(env_cfg, cfg.reference).env_fn
-    make = filter_task(kind, cfg, reference, env_cfg).env_fn
+        return tasks.reference_task(cfg.cartpole, cfg.reference).env_fn
+    make = filter_task(kind, cfg, reference).env_fn
     return lambda p: make(p, "reference")
 
 
 def compare(cfg: CartPoleDemoConfig, run_dir: Path, reference) -> dict:
     """All three policies of every seed on the same initial states of each evaluation
-    set; the gap between the residual's and DH's filtered actions along the residual's
-    trajectories; the acceptance table; Fig. 3 (train set, seed 0)."""
+    set (one program per policy kind for both sets); the gap between the residual's and
+    DH's filtered actions along the residual's trajectories; the acceptance table;
+    Fig. 3 (train set, seed 0)."""
     members = [Member(f"s{s}", s) for s in cfg.seeds]
     acts = {kind: _policies(run_dir, kind, cfg.seeds) for kind in KINDS}
     hps = {"reference": [{} for _ in members]}
@@ -235,34 +241,31 @@ def compare(cfg: CartPoleDemoConfig, run_dir: Path, reference) -> dict:
         task = filter_task(kind, cfg, reference)
         hps[kind] = [{"filter": pipeline.member_hparams(task, m)["filter"]}
                      for m in filter_members(cfg, reference)]
+    sets = cfg.eval_sets()
+    results = {kind: tasks.evaluate_sets(_env_fn(kind, cfg, reference), *acts[kind], members,
+                                         hps[kind], sets, cfg.eval_episodes,
+                                         cfg.cartpole.episode_length, cfg.eval_seed)
+               for kind in KINDS}
+    filtered = filtered_actions_fn(cfg, reference, acts, hps)
     metrics = {"seeds": list(cfg.seeds), "sets": {}}
-    figure_trajs = None
-    for set_name, env_cfg in cfg.eval_sets().items():
-        out, trajs = {}, {}
-        env_fns = {kind: _env_fn(kind, env_cfg, reference, cfg) for kind in KINDS}
-        for kind in KINDS:
-            act, stacked = acts[kind]
-            rows, traj = tasks.evaluate_rollouts(env_fns[kind], act, stacked, members,
-                                                 hps[kind], cfg.eval_episodes,
-                                                 env_cfg.episode_length, cfg.eval_seed)
-            out[kind] = {"per_seed": rows, **_mean_rows(rows)}
-            trajs[kind] = traj
-        filters = {k: (env_fns[k], hps[k], acts[k]) for k in ("dh", "residual")}
-        out["residual_vs_dh_abs_action_gap"] = _action_gaps(trajs["residual"], filters)
+    for set_name in sets:
+        out = {kind: {"per_seed": results[kind][set_name][0],
+                      **_mean_rows(results[kind][set_name][0])} for kind in KINDS}
+        actions = filtered(results["residual"][set_name][1])
+        out["residual_vs_dh_abs_action_gap"] = _action_gaps(actions)
         metrics["sets"][set_name] = out
         if set_name == "train":
-            figure_trajs, figure_filters = trajs, filters
+            figure_actions = actions
     metrics["start_distributions"] = {k: {"init_position": v.init_position,
                                           "init_noise": v.init_noise,
                                           "init_velocity": v.velocity_noise}
-                                      for k, v in cfg.eval_sets().items()}
+                                      for k, v in sets.items()}
     metrics["acceptance"] = acceptance(cfg, metrics["sets"])
     # The train set's results at the top level too (what readers of the old file use).
     metrics.update({k: metrics["sets"]["train"][k]
                     for k in (*KINDS, "residual_vs_dh_abs_action_gap")})
-    from ressafe_jax.plots import cartpole_figure  # matplotlib only when plotting
-    cartpole_figure({k: v[0] for k, v in figure_trajs.items()}, cfg, run_dir / "figure.png",
-                    **_figure_actions(figure_trajs["residual"][0], figure_filters))
+    cartpole_figure({k: results[k]["train"][1][0] for k in KINDS}, cfg,
+                    run_dir / "figure.png", **_figure_actions(figure_actions))
     return metrics
 
 
@@ -271,30 +274,48 @@ def _mean_rows(rows: list[dict]) -> dict:
     return {k: float(np.mean([r[k] for r in rows])) for k in keys}
 
 
-def _filtered_actions(kind, filters, seed_index, obs):
-    """The applied action of filter `kind` (member seed_index) at residual actor
-    observations obs [N, 5] = [state, a_ref] (DH reads the state part)."""
-    env_fn, hps, (act, stacked) = filters[kind]
-    env = env_fn({**hps[seed_index], "curriculum": {}})
-    params = jax.tree_util.tree_map(lambda x: x[seed_index], stacked)
-    u = obs[:, -1:]
-    if kind == "dh":
-        obs = obs[:, :-1]
-    # u is a_ref here (the residual's observation): the input and the anchor.
-    return jax.vmap(lambda o, uu: env.applied_action(act(params, {"actor": o}), uu, uu))(obs, u)
+def filtered_actions_fn(cfg: CartPoleDemoConfig, reference, acts: dict, hps: dict):
+    """residual trajectories (one per seed) -> both filters' applied actions at their
+    states, DH's plane (a, b) and the alive mask, [M, T * N] each: one compiled program
+    (vmapped over the seeds) for every set. The residual actor's observation is
+    [state, a_ref]; DH reads the state part; a_ref is the input and the anchor."""
+    env_fns = {k: filter_task(k, cfg, reference).env_fn for k in ("dh", "residual")}
+    stacked = {k: jax.tree_util.tree_map(lambda *x: np.stack([np.asarray(v) for v in x]),
+                                         *hps[k]) for k in ("dh", "residual")}
+    (res_act, res_params), (dh_act, dh_params) = acts["residual"], acts["dh"]
+
+    def one(rp, rh, dp, dh, obs):
+        res = env_fns["residual"]({**rh, "curriculum": {}})
+        dh_env = env_fns["dh"]({**dh, "curriculum": {}}, "reference")
+        u = obs[:, -1:]
+        u_res = jax.vmap(lambda o, uu: res.applied_action(
+            res_act(rp, {"actor": o}), uu, uu))(obs, u)
+        planes = jax.vmap(lambda o: dh_act(dp, {"actor": o[:-1]}))(obs)
+        u_dh = jax.vmap(lambda ab, uu: dh_env.applied_action(ab, uu, uu))(planes, u)
+        a_b = jax.vmap(lambda ab, uu: jnp.concatenate(
+            [x.reshape(-1) for x in dh_env.split(ab, uu)]))(planes, u)
+        return {"u_res": u_res[:, 0], "u_dh": u_dh[:, 0], "u_ref": u[:, 0], "plane": a_b}
+
+    program = jax.jit(jax.vmap(one))
+
+    def run(trajs: list[dict]) -> dict:
+        obs = np.stack([t["obs"].reshape(-1, t["obs"].shape[-1]) for t in trajs])
+        out = jax.device_get(program(res_params, stacked["residual"], dh_params,
+                                     stacked["dh"], obs))
+        out["alive"] = np.stack([t["alive"].reshape(-1) for t in trajs]) > 0
+        out["shape"] = trajs[0]["alive"].shape  # [T, N]
+        return out
+
+    return run
 
 
-def _action_gaps(residual_trajs, filters) -> dict:
+def _action_gaps(actions: dict) -> dict:
     """Per seed, mean |u_residual - u_DH| over the states of the residual's
     trajectories (while the episode runs), and the same restricted to the states
     where either filter corrects a_ref by more than 0.01."""
     gaps, active = [], []
-    for i, t in enumerate(residual_trajs):
-        obs = jnp.asarray(t["obs"]).reshape(-1, t["obs"].shape[-1])
-        u_res = np.asarray(_filtered_actions("residual", filters, i, obs))[:, 0]
-        u_dh = np.asarray(_filtered_actions("dh", filters, i, obs))[:, 0]
-        a_ref = np.asarray(obs[:, -1])
-        alive = np.asarray(t["alive"]).reshape(-1) > 0
+    for i, alive in enumerate(actions["alive"]):
+        u_res, u_dh, a_ref = (actions[k][i] for k in ("u_res", "u_dh", "u_ref"))
         gap = np.abs(u_res - u_dh)
         gaps.append(float(gap[alive].mean()))
         acting = alive & ((np.abs(u_res - a_ref) > 0.01) | (np.abs(u_dh - a_ref) > 0.01))
@@ -303,20 +324,15 @@ def _action_gaps(residual_trajs, filters) -> dict:
             "where_a_filter_acts_per_seed": active}
 
 
-def _figure_actions(traj, filters) -> dict:
+def _figure_actions(actions: dict) -> dict:
     """Panel (c) along the first residual trajectory of seed 0: a_ref, both filtered
     actions and DH's safe action set."""
-    alive = np.asarray(traj["alive"][:, 0]) > 0
-    obs = jnp.asarray(traj["obs"][alive, 0])
-    env_fn, hps, (act, stacked) = filters["dh"]
-    env = env_fn({**hps[0], "curriculum": {}})
-    params = jax.tree_util.tree_map(lambda x: x[0], stacked)
-    ab = np.asarray(jax.vmap(lambda o: jnp.concatenate(
-        [x.reshape(-1) for x in env.split(act(params, {"actor": o[:-1]}), o[-1:])]))(obs))
-    return {"u_ref": np.asarray(obs[:, -1]),
-            "u_dh": np.asarray(_filtered_actions("dh", filters, 0, obs))[:, 0],
-            "u_res": np.asarray(_filtered_actions("residual", filters, 0, obs))[:, 0],
-            "hyperplane": ab}
+    shape = actions["shape"]
+    first = lambda x: x[0].reshape(shape + x.shape[2:])[:, 0]  # seed 0, episode 0
+    alive = first(actions["alive"])
+    return {"u_ref": first(actions["u_ref"])[alive], "u_dh": first(actions["u_dh"])[alive],
+            "u_res": first(actions["u_res"])[alive],
+            "hyperplane": first(actions["plane"])[alive]}
 
 
 # --- the issue's targets ------------------------------------------------------------------

@@ -73,6 +73,12 @@ class CartPoleConfig:
         return self.init_noise if self.init_velocity is None else self.init_velocity
 
 
+def start_vector(config: CartPoleConfig) -> jax.Array:
+    """The config's start distribution as [p_lo, p_hi, theta_max, v_max] (`reset_to`)."""
+    lo, hi = config.init_position
+    return jnp.array([lo, hi, config.init_noise, config.velocity_noise], jnp.float32)
+
+
 def task_cost(x: jax.Array, u: jax.Array, target: float, velocity_cost: float = 0.01,
               precision_cost: float = 0.0, precision_width: float = 0.05) -> jax.Array:
     """Running cost g(x, u): distance to the goal (and the well at it), pole tilt,
@@ -113,12 +119,20 @@ class CartPole(Env):
         return x[0] > self.config.constraint_position
 
     def reset(self, key: jax.Array) -> State:
+        return self.reset_to(key)
+
+    def reset_to(self, key: jax.Array, start: jax.Array | None = None) -> State:
+        """`reset` from the start distribution `start` = [p_lo, p_hi, theta_max, v_max]
+        (`start_vector`; an array, so that one program can play episodes of several
+        start sets) instead of the config's; None: the config's."""
         c = self.config
+        if start is None:
+            start = start_vector(c)
         k_p, k_rest = jax.random.split(key)
-        p = jax.random.uniform(k_p, (), minval=c.init_position[0], maxval=c.init_position[1])
+        p = jax.random.uniform(k_p, (), minval=start[0], maxval=start[1])
         # One U(-1, 1) draw scaled per entry: the same key gives the same start shape
         # whatever the widths (paired starts across distributions).
-        scale = jnp.array([c.init_noise, c.velocity_noise, c.velocity_noise])
+        scale = jnp.stack([start[2], start[3], start[3]])
         rest = scale * jax.random.uniform(k_rest, (3,), minval=-1.0, maxval=1.0)
         x = jnp.concatenate([p[None], rest])
         zero = jnp.zeros(())

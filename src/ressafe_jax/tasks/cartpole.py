@@ -14,10 +14,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ressafe_jax.config import ConfigError, override
+from ressafe_jax.config import ConfigError, override, to_dict
 from ressafe_jax.envs.base import innermost
-from ressafe_jax.envs.cartpole import CartPole, CartPoleConfig
-from ressafe_jax.evaluation import masked_mean, rollout
+from ressafe_jax.envs.cartpole import CartPole, CartPoleConfig, start_vector
+from ressafe_jax.evaluation import masked_mean, rollout, rollout_batch
+from ressafe_jax.experiment import load_reference
 from ressafe_jax.filters import HyperplaneSafetyFilter, ReferencePolicy, ResidualSafetyFilter
 from ressafe_jax.filters.base import validate_weights
 from ressafe_jax.ppo.config import PPOConfig
@@ -83,6 +84,8 @@ RESIDUAL_WEIGHTS = {"alive_bonus": 1.0, "min_norm_weight": 1.0, "termination_pen
 # all-random inputs here), RL-DH's bound bonus and the residual's survival terms.
 DH_INPUT_MODE = "mixed"
 DH_PLANE = "box"  # b as the threshold's level within the box (filters/hyperplane.py)
+DH_RADIUS = 1.0  # the anchored plane's and local inputs' scale (action units)
+DH_OPTIONS = {"input_mode": DH_INPUT_MODE, "plane": DH_PLANE, "radius": DH_RADIUS}
 DH_WEIGHTS = {"alive_bonus": 1.0, "termination_penalty": 200.0, "bound_bonus": 1.0,
               "min_norm_weight": 2.0, "coverage_weight": 1.0, "random_input_prob": 0.1}
 PRESETS = {"cpu": {"eval_episodes": 1000}, "gpu": {"eval_episodes": 1000}}
@@ -93,7 +96,10 @@ PRESETS = {"cpu": {"eval_episodes": 1000}, "gpu": {"eval_episodes": 1000}}
 # later policy wins. Measured on seeds 3-5 (experiments/cartpole/README.md): without
 # selection, late updates left the DH of seed 4 at 83 % safety and the residual of
 # seed 5 at 0 %.
-VALIDATION = {"episodes": 256, "seed_offset": 1, "intervention_price": 0.02}
+# The reference's selection scores the final position's mean distance from the target
+# (`reference_score`); position_tolerance (m) is its tie.
+VALIDATION = {"episodes": 256, "seed_offset": 1, "intervention_price": 0.02,
+              "position_tolerance": 0.002}
 
 
 def task_config(**overrides) -> CartPoleConfig:
@@ -132,13 +138,23 @@ def summarize(traj: dict) -> dict:
             "episodes": int(alive.shape[1])}
 
 
-def rollout_program(env_fn, act, episodes: int, length: int, seed: int = 123):
+def rollout_program(env_fn, act, episodes: int, length: int, seed: int = 123,
+                    starts: jax.Array | None = None):
     """jit(vmap over members) of `episodes` deterministic rollouts from the initial
-    states of PRNGKey(seed): (stacked policies, stacked hparams) -> trajectories."""
+    states of PRNGKey(seed): (stacked policies, stacked hparams) -> trajectories.
+    starts [S, 4] (`envs.cartpole.start_vector` rows; None: the env's own): the same
+    episodes from each of S start distributions, set s's at [:, s * episodes + i], all
+    in one program (episode i of every set from the same key: paired starts)."""
     def one(pp, hp):
         env = env_fn({**hp, "curriculum": {}})
-        return rollout(env, lambda obs: act(pp, obs), jax.random.PRNGKey(seed), episodes,
-                       length, _record)
+        policy = lambda obs: act(pp, obs)
+        key = jax.random.PRNGKey(seed)
+        if starts is None:
+            return rollout(env, policy, key, episodes, length, _record)
+        keys = jnp.tile(jax.random.split(key, episodes), (len(starts), 1))
+        per_episode = jnp.repeat(jnp.asarray(starts, jnp.float32), episodes, axis=0)
+        state0 = jax.vmap(lambda k, st: env.reset_to(k, start=st))(keys, per_episode)
+        return rollout_batch(jax.vmap(env.step), jax.vmap(policy), state0, length, _record)
 
     return jax.jit(jax.vmap(one))
 
@@ -151,17 +167,46 @@ def evaluate_rollouts(env_fn, act, policies, members: list[Member], hparams: lis
                         members, hparams)
 
 
-def program_rows(program, policies, members: list[Member],
-                 hparams: list[dict]) -> tuple[list, list]:
-    """(rows, trajectories) of a `rollout_program` run on the members' policies."""
-    stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *hparams)
-    traj = jax.device_get(program(policies, stacked))
+def evaluate_sets(env_fn, act, policies, members: list[Member], hparams: list[dict],
+                  sets: dict[str, CartPoleConfig], episodes: int, length: int,
+                  seed: int = 123) -> dict[str, tuple[list, list]]:
+    """`evaluate_rollouts` on each start set of `sets` (name -> the config whose start
+    distribution it is), all sets in one program: {name: (rows, trajectories)}."""
+    starts = jnp.stack([start_vector(c) for c in sets.values()])
+    traj = _run(rollout_program(env_fn, act, episodes, length, seed, starts), policies,
+                hparams)
+    out = {}
+    for s, name in enumerate(sets):
+        cut = slice(s * episodes, (s + 1) * episodes)
+        # [M, T, N, ...] per step; "ended" [M, N] and "initial" [M, N, ...] per episode
+        part = {k: v[:, :, cut] for k, v in traj.items() if k not in ("ended", "initial")}
+        part["ended"] = traj["ended"][:, cut]
+        part["initial"] = {k: v[:, cut] for k, v in traj["initial"].items()}
+        out[name] = _rows(part, members)
+    return out
+
+
+def _run(program, policies, hparams: list[dict]) -> dict:
+    """The program's trajectories (member-stacked, on the host)."""
+    stacked = jax.tree_util.tree_map(lambda *x: np.stack([np.asarray(v) for v in x]),
+                                     *hparams)
+    return jax.device_get(program(policies, stacked))
+
+
+def _rows(traj: dict, members: list[Member]) -> tuple[list, list]:
+    """(one summary row per member, one trajectory per member) of stacked trajectories."""
     rows, trajs = [], []
     for i, m in enumerate(members):
         t = jax.tree_util.tree_map(lambda x: x[i], traj)
         trajs.append(t)
         rows.append({"label": m.label, "seed": m.seed, **m.info, **summarize(t)})
     return rows, trajs
+
+
+def program_rows(program, policies, members: list[Member],
+                 hparams: list[dict]) -> tuple[list, list]:
+    """(rows, trajectories) of a `rollout_program` run on the members' policies."""
+    return _rows(_run(program, policies, hparams), members)
 
 
 def selection_score(traj: dict) -> float:
@@ -175,72 +220,130 @@ def selection_score(traj: dict) -> float:
     return summarize(traj)["safety_rate"] - VALIDATION["intervention_price"] * mean_correction
 
 
-def reference_task(env_cfg: CartPoleConfig, ppo: PPOConfig, seed: int = 123) -> Task:
+def reference_score(traj: dict, target: float) -> float:
+    """The reference's validation score: minus the mean distance of the final position
+    from the target (m) over the validation episodes, less the share of them in which
+    the pole fell."""
+    alive = np.asarray(traj["alive"])
+    last = np.maximum(alive.sum(0).astype(int) - 1, 0)
+    final_p = np.asarray(traj["position"])[last, np.arange(alive.shape[1])]
+    return -float(np.mean(np.abs(final_p - target))) - summarize(traj)["fall_rate"]
+
+
+def _validator(env_fn, length: int, seed: int, hparams_of, score):
+    """task.validate: the members' policies on `episodes` episodes of their own (key
+    seed + VALIDATION["seed_offset"]), one `score(trajectory)` each; the program is
+    compiled once per run (per PPO object)."""
+    compiled = {}
+
+    def validate(ppo, policies, members):
+        if compiled.get("ppo") is not ppo:
+            compiled.update(ppo=ppo, program=rollout_program(
+                env_fn, ppo.policy, VALIDATION["episodes"], length,
+                seed + VALIDATION["seed_offset"]))
+        trajs = program_rows(compiled["program"], policies, members, hparams_of(members))[1]
+        return [score(t) for t in trajs]
+
+    return validate
+
+
+def reference_task(env_cfg: CartPoleConfig, ppo: PPOConfig, seed: int = 123,
+                   validation: bool = False) -> Task:
+    """cartpole-reference; with `validation` (the demo's), checkpoints can be selected
+    by the final position's distance from the target (`reference_score`)."""
     base = CartPole(env_cfg)
     task = Task(name="cartpole-reference", env_fn=lambda p: base, ppo=ppo, hparams={},
                 episode_length=env_cfg.episode_length, table=table,
-                meta={"cartpole": _cfg_dict(env_cfg)})
+                meta={"cartpole": to_dict(env_cfg)})
+    no_hparams = lambda members: [{} for _ in members]
 
     def evaluate(ppo, policies, members, episodes):
         return evaluate_rollouts(task.env_fn, ppo.policy, policies, members,
-                                 [{} for _ in members], episodes,
-                                 env_cfg.episode_length, seed)[0]
+                                 no_hparams(members), episodes, env_cfg.episode_length,
+                                 seed)[0]
 
     task.evaluate = evaluate
+    if validation:
+        task.validate = _validator(task.env_fn, env_cfg.episode_length, seed, no_hparams,
+                                   lambda t: reference_score(t, env_cfg.target_position))
+        task.select_tolerance = VALIDATION["position_tolerance"]
     return task
+
+
+def own_reference(reference: ReferencePolicy, params: dict) -> tuple[ReferencePolicy, dict]:
+    """(the one checkpoint that params["reference_mask"] selects, as a reference of its
+    own; the params without the mask). Its weights are picked once per step (a dot with
+    the one-hot mask: the checkpoint's, exactly), where a K-checkpoint reference runs
+    all K networks for every env and keeps one action (K = the demo's seeds)."""
+    mask = jnp.asarray(params["reference_mask"], jnp.float32)
+    weights = jax.tree_util.tree_map(lambda x: jnp.tensordot(mask, x, axes=1),
+                                     reference.params)
+    rest = {k: v for k, v in params.items() if k != "reference_mask"}
+    return ReferencePolicy(reference.apply, [weights], ["member"]), rest
+
+
+def check_one_hot(params: dict) -> None:
+    """A member of a task built with one_reference=True filters exactly one checkpoint."""
+    mask = np.asarray(params["reference_mask"])
+    if not (np.sum(mask == 1) == 1 and np.all((mask == 0) | (mask == 1))):
+        raise ConfigError(f"filter.reference_mask: one_reference needs a one-hot mask "
+                          f"(one checkpoint per member), got {mask.tolist()}")
+
+
+def filter_env_fn(kind: str, base: CartPole, reference: ReferencePolicy, dh: dict,
+                  one_reference: bool):
+    """The filter's env_fn: params {"filter": ...} (and a DH input mode) -> the env.
+    dh: {"input_mode", "plane", "radius"} (filters/hyperplane.py)."""
+    def make(p, mode=dh["input_mode"]):
+        ref, fp = own_reference(reference, p["filter"]) if one_reference \
+            else (reference, p["filter"])
+        if kind == "residual":
+            return ResidualSafetyFilter(base, ref, fp)
+        return HyperplaneSafetyFilter(base, ref, fp, input_mode=mode, plane=dh["plane"],
+                                      radius=dh["radius"])
+
+    return make
 
 
 def filter_task(kind: str, env_cfg: CartPoleConfig, ppo: PPOConfig,
                 reference: ReferencePolicy, weights: dict, seed: int = 123,
-                dh_input_mode: str = DH_INPUT_MODE, dh_plane: str = DH_PLANE) -> Task:
-    """cartpole-residual or cartpole-dh around `reference`. DH trains on
-    `dh_input_mode` inputs (DH_WEIGHTS) and is evaluated, as in the paper, as the
-    projection of a_ref."""
-    base = CartPole(env_cfg)
+                dh: dict | None = None, one_reference: bool = False) -> Task:
+    """cartpole-residual or cartpole-dh around `reference`. DH trains on dh["input_mode"]
+    inputs (default DH: DH_INPUT_MODE, DH_PLANE, DH_RADIUS) and is evaluated, as in the
+    paper, as the projection of a_ref. one_reference: every member's reference_mask is
+    one-hot and its filter runs that checkpoint alone (`own_reference`); else each
+    episode draws a checkpoint within the member's mask. Checkpoints are selected by
+    `selection_score`."""
+    dh = {**DH_OPTIONS, **(dh or {})}
     known = (ResidualSafetyFilter if kind == "residual" else HyperplaneSafetyFilter).weights
     defaults = RESIDUAL_WEIGHTS if kind == "residual" else DH_WEIGHTS
     params = {**{k: v for k, v in known.items()}, **defaults, **weights,
               "reference_mask": np.ones(reference.num_checkpoints, np.float32)}
     validate_weights(params, known)
+    make = filter_env_fn(kind, CartPole(env_cfg), reference, dh, one_reference)
+    evaluated = lambda p: make(p, "reference")  # DH projects a_ref, as in the paper
 
-    def make(p, mode=dh_input_mode):
-        if kind == "residual":
-            return ResidualSafetyFilter(base, reference, p["filter"])
-        return HyperplaneSafetyFilter(base, reference, p["filter"], input_mode=mode,
-                                      plane=dh_plane)
+    def check_member(hp):
+        validate_weights(hp["filter"], known)
+        if one_reference:
+            check_one_hot(hp["filter"])
 
-    task = Task(name=f"cartpole-{kind}", env_fn=make, ppo=ppo, hparams={"filter": params},
-                episode_length=env_cfg.episode_length, table=table,
-                check_hparams=lambda hp: validate_weights(hp["filter"], known),
-                meta={"cartpole": _cfg_dict(env_cfg), "references": reference.names})
-
-    def hparams_of(members):
-        from ressafe_jax.pipeline import member_hparams
-        return [{"filter": member_hparams(task, m)["filter"]} for m in members]
+    def hparams_of(members):  # the task's weights under each member's overrides
+        return [{"filter": {**params, **m.hparams.get("filter", {})}} for m in members]
 
     def evaluate(ppo, policies, members, episodes):
-        return evaluate_rollouts(lambda p: make(p, "reference"), ppo.policy, policies,
-                                 members, hparams_of(members), episodes,
-                                 env_cfg.episode_length, seed)[0]
+        return evaluate_rollouts(evaluated, ppo.policy, policies, members,
+                                 hparams_of(members), episodes, env_cfg.episode_length,
+                                 seed)[0]
 
-    compiled = {}  # the validation program of the run's PPO, compiled once per run
-
-    def validate(ppo, policies, members):
-        if compiled.get("ppo") is not ppo:
-            compiled.update(ppo=ppo, program=rollout_program(
-                lambda p: make(p, "reference"), ppo.policy, VALIDATION["episodes"],
-                env_cfg.episode_length, seed + VALIDATION["seed_offset"]))
-        trajs = program_rows(compiled["program"], policies, members, hparams_of(members))[1]
-        return [selection_score(t) for t in trajs]
-
-    task.evaluate, task.validate = evaluate, validate
-    task.select_tolerance = 1.0 / VALIDATION["episodes"]  # one validation episode
+    task = Task(name=f"cartpole-{kind}", env_fn=make, ppo=ppo, hparams={"filter": params},
+                episode_length=env_cfg.episode_length, table=table, check_hparams=check_member,
+                meta={"cartpole": to_dict(env_cfg), "references": reference.names,
+                      **({"dh": dh} if kind == "dh" else {})},
+                evaluate=evaluate, select_tolerance=1.0 / VALIDATION["episodes"],
+                validate=_validator(evaluated, env_cfg.episode_length, seed, hparams_of,
+                                    selection_score))
     return task
-
-
-def _cfg_dict(cfg) -> dict:
-    from ressafe_jax.config import to_dict
-    return to_dict(cfg)
 
 
 def table(rows: list[dict]) -> str:
@@ -267,7 +370,6 @@ def _build_reference(args, ppo, overrides) -> Task:
 
 def _build_filter(kind):
     def build(args, ppo, overrides) -> Task:
-        from ressafe_jax.experiment import load_reference
         if not args.reference:
             raise ConfigError(f"--reference: cartpole-{kind} needs a trained "
                               "cartpole-reference policy folder")
