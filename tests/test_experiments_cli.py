@@ -72,6 +72,31 @@ def test_resume_with_a_changed_config_is_refused_naming_the_field(tiny_demo):
                             *TINY])
 
 
+def test_demo_refuses_overrides_that_would_change_nothing(tmp_path, capsys):
+    """The stages' PPO seeds are not the demo's (seeds= seeds every stage): setting one
+    is an error naming seeds=, in one line, as are the other fields the demo never
+    reads in the given setting; nothing is trained or written."""
+    for bad, message in ((["reference.seed=11", "dh.seed=12", "residual.seed=13"],
+                          r"^reference\.seed: has no effect: seeds= sets every stage's seeds"),
+                         (["residual.seed=13"], r"^residual\.seed: .*seeds="),
+                         (["dh.lr_schedule=fixed", "dh.desired_kl=0.02"],
+                          r"^dh\.desired_kl: has no effect with dh\.lr_schedule=fixed"),
+                         (["reference.normalize_obs=false", "reference.obs_std_min=0.1"],
+                          r"^reference\.obs_std_min: has no effect"),
+                         (["cartpole.precision_cost=0", "cartpole.precision_width=0.2"],
+                          r"^cartpole\.precision_width: has no effect")):
+        with pytest.raises(ConfigError, match=message) as err:
+            cartpole_demo.main(["--root", str(tmp_path), *bad])
+        assert "\n" not in str(err.value)
+    assert not any(tmp_path.iterdir())
+    # The same values where they do act are accepted.
+    override = cartpole_demo.override
+    assert override(cartpole_demo.CartPoleDemoConfig(), ["dh.lr_schedule=adaptive",
+                                                         "dh.desired_kl=0.02"]).dh.desired_kl \
+        == 0.02
+    assert override(cartpole_demo.CartPoleDemoConfig(), ["seeds=11,12,13"]).seeds == (11, 12, 13)
+
+
 def test_demo_rejects_bad_config(tmp_path):
     for bad, field in (("min_norm_weight=-1", "min_norm_weight"), ("not_a_key=3", "not_a_key"),
                        ("dh_random_input_prob=2", "dh_random_input_prob"),

@@ -100,6 +100,7 @@ class CartPoleDemoConfig:
         check(self.select_every >= 0, "select_every", f"must be >= 0, got {self.select_every}")
         check(len(self.seeds) > 0, "seeds", "needs at least one seed")
         check(len(set(self.seeds)) == len(self.seeds), "seeds", f"repeated in {self.seeds}")
+        refuse_no_ops(self)
 
     def weights(self, kind: str) -> dict:
         common = {"alive_bonus": self.alive_bonus,
@@ -116,6 +117,32 @@ class CartPoleDemoConfig:
                                    init_noise=self.wide_init_noise,
                                    init_velocity=self.wide_init_velocity)
         return {"train": self.cartpole, "wide": wide}
+
+
+def refuse_no_ops(cfg: CartPoleDemoConfig) -> None:
+    """A field the demo never reads, set to another value than its default, is an
+    error naming the field that does what it seems to ask: else the run accepts it
+    and changes nothing (e.g. reference.seed=11, where seeds= seeds every stage)."""
+    defaults = CartPoleDemoConfig.__dataclass_fields__
+    for stage in KINDS:
+        ppo, default = getattr(cfg, stage), defaults[stage].default
+        check(ppo.seed == default.seed, f"{stage}.seed",
+              "has no effect: seeds= sets every stage's seeds (member k of each "
+              "stage is seed k), e.g. seeds=11,12,13")
+        check(ppo.lr_schedule == "adaptive" or ppo.desired_kl == default.desired_kl,
+              f"{stage}.desired_kl", f"has no effect with {stage}.lr_schedule="
+              f"{ppo.lr_schedule} (only the adaptive schedule reads it)")
+        check(ppo.normalize_obs or ppo.obs_std_min == default.obs_std_min,
+              f"{stage}.obs_std_min", f"has no effect with {stage}.normalize_obs=false")
+    check(cfg.dh_input_mode != "random" or cfg.dh_random_input_prob
+          == defaults["dh_random_input_prob"].default, "dh_random_input_prob",
+          "has no effect with dh_input_mode=random (every input is uniform)")
+    check(cfg.dh_plane == "anchored" or cfg.dh_input_mode == "local" or cfg.dh_radius
+          == defaults["dh_radius"].default, "dh_radius", "has no effect unless "
+          "dh_plane=anchored or dh_input_mode=local")
+    check(cfg.cartpole.precision_cost > 0 or cfg.cartpole.precision_width
+          == defaults["cartpole"].default.precision_width, "cartpole.precision_width",
+          "has no effect with cartpole.precision_cost=0")
 
 
 def _stage(name: str, task, members, run_dir: Path, options) -> dict:
