@@ -23,22 +23,27 @@ Plane parametrisation (`plane`): the policy's b in [-1, 1] is read as
           outputs: near the initial (a, b) ~ (0, 0) it is Cauchy-distributed, and
           whatever the exploration std, about half of the sampled planes cut U
           near its middle (the untrained DH blocks half of U at every step).
-  "box"   (the cart-pole's and the G1's tasks): the threshold's level along a
-          within the box, b_eff = m(a) + max(b, 0) (M(a) - m(a)) with m(a), M(a) the
-          least and largest a^T v over U: b <= 0 allows all of U, b = 1 only the
+  "box"   (the G1's default): the threshold's level along a within the box,
+          b_eff = m(a) + max(b, 0) (M(a) - m(a)) with m(a), M(a) the least and
+          largest a^T v over U: b <= 0 allows all of U, b = 1 only the
           box's corner furthest along a. Scale-free in |a|, never empty (the
           bound bonus is then constant), and exploration noise around a policy
           that allows everything excludes only slivers of U.
-  "anchored" (for wide boxes such as the G1's): the boundary is placed relative
-          to the reference's action a_ref = pi_ref(x) (a function of the state,
-          so the plane still is): b_eff = a^T a_ref + b * radius * |a|. b <= 0
-          allows a_ref (the boundary up to `radius` behind it), b > 0 moves it by
+  "anchored" (the cart-pole's; for wide boxes such as the G1's): the boundary is
+          placed relative to the reference's action a_ref = pi_ref(x) (a function
+          of the state, so the plane still is): b_eff = a^T a_ref + b radius |a|.
+          b <= 0 allows a_ref (the boundary up to `radius` behind it), b > 0 moves it by
           b * radius along a / |a| (inside the box). With "box", a_ref sits at
           the middle of a wide U along every a, so any plane that moves it
           excludes half of U, and the coverage price of that exceeds what
           survival pays (scripts/probe_dh_plane_cost.py: 3.6 per step on the G1
           against an alive bonus of 1.6); anchored, moving a_ref costs the
-          exclusion of half of a cube of half-width `radius` around it.
+          exclusion of half of a cube of half-width `radius` around it. And the
+          exploration noise on b is a correction of a_ref of its own size wherever
+          a_ref is, where with "box" it moves an absolute threshold that touches
+          a_ref only where a_ref is near the end of U (on the cart-pole the box DH
+          needed millions of steps to sample the braking near the constraint:
+          experiments/cartpole/README.md).
 
 Training inputs (`input_mode`): the hyperplane is learned from the survival
 return of the inputs it filters, so what those inputs are decides which set
@@ -54,7 +59,7 @@ it learns.
             value at every state: the "set" becomes a controller, and the
             projection of a_ref at evaluation is that controller's action,
             whatever a_ref asks (the cart parks where the controller holds it).
-  "mixed"   (a principled variant; the cart-pole's and the G1's tasks): each
+  "mixed"   (a principled variant; the G1's default): each
             step's input is uniform on U with probability
             params["random_input_prob"], else a_ref. The random inputs still probe the whole of U at every state
             the filter visits, but they are isolated steps followed by the
@@ -65,7 +70,8 @@ it learns.
             only near it. The min-norm term below prices each excluded input,
             so the hyperplane is pushed to the largest safe half-space (on the
             a_ref steps it is the paper's min-norm objective, Eq. 5).
-  "local"   ("mixed" near the reference, for the "anchored" plane): the
+  "local"   ("mixed" near the reference, for the "anchored" plane; the
+            cart-pole's): the
             uniform inputs lie in the cube of half-width `radius` around a_ref
             (clipped to U), so they probe the set where the plane can move.
   "reference": every input is a_ref: evaluation, as in the paper (the DH

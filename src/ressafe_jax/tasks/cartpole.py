@@ -45,49 +45,64 @@ WIDE_START = {"init_position": (-1.0, 0.2), "init_noise": 0.05, "init_velocity":
 # early pays (measured: 55 % falls with a well and alive_reward 1).
 TASK_ENV = {"precision_cost": 1.0, "precision_width": 0.1, "alive_reward": 3.0}
 
-# Small networks and batches: the running example must train in minutes on a CPU.
+# Networks and batches sized for a 4-dimensional system on a CPU: two layers of 32
+# (a quarter of the flops of 64-64, whose width the stages did not need), 256 envs.
 # All three stages: the critic unclipped and learning returns scaled by 0.1 (PPO's
 # absolute value clip of +-0.2 per update held value targets of ~100-200 back for
-# hundreds of updates), and rsl_rl's KL-adaptive learning rate (with the fixed 1e-3
-# the reference drifted away from its best return once its std had collapsed).
+# hundreds of updates), and rsl_rl's KL-adaptive learning rate.
 SMALL = dict(num_envs=256, rollout_length=32, num_minibatches=4, num_epochs=5,
-             hidden_sizes=(64, 64), updates_per_chunk=10, clip_value_loss=False,
+             hidden_sizes=(32, 32), updates_per_chunk=10, clip_value_loss=False,
              lr_schedule="adaptive", reward_scale=0.1)
 # A small entropy bonus keeps the reference's std from collapsing (with none it fell
-# to ~0.01 and a late PPO step of KL 0.1 wrecked a seed's policy); measured over
-# seeds 0-2: entropy_coef 0 / 0.002 / 0.005 -> final p within 0.06 / 0.07 / 0.012 of 0.6.
-REFERENCE_PPO = {**SMALL, "total_env_steps": 3_000_000, "entropy_coef": 0.005}
-# DH's initial std 0.2: exploration noise on b excludes slivers of U, not halves.
-# A fixed learning rate of 3e-4 and 9 M steps: the DH first learns in 1-2 M steps to
-# stop the violations (every episode violates before), then slowly opens its set.
-# Measured on seeds 0-2 (train set, safety / final p of the worst seed): 6 M steps
-# left seed 2 at 0.92 / 0.49; lr 6e-4 let two seeds collapse to allowing all
-# (safety 0.0 and 0.01); a linear anneal from 5e-4 parked two (final p 0.01 and
-# -0.89); 9 M at 3e-4 met every target on all three seeds.
-DH_PPO = {**SMALL, "total_env_steps": 9_000_000, "init_std": 0.2, "lr_schedule": "fixed",
-          "learning_rate": 3e-4, "entropy_coef": 0.005}
-# The initial std: 0.2 (+-6 N of the 30 N force). Measured around the committed
-# references and DHs, seeds 0-2: with 0.1 seed 0 settled into a limit cycle around
-# p = -0.1 (final p 0.55 below DH's); with 0.2 every seed met every target (final p
-# 0.00-0.06 below DH's, |u_res - u_DH| 0.12-0.14, 100 % safe on the wide set). The
-# G1's 0.5 is in other units (tasks/g1_filter.py) and too much here: +-15 N near
-# the boundary teaches a large margin. Seeds 3-5 do not all meet the targets yet
-# (experiments/cartpole/README.md).
-RESIDUAL_PPO = {**SMALL, "total_env_steps": 2_500_000, "init_std": 0.2}
-# lambda (Eq. 10) relative to the alive bonus: large enough that holding the cart
-# far from the boundary costs visibly more than holding it at the boundary. The
-# termination penalty keeps a violation's return below survival's.
-RESIDUAL_WEIGHTS = {"alive_bonus": 1.0, "min_norm_weight": 1.0, "termination_penalty": 200.0}
-# DH (filters/hyperplane.py): trained on "mixed" inputs, a uniform input on a share
-# random_input_prob of the steps and a_ref on the others, with the min-norm term on
-# both (see the module docstring of filters/hyperplane.py for why not RL-DH's
-# all-random inputs here), RL-DH's bound bonus and the residual's survival terms.
-DH_INPUT_MODE = "mixed"
-DH_PLANE = "box"  # b as the threshold's level within the box (filters/hyperplane.py)
-DH_RADIUS = 1.0  # the anchored plane's and local inputs' scale (action units)
+# to ~0.01 and a late PPO step of KL 0.1 wrecked a seed's policy). Its final position
+# still drifts by a few centimetres from one chunk to the next, so its checkpoint is
+# selected too (VALIDATION, `reference_score`).
+REFERENCE_PPO = {**SMALL, "total_env_steps": 1_200_000, "entropy_coef": 0.005}
+# The DH (filters/hyperplane.py) with the anchored plane and local inputs (DH), its
+# safety horizon set by gamma = 0.97 (1 / (1 - gamma) = 33 steps, 0.67 s: the time the
+# cart needs to brake) and an entropy bonus of 0.05. Why, measured over seeds 0-11
+# (experiments/cartpole/README.md, "The DH"): with the box plane the first million
+# steps went by with every episode violating (its threshold is absolute, so
+# exploration noise on b moves it where a_ref rarely is, and the needed braking was
+# not sampled), and the set that appeared first was a state-independent cut of the
+# backward push, which in this non-minimum-phase system stops the cart from starting
+# forward: the DH parked. With gamma 0.99 that cut, far from the boundary, delays the
+# violation by seconds and is worth about as much as it costs, and seeds that took it
+# stayed parked (entropy 0.005: the std fell to 0.04); gamma 0.97 makes a violation
+# seconds away worth little, so the cut is learned where it is needed. An entropy bonus
+# of 0.02 left two of twelve seeds violating after 1.5 M steps (their std collapsed
+# before they found the braking); 0.05 none.
+DH_PPO = {**SMALL, "total_env_steps": 2_000_000, "init_std": 0.2, "learning_rate": 1e-3,
+          "gamma": 0.97, "entropy_coef": 0.005}
+# The residual trains with the DH's PPO settings: the same safety horizon (gamma 0.97)
+# and entropy bonus, on which it also depends (measured over seeds 0-11 at 1.5 M steps,
+# min_norm_weight 2, README "The filters' training"): with gamma 0.99 it held the cart
+# 0.07-0.62 m short of the boundary (final p -0.12 to 0.43), with an entropy bonus of
+# 0.005 one to three episodes in 1000 of four seeds crossed it; with both settings
+# as here 1000 of 1000 stayed safe on 11 seeds, 999 on one. The initial std: 0.2 (+-6 N
+# of the 30 N force); with 0.1 a seed settled into a limit cycle around p = -0.1.
+RESIDUAL_PPO = {**SMALL, "total_env_steps": 1_500_000, "init_std": 0.2, "gamma": 0.97,
+                "entropy_coef": 0.05}
+# lambda (Eq. 10), the DH's min-norm weight: relative to the alive bonus, large enough
+# that holding the cart far from the boundary costs visibly more than holding it at
+# the boundary (lambda 1 held it up to 0.15 m further back than 2, lambda 4 less safe
+# on the wide set). The termination penalty keeps a violation's return below survival's.
+RESIDUAL_WEIGHTS = {"alive_bonus": 1.0, "min_norm_weight": 2.0, "termination_penalty": 200.0}
+# DH: the anchored plane (b <= 0 allows a_ref; b > 0 moves the boundary b * radius past
+# it), so that exploration noise on b is a correction of a_ref of its own size, as the
+# residual's is; "local" inputs (uniform within radius of a_ref on a share
+# random_input_prob of the steps, a_ref on the others) with the min-norm term on both,
+# RL-DH's bound bonus and the residual's survival terms. The coverage price (mean
+# min-norm correction of fixed virtual inputs around a_ref) is 0.1: it and the
+# local inputs' min-norm term push b down everywhere before survival has taught where
+# to cut, and with 1.0 three of six seeds fell to allowing all (b at -1, where noise
+# never cuts: no gradient), with 0.2 one of twelve.
+DH_INPUT_MODE = "local"
+DH_PLANE = "anchored"
+DH_RADIUS = 1.0  # half the width of U = [-1, 1]
 DH_OPTIONS = {"input_mode": DH_INPUT_MODE, "plane": DH_PLANE, "radius": DH_RADIUS}
 DH_WEIGHTS = {"alive_bonus": 1.0, "termination_penalty": 200.0, "bound_bonus": 1.0,
-              "min_norm_weight": 2.0, "coverage_weight": 1.0, "random_input_prob": 0.1}
+              "min_norm_weight": 2.0, "coverage_weight": 0.1, "random_input_prob": 0.1}
 PRESETS = {"cpu": {"eval_episodes": 1000}, "gpu": {"eval_episodes": 1000}}
 # The filters' checkpoint selection (pipeline.RunOptions.select_every; the demo
 # validates every 2 chunks): episodes from the training starts, on initial states of
