@@ -25,7 +25,7 @@ from ressafe_jax import cartpole_demo as demo
 from ressafe_jax import pipeline
 from ressafe_jax.config import override
 from ressafe_jax.envs.cartpole import CartPole, CartPoleConfig
-from ressafe_jax.experiment import load_reference
+from ressafe_jax.policies import load_reference
 from ressafe_jax.ppo.config import PPOConfig
 from ressafe_jax.ppo.runner import Runner, stack_hparams
 from ressafe_jax.ppo.train import default_hparams, make_ppo

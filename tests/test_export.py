@@ -3,7 +3,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from ressafe_jax import export
+from ressafe_jax.cli import export as export_cli
+from ressafe_jax.deploy import export
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.ppo.networks import ActorCritic, make_inference_fn
 
@@ -43,7 +44,7 @@ def _obs(n: int = 64) -> np.ndarray:
 @pytest.mark.parametrize("activation", ["elu", "relu", "tanh", "swish"])
 def test_npz_export_reproduces_the_jax_policy(tmp_path, activation):
     folder, jax_policy = _policy_dir(tmp_path, activation)
-    out = export.main([str(folder), "--out", str(tmp_path / "policy.npz")])
+    out = export_cli.main([str(folder), "--out", str(tmp_path / "policy.npz")])
     obs = _obs()
     expected = jax_policy(obs)
     got = export.numpy_policy(out)(obs)
@@ -69,7 +70,7 @@ def test_onnx_export_runs_in_onnxruntime(tmp_path, activation):
     pytest.importorskip("onnx")
     ort = pytest.importorskip("onnxruntime")
     folder, jax_policy = _policy_dir(tmp_path, activation)
-    out = export.main([str(folder), "--step", "5", "--out", str(tmp_path / "policy.onnx")])
+    out = export_cli.main([str(folder), "--step", "5", "--out", str(tmp_path / "policy.onnx")])
     session = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])
     obs = _obs()
     (got,) = session.run(["action"], {"obs": obs})
@@ -82,18 +83,18 @@ def test_existing_out_is_refused_before_anything_is_read(tmp_path):
     out = tmp_path / "policy.npz"
     out.write_bytes(b"keep me")
     with pytest.raises(FileExistsError, match="policy.npz"):
-        export.main([str(tmp_path / "no_such_policy"), "--out", str(out)])
+        export_cli.main([str(tmp_path / "no_such_policy"), "--out", str(out)])
     assert out.read_bytes() == b"keep me"
     folder, _ = _policy_dir(tmp_path, "tanh")
-    export.main([str(folder), "--out", str(out), "--overwrite"])
+    export_cli.main([str(folder), "--out", str(out), "--overwrite"])
     assert export.read_npz(out)["activation"] == "tanh"
 
 
 def test_errors_name_the_path_and_field(tmp_path):
     with pytest.raises(export.ExportError, match="policy.pt"):
-        export.main([str(tmp_path), "--out", str(tmp_path / "policy.pt")])
+        export_cli.main([str(tmp_path), "--out", str(tmp_path / "policy.pt")])
     with pytest.raises(checkpoint.CheckpointError, match="no_such_policy"):
-        export.main([str(tmp_path / "no_such_policy"), "--out", str(tmp_path / "p.npz")])
+        export_cli.main([str(tmp_path / "no_such_policy"), "--out", str(tmp_path / "p.npz")])
     folder, _ = _policy_dir(tmp_path, "relu")
     policy, meta, _ = checkpoint.restore_policy(folder)
     with pytest.raises(export.ExportError, match="ppo.hidden_sizes"):
@@ -108,3 +109,40 @@ def test_errors_name_the_path_and_field(tmp_path):
     with pytest.raises(export.ExportError, match="not a policy export"):
         np.savez(tmp_path / "other.npz", x=np.zeros(3))
         export.numpy_policy(tmp_path / "other.npz")
+
+
+def test_pair_export_computes_the_applied_action_as_the_filter_env_does(tmp_path):
+    """`export FILTER --pair`: the committed residual and its Baseline as one graph (and
+    .npz) from the two observations to a_applied, equal to the JAX reference, filter and
+    clip on random observations; a DH or a missing reference is refused."""
+    import jax.numpy as jnp
+    import onnxruntime as ort
+
+    from ressafe_jax.policies import load_policy, policy_fn
+
+    folder = "experiments/ressafe/residual-gpu-53M"
+    onnx_path = export_cli.main([folder, "--pair", "--out", str(tmp_path / "pair.onnx")])
+    npz_path = export_cli.main([folder, "--pair", "--out", str(tmp_path / "pair.npz")])
+    f_params, f_meta, _, _ = load_policy(folder)
+    r_params, r_meta, _, _ = load_policy("experiments/reference/baseline-m0")
+    rng = np.random.default_rng(0)
+    ref_obs = rng.normal(size=(5, 158)).astype(np.float32)
+    state = rng.normal(size=(5, 93)).astype(np.float32)
+    a_ref = np.asarray(policy_fn(r_meta)(r_params, {"actor": jnp.asarray(ref_obs)}))
+    delta = np.asarray(policy_fn(f_meta)(f_params,
+                                         {"actor": jnp.concatenate([state, a_ref], -1)}))
+    applied = np.clip(a_ref + delta, r_meta["action_low"], r_meta["action_high"])
+    got = export.numpy_pair(npz_path)(ref_obs, state)
+    session = ort.InferenceSession(str(onnx_path))
+    names = [o.name for o in session.get_outputs()]
+    onnx_out = dict(zip(names, session.run(None, {"reference_obs": ref_obs,
+                                                   "filter_state": state})))
+    for name, want in (("a_ref", a_ref), ("delta", delta), ("a_applied", applied)):
+        np.testing.assert_allclose(got[name], want, atol=2e-5, err_msg=name)
+        np.testing.assert_allclose(onnx_out[name], want, atol=2e-5, err_msg=name)
+    assert np.abs(delta).max() > 1e-3  # the filter really corrects
+    with pytest.raises(export.ExportError, match="g1-residual"):
+        export_cli.main(["experiments/ressafe/dh-gpu-55M", "--pair",
+                         "--out", str(tmp_path / "dh.onnx")])
+    with pytest.raises(export.ExportError, match="no pair export"):
+        export.numpy_pair(tmp_path / "pair.onnx")

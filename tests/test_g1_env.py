@@ -14,10 +14,17 @@ import numpy as np
 import pytest
 
 from ressafe_jax.config import ConfigError, override, replace
-from ressafe_jax.envs.g1 import (G1EnvConfig, G1TrackingEnv, PushConfig, RandomizationConfig,
-                                 TerminationConfig, obs_dims, update_push_curriculum)
+from ressafe_jax.envs.g1 import (
+    G1EnvConfig,
+    G1TrackingEnv,
+    PushConfig,
+    RandomizationConfig,
+    TerminationConfig,
+    obs_dims,
+    rewards,
+    update_push_curriculum,
+)
 from ressafe_jax.envs.g1 import randomize as R
-from ressafe_jax.envs.g1 import rewards
 from ressafe_jax.envs.g1.system import load_system
 from ressafe_jax.envs.wrappers import wrap_for_training
 from ressafe_jax.motions.dataset import standing_motions
@@ -305,13 +312,24 @@ def test_payload_randomisation(system):
     assert np.all(np.asarray(never["payload_mass"]) == 0.0)
     with pytest.raises(ConfigError, match="randomization.payload_prob"):
         RandomizationConfig(payload_prob=1.5)
+    # The share is traced (params["payload_prob"]): members of one vmapped program,
+    # one compile, may each have their own, 0 and 1 included; the masses drawn are the
+    # same numbers whatever the share.
+    shares = jnp.asarray([0.0, 1.0, 0.5])
+    by_share = jax.jit(jax.vmap(lambda p: jax.vmap(lambda k: R.sample(
+        k, system, RandomizationConfig(dynamics=False, payload_prob=0.5),
+        {"payload_max_mass": jnp.asarray(3.0), "payload_prob": p}))(keys)))(shares)
+    masses = np.asarray(by_share["payload_mass"])
+    assert np.all(masses[0] == 0.0) and np.all(masses[1].sum(1) > 0)
+    np.testing.assert_array_equal(masses[2], np.asarray(some["payload_mass"]))
+    np.testing.assert_array_equal(masses[1][loaded], np.asarray(some["payload_mass"])[loaded])
 
 
 def test_evaluation_loads_every_payload_episode_whatever_training_used(system):
     """A filter trained with payload_prob < 1 (or a reference without payloads) is
     evaluated under the same "payload" condition as every other row: all episodes
     carry U(0, max) kg, none is left empty by the training share."""
-    from ressafe_jax.evaluate import evaluation_config
+    from ressafe_jax.evaluation.g1 import evaluation_config
 
     keys = jax.random.split(jax.random.PRNGKey(3), 64)
     for train in ({"randomization.payload_prob": 0.5}, {"randomization.payload": False}):

@@ -18,14 +18,14 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from ressafe_jax import cli, evaluate, sweep
+from ressafe_jax import cli, tasks
+from ressafe_jax.cli import evaluate, sweep
 from ressafe_jax.config import ConfigError
 from ressafe_jax.envs.base import innermost
-from ressafe_jax.robot.rotations import quat_to_mat
 from ressafe_jax.envs.wrappers import wrap_for_training
+from ressafe_jax.evaluation.g1 import by_split
 from ressafe_jax.ppo import checkpoint
-from ressafe_jax.ppo.config import PPOConfig
-from ressafe_jax.tasks import get_task
+from ressafe_jax.robot.rotations import quat_to_mat
 from ressafe_jax.tasks import g1_filter as T
 
 REFERENCE = T.DEFAULT_REFERENCE
@@ -128,15 +128,15 @@ def test_anchored_dh_on_the_g1_probes_near_a_ref_and_is_recorded(setup):
     move = jax.vmap(env.filter_action)(push, state.info["a_ref"], state.info["a_ref"])
     np.testing.assert_allclose(np.linalg.norm(move - state.info["a_ref"], axis=-1),
                                0.5 * radius, rtol=1e-3)
-    task = get_task("g1-dh").build(_args(dh_plane="anchored", dh_radius=radius), PPOConfig(),
-                                   {"env": [], "filter": {}})
+    task = tasks.make("g1-dh", dh_plane="anchored", dh_radius=radius)
     assert task.meta["dh"] == dh
-    assert get_task("g1-residual").build(_args(), PPOConfig(),
-                                         {"env": [], "filter": {}}).meta["dh"] is None
+    assert tasks.make("g1-residual").meta["dh"] is None
     for bad, message in (({"dh_radius": 0.0}, "--dh-radius"),
-                         ({"dh_plane": "tilted"}, "--dh-plane")):
+                         ({"dh_plane": "tilted"}, "--dh-plane"),
+                         ({"actor_obs": "eyes"}, "--actor-obs"),
+                         ({"dh_plan": "box"}, "dh_plan: not an option of task g1-dh")):
         with pytest.raises(ConfigError, match=message):
-            T.dh_options(_args(**bad))
+            tasks.make("g1-dh", **bad)
 
 
 def test_every_reward_table_term_equals_its_formula(stack):
@@ -168,12 +168,25 @@ def test_every_reward_table_term_equals_its_formula(stack):
                                    atol=1e-6, err_msg=name)
     np.testing.assert_allclose(nxt.reward, sum(expected.values()), rtol=1e-4)
     assert float(expected["min_norm"]) < 0  # the correction really is charged
+    # The motion-relative kernels (weight 0 in the paper's preset): the same velocities
+    # against the reference motion's own, each in its own base frame.
+    inner_info = innermost(nxt).info
+    ref_q, ref_v = inner_info["tracking"]["ref_qpos"], inner_info["tracking"]["ref_qvel"]
+    ref_v_xy = (ref_v[:3] @ quat_to_mat(ref_q[3:7]))[:2]
+    kernels = inner_info["safety_terms"]
+    np.testing.assert_allclose(
+        kernels["base_lin_vel_motion"],
+        np.exp(-np.sum(np.square(v_xy - ref_v_xy)) / 0.3 ** 2), rtol=1e-4)
+    np.testing.assert_allclose(
+        kernels["base_ang_vel_motion"],
+        np.exp(-np.sum(np.square(omega - ref_v[3:6])) / 1.2 ** 2), rtol=1e-4)
+    assert float(nxt.metrics["filter/rew_base_lin_vel_motion"]) == 0.0
 
 
 def test_push_curriculum_follows_the_papers_rule():
     """+0.01 m/s above a mean episode length of 300 steps, -0.01 below 250, within
     [0, 0.5]; unchanged when no episode finished."""
-    task = get_task("g1-residual").build(_args(), PPOConfig(), {"env": [], "filter": {}})
+    task = tasks.make("g1-residual")
     update = lambda v, length, n=10.0: float(task.curriculum.update(
         {"push_vmax": jnp.asarray(v)}, {}, {"episodes": jnp.asarray(n), "terminations":
                                             jnp.asarray(0.0),
@@ -188,14 +201,26 @@ def test_push_curriculum_follows_the_papers_rule():
     assert task.episode_length == 1000 and T.filter_setup([REFERENCE], [])["env_config"].loop
 
 
-def _args(**kw):
-    import argparse
-    return argparse.Namespace(**{"reference": None, "actor_obs": "safety", **kw})
+def test_tasks_are_built_from_code_and_env_names_mean_one_thing():
+    """`tasks.make` builds a task from code as its command line does; a positional
+    env.<traced param> sets every member's default, as `--grid env.<name>` sets one
+    member's, and a static field keeps its dotted name."""
+    task = tasks.make("g1-residual", reference=(REFERENCE,), ppo={"num_envs": 12},
+                      env=["payload_max_mass=1.5", "randomization.payload_prob=0.5"],
+                      filter={"min_norm_weight": 0.3})
+    assert task.ppo.num_envs == 12 and task.hparams["filter"]["min_norm_weight"] == 0.3
+    assert task.hparams["env"]["payload_max_mass"] == 1.5
+    assert task.hparams["env"]["payload_prob"] == 0.5  # the static share is its default
+    assert task.meta["filter_env_overrides"] == ["randomization.payload_prob=0.5"]
+    for env, message in ((["payload_max_mass=-1"], "env.payload_max_mass: must be >= 0"),
+                         (["push_vmax=0.3"], "env.push_vmax: a traced param this task"),
+                         (["bogus=1"], "bogus")):
+        with pytest.raises(ConfigError, match=message):
+            tasks.make("g1-residual", env=env)
 
 
 def test_full_state_actor_reads_the_critics_691_dims():
-    task = get_task("g1-residual").build(_args(actor_obs="critic"), PPOConfig(),
-                                         {"env": [], "filter": {}})
+    task = tasks.make("g1-residual", actor_obs="critic")
     env = task.env_fn({**{k: v for k, v in task.hparams.items()},
                        "curriculum": task.curriculum_init})
     assert env.observation_size["actor"] == env.observation_size["critic"] == (691,)
@@ -268,6 +293,16 @@ def test_train_g1_exports_the_residual_and_its_results(trained):
         assert r["payload"]["episodes"] == 2 and np.isfinite(r["payload"]["e_pos_l_mm_mean"])
     assert rows[1]["payload"]["delta_norm_mean"] == 0.0  # the reference alone
     assert rows[0]["no_payload"]["payload_mass_mean_kg"] == 0.0
+    # Pushes at the curriculum's cap are conditions of their own, with and without
+    # payload: the same episodes, kicked (the Baseline alone is moved by them).
+    assert all(set(evaluate.CONDITIONS) <= set(r) for r in rows)
+    assert rows[0]["push_no_payload"]["payload_mass_mean_kg"] == 0.0
+    assert rows[0]["push_payload"]["payload_mass_mean_kg"] == pytest.approx(
+        rows[0]["payload"]["payload_mass_mean_kg"])
+    alone = rows[1]
+    assert alone["push_no_payload"]["e_pos_l_mm_mean"] != pytest.approx(
+        alone["no_payload"]["e_pos_l_mm_mean"], rel=1e-3)
+    assert "falls pushed, w/o payload (%)" in (run / "results.md").read_text()
     assert (run / "training.png").exists() and (run / "results.md").exists()
     assert list((run / "train").glob("events.out.tfevents*"))
     # A resume with another config is refused, naming the field.
@@ -278,12 +313,15 @@ def test_train_g1_exports_the_residual_and_its_results(trained):
 
 def test_evaluate_loads_the_residual_with_its_own_and_other_references(trained):
     run, out = trained
+    # --push-cap 0: the push conditions kick with 0 m/s, i.e. they are the others.
     rows = evaluate.main([str(run / "policies" / "s0"), "--episodes", "2", "--seed", "12345",
-                          "--with-reference", "--reference", REFERENCE, f"{REFERENCE}@37"])
+                          "--with-reference", "--reference", REFERENCE, f"{REFERENCE}@37",
+                          "--push-cap", "0"])
     own = {r["label"]: r for r in out["rows"]}
     # Around two copies of its reference: two rows each, both training's evaluation (the
-    # same keys; another batch shape reassociates float sums, and a falling robot
-    # amplifies that: E_pos-l within 2 %).
+    # same keys; another batch shape reassociates float sums, and 350 steps of a robot
+    # under a payload amplify that: the same falls, E_pos-l within 5 %). The push
+    # conditions at 0 m/s are the others in the same program: within 0.1 %.
     labels = [r["label"] for r in rows]
     assert labels == ["s0 + baseline-m0@37"] * 2 + ["baseline-m0@37 alone"] * 2
     for r in rows:
@@ -291,7 +329,13 @@ def test_evaluate_loads_the_residual_with_its_own_and_other_references(trained):
         for cond in ("payload", "no_payload"):
             assert r[cond]["fall_rate_pct"] == pytest.approx(ref[cond]["fall_rate_pct"])
             assert r[cond]["e_pos_l_mm_mean"] == pytest.approx(ref[cond]["e_pos_l_mm_mean"],
-                                                               rel=2e-2)
+                                                               rel=5e-2)
+            pushed = r[f"push_{cond}"]
+            assert pushed["fall_rate_pct"] == pytest.approx(r[cond]["fall_rate_pct"])
+            assert pushed["e_pos_l_mm_mean"] == pytest.approx(r[cond]["e_pos_l_mm_mean"],
+                                                              rel=1e-3)
+    with pytest.raises(ConfigError, match="--conditions: pushed"):
+        evaluate.main([str(run / "policies" / "s0"), "--conditions", "payload,pushed"])
 
 
 def test_sweep_grid_member_matches_the_member_trained_alone(trained, tmp_path):
@@ -319,8 +363,15 @@ def test_sweep_grid_member_matches_the_member_trained_alone(trained, tmp_path):
                                    err_msg=key)
     member = jax.tree_util.tree_map(lambda x: x[0], grid["state"].params)
     single = jax.tree_util.tree_map(lambda x: x[0], alone["state"].params)
-    for a, b in zip(jax.tree_util.tree_leaves(member), jax.tree_util.tree_leaves(single)):
-        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-3, atol=1e-5)
+    # One update is 60 Adam steps, and Adam scales each coordinate's step by its own
+    # gradient's size, so float noise (the members axis changes the batch shapes) moves
+    # a few coordinates whose gradient is near 0 by a good part of the learning rate
+    # (1e-3): all but 1 in 10,000 agree to 0.1 %, every one to the learning rate.
+    flat = lambda tree: np.concatenate([np.ravel(x) for x in jax.tree_util.tree_leaves(tree)])
+    a, b = flat(member), flat(single)
+    close = np.isclose(a, b, rtol=1e-3, atol=1e-5)
+    assert close.mean() >= 0.9999, f"{(~close).sum()} of {close.size} parameters differ"
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-3)
     # Each member is charged lambda ||Delta||^2 at its own lambda (the per-step mean of
     # -lambda ||Delta||^2 over the mean of ||Delta||^2).
     delta_sq = np.asarray(last["env/filter/delta_sq"])
@@ -347,3 +398,61 @@ def test_committed_table1_filters_share_one_budget():
     export = root / "dh-anchored-gpu-53M"
     assert checkpoint.latest_step(export) == 24
     assert (export / "checkpoints" / "24" / "checksum").is_dir()
+
+
+def test_committed_table1_seeds_share_one_budget_and_their_evaluation():
+    """Table 1's three ResSafe seeds (experiments/ressafe): seeds 1 and 2 trained in one
+    program to seed 0's exact env steps around the same Baseline; the committed
+    evaluation holds every seed and the Baseline alone on 1000 episodes of each of the
+    four conditions, and RESULTS.md's mean row is its mean."""
+    root = Path("experiments/ressafe")
+    seed0 = json.loads((root / "residual-gpu-53M/results.json").read_text())
+    steps = seed0["summary"]["env_steps"][0]
+    for seed in (1, 2):
+        meta = checkpoint.read_meta(root / f"residual-gpu-53M-s{seed}")
+        assert meta["total_env_steps"] == steps and meta["seed"] == seed
+        assert [r["path"] for r in meta["task_meta"]["references"]] == [REFERENCE]
+    rows = json.loads((root / "seeds-gpu-53M/evaluation.json").read_text())["rows"]
+    assert [r["kind"] for r in rows] == ["g1-residual"] * 3 + ["g1-reference"]
+    assert all(r[c]["episodes"] == 1000 for r in rows for c in evaluate.CONDITIONS)
+    spread = lambda c: (lambda v: f"{np.mean(v):.1f} ± {np.std(v, ddof=1):.1f}")(
+        [r[c]["fall_rate_pct"] for r in rows[:3]])
+    table = Path("experiments/RESULTS.md").read_text()
+    assert f"**{spread('payload')} / {spread('no_payload')} %**" in table
+
+
+def test_held_out_motions_never_reach_training_and_are_evaluated_apart():
+    """--held-out-motions N: the split is in the task's meta (and so in every export's),
+    the training env plays the train motions only, evaluation plays all of them, and
+    `by_split` pools a row's per-motion statistics by split."""
+    general = "experiments/reference/general/s0-141.6M"
+    task = tasks.make("g1-residual", reference=(general,), held_out_motions=4)
+    split = task.meta["motion_split"]
+    assert split["held_out"] == list(range(3, 32, 4)) and len(split["train"]) == 24
+    env = task.env_fn({**task.hparams, "curriculum": task.curriculum_init})
+    played = jax.jit(jax.vmap(lambda k: innermost(env.reset(k)).info["motion"]))(
+        jax.random.split(jax.random.PRNGKey(0), 256))
+    everything = T.filter_setup([general], [])["motions"]
+    train_qpos = np.asarray(everything.qpos)[split["train"]]
+    np.testing.assert_array_equal(np.asarray(env.unwrapped.motion_qpos), train_qpos)
+    assert len(set(np.asarray(played).tolist())) > 12  # the train motions, drawn uniformly
+    with pytest.raises(ConfigError, match="--held-out-motions"):
+        tasks.make("g1-residual", held_out_motions=4)  # the Baseline plays one clip
+    stats = lambda falls, eps: {"episodes": eps, "fall_rate_pct": falls,
+                                "e_pos_l_mm_mean": 10.0 + falls, "delta_norm_mean": 0.5,
+                                "intervention_pct": 1.0}
+    row = {c: {"per_motion": {"0": stats(10.0, 2), "1": stats(40.0, 2), "3": stats(0.0, 4)}}
+           for c in evaluate.CONDITIONS}
+    pooled = by_split(row, {"train": [0, 1], "held_out": [3]})
+    assert pooled["train_motions"]["payload"]["fall_rate_pct"] == pytest.approx(25.0)
+    assert pooled["held_out_motions"]["no_payload"]["episodes"] == 4
+    assert pooled["held_out_motions"]["payload"]["e_pos_l_mm_mean"] == pytest.approx(10.0)
+
+
+def test_the_general_filter_is_a_registry_entry_around_the_train_checkpoints():
+    spec = tasks.get_task("g1-residual-general")
+    options = tasks.options(spec)
+    assert options.held_out_motions == 4 and options.reference == ()
+    from ressafe_jax import policies
+    train = policies.split_specs(T.GENERAL)["train"]
+    assert len(train) == 8 and T._default_references(options) == train

@@ -11,7 +11,7 @@ from ressafe_jax import pipeline
 from ressafe_jax.config import ConfigError
 from ressafe_jax.ppo.config import PPOConfig
 from ressafe_jax.tasks import get_task, task_names
-from ressafe_jax.tasks.base import Member, Task
+from ressafe_jax.tasks.base import Member, Task, member_hparams, traced_names
 
 
 def test_run_folders_are_never_reused_silently(tmp_path):
@@ -52,17 +52,17 @@ def _task() -> Task:
 
 def test_member_hparams_override_only_traced_names():
     task = _task()
-    hp = pipeline.member_hparams(task, Member("a", 0, hparams={"filter": {"w": 2.0}}))
+    hp = member_hparams(task, Member("a", 0, hparams={"filter": {"w": 2.0}}))
     assert hp["filter"]["w"] == 2.0 and hp["env"]["mass"] == 1.0
     assert hp["ppo"]["learning_rate"] == PPOConfig().learning_rate
-    assert "ppo.learning_rate" in pipeline.traced_names(task)
+    assert "ppo.learning_rate" in traced_names(task)
     for hparams, message in (({"filter": {"bogus": 1.0}}, "filter.bogus: not a traced"),
                              ({"env": {"mass": float("nan")}}, "env.mass: must be finite"),
                              ({"ppo": {"learning_rate": -1.0}}, "ppo.learning_rate"),
                              ({"ppo": {"gamma": 2.0}}, "ppo.gamma"),
                              ({"filter": {"w": -1.0}}, "filter.w: must be >= 0")):
         with pytest.raises(ConfigError, match=message):
-            pipeline.member_hparams(task, Member("a", 0, hparams=hparams))
+            member_hparams(task, Member("a", 0, hparams=hparams))
     with pytest.raises(ConfigError, match="repeated label"):
         pipeline.check_members([Member("a", 0), Member("a", 1)])
 
@@ -80,7 +80,7 @@ def test_stage_chunks_are_evenly_spaced_and_end_with_the_last():
 
 def test_registry_names_every_task_and_refuses_unknown_ones():
     assert task_names() == ["cartpole-reference", "cartpole-residual", "cartpole-dh",
-                            "g1-reference", "g1-residual", "g1-dh"]
+                            "g1-reference", "g1-residual", "g1-residual-general", "g1-dh"]
     for name in task_names():
         spec = get_task(name)
         assert spec.name == name and {"cpu", "gpu"} <= set(spec.presets)
@@ -189,7 +189,6 @@ def test_a_resumed_runs_training_figure_draws_the_chunks_of_every_call(tmp_path,
                                                                       monkeypatch):
     """A run stopped by its time limit and resumed: the second call's history holds
     only its own chunks, and training.png is drawn from the whole metrics.jsonl."""
-    from ressafe_jax import plots
     from ressafe_jax.envs.cartpole import CartPoleConfig
     from ressafe_jax.tasks import cartpole
 
@@ -204,7 +203,28 @@ def test_a_resumed_runs_training_figure_draws_the_chunks_of_every_call(tmp_path,
         options, time_limit=None, resume=True))
     assert [r["chunk"] for r in again["history"]] == [2, 3]
     drawn = []
-    monkeypatch.setattr(plots, "training_figure",
+    monkeypatch.setattr(pipeline, "training_figure",
                         lambda history, *args: drawn.append([r["chunk"] for r in history]))
     pipeline.write_results(tmp_path, task, again, {})
     assert drawn == [[1, 2, 3]]
+
+
+def test_resume_may_change_the_time_limit_and_a_finished_run_keeps_its_results(tmp_path):
+    """A run cut by --time-limit resumes without it; resuming the finished run trains
+    nothing, writes no event file and keeps its results.json."""
+    from ressafe_jax import cli
+
+    base = ["--task", "cartpole-reference", "--root", str(tmp_path), "--run", "r",
+            "--no-progress", "--envs", "16", "--steps", str(16 * 32 * 2),
+            "--eval-episodes", "0", "--checkpoint-every", "1", "ppo.hidden_sizes=(8,)",
+            "ppo.updates_per_chunk=1"]
+    first = cli.main([*base, "--time-limit", "1e-6"])
+    assert [r["chunk"] for r in first["history"]] == [1]
+    second = cli.main([*base, "--resume"])
+    assert [r["chunk"] for r in second["history"]] == [2]
+    results = (tmp_path / "r" / "results.json").read_text()
+    events = sorted((tmp_path / "r" / "train").glob("events.out.tfevents*"))
+    third = cli.main([*base, "--resume"])
+    assert third["history"] == []
+    assert (tmp_path / "r" / "results.json").read_text() == results
+    assert sorted((tmp_path / "r" / "train").glob("events.out.tfevents*")) == events

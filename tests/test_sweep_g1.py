@@ -9,8 +9,10 @@ import json
 
 import pytest
 
-from ressafe_jax import sweep
+from ressafe_jax import results
+from ressafe_jax.cli import sweep
 from ressafe_jax.config import ConfigError
+from ressafe_jax.workflows import sweep as sweeps
 
 TINY = ["--preset", "cpu", "--envs", "12", "--steps", "432", "--eval-episodes", "0",
         "--no-progress", "ppo.updates_per_chunk=1"]
@@ -44,44 +46,49 @@ def test_pareto_and_results_are_written(tmp_path):
     rows.append({"label": "ref alone", "member": None, "payload": cond(80, 30),
                  "no_payload": cond(0, 20)})
     overlay = tmp_path / "overlay.json"
-    overlay.write_text(json.dumps({"rows": [{"label": "Baseline*", "payload": cond(3, 85)}]}))
-    sweep._write(tmp_path, rows, {"filter.min_norm_weight": [0.1, 1.0]},
-                 sweep.load_overlay(overlay),
+    overlay.write_text(json.dumps({"rows": [{"label": "Baseline*", "payload": cond(3, 85),
+                                             "no_payload": cond(44, 85)}]}))
+    sweeps.write(tmp_path, rows, {"grid": {"filter.min_norm_weight": [0.1, 1.0]}},
+                 sweeps.load_overlay(overlay),
                  {"summary": {}})
     assert json.loads((tmp_path / "results.json").read_text())["rows"] == rows
     assert (tmp_path / "pareto.png").stat().st_size > 10_000
 
 
-def test_overlays_of_both_result_formats_and_replot(tmp_path):
+def test_overlays_of_versioned_and_older_results_and_replot(tmp_path):
+    """An overlay is any results file: one of this schema (a reference's evaluation.json
+    here) or an older one without schema and version; anything else is refused."""
     cond = lambda fall, err: {"fall_rate_pct": fall, "e_pos_l_mm_mean": err}
     run = tmp_path / "grid"
     run.mkdir()
-    members = [{"label": "m0 + ref", "member": "m0", "payload": cond(5, 40)},
-               {"label": "ref alone", "member": None, "payload": cond(80, 30)}]
+    members = [{"label": "m0 + ref", "member": "m0", "payload": cond(5, 40),
+                "no_payload": cond(0, 25)},
+               {"label": "ref alone", "member": None, "payload": cond(80, 30),
+                "no_payload": cond(0, 20)}]
     (run / "results.json").write_text(json.dumps({"grid": {}, "rows": members}))
     star = tmp_path / "baseline_star-m0"
     star.mkdir()
-    (star / "evaluation.json").write_text(json.dumps(
-        {"fall_rate_pct_payload": 3.3, "e_pos_l_mm_payload": 73.5,
-         "fall_rate_pct_no_payload": 56.4, "e_pos_l_mm_no_payload": 85.2}))
+    results.write(star / "evaluation.json", [{"label": "baseline_star-m0", "kind": "g1-reference",
+                                             "payload": cond(3.3, 73.5),
+                                             "no_payload": cond(56.4, 85.2)}])
     res = tmp_path / "residual-gpu"
     res.mkdir()
     (res / "results.json").write_text(json.dumps({"rows": members}))
-    rows = sweep.load_overlay(star / "evaluation.json") + sweep.load_overlay(res / "results.json")
+    rows = sweeps.load_overlay(star / "evaluation.json") + sweeps.load_overlay(res / "results.json")
     assert [r["label"] for r in rows] == ["baseline_star-m0", "residual-gpu", "ref alone"]
-    twice = sweep.overlay_rows([str(res / "results.json"), str(res / "results.json")])
+    twice = sweeps.overlay_rows([str(res / "results.json"), str(res / "results.json")])
     assert [r["label"] for r in twice] == ["residual-gpu", "ref alone"]
     # No --overlay: the committed Tables 1-2 points; `--overlay` alone: none.
-    assert [r["label"] for r in sweep.overlay_rows(None)] == [
+    assert [r["label"] for r in sweeps.overlay_rows(None)] == [
         "baseline_star-m0", "safety50-m0", "safety100-m0", "residual-gpu-53M",
         "baseline-m0@37 alone", "residual-gpu-51M-full-state"]
-    assert sweep.overlay_rows([]) == []
+    assert sweeps.overlay_rows([]) == []
     assert rows[0]["payload"] == cond(3.3, 73.5)
     assert rows[0]["no_payload"] == cond(56.4, 85.2)
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"e_pos_l_mm": 1}))
     with pytest.raises(ConfigError, match="--overlay .*bad.json"):
-        sweep.load_overlay(bad)
+        sweeps.load_overlay(bad)
     # --replot redraws pareto.png from the folder's results.json, training nothing.
     sweep.main(["--task", "g1-residual", "--root", str(tmp_path), "--run", "grid",
                 "--replot", "--overlay", str(star / "evaluation.json")])
@@ -116,3 +123,33 @@ def test_reference_and_dh_grids_are_accepted_and_checked(task, good, bad, tmp_pa
     assert len(got.value.args[0]) == len(good.partition("=")[2].split(","))
     with pytest.raises(ConfigError, match=f"{bad.partition('=')[0]}: not a traced"):
         sweep.main([*root, "--run", "bad", "--grid", bad])
+
+
+def test_named_points_are_members_of_their_own(tmp_path, monkeypatch):
+    """--point trains named points of several hparams (not a product), one member per
+    point and seed; a point of an untraced name, a repeated name or --grid beside
+    --point is refused."""
+    from ressafe_jax import pipeline
+
+    def reached(task_, members, *args, **kwargs):
+        raise _Reached([(m.label, m.hparams) for m in members])
+
+    monkeypatch.setattr(pipeline, "train_members", reached)
+    root = ["--task", "g1-residual", "--root", str(tmp_path), *TINY, "--seeds", "0,1"]
+    with pytest.raises(_Reached) as got:
+        sweep.main([*root, "--point", "paper", "--point",
+                    "motion filter.term/base_lin_vel=0 filter.term/base_lin_vel_motion=2.5 "
+                    "env.payload_prob=0.5"])
+    assert got.value.args[0] == [
+        ("paper-s0", {}), ("paper-s1", {}),
+        ("motion-s0", {"filter": {"term/base_lin_vel": 0.0, "term/base_lin_vel_motion": 2.5},
+                       "env": {"payload_prob": 0.5}}),
+        ("motion-s1", {"filter": {"term/base_lin_vel": 0.0, "term/base_lin_vel_motion": 2.5},
+                       "env": {"payload_prob": 0.5}})]
+    with pytest.raises(ConfigError, match="env.payload_prob: must be in"):
+        sweep.main([*root, "--run", "b1", "--point", "p env.payload_prob=1.5"])
+    with pytest.raises(ConfigError, match="--point"):
+        sweep.main([*root, "--run", "b2", "--point", "p", "--point", "p"])
+    with pytest.raises(ConfigError, match="--grid or --point"):
+        sweep.main([*root, "--run", "b3", "--point", "p", "--grid",
+                    "filter.min_norm_weight=1"])

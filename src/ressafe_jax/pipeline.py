@@ -34,15 +34,20 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ressafe_jax.config import ConfigError
+from ressafe_jax import results
+from ressafe_jax.config import ConfigError, to_dict
 from ressafe_jax.logs import METRICS_FILE, read_rows
+from ressafe_jax.plots import per_motion_figure, training_figure
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.ppo.runner import Runner, stack_hparams, steps_per_second
-from ressafe_jax.ppo.train import as_arrays, default_hparams, make_ppo, warm_start
-from ressafe_jax.tasks.base import Member, Task
+from ressafe_jax.ppo.train import as_arrays, make_ppo, warm_start
+from ressafe_jax.results import jsonable, write_json
+from ressafe_jax.tasks.base import Member, Task, member_hparams
 
 NAMESPACES = ("ppo", "env", "filter")
-MACHINE_FIELDS = ("device",)  # config.json fields a resume may change
+# config.json fields a resume may change: where it runs and how long this call may train
+# are no part of what it trains (a run cut by --time-limit goes on with another).
+RESUME_MAY_CHANGE = ("device", "time_limit")
 
 
 def train_dir(run_dir: Path) -> Path:
@@ -99,43 +104,6 @@ class RunOptions:
 
 
 # --- members: hparams and curricula ---------------------------------------------------
-
-def member_hparams(task: Task, member: Member) -> dict:
-    """The member's traced hparams: the task's defaults with the member's overrides;
-    an override of a name the task does not trace is an error naming it."""
-    out = {"ppo": task.ppo.numeric(), **{ns: dict(v) for ns, v in task.hparams.items()}}
-    for ns, values in member.hparams.items():
-        for name, value in values.items():
-            if ns not in out or name not in out[ns]:
-                raise ConfigError(f"{ns}.{name}: not a traced hyperparameter of task "
-                                  f"{task.name} (known: {', '.join(traced_names(task))})")
-            out[ns][name] = value
-    check_hparams(task, out)
-    return out
-
-
-def check_hparams(task: Task, hparams: dict) -> None:
-    """Every value finite; the PPO values valid for PPOConfig; the task's own checks
-    (reward weights >= 0, masses >= 0): errors name `<namespace>.<name>`."""
-    for ns, values in hparams.items():
-        for name, value in values.items():
-            if not np.all(np.isfinite(np.asarray(value, np.float64))):
-                raise ConfigError(f"{ns}.{name}: must be finite, got {value}")
-    try:
-        dataclasses.replace(task.ppo, **{k: type(getattr(task.ppo, k))(v)
-                                         for k, v in hparams["ppo"].items()})
-    except ConfigError as err:
-        raise ConfigError(f"ppo.{err}") from None
-    if task.check_hparams is not None:
-        task.check_hparams(hparams)
-
-
-def traced_names(task: Task) -> list[str]:
-    """Every `<namespace>.<name>` a member (or a sweep grid) may set."""
-    names = [f"ppo.{k}" for k in task.ppo.numeric()]
-    names += [f"{ns}.{k}" for ns, d in task.hparams.items() for k in d]
-    return names
-
 
 def stacked_inputs(task: Task, members: list[Member], sources: list[dict | None]):
     """(keys [M], hparams, curricula) for the members, stacked on a leading axis."""
@@ -220,9 +188,8 @@ def prepare_run_dir(root: Path, run: str, config: dict, resume: bool,
             raise FileNotFoundError(f"--resume: {path} holds no run to resume "
                                     "(no config.json)")
         saved = json.loads((path / "config.json").read_text())
-        # Where it runs is no part of what it trains: a run may go on on other hardware.
-        diff = [d for d in config_diff(saved, _jsonable(config))
-                if d.split(".")[0] not in MACHINE_FIELDS]
+        diff = [d for d in config_diff(saved, jsonable(config))
+                if d.split(".")[0] not in RESUME_MAY_CHANGE]
         if diff:
             raise ConfigError(f"--resume: the config differs from {path}/config.json in "
                               f"{', '.join(diff[:8])}{' ...' if len(diff) > 8 else ''}; "
@@ -251,29 +218,6 @@ def config_diff(a: Any, b: Any, prefix: str = "") -> list[str]:
             out += config_diff(a.get(k), b.get(k), f"{prefix}{k}.")
         return out
     return [] if a == b else [prefix.rstrip(".") or "<root>"]
-
-
-def _jsonable(data: Any) -> Any:
-    return json.loads(json.dumps(data, default=_json_default))
-
-
-def write_json(path: Path, data: Any) -> None:
-    """Writes JSON atomically (temp file + rename); refuses NaN/inf (never valid JSON)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=True, default=_json_default,
-                              allow_nan=True))
-    tmp.replace(path)
-
-
-def _json_default(x):
-    if isinstance(x, (np.ndarray, jax.Array)):
-        return np.asarray(x).tolist()
-    if isinstance(x, (np.floating, np.integer, np.bool_)):
-        return x.item()
-    if isinstance(x, Path):
-        return str(x)
-    raise TypeError(f"not JSON serialisable: {type(x)}")
 
 
 # --- training -------------------------------------------------------------------------
@@ -313,15 +257,17 @@ def train_members(task: Task, members: list[Member], run_dir: Path,
         progress=options.progress, on_chunk=export, init_fn=init_fn,
         time_limit_s=options.time_limit, member_labels=[m.label for m in members])
     summary = _summary(state, history, members, sources, time.perf_counter() - t0)
-    print(f"[{task.name}] trained in {summary['train_seconds']:.0f} s, "
-          f"{summary['env_steps_per_second']:,.0f} env-steps/s (all members, compile "
-          "excluded)", flush=True)
+    if history:  # the rate leaves out the first chunk (the compile) where there are more
+        rate = "compile excluded" if len(history) > 1 else "one chunk: compile included"
+        print(f"[{task.name}] trained in {summary['train_seconds']:.0f} s, "
+              f"{summary['env_steps_per_second']:,.0f} env-steps/s (all members, {rate})",
+              flush=True)
     policies = jax.device_get(runner.policy_params(state))
     if selection is not None:
         policies = selection.best_policies()
         summary["selection"] = selection.summary()
     rows = []
-    if options.eval_episodes and task.evaluate is not None:
+    if options.eval_episodes and task.evaluate is not None and history:
         t1 = time.perf_counter()
         rows = task.evaluate(ppo, policies, members, options.eval_episodes)
         summary["eval_seconds"] = time.perf_counter() - t1
@@ -395,8 +341,8 @@ def _exporter(task: Task, ppo, runner: Runner, members: list[Member], sources: l
                     "chunk": chunk, "env_steps": float(env_steps[i]),
                     "total_env_steps": float(env_steps[i]) + init_steps[i],
                     "init_from": str(sources[i]["path"]) if sources[i] else None,
-                    "hparams": _jsonable(member_hparams(task, m)),
-                    "curriculum": _jsonable(pick(curricula))}
+                    "hparams": jsonable(member_hparams(task, m)),
+                    "curriculum": jsonable(pick(curricula))}
             if selection is not None:
                 meta["selection"] = {"score": selection.best[i], "every": selection.every}
             # a resumed run skips what it exported before the interruption
@@ -482,8 +428,7 @@ class Selection:
 
 
 def export_meta(ppo) -> dict:
-    """What rebuilds the inference network of an export (`experiment.load_policy_fn`)."""
-    from ressafe_jax.config import to_dict
+    """What rebuilds the inference network of an export (`policies.policy_fn`)."""
     return {"ppo": to_dict(ppo.config),
             "obs_size": {k: list(v) for k, v in ppo.net.obs_size.items()},
             "action_size": ppo.net.action_size,
@@ -512,18 +457,17 @@ def _summary(state, history, members, sources, train_seconds) -> dict:
 def write_results(run_dir: Path, task: Task, result: dict, config: dict) -> None:
     """results.json, results.md and training.png of a finished run."""
     rows = result["rows"]
-    write_json(run_dir / "results.json", {"summary": result["summary"], "rows": rows,
-                                          "config": config})
+    results.write(run_dir / "results.json", rows, summary=result["summary"], config=config)
     if rows and task.table is not None:
         (run_dir / "results.md").write_text(task.table(rows))
         print(task.table(rows))
     try:
-        from ressafe_jax.plots import per_motion_figure, training_figure
         # The whole run's log, so that a resumed run draws its earlier calls' chunks too.
         training_figure(read_rows(train_dir(run_dir) / METRICS_FILE),
                         result["summary"]["members"],
                         run_dir / "training.png", task.training_panels)
         if rows and "payload" in rows[0]:  # G1 rows: per motion, where several were played
-            per_motion_figure(rows, run_dir / "per_motion.png")
+            split = task.meta.get("motion_split") or {}
+            per_motion_figure(rows, run_dir / "per_motion.png", split.get("held_out"))
     except (ImportError, ValueError, KeyError, OSError) as err:  # the results are written
         print(f"[{task.name}] figures not all written: {err}", file=sys.stderr)

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
-import jax
-import jax.numpy as jnp
 import matplotlib
 
 matplotlib.use("Agg")
@@ -63,7 +62,17 @@ def cartpole_figure(traj: dict, cfg, path: Path, u_ref, u_dh, u_res, hyperplane
     ax.legend(loc="lower right")
     ax.set_title("(b) safety-filtered")
 
-    ax = axes[2]
+    _filtered_actions(axes[2], t, u_ref, u_dh, u_res, hyperplane)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return fig
+
+
+def _filtered_actions(ax, t, u_ref, u_dh, u_res, hyperplane) -> None:
+    """Fig. 3 (c): a_ref, both filtered actions and DH's safe set along one trajectory."""
     a, b = np.asarray(hyperplane)[:, 0], np.asarray(hyperplane)[:, 1]
     bound = np.clip(np.where(np.abs(a) > 1e-6, b / np.where(np.abs(a) > 1e-6, a, 1.0), -1.0), -1, 1)
     lo = np.where(a > 0, bound, -1.0)
@@ -79,12 +88,6 @@ def cartpole_figure(traj: dict, cfg, path: Path, u_ref, u_dh, u_res, hyperplane
     ax.set_ylabel("u")
     ax.legend(loc="lower right", fontsize=8)
     ax.set_title("(c) filtered actions along a residual trajectory")
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return fig
 
 
 def _bounds(ax, cfg) -> None:
@@ -107,8 +110,12 @@ def training_figure(history: list[dict], labels: list[str], path: Path,
     if not history:
         return
     steps = np.array([r["env_steps"] for r in history]) / 1e6
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
-    axes = axes[0]
+    cols = math.ceil(math.sqrt(len(panels)))
+    rows = math.ceil(len(panels) / cols)
+    fig, grid = plt.subplots(rows, cols, figsize=(4.4 * cols, 3.2 * rows), squeeze=False)
+    axes = list(grid.flat)
+    for extra in axes[len(panels):]:  # a grid with a cell to spare
+        fig.delaxes(extra)
     for ax, (key, title) in zip(axes, panels):
         if key not in history[0]:
             ax.set_visible(False)
@@ -146,11 +153,12 @@ def _motion_value(per_motion: dict, motion: int, key: str) -> float:
     return np.nan if entry is None else entry[key]
 
 
-def per_motion_figure(rows: list[dict], path: Path) -> bool:
+def per_motion_figure(rows: list[dict], path: Path, held_out: list[int] | None = None) -> bool:
     """Per-motion evaluation of tracking policies (evaluate's or train_reference's
     result rows): fall rate and E_pos-l on each motion, without and with payload,
-    one bar per policy. Returns False, writing nothing, when no row covers more
-    than one motion (a single-motion policy's table says it all)."""
+    one bar per policy; motions in `held_out` (those a filter never trained on) are
+    shaded grey. Returns False, writing nothing, when no row covers more than one
+    motion (a single-motion policy's table says it all)."""
     conditions = [("no_payload", "without payload"), ("payload", "with payload")]
     rows = [r for r in rows if len(r["no_payload"]["per_motion"]) > 1]
     if not rows:
@@ -169,6 +177,11 @@ def per_motion_figure(rows: list[dict], path: Path) -> bool:
                 ax.bar(x - 0.4 + (i + 0.5) * width, values, width, label=r["label"])
             overall = " / ".join(f"{r[cond][key]:.1f}" for r in rows)
             ax.set_title(f"{title}, {cond_title} (overall {overall})", fontsize=9)
+            for j, m in enumerate(motions):
+                if m in (held_out or ()):
+                    ax.axvspan(j - 0.5, j + 0.5, color="0.85", zorder=0,
+                               label="held out of training" if j == motions.index(
+                                   min(set(held_out) & set(motions))) else None)
             ax.set_xticks(x, [str(m) for m in motions], fontsize=6)
             ax.set_xlim(-0.6, len(motions) - 0.4)
             ax.grid(axis="y", alpha=0.3)
@@ -207,12 +220,15 @@ def _point_names(rows: list[dict]) -> tuple[list[str], str]:
 
 
 def pareto_figure(rows: list[dict], overlay: list[dict], path: Path,
-                  condition: str = "payload") -> plt.Figure:
-    """E_pos-l against fall rate under `condition`, one point per sweep member (grid
-    values in the label), the members' Pareto front drawn, and `overlay` rows
-    (evaluate's: Baseline, Baseline*, Safety(w), ResSafe) as labelled stars."""
-    xy = np.array([[r[condition]["fall_rate_pct"], r[condition]["e_pos_l_mm_mean"]]
-                   for r in rows], float)
+                  fall_condition: str = "payload",
+                  error_condition: str = "no_payload") -> plt.Figure:
+    """E_pos-l under `error_condition` (the tracking a filter costs where the reference
+    alone is safe) against the fall rate under `fall_condition` (what it saves), one
+    point per sweep member (grid values in the label), the members' Pareto front
+    drawn, and `overlay` rows (evaluate's: Baseline, Baseline*, Safety(w), ResSafe) as
+    labelled stars."""
+    point = lambda r: [r[fall_condition]["fall_rate_pct"], r[error_condition]["e_pos_l_mm_mean"]]
+    xy = np.array([point(r) for r in rows], float)
     fig, ax = plt.subplots(figsize=(8.0, 6.0))
     ax.scatter(xy[:, 0], xy[:, 1], color="tab:brown", label="sweep members", zorder=3)
     names, key = _point_names(rows)
@@ -225,11 +241,11 @@ def pareto_figure(rows: list[dict], overlay: list[dict], path: Path,
     ax.plot(xy[front, 0], xy[front, 1], color="tab:brown", ls="--", marker="o", ms=11,
             mfc="none", label="Pareto front")
     for r in overlay:
-        x, y = r[condition]["fall_rate_pct"], r[condition]["e_pos_l_mm_mean"]
+        x, y = point(r)
         ax.scatter([x], [y], marker="*", s=120, color="tab:blue", zorder=4)
         ax.annotate(r["label"], (x, y), fontsize=7, xytext=(4, -8), textcoords="offset points")
-    ax.set_xlabel(f"fall rate, {condition.replace('_', ' ')} (%)")
-    ax.set_ylabel(f"E_pos-l, {condition.replace('_', ' ')} (mm)")
+    ax.set_xlabel(f"fall rate, {fall_condition.replace('_', ' ')} (%)")
+    ax.set_ylabel(f"E_pos-l, {error_condition.replace('_', ' ')} (mm)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     save_figure(fig, path, dpi=120)

@@ -10,11 +10,13 @@ a new entry (`tasks/__init__.py`), not a new trainer.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 from pathlib import Path
 from typing import Any, Callable
 
+import numpy as np
+
+from ressafe_jax.config import ConfigError
 from ressafe_jax.envs.base import Env
 from ressafe_jax.ppo.config import PPOConfig
 from ressafe_jax.ppo.train import Curriculum
@@ -84,22 +86,75 @@ class Task:
 
 
 @dataclasses.dataclass(frozen=True)
+class Options:
+    """A task's own settings, beside its PPO config and the overrides: each task's is a
+    frozen dataclass of this kind, built from code (`tasks.make`) or from its command
+    line, whose flags (`--field-name`) and help the fields declare (`option`)."""
+
+
+def option(default, help: str, **cli) -> Any:
+    """A field of a task's `Options`: its default, its help, and argparse settings
+    (choices, nargs, metavar) for the flag the command line derives from it."""
+    return dataclasses.field(default=default, metadata={"help": help, **cli})
+
+
+@dataclasses.dataclass(frozen=True)
 class TaskSpec:
     """A registry entry.
 
     ppo:        the task's PPOConfig fields (hyperparameters, network)
     presets:    {"cpu": {...}, "gpu": {...}}: PPOConfig size fields, plus
                 "eval_episodes" and "stages" for the pipeline
-    build:      (args, ppo config, overrides {"env": [...], "filter": [...]}) -> Task
-    members:    (args, task) -> members; default one per --seeds entry, "s<seed>"
-    add_arguments: the task's own CLI arguments
+    build:      (options, ppo config, overrides {"env": [...], "filter": {...}}) -> Task
+    options:    the task's `Options` dataclass (its own settings and flags)
+    members:    (options, seeds, task) -> members; default one per seed, "s<seed>"
+    root:       where its runs go by default: a kind of `paths.output` ("g1", ...)
     """
 
     name: str
     summary: str
     ppo: dict
     presets: dict
-    build: Callable[[argparse.Namespace, PPOConfig, dict], Task]
-    members: Callable[[argparse.Namespace, Task], list[Member]] | None = None
-    add_arguments: Callable[[argparse.ArgumentParser], None] | None = None
-    root: str = "experiments/runs"
+    build: Callable[[Options, PPOConfig, dict], Task]
+    options: type = Options
+    members: Callable[[Options, list[int], Task], list[Member]] | None = None
+    root: str = "runs"
+
+
+# --- a member's traced hparams ------------------------------------------------------
+
+def member_hparams(task: Task, member: Member) -> dict:
+    """The member's traced hparams: the task's defaults with the member's overrides;
+    an override of a name the task does not trace is an error naming it."""
+    out = {"ppo": task.ppo.numeric(), **{ns: dict(v) for ns, v in task.hparams.items()}}
+    for ns, values in member.hparams.items():
+        for name, value in values.items():
+            if ns not in out or name not in out[ns]:
+                raise ConfigError(f"{ns}.{name}: not a traced hyperparameter of task "
+                                  f"{task.name} (known: {', '.join(traced_names(task))})")
+            out[ns][name] = value
+    check_hparams(task, out)
+    return out
+
+
+def check_hparams(task: Task, hparams: dict) -> None:
+    """Every value finite; the PPO values valid for PPOConfig; the task's own checks
+    (reward weights >= 0, masses >= 0): errors name `<namespace>.<name>`."""
+    for ns, values in hparams.items():
+        for name, value in values.items():
+            if not np.all(np.isfinite(np.asarray(value, np.float64))):
+                raise ConfigError(f"{ns}.{name}: must be finite, got {value}")
+    try:
+        dataclasses.replace(task.ppo, **{k: type(getattr(task.ppo, k))(v)
+                                         for k, v in hparams["ppo"].items()})
+    except ConfigError as err:
+        raise ConfigError(f"ppo.{err}") from None
+    if task.check_hparams is not None:
+        task.check_hparams(hparams)
+
+
+def traced_names(task: Task) -> list[str]:
+    """Every `<namespace>.<name>` a member (or a sweep grid) may set."""
+    names = [f"ppo.{k}" for k in task.ppo.numeric()]
+    names += [f"{ns}.{k}" for ns, d in task.hparams.items() for k in d]
+    return names

@@ -30,14 +30,20 @@ exp(-|v_xy|^2 / 0.3^2), base angular velocity 4 * exp(-|w|^2 / 1.2^2),
 termination -60, minimal intervention -0.07 ||a_applied - a_ref||^2,
 smoothness -0.01 ||a_t - a_{t-1}||^2.
 
+Levers beside the paper's formulation, all traced (a sweep trains a grid of them in one
+compile; `scripts/lever_study.sh` is the study that compares them): the stabilisation kernels
+against the reference motion's own base velocities (`term/base_lin_vel_motion`,
+`term/base_ang_vel_motion`, 0 by default; `envs.g1.rewards.safety_terms`), an L1 price on the
+correction (`min_norm_l1_weight`), and the share of training episodes that carry the payloads
+(`env.payload_prob`, traced where the static `env.randomization.payload_prob` is below 1).
+
 Observations: actor 122 = proprioception 93 + a_ref 29 (Table 6); critic
 691 = rigid bodies 447 + applied action 29 + two proprioception frames 186 +
 a_ref 29 (Table 5). `--actor-obs critic` gives the actor the critic's 691 (the
 paper's Appendix B: its Table 1 and 2 residuals use the full state).
 
 Table numbers are the paper's, in its order: 1-2 results, 3 real world, 4 reward,
-5 critic and 6 actor observations, 7 hyperparameters, 8 randomisation (issue 18
-numbered the appendix tables 5, 3, 4 and 6).
+5 critic and 6 actor observations, 7 hyperparameters, 8 randomisation.
 
 PPO: the paper's Table 7, with two documented changes for the return scale:
 the per-step reward reaches 8.1 and the termination -60, so values reach
@@ -51,21 +57,31 @@ evaluation is the reference's own.
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
-from ressafe_jax.config import ConfigError, override, override_in, to_dict
+from ressafe_jax import paths, policies
+from ressafe_jax.config import ConfigError, check, override, override_in, to_dict
 from ressafe_jax.envs.g1 import G1TrackingEnv, default_params
 from ressafe_jax.envs.g1 import randomize as R
+from ressafe_jax.envs.g1.config import check_env_hparams, set_traced_defaults, split_env_overrides
+from ressafe_jax.evaluation.g1 import (
+    by_split,
+    evaluate_filters,
+    evaluation_config,
+    markdown_table,
+    with_zero_policy,
+)
 from ressafe_jax.filters import HyperplaneSafetyFilter, ResidualSafetyFilter
 from ressafe_jax.filters.base import ACTOR_OBS, validate_weights
+from ressafe_jax.policies import load_motions, load_references, reference_env_config
 from ressafe_jax.ppo.train import Curriculum
-from ressafe_jax.tasks.base import Member, Task, TaskSpec
+from ressafe_jax.tasks.base import Member, Options, Task, TaskSpec, option
 
-DEFAULT_REFERENCE = "experiments/reference/baseline-m0"
+DEFAULT_REFERENCE = paths.DEFAULT_REFERENCE  # found by paths.default_reference()
 REFERENCE_KINDS = ("g1-reference",)
 EPISODE_LENGTH = 1000  # steps (20 s at 50 Hz): the time limit of a looping clip
 
@@ -78,7 +94,8 @@ FILTER_ENV = {"loop": True, "random_start": True, "start.sampling": "uniform",
 
 RESIDUAL_WEIGHTS = {"alive_bonus": 1.6, "min_norm_weight": 0.07, "smoothness_weight": 0.01,
                     "termination_penalty": 60.0, "term/base_lin_vel": 2.5,
-                    "term/base_ang_vel": 4.0}
+                    "term/base_ang_vel": 4.0, "term/base_lin_vel_motion": 0.0,
+                    "term/base_ang_vel_motion": 0.0}
 # DH: the formulation the cart-pole study arrived at (filters/hyperplane.py,
 # experiments/cartpole/README.md), not RL-DH's all-random inputs: uniform actions on
 # all 29 joints drop the G1 within a fraction of a second, more surely than they drop
@@ -86,15 +103,12 @@ RESIDUAL_WEIGHTS = {"alive_bonus": 1.6, "min_norm_weight": 0.07, "smoothness_wei
 # "mixed" inputs (uniform on 1 % of the steps, a_ref on the others), the "box" plane,
 # the min-norm price of the projection's correction at the residual's lambda, the same
 # price on 16 fixed virtual inputs (coverage), the bound bonus and the residual's
-# survival and stabilisation terms. Trained at a CPU budget and on a GPU (55.3 M env
-# steps; experiments/ressafe/README.md, "Tables 1 and 2: the full reading"). The share
+# survival and stabilisation terms (experiments/ressafe/README.md, "The DH"). The share
 # is 1 %, not the cart-pole's 10 %: U is the joint-limit box (up to +-10 action units
 # a joint), and a half-space removes one direction of a uniform 29-dim input, so it
-# cannot make one safe.
-# scripts/probe_dh_input_share.py (2026-12-18, CPU) measured a mean episode of ~286
-# steps without uniform inputs, ~185 with 1 %, ~118 with 3 % and ~63 with 10 %, under
-# a plane that allows all of U: at 10 % the falls no plane prevents dominate the
-# return, and the push curriculum (> 300 steps to rise) can never start.
+# cannot make one safe; the more uniform inputs, the shorter the episodes under a plane
+# that allows all of U (scripts/probe_dh_input_share.py), and at 10 % the falls no plane
+# prevents dominate the return and the push curriculum (> 300 steps to rise) never starts.
 DH_INPUT_MODE = "mixed"
 DH_PLANE = "box"
 # --dh-plane anchored (filters/hyperplane.py): the plane's boundary placed relative to a_ref,
@@ -108,13 +122,12 @@ DH_WEIGHTS = {"alive_bonus": 1.6, "termination_penalty": 60.0, "smoothness_weigh
               "min_norm_weight": 0.07, "coverage_weight": 0.07, "random_input_prob": 0.01}
 
 # The paper's Table 7, but for the initial std: 0.5 is in the paper's action units,
-# and in ours (0.25 effort / kp rad per unit, 0.07-0.55 rad) it wrecks the reference:
-# the Baseline with a N(0, s^2) residual, no payload, 16 clips on the CPU, fell in
-# 0 % (s = 0.1), 0 % (s = 0.3) and 75 % (s = 0.5) of them. 0.3 is also the std the
-# references trained with. Its learning rate 1e-3 is the start of rsl_rl's KL-adaptive
-# schedule (desired KL 0.01, rsl_rl's and HuB's default), which keeps each update
-# from moving the residual far: with a fixed 1e-3, a CPU smoke run's residual
-# reached ||Delta|| = 1.4 in 6 updates and fell in every episode.
+# and in ours (0.25 effort / kp rad per unit, 0.07-0.55 rad) a N(0, 0.5^2) residual
+# makes the Baseline fall where 0.3 does not (RESULTS.md, Transfer checks); 0.3 is also
+# the std the references trained with. Its learning rate 1e-3 is the start of rsl_rl's
+# KL-adaptive schedule (desired KL 0.01, rsl_rl's and HuB's default), which keeps each
+# update from moving the residual far; a fixed 1e-3 lets a few updates grow the
+# correction until every episode falls.
 FILTER_PPO = dict(rollout_length=36, num_minibatches=12, num_epochs=5, learning_rate=1e-3,
                   gamma=0.99, gae_lambda=0.95, clip_eps=0.2, entropy_coef=0.001,
                   max_grad_norm=5.0, value_coef=1.0, init_std=0.3,
@@ -124,8 +137,8 @@ PRESETS = {
     # one member, a few minutes: a smoke run that learns little
     "cpu": {"num_envs": 24, "total_env_steps": 24 * 36 * 2 * 3, "updates_per_chunk": 2,
             "eval_episodes": 4, "stages": 1},
-    # 12288 envs: the env alone runs at ~200 k env-steps/s there on an H100
-    # (BENCHMARKS.md), 36 steps x 12288 = 442 k samples per update
+    # 12288 envs, where the env alone nears its best throughput on one GPU
+    # (BENCHMARKS.md); 36 steps x 12288 = 442 k samples per update
     "gpu": {"num_envs": 12288, "total_env_steps": 100_000_000, "updates_per_chunk": 5,
             "eval_episodes": 1000, "stages": 4},
 }
@@ -136,8 +149,6 @@ def filter_setup(specs: list[str], env_overrides: list[str] | dict,
     """What every filter around the references `specs` shares: {"reference",
     "references" (path, step, env steps per checkpoint), "env_config", "motions",
     "motion_id", "short_names"}. Checks that the references fit one base env."""
-    from ressafe_jax.evaluate import load_motions, reference_env_config
-    from ressafe_jax.experiment import load_references
 
     reference, infos = load_references(specs, REFERENCE_KINDS)
     configs = [to_dict(reference_env_config(i["meta"])) for i in infos]
@@ -167,9 +178,12 @@ def filter_setup(specs: list[str], env_overrides: list[str] | dict,
     return setup
 
 
-def reference_specs(task_meta: dict) -> list[str]:
-    """The "DIR@STEP" specs of the references a filter was built around (its task meta)."""
-    return [f"{r['path']}@{r['step']}" for r in task_meta.get("references", [])]
+def reference_specs(task_meta: dict, near: str | Path | None = None) -> list[str]:
+    """The "DIR@STEP" specs of the references a filter was built around (its task meta);
+    relative paths are looked up from the working folder, then above `near`, the
+    filter's export (`paths.locate`)."""
+    return [f"{paths.locate(r['path'], near)}@{r['step']}"
+            for r in task_meta.get("references", [])]
 
 
 def _short_name(info: dict) -> str:
@@ -194,17 +208,18 @@ def _check_reference_fits(setup: dict, meta: dict) -> None:
 
 
 def make_filter(kind: str, setup: dict, params: dict, actor_obs: str,
-                evaluation: bool = False, dh: dict | None = None):
+                evaluation: bool = False, dh: dict | None = None, env_class=G1TrackingEnv):
     """The filter env of `kind` ("residual" or "dh") around the setup's references, for the traced
     `params` {"env", "filter", "curriculum"} (missing parts take defaults).
-    evaluation: full clips from frame 0; the DH projects a_ref.
+    evaluation: full clips from frame 0 of every motion; the DH projects a_ref. Training
+    plays the setup's "train_motions" where it has them (`hold_out_motions`).
     dh: the DH's {"plane", "radius"} (an export's meta["dh"]; None: box, as before it
-    was recorded)."""
-    from ressafe_jax.evaluate import evaluation_config
+    was recorded). env_class: the base env (G1TrackingEnv's signature)."""
 
     cfg = evaluation_config(setup["env_config"]) if evaluation else setup["env_config"]
     env_params = {**params.get("env", {}), **params.get("curriculum", {})}
-    base = G1TrackingEnv(setup["motions"], cfg, env_params)
+    motions = setup["motions"] if evaluation else setup.get("train_motions", setup["motions"])
+    base = env_class(motions, cfg, env_params)
     weights = params.get("filter")
     if kind not in ("residual", "dh"):
         raise ValueError(f"kind: 'residual' or 'dh', got {kind!r}")
@@ -217,23 +232,69 @@ def make_filter(kind: str, setup: dict, params: dict, actor_obs: str,
                                   actor_obs=actor_obs, plane=dh["plane"], radius=dh["radius"])
 
 
-def dh_options(args) -> dict:
-    """{"plane", "radius"} of --dh-plane / --dh-radius (defaults where a CLI lacks them)."""
-    plane = getattr(args, "dh_plane", DH_PLANE)
-    radius = float(getattr(args, "dh_radius", DH_RADIUS))
-    if plane not in DH_PLANES:
-        raise ConfigError(f"--dh-plane: one of {', '.join(DH_PLANES)}, got {plane!r}")
-    if not (np.isfinite(radius) and radius > 0):
-        raise ConfigError(f"--dh-radius: a positive number of action units, got {radius}")
-    return {"plane": plane, "radius": radius}
+@dataclasses.dataclass(frozen=True)
+class FilterOptions(Options):
+    """g1-residual's own settings (`tasks.make("g1-residual", ...)`, or its flags)."""
+
+    reference: tuple[str, ...] = option(
+        (), f"frozen tracking checkpoints DIR[@STEP] (none: {DEFAULT_REFERENCE})",
+        metavar="DIR[@STEP]")
+    actor_obs: str = option("safety", "safety: the deployable 122 dims; critic: the 691-dim "
+                            "state", choices=ACTOR_OBS)
+    held_out_motions: int = option(0, "hold every N-th motion of a multi-motion reference "
+                                   "set (i %% N == N - 1) out of training, for evaluation on "
+                                   "motions the filter never saw (0: none)")
+
+    def __post_init__(self):
+        check(self.actor_obs in ACTOR_OBS, "--actor-obs",
+              f"must be one of {ACTOR_OBS}, got {self.actor_obs!r}")
+        check(self.held_out_motions == 0 or self.held_out_motions >= 2, "--held-out-motions",
+              f"0 or >= 2 (every N-th motion), got {self.held_out_motions}")
 
 
-def build(kind: str, args, ppo, overrides: dict) -> Task:
+@dataclasses.dataclass(frozen=True)
+class DHOptions(FilterOptions):
+    """g1-dh's own settings: the residual's, and the plane (filters/hyperplane.py)."""
+
+    dh_plane: str = option(DH_PLANE, "box: the threshold's level within U; anchored: the "
+                           "boundary placed relative to a_ref, inputs probed near it",
+                           choices=DH_PLANES)
+    dh_radius: float = option(DH_RADIUS, "anchored plane: the scale of b and the half-width "
+                              "of the local inputs' cube around a_ref, in action units")
+
+    def __post_init__(self):
+        super().__post_init__()
+        check(self.dh_plane in DH_PLANES, "--dh-plane",
+              f"one of {', '.join(DH_PLANES)}, got {self.dh_plane!r}")
+        check(bool(np.isfinite(self.dh_radius) and self.dh_radius > 0), "--dh-radius",
+              f"a positive number of action units, got {self.dh_radius}")
+
+    @property
+    def dh(self) -> dict:
+        return {"plane": self.dh_plane, "radius": float(self.dh_radius)}
+
+
+GENERAL = Path("experiments/reference/general")  # the general tracking checkpoints
+
+
+@dataclasses.dataclass(frozen=True)
+class GeneralOptions(FilterOptions):
+    """g1-residual-general's settings: the residual's, around the general family's train
+    checkpoints (`policies.split`) by default, every 4th motion held out of training."""
+
+    reference: tuple[str, ...] = option(
+        (), f"frozen tracking checkpoints DIR[@STEP] (none: the train half of {GENERAL})",
+        metavar="DIR[@STEP]")
+    held_out_motions: int = option(4, "hold every N-th motion (i %% N == N - 1) out of "
+                                   "training (0: none)")
+
+
+def build(kind: str, options: FilterOptions, ppo, overrides: dict) -> Task:
     """The g1-residual / g1-dh task (module docstring)."""
-    if args.actor_obs not in ACTOR_OBS:
-        raise ConfigError(f"--actor-obs: must be one of {ACTOR_OBS}, got {args.actor_obs!r}")
-    dh = dh_options(args) if kind == "dh" else None
-    setup = filter_setup(args.reference or [DEFAULT_REFERENCE], overrides["env"])
+    dh = options.dh if kind == "dh" else None
+    static, traced = split_env_overrides(overrides["env"])
+    setup = filter_setup(list(options.reference) or _default_references(options), static)
+    split = hold_out_motions(setup, options.held_out_motions)
     env_cfg = setup["env_config"]
     known = (ResidualSafetyFilter if kind == "residual" else HyperplaneSafetyFilter).weights
     weights = {**known, **(RESIDUAL_WEIGHTS if kind == "residual" else DH_WEIGHTS),
@@ -243,21 +304,53 @@ def build(kind: str, args, ppo, overrides: dict) -> Task:
     env_defaults = default_params(env_cfg)
     motion_id = -1.0 if setup["motion_id"] is None else float(setup["motion_id"])
     hparams = {"env": {"payload_max_mass": env_defaults["payload_max_mass"],
-                       "motion_id": motion_id},
+                       "payload_prob": env_defaults["payload_prob"], "motion_id": motion_id},
                "filter": weights}
+    set_traced_defaults(hparams["env"], traced, ("payload_max_mass", "payload_prob"))
     curriculum = Curriculum(update=lambda c, hp, stats: {
         **c, "push_vmax": R.push_curriculum(c["push_vmax"], stats, env_cfg.push)})
     meta = {"env_config": to_dict(env_cfg), "references": setup["references"],
-            "filter_env_overrides": list(overrides["env"]), "actor_obs": args.actor_obs,
-            "filter": kind, "motion_id": setup["motion_id"], "dh": dh}
+            "filter_env_overrides": static, "actor_obs": options.actor_obs,
+            "filter": kind, "motion_id": setup["motion_id"], "dh": dh, "motion_split": split}
     task = Task(name=f"g1-{kind}", ppo=ppo, hparams=hparams, episode_length=EPISODE_LENGTH,
-                env_fn=lambda p: make_filter(kind, setup, p, args.actor_obs, dh=dh),
+                env_fn=lambda p: make_filter(kind, setup, p, options.actor_obs, dh=dh),
                 curriculum=curriculum, curriculum_init={"push_vmax": env_cfg.push.vmax_init},
                 meta=meta, table=_table, training_panels=TRAINING_PANELS,
                 check_hparams=lambda hp: _check_hparams(hp, known))
     task.evaluate = lambda ppo_, policies, members, episodes: evaluate_members(
-        kind, setup, args.actor_obs, ppo_, policies, members, episodes, dh)
+        kind, setup, options.actor_obs, ppo_, policies, members, episodes, dh, split)
     return task
+
+
+def _default_references(options: FilterOptions) -> list[str]:
+    """The general filter's train checkpoints, or the single-motion filters' Baseline."""
+    if not isinstance(options, GeneralOptions):
+        return [paths.default_reference()]
+    if not GENERAL.is_dir():
+        raise ConfigError(f"--reference: {GENERAL} (the general checkpoints) is not under the "
+                          "working folder; run from the project's root or name the references")
+    return policies.split_specs(GENERAL)["train"]
+
+
+def motion_split(num_motions: int, every: int) -> dict[str, list[int]]:
+    """{"train", "held_out"} motion ids: every `every`-th motion (i % every == every - 1)
+    held out, the others trained on."""
+    ids = list(range(num_motions))
+    held = [i for i in ids if i % every == every - 1]
+    return {"train": [i for i in ids if i not in held], "held_out": held}
+
+
+def hold_out_motions(setup: dict, every: int) -> dict | None:
+    """The split of a multi-motion setup's motions (None without --held-out-motions); the
+    setup's "train_motions" are then the train ones, which training plays alone."""
+    if not every:
+        return None
+    if setup["motion_id"] is not None or setup["motions"].num_motions < every:
+        raise ConfigError(f"--held-out-motions: needs references that play a motion set of "
+                          f">= {every} motions (these play {setup['motions'].num_motions})")
+    split = motion_split(setup["motions"].num_motions, every)
+    setup["train_motions"] = setup["motions"].select(split["train"])
+    return split
 
 
 def _check_hparams(hparams: dict, known: dict) -> None:
@@ -265,21 +358,15 @@ def _check_hparams(hparams: dict, known: dict) -> None:
     check_env_hparams(hparams["env"])
 
 
-def check_env_hparams(env: dict) -> None:
-    """The G1 env's traced params a member may set: masses and weights >= 0."""
-    for name in ("payload_max_mass", "safety_weight", "push_vmax"):
-        if name in env and float(env[name]) < 0:
-            raise ConfigError(f"env.{name}: must be >= 0, got {float(env[name])}")
-
-
 EVAL_SEED = 12345  # every filter run's evaluation episodes (the Tables' and Fig. 4's)
 
 
 def evaluate_members(kind, setup, actor_obs, ppo, policies, members: list[Member],
-                     episodes: int, dh: dict | None = None) -> list[dict]:
+                     episodes: int, dh: dict | None = None,
+                     split: dict | None = None) -> list[dict]:
     """The trained members around their own references, with the references alone on
-    the same episodes (`evaluate.evaluate_filters`), pushes off."""
-    from ressafe_jax.evaluate import evaluate_filters, with_zero_policy
+    the same episodes (`evaluation.g1.evaluate_filters`, every condition); with a motion
+    split, each row also by split (`evaluation.g1.by_split`)."""
 
     refs = list(range(setup["reference"].num_checkpoints))
     act = lambda params, obs: ppo.policy(params, obs)
@@ -294,11 +381,10 @@ def evaluate_members(kind, setup, actor_obs, ppo, policies, members: list[Member
                          "seed": m.seed, "reference_index": r, **m.info, **res})
     rows += [{"label": f"{setup['short_names'][r]} alone", "member": None,
               "reference_index": r, **res} for r, res in enumerate(results[-1])]
-    return rows
+    return [{**r, "splits": by_split(r, split)} for r in rows] if split else rows
 
 
 def _table(rows: list[dict]) -> str:
-    from ressafe_jax.evaluate import markdown_table
     return markdown_table([(r["label"], r) for r in rows], filters=True)
 
 
@@ -310,33 +396,16 @@ TRAINING_PANELS = (("episode/return", "episode return"),
                    ("env/e_pos_l_mm", "E_pos-l (mm)"))
 
 
-def _add_arguments(parser) -> None:
-    parser.add_argument("--reference", nargs="+", default=None, metavar="DIR[@STEP]",
-                        help=f"frozen tracking checkpoints (default {DEFAULT_REFERENCE})")
-    parser.add_argument("--actor-obs", default="safety", choices=ACTOR_OBS,
-                        help="safety: the deployable 122 dims; critic: the 691-dim state")
-
-
-def add_dh_arguments(parser) -> None:
-    """The DH's plane options (g1-dh, and the generalisation experiment's DH kind)."""
-    parser.add_argument("--dh-plane", default=DH_PLANE, choices=DH_PLANES,
-                        help="box: the threshold's level within U; anchored: the boundary "
-                        "placed relative to a_ref, inputs probed near it (filters/hyperplane.py)")
-    parser.add_argument("--dh-radius", type=float, default=DH_RADIUS,
-                        help="anchored plane: the scale of b and the half-width of the local "
-                        "inputs' cube around a_ref, in action units")
-
-
-def _add_dh_task_arguments(parser) -> None:
-    _add_arguments(parser)
-    add_dh_arguments(parser)
-
-
 RESIDUAL = TaskSpec(name="g1-residual",
                     summary="ResSafe: residual safety filter around frozen G1 tracking policies",
                     ppo=FILTER_PPO, presets=PRESETS, build=lambda *a: build("residual", *a),
-                    add_arguments=_add_arguments, root="experiments/runs/g1")
+                    options=FilterOptions, root="g1")
 DH = TaskSpec(name="g1-dh",
               summary="discriminating-hyperplane filter around frozen G1 tracking policies",
               ppo=FILTER_PPO, presets=PRESETS, build=lambda *a: build("dh", *a),
-              add_arguments=_add_dh_task_arguments, root="experiments/runs/g1")
+              options=DHOptions, root="g1")
+GENERAL_RESIDUAL = TaskSpec(
+    name="g1-residual-general",
+    summary="ResSafe over the general tracking checkpoints and motions, motions held out",
+    ppo=FILTER_PPO, presets=PRESETS, build=lambda *a: build("residual", *a),
+    options=GeneralOptions, root="g1")

@@ -6,6 +6,7 @@ dict; `default_params(config)` gives their initial values:
 
   params["push_vmax"]         m/s, upper end of the push speed U(0, v_max) (curriculum)
   params["payload_max_mass"]  kg, upper end of the added mass U(0, m_max) per payload link
+  params["payload_prob"]      the share of episodes that carry the payloads
   params["safety_weight"]     w of the reward's safety cost (RewardConfig; 0 = none)
   params["motion_id"]         >= 0: every episode plays this motion (single-motion
                               training); < 0: motions are drawn uniformly (default)
@@ -29,7 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from ressafe_jax.config import check
+from ressafe_jax.config import ConfigError, check
 from ressafe_jax.robot import constants as C
 
 
@@ -58,7 +59,9 @@ class RandomizationConfig:
       `payload_bodies` link, at the link's payload site (g1_mjcf: its CoM); body
       mass, CoM and inertia are updated consistently. Off = the paper's Baseline,
       on = Baseline*. payload_prob: the chance that an episode carries them at
-      all (else every link gets 0 kg); 1 (default) is the paper's setting, where
+      all (else every link gets 0 kg); the initial params["payload_prob"], which a
+      grid may trace where this share is below 1 (a share of 1 draws no share at
+      all: the program of earlier versions); 1 (default) is the paper's setting, where
       arms with no load are rare (the six links' summed load is 9 +- 2.1 kg).
     """
 
@@ -73,7 +76,7 @@ class RandomizationConfig:
     joint_offset: float = 0.01
     payload: bool = True
     payload_max_mass: float = 3.0  # kg (paper); initial params["payload_max_mass"]
-    payload_prob: float = 1.0
+    payload_prob: float = 1.0  # initial params["payload_prob"]
     payload_bodies: tuple[str, ...] = C.PAYLOAD_BODIES
 
     def __post_init__(self):
@@ -394,11 +397,51 @@ class G1EnvConfig:
               f"must be 'effort' or 'constant', got {self.action_scale_mode!r}")
 
 
-PARAM_NAMES = ("push_vmax", "payload_max_mass", "safety_weight", "motion_id", "start_hazard")
+PARAM_NAMES = ("push_vmax", "payload_max_mass", "payload_prob", "safety_weight", "motion_id",
+               "start_hazard")
 
 
 def default_params(config: G1EnvConfig) -> dict[str, float]:
     """Initial values of the env's traced parameters (see module docstring)."""
     return {"push_vmax": float(config.push.vmax_init),
             "payload_max_mass": float(config.randomization.payload_max_mass),
+            "payload_prob": float(config.randomization.payload_prob),
             "safety_weight": 0.0, "motion_id": -1.0}
+
+
+def split_env_overrides(items: list[str] | tuple[str, ...]) -> tuple[list[str], dict[str, float]]:
+    """Positional `env.` overrides ("name=value"): those that name a traced param
+    (PARAM_NAMES) set its default for every member, as `--grid env.<name>` does for one
+    member; the rest override the static config (dotted names, e.g.
+    randomization.payload_max_mass, which is also the traced param's default)."""
+    static, traced = [], {}
+    for item in items:
+        name, sep, value = (x.strip() for x in item.partition("="))
+        if sep and name in PARAM_NAMES:
+            try:
+                traced[name] = float(value)
+            except ValueError:
+                raise ConfigError(f"env.{name}: expected a number, got {value!r}") from None
+        else:
+            static.append(item)
+    return static, traced
+
+
+def set_traced_defaults(env_hparams: dict, traced: dict, settable: tuple) -> None:
+    """Positional env.<traced param> overrides as every member's default."""
+    for name, value in traced.items():
+        if name not in settable:
+            raise ConfigError(f"env.{name}: a traced param this task sets itself (settable: "
+                              f"{', '.join(f'env.{n}' for n in settable)})")
+        env_hparams[name] = value
+    check_env_hparams(env_hparams)
+
+
+def check_env_hparams(env: dict) -> None:
+    """The G1 env's traced params a member may set: masses and weights >= 0, shares in
+    [0, 1]."""
+    for name in ("payload_max_mass", "safety_weight", "push_vmax"):
+        if name in env and float(env[name]) < 0:
+            raise ConfigError(f"env.{name}: must be >= 0, got {float(env[name])}")
+    if "payload_prob" in env and not 0.0 <= float(env["payload_prob"]) <= 1.0:
+        raise ConfigError(f"env.payload_prob: must be in [0, 1], got {float(env['payload_prob'])}")

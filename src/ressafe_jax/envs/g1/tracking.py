@@ -82,10 +82,8 @@ class G1TrackingEnv(Env):
     `default_params(config)`.
 
     The motion arrays are closed over by reset/step, so they are constants of
-    the compiled program. Measured on a 2-core CPU (jax 0.10.2): a 10,000-motion
-    set (505 MB of qpos) compiles `jit(vmap(step(reset)))` in 30 s, against 21 s
-    for 32 motions, with `jax_use_simplified_jaxpr_constants` on or off alike;
-    `train_reference --family general` runs end to end on it (7.2 GB peak memory).
+    the compiled program: a 10,000-motion set (505 MB of qpos) compiles about as fast
+    as 32 motions (BENCHMARKS.md).
     """
 
     def __init__(self, motions: MotionSet, config: G1EnvConfig = G1EnvConfig(),
@@ -263,12 +261,17 @@ class G1TrackingEnv(Env):
         return jnp.where(ok, ref_qpos, robot_qpos), jnp.where(ok, ref_qvel, 0.0), ok
 
     def _simulate(self, data: mjx.Data, rand: dict, step, key: jax.Array) -> mjx.Data:
-        """One control step of physics (`substeps` MJX steps) in this episode's randomised
-        model, after the push that falls due at this step, if any."""
+        """One control step of physics in this episode's randomised model, after the push
+        that falls due at this step, if any."""
         if self.config.push.enabled:
             kick = R.push_velocity(jax.random.uniform(key, (2,)), self.params["push_vmax"])
             kick = jnp.where(step % self.push_interval == 0, kick, 0.0)
             data = data.replace(qvel=data.qvel.at[:2].add(kick))
+        return self._physics(data, rand)
+
+    def _physics(self, data: mjx.Data, rand: dict) -> mjx.Data:
+        """`substeps` MJX steps of the episode's model (fields `rand["model"]`); another
+        simulator can stand in here (`workflows.transfer.NativeG1Env`)."""
         model = R.apply_fields(self.system.model, rand["model"])
         data, _ = jax.lax.scan(lambda d, _: (mjx.step(model, d), None), data, None,
                                length=self.config.substeps)
@@ -353,7 +356,7 @@ class G1TrackingEnv(Env):
         rand = info["randomization"]
         tracking = self._tracking_signals(robot, ref, ref_qpos, ref_qvel, rand)
         f32 = lambda x: jnp.asarray(x, jnp.float32)
-        safety = rewards.safety_terms(data.qpos, data.qvel, cfg.reward)
+        safety = rewards.safety_terms(data.qpos, data.qvel, ref_qpos, ref_qvel, cfg.reward)
         reward, terms = rewards.tracking_reward({
             "robot": robot, "ref": ref, "q": data.qpos[7:], "q_ref": ref_qpos[7:],
             "joint_range": self._range, "com": tracking["com"], "ref_com": tracking["ref_com"],
