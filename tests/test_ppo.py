@@ -6,6 +6,7 @@ import pytest
 from ressafe_jax.config import ConfigError, override
 from ressafe_jax.envs.cartpole import CartPole, CartPoleConfig
 from ressafe_jax.ppo.config import PPOConfig
+from ressafe_jax.ppo.networks import ActorCritic
 from ressafe_jax.ppo.runner import Runner
 from ressafe_jax.ppo.train import Curriculum, default_hparams, make_ppo
 
@@ -149,3 +150,25 @@ def test_the_train_chunk_compiles_once_even_for_weakly_typed_env_outputs():
     _, history = runner.train(jax.random.PRNGKey(0), default_hparams(cfg, {}), progress=False)
     assert len(history) == 3
     assert runner._compiled_chunk._cache_size() == 1
+
+
+def test_max_std_bounds_the_std_smoothly():
+    """PPOConfig.max_std: std = exp(log_std) far below the bound, never above it, and
+    still a function of log_std there (the policy gradient can bring it back)."""
+    sizes = {"actor": (3,), "critic": (3,)}
+    free = ActorCritic(sizes, 2, (8,), "elu", 0.2)
+    capped = ActorCritic(sizes, 2, (8,), "elu", 0.2, max_std=0.5)
+    params = free.init(jax.random.PRNGKey(0))
+    obs = jnp.zeros(3)
+
+    def std_at(net, log_std):
+        return net.mean_std({**params, "log_std": jnp.full(2, log_std)}, obs)[1][0]
+
+    assert float(std_at(free, 5.0)) == pytest.approx(np.exp(5.0), rel=1e-5)
+    assert float(std_at(capped, np.log(0.01))) == pytest.approx(0.01, rel=1e-2)
+    assert float(std_at(capped, 5.0)) <= 0.5
+    assert float(std_at(capped, 5.0)) > float(std_at(capped, 0.0)) > float(
+        std_at(capped, np.log(0.2)))
+    assert float(jax.grad(lambda s: std_at(capped, s))(0.0)) > 0
+    with pytest.raises(ConfigError, match="max_std"):
+        PPOConfig(init_std=0.5, max_std=0.3)

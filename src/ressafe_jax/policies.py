@@ -65,7 +65,7 @@ def policy_fn(meta: dict) -> Callable:
     """The deterministic policy `(params, obs) -> action` of an export's meta."""
     ppo = from_dict(PPOConfig, meta["ppo"])
     net = ActorCritic({k: tuple(v) for k, v in meta["obs_size"].items()}, meta["action_size"],
-                      ppo.hidden_sizes, ppo.activation, ppo.init_std)
+                      ppo.hidden_sizes, ppo.activation, ppo.init_std, ppo.max_std)
     low = jnp.asarray(meta["action_low"], jnp.float32)
     high = jnp.asarray(meta["action_high"], jnp.float32)
     inference = make_inference_fn(net, ppo.normalize_obs, low, high)

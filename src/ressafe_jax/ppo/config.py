@@ -37,6 +37,10 @@ class PPOConfig:
     hidden_sizes: tuple[int, ...] = (512, 256, 128)  # Table 7
     activation: str = "elu"
     init_std: float = 0.5  # initial policy std, Table 7
+    # A smooth upper bound on the policy std (0: none). The env clips actions to their
+    # box, so a std past the box's width buys no exploration, only entropy bonus: where
+    # the return is flat in an action (a clipped end), the bonus grows it without limit.
+    max_std: float = 0.0
     normalize_obs: bool = True
     obs_std_min: float = 0.01  # floor of the running obs std (rsl_rl's eps 1e-2): a
     # (nearly) constant feature, e.g. a joint the reference never moves, stays O(1)
@@ -84,6 +88,8 @@ class PPOConfig:
         check(self.obs_std_min > 0, "obs_std_min",
               f"must be positive, got {self.obs_std_min}")
         check(self.init_std > 0, "init_std", f"must be positive, got {self.init_std}")
+        check(self.max_std == 0 or self.max_std > self.init_std, "max_std",
+              f"0 (no bound) or above init_std={self.init_std}, got {self.max_std}")
         check(self.learning_rate > 0, "learning_rate", f"must be positive, got {self.learning_rate}")
         check(0.0 <= self.gamma <= 1.0, "gamma", f"must be in [0, 1], got {self.gamma}")
         check(0.0 <= self.gae_lambda <= 1.0, "gae_lambda", f"must be in [0, 1], got {self.gae_lambda}")

@@ -50,10 +50,12 @@ class ActorCritic:
     """Static description of the networks; all methods are pure functions of params."""
 
     def __init__(self, obs_size: dict[str, tuple[int, ...]], action_size: int,
-                 hidden_sizes: Sequence[int], activation: str, init_std: float):
+                 hidden_sizes: Sequence[int], activation: str, init_std: float,
+                 max_std: float = 0.0):
         self.obs_size = {k: tuple(obs_size[k]) for k in POLICY_KEYS}
         self.action_size = action_size
         self.init_std = init_std
+        self.max_std = max_std  # 0: no bound (PPOConfig.max_std)
         # A small last layer makes the initial mean ~0: a residual starts by not intervening.
         self.actor = MLP(tuple(hidden_sizes), action_size, activation, out_scale=0.01)
         self.critic = MLP(tuple(hidden_sizes), 1, activation, out_scale=1.0)
@@ -80,7 +82,11 @@ class ActorCritic:
     def mean_std(self, params: dict, obs_actor: jax.Array) -> tuple[jax.Array, jax.Array]:
         """Gaussian parameters for normalised actor observations `[..., obs]`."""
         mean = self.actor.apply(params["actor"], obs_actor)
-        std = jnp.broadcast_to(jnp.exp(params["log_std"]), mean.shape)
+        log_std = params["log_std"]
+        if self.max_std > 0:  # a smooth bound: log_max - softplus(log_max - log_std)
+            log_max = jnp.log(self.max_std)
+            log_std = log_max - jax.nn.softplus(log_max - log_std)
+        std = jnp.broadcast_to(jnp.exp(log_std), mean.shape)
         return mean, std
 
     def value(self, params: dict, obs_critic: jax.Array) -> jax.Array:

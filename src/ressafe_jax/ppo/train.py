@@ -145,7 +145,7 @@ def make_ppo(env_fn: EnvFn, cfg: PPOConfig, task_hparams: dict[str, dict] | None
     probe = env_fn(env_params(default_hparams(cfg, task_hparams),
                               as_arrays(dict(curriculum_init or {}))))
     net = ActorCritic(probe.observation_size, probe.action_size, cfg.hidden_sizes,
-                      cfg.activation, cfg.init_std)
+                      cfg.activation, cfg.init_std, cfg.max_std)
     low, high = (jnp.asarray(b, jnp.float32) for b in probe.action_bounds)
     setup = _Setup(cfg, net, low, high, env_fn, episode_length, curriculum)
     return PPO(init=functools.partial(_init, setup),
