@@ -124,6 +124,25 @@ def test_hyperplane_filter_bounds_state_only_obs_and_random_inputs():
         HyperplaneSafetyFilter(base, constant_policy(jnp.array([1.0])), input_mode="bogus")
 
 
+def test_graded_plane_cuts_by_b_radius_min_a_1_and_is_continuous_through_a_0():
+    """plane="graded": as "anchored", but a cut (b > 0) moves a_ref by b radius
+    min(|a|, 1), so the cut vanishes as a -> 0 from either side (a plane of undecided
+    direction cuts nothing); b <= 0 is the anchored plane's."""
+    a_ref, r = 0.2, 0.5
+    env = HyperplaneSafetyFilter(CartPole(), constant_policy(jnp.array([a_ref])),
+                                 input_mode="local", plane="graded", radius=r)
+    u = jnp.array([a_ref])
+    for action, expected in (([1.0, 0.5], a_ref + 0.5 * r), ([-1.0, 0.5], a_ref - 0.5 * r),
+                             ([0.4, 1.0], a_ref + 0.4 * r), ([-0.4, 1.0], a_ref - 0.4 * r),
+                             ([1e-4, 1.0], a_ref), ([-1e-4, 1.0], a_ref),
+                             ([0.3, -1.0], a_ref)):
+        np.testing.assert_allclose(env.filter_action(jnp.array(action), u, u), [expected],
+                                   atol=1e-4, err_msg=str(action))
+    # Below a_ref the boundary still sits radius * |b| behind it, whatever |a|.
+    np.testing.assert_allclose(env.filter_action(jnp.array([0.1, -0.5]), jnp.array([-0.9]),
+                                                 u), [a_ref - 0.5 * r], atol=1e-5)
+
+
 def test_anchored_plane_moves_a_ref_by_b_radius_and_probes_near_it():
     """plane="anchored": b_eff = a^T a_ref + b radius |a|. b <= 0 leaves a_ref alone,
     b > 0 moves it by b * radius along a / |a|; "local" inputs and the coverage

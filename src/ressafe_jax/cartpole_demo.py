@@ -138,7 +138,7 @@ def refuse_no_ops(cfg: CartPoleDemoConfig) -> None:
     check(cfg.dh_input_mode != "random" or cfg.dh_random_input_prob
           == defaults["dh_random_input_prob"].default, "dh_random_input_prob",
           "has no effect with dh_input_mode=random (every input is uniform)")
-    check(cfg.dh_plane == "anchored" or cfg.dh_input_mode == "local" or cfg.dh_radius
+    check(cfg.dh_plane in ("anchored", "graded") or cfg.dh_input_mode == "local" or cfg.dh_radius
           == defaults["dh_radius"].default, "dh_radius", "has no effect unless "
           "dh_plane=anchored or dh_input_mode=local")
     check(cfg.cartpole.precision_cost > 0 or cfg.cartpole.precision_width

@@ -29,7 +29,7 @@ Plane parametrisation (`plane`): the policy's b in [-1, 1] is read as
           box's corner furthest along a. Scale-free in |a|, never empty (the
           bound bonus is then constant), and exploration noise around a policy
           that allows everything excludes only slivers of U.
-  "anchored" (the cart-pole's; for wide boxes such as the G1's): the boundary is
+  "anchored" (for wide boxes such as the G1's): the boundary is
           placed relative to the reference's action a_ref = pi_ref(x) (a function
           of the state, so the plane still is): b_eff = a^T a_ref + b radius |a|.
           b <= 0 allows a_ref (the boundary up to `radius` behind it), b > 0 moves it by
@@ -44,6 +44,15 @@ Plane parametrisation (`plane`): the policy's b in [-1, 1] is read as
           a_ref only where a_ref is near the end of U (on the cart-pole the box DH
           needed millions of steps to sample the braking near the constraint:
           experiments/cartpole/README.md).
+  "graded" (the cart-pole's): "anchored", but a cut moves a_ref by b radius
+          min(|a|, 1) (b > 0; b <= 0 as anchored). The anchored plane's cut is
+          scale-free in a, so near a = 0, where the untrained policy starts, the
+          exploration noise on a flips the side it cuts from one step to the next
+          at full depth: a_ref is pushed forward as often as it is braked, and the
+          braking a survival return could reward is rarely sampled twice in a row.
+          Graded, a plane of undecided direction cuts little, and the cut grows
+          with the policy's commitment to its side (continuous in a through 0, as
+          a residual's correction is).
 
 Training inputs (`input_mode`): the hyperplane is learned from the survival
 return of the inputs it filters, so what those inputs are decides which set
@@ -108,7 +117,8 @@ from ressafe_jax.filters.base import DEFAULT_WEIGHTS, SafetyFilter, _concrete
 from ressafe_jax.filters.reference import ReferencePolicy
 
 INPUT_MODES = ("reference", "random", "mixed", "local")
-PLANES = ("raw", "box", "anchored")
+PLANES = ("raw", "box", "anchored", "graded")
+ANCHORED = ("anchored", "graded")  # the planes placed relative to a_ref
 FEASIBLE_TOL = 1e-5
 
 
@@ -213,8 +223,11 @@ class HyperplaneSafetyFilter(SafetyFilter):
         a state whose reference action is a_ref (`plane`, module docstring)."""
         action = jnp.clip(action, -1.0, 1.0)
         a, b = action[:-1], action[-1]
-        if self.plane == "anchored":
-            b = jnp.dot(a, a_ref) + b * self.radius * jnp.linalg.norm(a)
+        if self.plane in ANCHORED:
+            norm = jnp.linalg.norm(a)
+            if self.plane == "graded":  # the cut's depth b radius min(|a|, 1)
+                b = jnp.where(b > 0.0, b * jnp.minimum(norm, 1.0), b)
+            b = jnp.dot(a, a_ref) + b * self.radius * norm
         elif self.plane == "box":
             lo, hi = self.box_range(a)
             b = lo + jnp.maximum(b, 0.0) * (hi - lo)
@@ -238,7 +251,7 @@ class HyperplaneSafetyFilter(SafetyFilter):
         feasible = (jnp.dot(a, applied) >= b - FEASIBLE_TOL).astype(jnp.float32)
         out = {"bound_bonus": self.params["bound_bonus"] * feasible}
         if _concrete(self.params["coverage_weight"]) != 0.0:  # traced, or nonzero
-            center = a_ref if self.plane == "anchored" else None
+            center = a_ref if self.plane in ANCHORED else None
             out["coverage"] = -self.params["coverage_weight"] * self.excluded(a, b, center)
         return out
 
