@@ -60,29 +60,25 @@ SMALL = dict(num_envs=256, rollout_length=32, num_minibatches=4, num_epochs=5,
 # still drifts by a few centimetres from one chunk to the next, so its checkpoint is
 # selected too (VALIDATION, `reference_score`).
 REFERENCE_PPO = {**SMALL, "total_env_steps": 1_200_000, "entropy_coef": 0.005}
-# The DH (filters/hyperplane.py) with the anchored plane and local inputs (DH), its
-# safety horizon set by gamma = 0.97 (1 / (1 - gamma) = 33 steps, 0.67 s: the time the
-# cart needs to brake) and an entropy bonus of 0.05. Why, measured over seeds 0-11
-# (experiments/cartpole/README.md, "The DH"): with the box plane the first million
-# steps went by with every episode violating (its threshold is absolute, so
-# exploration noise on b moves it where a_ref rarely is, and the needed braking was
-# not sampled), and the set that appeared first was a state-independent cut of the
-# backward push, which in this non-minimum-phase system stops the cart from starting
-# forward: the DH parked. With gamma 0.99 that cut, far from the boundary, delays the
-# violation by seconds and is worth about as much as it costs, and seeds that took it
-# stayed parked (entropy 0.005: the std fell to 0.04); gamma 0.97 makes a violation
-# seconds away worth little, so the cut is learned where it is needed. An entropy bonus
-# of 0.02 left two of twelve seeds violating after 1.5 M steps (their std collapsed
-# before they found the braking); 0.05 none.
-DH_PPO = {**SMALL, "total_env_steps": 2_000_000, "init_std": 0.2, "learning_rate": 1e-3,
-          "gamma": 0.97, "entropy_coef": 0.005}
-# The residual trains with the DH's PPO settings: the same safety horizon (gamma 0.97)
-# and entropy bonus, on which it also depends (measured over seeds 0-11 at 1.5 M steps,
-# min_norm_weight 2, README "The filters' training"): with gamma 0.99 it held the cart
-# 0.07-0.62 m short of the boundary (final p -0.12 to 0.43), with an entropy bonus of
-# 0.005 one to three episodes in 1000 of four seeds crossed it; with both settings
-# as here 1000 of 1000 stayed safe on 11 seeds, 999 on one. The initial std: 0.2 (+-6 N
-# of the 30 N force); with 0.1 a seed settled into a limit cycle around p = -0.1.
+# The DH (filters/hyperplane.py; DH_OPTIONS below): its safety horizon set by gamma 0.97
+# (1 / (1 - gamma) = 33 steps, 0.67 s: the time the cart needs to brake), its policy
+# std bounded by 0.3 with an entropy bonus of 0.02. Measured over seeds 0-11 around
+# the same references and residuals (experiments/cartpole/README.md, "The DH"): with
+# the std unbounded and entropy 0.05 the std grew to ~10^3 (the actions are clipped
+# to the box, so past it the std costs nothing and the bonus keeps paying), the
+# sampled planes became random +-1 and the mean policy went untrained: mean
+# |u_res - u_DH| 0.18-0.65 on all twelve seeds, one seed's DH oscillating. Bounded at
+# 0.3: 0.02-0.14 on eleven; with the "graded" plane every seed's DH safe; 2.5 M steps
+# and entropy 0.02 every DH target on every seed (gaps <= 0.10).
+DH_PPO = {**SMALL, "total_env_steps": 2_500_000, "init_std": 0.2, "max_std": 0.3,
+          "learning_rate": 1e-3, "gamma": 0.97, "entropy_coef": 0.02}
+# The residual: the DH's safety horizon (gamma 0.97) and an entropy bonus of 0.05 (its
+# correction is not clipped where it acts, so its std stays small: no bound needed).
+# Measured over seeds 0-11 at 1.5 M steps, min_norm_weight 2, around an earlier set of
+# references (README, "The residual"): with gamma 0.99 it held the cart up to 0.62 m
+# short of the boundary (final p down to -0.12); with both settings as here 1000 of
+# 1000 episodes stayed safe on 11 seeds, 999 on one. The initial std: 0.2 (+-6 N of
+# the 30 N force); with 0.1 a seed settled into a limit cycle around p = -0.1.
 RESIDUAL_PPO = {**SMALL, "total_env_steps": 1_500_000, "init_std": 0.2, "gamma": 0.97,
                 "entropy_coef": 0.05}
 # lambda (Eq. 10), the DH's min-norm weight: relative to the alive bonus, large enough
@@ -90,17 +86,15 @@ RESIDUAL_PPO = {**SMALL, "total_env_steps": 1_500_000, "init_std": 0.2, "gamma":
 # the boundary (lambda 1 held it up to 0.15 m further back than 2, lambda 4 less safe
 # on the wide set). The termination penalty keeps a violation's return below survival's.
 RESIDUAL_WEIGHTS = {"alive_bonus": 1.0, "min_norm_weight": 2.0, "termination_penalty": 200.0}
-# DH: the anchored plane (b <= 0 allows a_ref; b > 0 moves the boundary b * radius past
-# it), so that exploration noise on b is a correction of a_ref of its own size, as the
-# residual's is; "local" inputs (uniform within radius of a_ref on a share
-# random_input_prob of the steps, a_ref on the others) with the min-norm term on both,
-# RL-DH's bound bonus and the residual's survival terms. The coverage price (mean
-# min-norm correction of fixed virtual inputs around a_ref) is 0.1: it and the
-# local inputs' min-norm term push b down everywhere before survival has taught where
-# to cut, and with 1.0 three of six seeds fell to allowing all (b at -1, where noise
-# never cuts: no gradient), with 0.2 one of twelve.
+# DH: the graded anchored plane (b <= 0 allows a_ref; b > 0 moves the boundary
+# b radius min(|a|, 1) past it), so that exploration noise on b is a correction of
+# a_ref of its own size, as the residual's is, and a plane of undecided side cuts
+# little; "local" inputs (uniform within radius of a_ref on a share random_input_prob
+# of the steps, a_ref on the others) with the min-norm term on both, RL-DH's bound
+# bonus and the residual's survival terms, and the coverage price (mean min-norm
+# correction of fixed virtual inputs around a_ref) at 0.1.
 DH_INPUT_MODE = "local"
-DH_PLANE = "anchored"
+DH_PLANE = "graded"
 DH_RADIUS = 1.0  # half the width of U = [-1, 1]
 DH_OPTIONS = {"input_mode": DH_INPUT_MODE, "plane": DH_PLANE, "radius": DH_RADIUS}
 DH_WEIGHTS = {"alive_bonus": 1.0, "termination_penalty": 200.0, "bound_bonus": 1.0,
