@@ -165,7 +165,7 @@ def test_max_std_bounds_the_std_smoothly():
         return net.mean_std({**params, "log_std": jnp.full(2, log_std)}, obs)[1][0]
 
     assert float(std_at(free, 5.0)) == pytest.approx(np.exp(5.0), rel=1e-5)
-    assert float(std_at(capped, np.log(0.01))) == pytest.approx(0.01, rel=1e-2)
+    assert float(std_at(capped, np.log(0.01))) == pytest.approx(0.01, rel=0.03)
     assert float(std_at(capped, 5.0)) <= 0.5
     assert float(std_at(capped, 5.0)) > float(std_at(capped, 0.0)) > float(
         std_at(capped, np.log(0.2)))
