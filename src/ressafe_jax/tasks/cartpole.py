@@ -64,7 +64,7 @@ REFERENCE_PPO = {**SMALL, "total_env_steps": 1_200_000, "entropy_coef": 0.005}
 # (1 / (1 - gamma) = 33 steps, 0.67 s: the time the cart needs to brake), its policy
 # std bounded by 0.3 with an entropy bonus of 0.02. Measured over seeds 0-11 around
 # the same references and residuals (experiments/cartpole/README.md, "The DH"): with
-# the std unbounded and entropy 0.05 the std grew to ~10^3 (the actions are clipped
+# the std unbounded and entropy 0.05 the std grew to 10^2-10^3 (actions are clipped
 # to the box, so past it the std costs nothing and the bonus keeps paying), the
 # sampled planes became random +-1 and the mean policy went untrained: mean
 # |u_res - u_DH| 0.18-0.65 on all twelve seeds, one seed's DH oscillating. Bounded at
