@@ -68,9 +68,9 @@ REFERENCE_PPO = {**SMALL, "total_env_steps": 1_200_000, "entropy_coef": 0.005}
 # to the box, so past it the std costs nothing and the bonus keeps paying), the
 # sampled planes became random +-1 and the mean policy went untrained: mean
 # |u_res - u_DH| 0.18-0.65 on all twelve seeds, one seed's DH oscillating. Bounded at
-# 0.3: 0.02-0.14 on eleven; with the "graded" plane every seed's DH safe; 2.5 M steps
-# and entropy 0.02 every DH target on every seed (gaps <= 0.10).
-DH_PPO = {**SMALL, "total_env_steps": 2_500_000, "init_std": 0.2, "max_std": 0.3,
+# 0.3: 0.02-0.14 on eleven; with the "graded" plane every seed's DH safe; with entropy
+# 0.02 every DH target on every seed (gaps <= 0.10 at 2 M and at 2.5 M steps).
+DH_PPO = {**SMALL, "total_env_steps": 2_000_000, "init_std": 0.2, "max_std": 0.3,
           "learning_rate": 1e-3, "gamma": 0.97, "entropy_coef": 0.02}
 # The residual: the DH's safety horizon (gamma 0.97) and an entropy bonus of 0.05 (its
 # correction is not clipped where it acts, so its std stays small: no bound needed).
