@@ -13,7 +13,6 @@ changed (g1_mjcf/README.md, "The variant model"), for `python -m ressafe_jax.tra
 
 from __future__ import annotations
 
-import itertools
 from pathlib import Path
 
 import mujoco

@@ -71,6 +71,23 @@ def test_box_constrained_projection_is_exact():
         assert np.sum((out - u) ** 2) <= np.sum((best - u) ** 2) + 2e-4
 
 
+def test_one_input_projection_is_the_breakpoint_search_in_closed_form():
+    """m = 1 takes the closed form (the cart-pole's DH): on random problems, u outside
+    the box, empty sets and a = 0 it gives what the breakpoint search gives for the
+    same problem with a second, unconstrained coordinate (a_2 = 0)."""
+    rng = np.random.default_rng(1)
+    low1, high1 = -jnp.ones(1), jnp.ones(1)
+    cases = [(rng.uniform(-1.3, 1.3), rng.uniform(-1, 1), rng.uniform(-1.5, 1.5))
+             for _ in range(300)]
+    cases += [(0.2, 0.0, 0.5), (0.2, 0.0, -0.5), (1.4, 0.5, 0.2), (-0.3, 0.4, 0.6),
+              (0.3, -0.4, 0.6), (0.9, -1.0, -0.2)]  # a = 0, outside U, infeasible
+    for u, a, b in cases:
+        one = project_to_safe_set(jnp.array([u]), jnp.array([a]), jnp.array(b), low1, high1)
+        two = project_to_safe_set(jnp.array([u, 0.3]), jnp.array([a, 0.0]), jnp.array(b),
+                                  LOW, HIGH)
+        assert float(one[0]) == pytest.approx(float(two[0]), abs=1e-6), (u, a, b)
+
+
 def test_projection_29_dims_safe_unchanged_unsafe_on_the_plane():
     """The G1's action: a safe a_ref is left alone, an unsafe one lands on a^T v = b."""
     key = jax.random.PRNGKey(0)
@@ -105,6 +122,25 @@ def test_hyperplane_filter_bounds_state_only_obs_and_random_inputs():
     assert env.with_input_mode("reference").reset(jax.random.PRNGKey(0)).info["u"][0] == 1.0
     with pytest.raises(ConfigError, match="input_mode"):
         HyperplaneSafetyFilter(base, constant_policy(jnp.array([1.0])), input_mode="bogus")
+
+
+def test_graded_plane_cuts_by_b_radius_min_a_1_and_is_continuous_through_a_0():
+    """plane="graded": as "anchored", but a cut (b > 0) moves a_ref by b radius
+    min(|a|, 1), so the cut vanishes as a -> 0 from either side (a plane of undecided
+    direction cuts nothing); b <= 0 is the anchored plane's."""
+    a_ref, r = 0.2, 0.5
+    env = HyperplaneSafetyFilter(CartPole(), constant_policy(jnp.array([a_ref])),
+                                 input_mode="local", plane="graded", radius=r)
+    u = jnp.array([a_ref])
+    for action, expected in (([1.0, 0.5], a_ref + 0.5 * r), ([-1.0, 0.5], a_ref - 0.5 * r),
+                             ([0.4, 1.0], a_ref + 0.4 * r), ([-0.4, 1.0], a_ref - 0.4 * r),
+                             ([1e-4, 1.0], a_ref), ([-1e-4, 1.0], a_ref),
+                             ([0.3, -1.0], a_ref)):
+        np.testing.assert_allclose(env.filter_action(jnp.array(action), u, u), [expected],
+                                   atol=1e-4, err_msg=str(action))
+    # Below a_ref the boundary still sits radius * |b| behind it, whatever |a|.
+    np.testing.assert_allclose(env.filter_action(jnp.array([0.1, -0.5]), jnp.array([-0.9]),
+                                                 u), [a_ref - 0.5 * r], atol=1e-5)
 
 
 def test_anchored_plane_moves_a_ref_by_b_radius_and_probes_near_it():

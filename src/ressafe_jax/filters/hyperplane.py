@@ -23,22 +23,36 @@ Plane parametrisation (`plane`): the policy's b in [-1, 1] is read as
           outputs: near the initial (a, b) ~ (0, 0) it is Cauchy-distributed, and
           whatever the exploration std, about half of the sampled planes cut U
           near its middle (the untrained DH blocks half of U at every step).
-  "box"   (the cart-pole's and the G1's tasks): the threshold's level along a
-          within the box, b_eff = m(a) + max(b, 0) (M(a) - m(a)) with m(a), M(a) the
-          least and largest a^T v over U: b <= 0 allows all of U, b = 1 only the
+  "box"   (the G1's default): the threshold's level along a within the box,
+          b_eff = m(a) + max(b, 0) (M(a) - m(a)) with m(a), M(a) the least and
+          largest a^T v over U: b <= 0 allows all of U, b = 1 only the
           box's corner furthest along a. Scale-free in |a|, never empty (the
           bound bonus is then constant), and exploration noise around a policy
           that allows everything excludes only slivers of U.
-  "anchored" (for wide boxes such as the G1's): the boundary is placed relative
-          to the reference's action a_ref = pi_ref(x) (a function of the state,
-          so the plane still is): b_eff = a^T a_ref + b * radius * |a|. b <= 0
-          allows a_ref (the boundary up to `radius` behind it), b > 0 moves it by
+  "anchored" (for wide boxes such as the G1's): the boundary is
+          placed relative to the reference's action a_ref = pi_ref(x) (a function
+          of the state, so the plane still is): b_eff = a^T a_ref + b radius |a|.
+          b <= 0 allows a_ref (the boundary up to `radius` behind it), b > 0 moves it by
           b * radius along a / |a| (inside the box). With "box", a_ref sits at
           the middle of a wide U along every a, so any plane that moves it
           excludes half of U, and the coverage price of that exceeds what
           survival pays (scripts/probe_dh_plane_cost.py: 3.6 per step on the G1
           against an alive bonus of 1.6); anchored, moving a_ref costs the
-          exclusion of half of a cube of half-width `radius` around it.
+          exclusion of half of a cube of half-width `radius` around it. And the
+          exploration noise on b is a correction of a_ref of its own size wherever
+          a_ref is, where with "box" it moves an absolute threshold that touches
+          a_ref only where a_ref is near the end of U (on the cart-pole the box DH
+          needed millions of steps to sample the braking near the constraint:
+          experiments/cartpole/README.md).
+  "graded" (the cart-pole's): "anchored", but a cut moves a_ref by b radius
+          min(|a|, 1) (b > 0; b <= 0 as anchored). The anchored plane's cut is
+          scale-free in a, so near a = 0, where the untrained policy starts, the
+          exploration noise on a flips the side it cuts from one step to the next
+          at full depth: a_ref is pushed forward as often as it is braked, and the
+          braking a survival return could reward is rarely sampled twice in a row.
+          Graded, a plane of undecided direction cuts little, and the cut grows
+          with the policy's commitment to its side (continuous in a through 0, as
+          a residual's correction is).
 
 Training inputs (`input_mode`): the hyperplane is learned from the survival
 return of the inputs it filters, so what those inputs are decides which set
@@ -54,7 +68,7 @@ it learns.
             value at every state: the "set" becomes a controller, and the
             projection of a_ref at evaluation is that controller's action,
             whatever a_ref asks (the cart parks where the controller holds it).
-  "mixed"   (a principled variant; the cart-pole's and the G1's tasks): each
+  "mixed"   (a principled variant; the G1's default): each
             step's input is uniform on U with probability
             params["random_input_prob"], else a_ref. The random inputs still probe the whole of U at every state
             the filter visits, but they are isolated steps followed by the
@@ -65,7 +79,8 @@ it learns.
             only near it. The min-norm term below prices each excluded input,
             so the hyperplane is pushed to the largest safe half-space (on the
             a_ref steps it is the paper's min-norm objective, Eq. 5).
-  "local"   ("mixed" near the reference, for the "anchored" plane): the
+  "local"   ("mixed" near the reference, for the "anchored" plane; the
+            cart-pole's): the
             uniform inputs lie in the cube of half-width `radius` around a_ref
             (clipped to U), so they probe the set where the plane can move.
   "reference": every input is a_ref: evaluation, as in the paper (the DH
@@ -109,7 +124,8 @@ from ressafe_jax.filters.base import (
 from ressafe_jax.filters.reference import ReferencePolicy
 
 INPUT_MODES = ("reference", "random", "mixed", "local")
-PLANES = ("raw", "box", "anchored")
+PLANES = ("raw", "box", "anchored", "graded")
+ANCHORED = ("anchored", "graded")  # the planes placed relative to a_ref
 FEASIBLE_TOL = 1e-5
 
 
@@ -125,6 +141,8 @@ def project_to_safe_set(u: jax.Array, a: jax.Array, b: jax.Array, low: jax.Array
     """Exact min-norm projection of u onto {v in [low, high] : a^T v >= b} (module
     docstring). u, a, low, high: [m]; b: scalar. A u already in the set is returned
     unchanged (a u outside the box: its clip, if that is in the set)."""
+    if u.shape[-1] == 1:
+        return _project_to_interval(u, a, b, low, high)
     # v(mu) = clip(u + mu a): coordinate i is linear in mu between the two mu where
     # u_i + mu a_i crosses low_i and high_i, constant outside (inf where a_i = 0).
     safe_a = jnp.where(a == 0, 1.0, a)
@@ -147,6 +165,19 @@ def project_to_safe_set(u: jax.Array, a: jax.Array, b: jax.Array, low: jax.Array
     last = jnp.max(jnp.where(finite, mus_f, 0.0))
     mu_star = jnp.where(jnp.any(reached), mu_star, last)
     return jnp.clip(u + mu_star * a, low, high)
+
+
+def _project_to_interval(u: jax.Array, a: jax.Array, b: jax.Array, low: jax.Array,
+                         high: jax.Array) -> jax.Array:
+    """`project_to_safe_set` for one input (m = 1), in closed form: the set is the
+    interval [b / a, high] (a > 0) or [low, b / a] (a < 0) of the box, so the answer is
+    clip(max(u, b / a)) or clip(min(u, b / a)); an empty set gives the box's end
+    furthest along a, and a = 0 gives clip(u), as the breakpoint search does. No sort:
+    the cart-pole's DH calls this for every env and coverage input at every step."""
+    safe_a = jnp.where(a == 0, 1.0, a)
+    level = b / safe_a
+    v = jnp.where(a > 0, jnp.maximum(u, level), jnp.minimum(u, level))
+    return jnp.clip(jnp.where(a == 0, u, v), low, high)
 
 
 class HyperplaneSafetyFilter(SafetyFilter):
@@ -199,8 +230,11 @@ class HyperplaneSafetyFilter(SafetyFilter):
         a state whose reference action is a_ref (`plane`, module docstring)."""
         action = jnp.clip(action, -1.0, 1.0)
         a, b = action[:-1], action[-1]
-        if self.plane == "anchored":
-            b = jnp.dot(a, a_ref) + b * self.radius * jnp.linalg.norm(a)
+        if self.plane in ANCHORED:
+            norm = jnp.linalg.norm(a)
+            if self.plane == "graded":  # the cut's depth b radius min(|a|, 1)
+                b = jnp.where(b > 0.0, b * jnp.minimum(norm, 1.0), b)
+            b = jnp.dot(a, a_ref) + b * self.radius * norm
         elif self.plane == "box":
             lo, hi = self.box_range(a)
             b = lo + jnp.maximum(b, 0.0) * (hi - lo)
@@ -228,7 +262,7 @@ class HyperplaneSafetyFilter(SafetyFilter):
         feasible = (jnp.dot(a, r.applied) >= b - FEASIBLE_TOL).astype(jnp.float32)
         terms = {**survival_terms(p, r), "bound_bonus": p["bound_bonus"] * feasible}
         if _concrete(p["coverage_weight"]) != 0.0:  # traced, or nonzero
-            center = r.a_ref if self.plane == "anchored" else None
+            center = r.a_ref if self.plane in ANCHORED else None
             terms["coverage"] = -p["coverage_weight"] * self.excluded(a, b, center)
         return {**terms, **env_terms(p, r.env_terms)}
 
