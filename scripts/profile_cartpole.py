@@ -21,7 +21,6 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from ressafe_jax import cartpole_demo as demo
 from ressafe_jax import pipeline
 from ressafe_jax.config import override
 from ressafe_jax.envs.cartpole import CartPole, CartPoleConfig
@@ -31,6 +30,7 @@ from ressafe_jax.ppo.runner import Runner, stack_hparams
 from ressafe_jax.ppo.train import default_hparams, make_ppo
 from ressafe_jax.tasks import cartpole as tasks
 from ressafe_jax.tasks.base import Member, Task
+from ressafe_jax.workflows import cartpole_demo as demo
 
 USUAL = dict(num_envs=4, rollout_length=128, num_epochs=4, num_minibatches=4,
              hidden_sizes=(64, 64), activation="tanh", learning_rate=2.5e-4)

@@ -51,7 +51,7 @@ def test_non_finite_tuple_item_and_python_floats_are_refused():
 
 
 def test_project_config_refuses_the_reported_values():
-    from ressafe_jax.cartpole_demo import CartPoleDemoConfig
+    from ressafe_jax.workflows.cartpole_demo import CartPoleDemoConfig
     for item, message in [("alive_bonus=nan", "alive_bonus: must be a finite number, got nan"),
                           ("min_norm_weight=inf", "min_norm_weight: must be a finite number"),
                           ("reference.learning_rate=inf",

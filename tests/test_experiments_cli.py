@@ -6,8 +6,9 @@ import json
 
 import pytest
 
-from ressafe_jax import cartpole_demo
-from ressafe_jax.config import ConfigError
+from ressafe_jax.cli import cartpole_demo as demo_cli
+from ressafe_jax.config import ConfigError, override
+from ressafe_jax.workflows import cartpole_demo
 
 TINY = ["reference.total_env_steps=8192", "dh.total_env_steps=8192",
         "residual.total_env_steps=8192", "eval_episodes=32", "cartpole.episode_length=40",
@@ -17,7 +18,7 @@ TINY = ["reference.total_env_steps=8192", "dh.total_env_steps=8192",
 @pytest.fixture(scope="module")
 def tiny_demo(tmp_path_factory):
     root = tmp_path_factory.mktemp("demo")
-    metrics = cartpole_demo.main(["--root", str(root), "--run", "tiny", "--no-progress", *TINY])
+    metrics = demo_cli.main(["--root", str(root), "--run", "tiny", "--no-progress", *TINY])
     return root, metrics
 
 
@@ -30,11 +31,16 @@ def test_demo_writes_metrics_figure_and_policies(tiny_demo):
         for name in ("reference", "dh", "residual"):
             rows = saved["sets"][set_name][name]["per_seed"]
             assert [r["seed"] for r in rows] == [0, 1]
-            for r in rows:
-                assert 0.0 <= r["safety_rate"] <= 1.0
+            for r in rows:  # a share of the 32 episodes, not any number in [0, 1]
                 assert r["episodes"] == 32
-        gaps = saved["sets"][set_name]["residual_vs_dh_abs_action_gap"]["per_seed"]
-        assert len(gaps) == 2 and all(0.0 <= g <= 2.0 for g in gaps)
+                assert r["safety_rate"] * 32 == pytest.approx(round(r["safety_rate"] * 32))
+    # The acceptance table reads the measured sets: the gap target's values are the
+    # train set's per-seed gaps, the DH's safety its safety rates.
+    train = saved["sets"]["train"]
+    assert saved["acceptance"]["action_gap"]["values"] == pytest.approx(
+        train["residual_vs_dh_abs_action_gap"]["per_seed"])
+    assert saved["acceptance"]["dh_safety_rate"]["values"] == [
+        r["safety_rate"] for r in train["dh"]["per_seed"]]
     for name in ("reference", "dh", "residual"):
         assert (run / name / "policies" / "s0").is_dir()
         assert (run / name / "policies" / "s1").is_dir()
@@ -54,7 +60,7 @@ def test_demo_writes_metrics_figure_and_policies(tiny_demo):
 def test_resume_reuses_finished_stages(tiny_demo):
     root, _ = tiny_demo
     saved = json.loads((root / "tiny" / "metrics.json").read_text())
-    again = cartpole_demo.main(["--root", str(root), "--run", "tiny", "--resume",
+    again = demo_cli.main(["--root", str(root), "--run", "tiny", "--resume",
                                 "--no-progress", *TINY])
     assert again["sets"]["train"]["residual"] == saved["sets"]["train"]["residual"]
     assert again["stages"] == saved["stages"]
@@ -64,11 +70,11 @@ def test_resume_with_a_changed_config_is_refused_naming_the_field(tiny_demo):
     root, _ = tiny_demo
     before = (root / "tiny" / "config.json").read_text()
     with pytest.raises(ConfigError, match="min_norm_weight"):
-        cartpole_demo.main(["--root", str(root), "--run", "tiny", "--resume", "--no-progress",
+        demo_cli.main(["--root", str(root), "--run", "tiny", "--resume", "--no-progress",
                             *TINY, "min_norm_weight=0.5"])
     assert (root / "tiny" / "config.json").read_text() == before
     with pytest.raises(ConfigError, match="--resume and --overwrite"):
-        cartpole_demo.main(["--root", str(root), "--run", "tiny", "--resume", "--overwrite",
+        demo_cli.main(["--root", str(root), "--run", "tiny", "--resume", "--overwrite",
                             *TINY])
 
 
@@ -86,15 +92,15 @@ def test_demo_refuses_overrides_that_would_change_nothing(tmp_path, capsys):
                          (["cartpole.precision_cost=0", "cartpole.precision_width=0.2"],
                           r"^cartpole\.precision_width: has no effect")):
         with pytest.raises(ConfigError, match=message) as err:
-            cartpole_demo.main(["--root", str(tmp_path), *bad])
+            demo_cli.main(["--root", str(tmp_path), *bad])
         assert "\n" not in str(err.value)
     assert not any(tmp_path.iterdir())
     # The same values where they do act are accepted.
-    override = cartpole_demo.override
-    assert override(cartpole_demo.CartPoleDemoConfig(), ["dh.lr_schedule=adaptive",
+    from_code = cartpole_demo.CartPoleDemoConfig()
+    assert override(from_code, ["dh.lr_schedule=adaptive",
                                                          "dh.desired_kl=0.02"]).dh.desired_kl \
         == 0.02
-    assert override(cartpole_demo.CartPoleDemoConfig(), ["seeds=11,12,13"]).seeds == (11, 12, 13)
+    assert override(from_code, ["seeds=11,12,13"]).seeds == (11, 12, 13)
 
 
 def test_demo_rejects_bad_config(tmp_path):
@@ -103,5 +109,5 @@ def test_demo_rejects_bad_config(tmp_path):
                        ("dh_plane=tilted", "dh_plane"), ("alive_bonus=nan", "alive_bonus"),
                        ("wide_init_position=0.3,0.6", "wide_init_position")):
         with pytest.raises(ConfigError, match=field):
-            cartpole_demo.main(["--root", str(tmp_path), bad])
+            demo_cli.main(["--root", str(tmp_path), bad])
     assert not any(tmp_path.iterdir())  # refused before any folder was made

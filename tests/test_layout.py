@@ -133,3 +133,7 @@ def test_every_package_ships_and_every_command_runs_as_a_module():
             assert importlib.util.find_spec(f"ressafe_jax.{path.stem}").origin == str(path)
         entry = f"ressafe_jax.cli.{path.stem}:run"
         assert entry in scripts.values(), f"no [project.scripts] entry for {entry}"
+    for name, entry in scripts.items():  # and every script names a command of cli/
+        module, _, function = entry.partition(":")
+        assert (PACKAGE / "cli" / f"{module.rsplit('.', 1)[-1]}.py").is_file(), name
+        assert module.startswith("ressafe_jax.cli.") and function == "run", name

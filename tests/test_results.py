@@ -1,6 +1,6 @@
 """The one results schema: written atomically with its schema and version, read back by
-every consumer; older files (the same rows, no schema) read as version 0, other
-schemas, newer versions and files without rows are refused naming the file."""
+every consumer; files without the schema, of other schemas, of newer versions and
+without rows are refused naming the file."""
 
 from __future__ import annotations
 
@@ -27,11 +27,9 @@ def test_written_results_read_back_with_their_fields(tmp_path):
     assert not list(path.parent.glob("*.tmp"))
 
 
-def test_older_files_read_as_version_0_and_others_are_refused(tmp_path):
-    old = tmp_path / "old.json"
-    old.write_text(json.dumps({"rows": [ROW], "summary": {}}))
-    assert results.read(old)["version"] == 0
+def test_files_without_the_schema_and_other_schemas_are_refused(tmp_path):
     for name, data in (("flat", {"fall_rate_pct_payload": 1.0}),
+                       ("unversioned", {"rows": [ROW], "summary": {}}),
                        ("other", {"schema": "another", "rows": []}),
                        ("newer", {"schema": results.SCHEMA, "version": results.VERSION + 1,
                                   "rows": []})):

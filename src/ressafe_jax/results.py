@@ -12,8 +12,8 @@ reference's evaluation.json) is one JSON object:
   ...       what made the rows: "summary" and "config" of a training run, "device",
             "episodes", "seed" ... of an evaluation, "grid" or "points" of a sweep
 
-Files written before the schema existed hold the same rows without "schema" and
-"version"; `read` takes them as version 0. Writing is atomic (`write_json`).
+Every committed results file carries the schema; `read` refuses a file without it, of
+another schema or of a newer version, naming the file. Writing is atomic (`write_json`).
 """
 
 from __future__ import annotations
@@ -37,8 +37,8 @@ def write(path: str | Path, rows: list[dict], **fields) -> Path:
 
 
 def read(path: str | Path) -> dict:
-    """A results file, checked: this schema (any version up to VERSION; none: 0) with a
-    list of rows. Anything else is a `ConfigError` naming the file."""
+    """A results file, checked: this schema, a version up to VERSION and a list of rows.
+    Anything else is a `ConfigError` naming the file."""
     path = Path(path)
     try:
         data = json.loads(path.read_text())
@@ -46,10 +46,11 @@ def read(path: str | Path) -> dict:
         raise ConfigError(f"{path}: not a JSON results file ({err})") from None
     if not isinstance(data, dict) or not isinstance(data.get("rows"), list):
         raise ConfigError(f"{path}: not a results file (no 'rows' list)")
-    if data.get("schema", SCHEMA) != SCHEMA or int(data.get("version", 0)) > VERSION:
-        raise ConfigError(f"{path}: schema {data.get('schema')!r} version "
-                          f"{data.get('version')}, expected {SCHEMA!r} <= {VERSION}")
-    return {"version": 0, **data}
+    version = data.get("version")
+    if data.get("schema") != SCHEMA or not isinstance(version, int) or version > VERSION:
+        raise ConfigError(f"{path}: schema {data.get('schema')!r} version {version!r}, "
+                          f"expected {SCHEMA!r} version <= {VERSION}")
+    return data
 
 
 def write_json(path: Path, data: Any) -> None:

@@ -1,4 +1,5 @@
-"""`make cartpole-demo`: the paper's running example (Section 3, Fig. 3) end to end.
+"""The cart-pole demo (`make cartpole-demo`, `ressafe_jax.cli.cartpole_demo`): the paper's
+running example (Section 3, Fig. 3) end to end.
 
 Stages, each one pipeline run (`ressafe_jax.pipeline`) with one member per seed:
 the reference policy on the task (reach p = 0.6), then the DH filter and the
@@ -18,19 +19,16 @@ of the three policies, mean |u_residual - u_DH| over the states along the
 residual's trajectories, and "acceptance": the issue's targets, each measured per
 seed with its value and whether it holds (reported, never asserted).
 
-Writes experiments/cartpole/<run>/{metrics.json, figure.png, config.json,
+Writes <root>/<run>/{metrics.json, figure.png, config.json,
 reference/, dh/, residual/} (each stage folder is a pipeline run folder: its
 policies, metrics.jsonl and TensorBoard events).
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import json
 import os
 import platform
-import sys
 import time
 from pathlib import Path
 
@@ -39,8 +37,8 @@ import jax.numpy as jnp
 import jaxlib
 import numpy as np
 
-from ressafe_jax import pipeline
-from ressafe_jax.config import ConfigError, check, override, to_dict
+from ressafe_jax import pipeline, results
+from ressafe_jax.config import check, to_dict
 from ressafe_jax.envs.cartpole import CartPoleConfig
 from ressafe_jax.filters.hyperplane import INPUT_MODES, PLANES
 from ressafe_jax.plots import cartpole_figure
@@ -152,14 +150,13 @@ def _stage(name: str, task, members, run_dir: Path, options) -> dict:
     done = stage_dir / "results.json"
     if done.exists():
         print(f"[{name}] finished earlier, reusing {stage_dir}")
-        return json.loads(done.read_text())
+        return results.read(done)
     stage_dir.mkdir(parents=True, exist_ok=True)
     resume = checkpoint.latest_step(pipeline.train_dir(stage_dir)) is not None
     result = pipeline.train_members(task, members, stage_dir,
                                     dataclasses.replace(options, resume=resume))
-    summary = {"summary": result["summary"], "rows": result["rows"]}
-    write_json(done, summary)
-    return summary
+    results.write(done, result["rows"], summary=result["summary"])
+    return results.read(done)
 
 
 def filter_members(cfg: CartPoleDemoConfig, reference) -> list[Member]:
@@ -193,21 +190,13 @@ def run_stages(cfg: CartPoleDemoConfig, run_dir: Path, progress: bool):
     return out, reference
 
 
-def main(argv=None) -> dict:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--run", default="default", help="run name under --root")
-    parser.add_argument("--root", default="experiments/cartpole", type=Path)
-    parser.add_argument("--resume", action="store_true", help="continue an existing run")
-    parser.add_argument("--overwrite", action="store_true", help="replace an existing run")
-    parser.add_argument("--no-progress", action="store_true")
-    parser.add_argument("overrides", nargs="*",
-                        help="config overrides, e.g. min_norm_weight=0.2 seeds=0,1")
-    args = parser.parse_args(argv)
-    cfg = override(CartPoleDemoConfig(), args.overrides)
-    run_dir, _ = pipeline.prepare_run_dir(args.root, args.run, to_dict(cfg), args.resume,
-                                          args.overwrite)
+def run_demo(cfg: CartPoleDemoConfig, root: Path, run: str, resume: bool = False,
+             overwrite: bool = False, progress: bool = True) -> dict:
+    """The demo into root/run (a new run folder unless resume or overwrite): the three
+    stages, their comparison, metrics.json and the figure; returns the metrics."""
+    run_dir, _ = pipeline.prepare_run_dir(root, run, to_dict(cfg), resume, overwrite)
     t_all = time.perf_counter()
-    stages, reference = run_stages(cfg, run_dir, not args.no_progress)
+    stages, reference = run_stages(cfg, run_dir, progress)
     t_eval = time.perf_counter()
     metrics = compare(cfg, run_dir, reference)
     metrics["stages"] = {k: {"train_seconds": v["summary"]["train_seconds"],
@@ -426,9 +415,3 @@ def _print_table(metrics: dict, run_dir: Path) -> None:
                   + ", ".join(f"{x:.3f}" for x in v["values"]) + f"  ({v['target']})")
     print(f"all targets met: {acc['all_ok']}; wall time {metrics['total_wall_seconds']:.0f} s")
 
-
-if __name__ == "__main__":
-    try:
-        main()
-    except (ConfigError, FileNotFoundError, FileExistsError, checkpoint.CheckpointError) as err:
-        sys.exit(f"error: {err}")
