@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ressafe_jax import results
 from ressafe_jax.cli import generalisation as G_cli
 from ressafe_jax.config import ConfigError
 from ressafe_jax.plots import generalisation_figure
@@ -116,8 +117,7 @@ def _finished_run(folder, specs, episodes):
     config = {"eval_episodes": episodes, "task_meta": {"references": refs}}
     folder.mkdir(parents=True)
     (folder / "config.json").write_text(json.dumps(config))
-    (folder / "results.json").write_text(json.dumps(
-        {"config": config, "rows": _rows(FALLS, TRAINED_ON)}))
+    results.write(folder / "results.json", _rows(FALLS, TRAINED_ON), config=config)
 
 
 def test_a_kind_finished_by_an_earlier_call_joins_and_must_be_paired(tmp_path):

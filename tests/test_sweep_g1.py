@@ -46,8 +46,8 @@ def test_pareto_and_results_are_written(tmp_path):
     rows.append({"label": "ref alone", "member": None, "payload": cond(80, 30),
                  "no_payload": cond(0, 20)})
     overlay = tmp_path / "overlay.json"
-    overlay.write_text(json.dumps({"rows": [{"label": "Baseline*", "payload": cond(3, 85),
-                                             "no_payload": cond(44, 85)}]}))
+    results.write(overlay, [{"label": "Baseline*", "payload": cond(3, 85),
+                             "no_payload": cond(44, 85)}])
     sweeps.write(tmp_path, rows, {"grid": {"filter.min_norm_weight": [0.1, 1.0]}},
                  sweeps.load_overlay(overlay),
                  {"summary": {}})
@@ -55,9 +55,9 @@ def test_pareto_and_results_are_written(tmp_path):
     assert (tmp_path / "pareto.png").stat().st_size > 10_000
 
 
-def test_overlays_of_versioned_and_older_results_and_replot(tmp_path):
-    """An overlay is any results file: one of this schema (a reference's evaluation.json
-    here) or an older one without schema and version; anything else is refused."""
+def test_overlays_of_any_results_file_and_replot(tmp_path):
+    """An overlay is any results file (a reference's evaluation.json, a run's results.json);
+    a file without the schema is refused, naming it."""
     cond = lambda fall, err: {"fall_rate_pct": fall, "e_pos_l_mm_mean": err}
     run = tmp_path / "grid"
     run.mkdir()
@@ -65,7 +65,7 @@ def test_overlays_of_versioned_and_older_results_and_replot(tmp_path):
                 "no_payload": cond(0, 25)},
                {"label": "ref alone", "member": None, "payload": cond(80, 30),
                 "no_payload": cond(0, 20)}]
-    (run / "results.json").write_text(json.dumps({"grid": {}, "rows": members}))
+    results.write(run / "results.json", members, grid={})
     star = tmp_path / "baseline_star-m0"
     star.mkdir()
     results.write(star / "evaluation.json", [{"label": "baseline_star-m0", "kind": "g1-reference",
@@ -73,7 +73,7 @@ def test_overlays_of_versioned_and_older_results_and_replot(tmp_path):
                                              "no_payload": cond(56.4, 85.2)}])
     res = tmp_path / "residual-gpu"
     res.mkdir()
-    (res / "results.json").write_text(json.dumps({"rows": members}))
+    results.write(res / "results.json", members)
     rows = sweeps.load_overlay(star / "evaluation.json") + sweeps.load_overlay(res / "results.json")
     assert [r["label"] for r in rows] == ["baseline_star-m0", "residual-gpu", "ref alone"]
     twice = sweeps.overlay_rows([str(res / "results.json"), str(res / "results.json")])
@@ -85,10 +85,11 @@ def test_overlays_of_versioned_and_older_results_and_replot(tmp_path):
     assert sweeps.overlay_rows([]) == []
     assert rows[0]["payload"] == cond(3.3, 73.5)
     assert rows[0]["no_payload"] == cond(56.4, 85.2)
-    bad = tmp_path / "bad.json"
-    bad.write_text(json.dumps({"e_pos_l_mm": 1}))
-    with pytest.raises(ConfigError, match="--overlay .*bad.json"):
-        sweeps.load_overlay(bad)
+    for name, data in (("bad", {"e_pos_l_mm": 1}), ("unversioned", {"rows": members})):
+        bad = tmp_path / f"{name}.json"
+        bad.write_text(json.dumps(data))
+        with pytest.raises(ConfigError, match=f"--overlay .*{name}.json"):
+            sweeps.load_overlay(bad)
     # --replot redraws pareto.png from the folder's results.json, training nothing.
     sweep.main(["--task", "g1-residual", "--root", str(tmp_path), "--run", "grid",
                 "--replot", "--overlay", str(star / "evaluation.json")])
