@@ -4,7 +4,10 @@ time scan outermost, give what `rollout` gives one policy at a time."""
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
+from ressafe_jax.cli import evaluate as evaluate_cli
+from ressafe_jax.cli import transfer as transfer_cli
 from ressafe_jax.envs.cartpole import CartPole
 from ressafe_jax.evaluation.rollout import rollout, rollout_batch
 
@@ -50,3 +53,14 @@ def test_table_names_tell_checkpoints_of_one_policy_apart():
                      "ref@37 alone"]
     table = markdown_table([(n, r) for n, r in zip(names, rows)])
     assert all(f"| {n} |" in table for n in names)
+
+
+def test_evaluate_and_transfer_refuse_an_existing_out_before_any_work(tmp_path):
+    """Nothing the user made is overwritten: an --out that holds results needs --overwrite
+    (refused before any policy is loaded)."""
+    for name, cli_main in (("results.json", evaluate_cli.main),
+                           ("transfer.json", transfer_cli.main)):
+        (tmp_path / name).write_text("{}")
+        with pytest.raises(FileExistsError, match=f"{name} exists; pass --overwrite"):
+            cli_main([str(tmp_path / "nowhere"), "--out", str(tmp_path)])
+        assert (tmp_path / name).read_text() == "{}"

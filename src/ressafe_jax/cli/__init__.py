@@ -62,6 +62,20 @@ def exit_on_user_error(main: Callable[[], object], errors: tuple = ()) -> None:
 
 
 
+def add_output_arguments(parser: argparse.ArgumentParser, what: str) -> None:
+    """--out (`what` goes there; none: print only) and --overwrite, for the evaluating
+    commands."""
+    parser.add_argument("--out", type=Path, default=None,
+                        help=f"folder for {what} (default: print only)")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing --out")
+
+
+def refuse_existing(path: Path | None, overwrite: bool) -> None:
+    """Nothing the user made is overwritten silently: an existing output needs --overwrite."""
+    if path is not None and path.exists() and not overwrite:
+        raise FileExistsError(f"--out: {path} exists; pass --overwrite or choose another path")
+
+
 def add_common_arguments(parser: argparse.ArgumentParser, spec: TaskSpec) -> None:
     parser.add_argument("--task", default=spec.name, help="registered task name (--list)")
     parser.add_argument("--seeds", default="0", help="comma-separated seeds, one member each")

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import jax
 
+from ressafe_jax.cli import refuse_existing
 from ressafe_jax.config import override
 from ressafe_jax.envs.g1 import G1EnvConfig
 from ressafe_jax.workflows.bench import bench_g1_env, print_table, write
@@ -35,8 +36,7 @@ def _check_args(args) -> list[int]:
         if getattr(args, flag) <= 0:
             raise ValueError(f"--{flag}: must be positive, got {getattr(args, flag)}")
     override(G1EnvConfig(), args.overrides)  # ConfigError naming an unknown/bad field
-    if args.out is not None and args.out.exists() and not args.overwrite:
-        raise FileExistsError(f"--out: {args.out} exists; pass --overwrite to replace it")
+    refuse_existing(args.out, args.overwrite)
     return sizes
 
 

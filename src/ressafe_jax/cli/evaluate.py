@@ -29,7 +29,7 @@ from pathlib import Path
 import jax
 
 from ressafe_jax import results
-from ressafe_jax.cli import exit_on_user_error
+from ressafe_jax.cli import add_output_arguments, exit_on_user_error, refuse_existing
 from ressafe_jax.config import ConfigError, parse_float
 from ressafe_jax.evaluation.g1 import (
     CONDITIONS,
@@ -70,9 +70,7 @@ def _parser() -> argparse.ArgumentParser:
                         default=DELTA_THRESHOLD, help="||a_applied - a_ref|| above which a "
                         f"step is an intervention (default {DELTA_THRESHOLD:g})")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=None,
-                        help="folder for results.json and results.md (default: print only)")
-    parser.add_argument("--overwrite", action="store_true")
+    add_output_arguments(parser, "results.json and results.md")
     return parser
 
 
@@ -83,9 +81,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     for flag in ("--push-vmax", "--push-cap", "--payload-max", "--delta-threshold"):
         parse_float(getattr(args, flag[2:].replace("-", "_")), flag, low=0.0)
     conditions = check_conditions(c.strip() for c in args.conditions.split(",") if c.strip())
-    if args.out is not None and (args.out / "results.json").exists() and not args.overwrite:
-        raise FileExistsError(f"--out: {args.out}/results.json exists; pass --overwrite "
-                              "or choose another folder")
+    refuse_existing(None if args.out is None else args.out / "results.json", args.overwrite)
     device = jax.devices()[0]
     print(f"[evaluate] {len(args.policies)} policies x {len(conditions)} conditions x "
           f"{args.episodes} episodes, {args.dynamics} dynamics, on "

@@ -17,10 +17,9 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from ressafe_jax import paths, results
-from ressafe_jax.cli import exit_on_user_error
+from ressafe_jax.cli import add_output_arguments, exit_on_user_error, refuse_existing
 from ressafe_jax.config import ConfigError
 from ressafe_jax.evaluation.g1 import check_conditions
 from ressafe_jax.workflows.transfer import table, transfer
@@ -42,8 +41,7 @@ def _parser() -> argparse.ArgumentParser:
                         help="filters: run around these tracking checkpoints")
     parser.add_argument("--without-reference", action="store_true",
                         help="filters: do not add each reference alone")
-    parser.add_argument("--out", type=Path, default=None, help="folder for transfer.json/.md")
-    parser.add_argument("--overwrite", action="store_true")
+    add_output_arguments(parser, "transfer.json and transfer.md")
     return parser
 
 
@@ -52,8 +50,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     if args.episodes <= 0:
         raise ConfigError(f"--episodes: must be positive, got {args.episodes}")
     conditions = check_conditions(c.strip() for c in args.conditions.split(",") if c.strip())
-    if args.out is not None and (args.out / "transfer.json").exists() and not args.overwrite:
-        raise FileExistsError(f"--out: {args.out}/transfer.json exists; pass --overwrite")
+    refuse_existing(None if args.out is None else args.out / "transfer.json", args.overwrite)
     rows = transfer(args.policies, args.model, args.episodes, args.seed, conditions,
                     args.reference, not args.without_reference)
     text = table(rows, conditions)
