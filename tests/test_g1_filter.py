@@ -242,6 +242,10 @@ def test_bad_input_names_the_field(tmp_path):
         cli.main(["--envs", "0", *root], task_name="g1-residual")
     with pytest.raises(ConfigError, match="--time-limit"):
         cli.main(["--time-limit", "nan", *root], task_name="g1-residual")
+    with pytest.raises(ConfigError, match="--eval-conditions: pushes"):
+        cli.main(["--eval-conditions", "payload,pushes", *root], task_name="g1-residual")
+    assert T.FilterOptions(eval_conditions="payload, no_payload").conditions == (
+        "payload", "no_payload")
     # A reference whose network reads another observation size is refused.
     bad = tmp_path / "bad-reference"
     shutil.copytree(REFERENCE, bad)

@@ -51,12 +51,12 @@ PUSH_CAP = PushConfig().vmax_limit  # m/s: the push curriculum's cap, the push c
 DELTA_THRESHOLD = 0.5  # ||a_applied - a_ref|| above which a step counts as an intervention
 
 
-def check_conditions(conditions) -> tuple[str, ...]:
-    """The conditions as a tuple of known names, refusing others by name."""
+def check_conditions(conditions, field: str = "--conditions") -> tuple[str, ...]:
+    """The conditions as a tuple of known names, refusing others by name (in `field`)."""
     conditions = tuple(conditions)
     unknown = [c for c in conditions if c not in CONDITION_SPECS]
     if unknown or not conditions:
-        raise ConfigError(f"--conditions: {unknown[0] if unknown else 'none given'}: expected "
+        raise ConfigError(f"{field}: {unknown[0] if unknown else 'none given'}: expected "
                           f"some of {', '.join(CONDITIONS)}")
     return conditions
 

@@ -69,7 +69,9 @@ from ressafe_jax.envs.g1 import G1TrackingEnv, default_params
 from ressafe_jax.envs.g1 import randomize as R
 from ressafe_jax.envs.g1.config import check_env_hparams, set_traced_defaults, split_env_overrides
 from ressafe_jax.evaluation.g1 import (
+    CONDITIONS,
     by_split,
+    check_conditions,
     evaluate_filters,
     evaluation_config,
     markdown_table,
@@ -244,12 +246,19 @@ class FilterOptions(Options):
     held_out_motions: int = option(0, "hold every N-th motion of a multi-motion reference "
                                    "set (i %% N == N - 1) out of training, for evaluation on "
                                    "motions the filter never saw (0: none)")
+    eval_conditions: str = option(",".join(CONDITIONS), "the conditions the run's "
+                                  "evaluation plays, comma-separated (default all)")
 
     def __post_init__(self):
         check(self.actor_obs in ACTOR_OBS, "--actor-obs",
               f"must be one of {ACTOR_OBS}, got {self.actor_obs!r}")
         check(self.held_out_motions == 0 or self.held_out_motions >= 2, "--held-out-motions",
               f"0 or >= 2 (every N-th motion), got {self.held_out_motions}")
+        check_conditions(self.conditions, "--eval-conditions")
+
+    @property
+    def conditions(self) -> tuple[str, ...]:
+        return tuple(c.strip() for c in self.eval_conditions.split(",") if c.strip())
 
 
 @dataclasses.dataclass(frozen=True)
@@ -318,7 +327,8 @@ def build(kind: str, options: FilterOptions, ppo, overrides: dict) -> Task:
                 meta=meta, table=_table, training_panels=TRAINING_PANELS,
                 check_hparams=lambda hp: _check_hparams(hp, known))
     task.evaluate = lambda ppo_, policies, members, episodes: evaluate_members(
-        kind, setup, options.actor_obs, ppo_, policies, members, episodes, dh, split)
+        kind, setup, options.actor_obs, ppo_, policies, members, episodes, dh, split,
+        options.conditions)
     return task
 
 
@@ -363,7 +373,7 @@ EVAL_SEED = 12345  # every filter run's evaluation episodes (the Tables' and Fig
 
 def evaluate_members(kind, setup, actor_obs, ppo, policies, members: list[Member],
                      episodes: int, dh: dict | None = None,
-                     split: dict | None = None) -> list[dict]:
+                     split: dict | None = None, conditions=CONDITIONS) -> list[dict]:
     """The trained members around their own references, with the references alone on
     the same episodes (`evaluation.g1.evaluate_filters`, every condition); with a motion
     split, each row also by split (`evaluation.g1.by_split`)."""
@@ -373,7 +383,8 @@ def evaluate_members(kind, setup, actor_obs, ppo, policies, members: list[Member
     build_env = lambda p_env: make_filter(kind, setup, {"env": p_env}, actor_obs, True, dh)
     results = evaluate_filters(build_env, act, with_zero_policy(policies), refs,
                                setup["motions"], [setup["motion_id"]] * (len(members) + 1),
-                               episodes, jax.random.PRNGKey(EVAL_SEED), {"push_vmax": 0.0})
+                               episodes, jax.random.PRNGKey(EVAL_SEED), {"push_vmax": 0.0},
+                               conditions=conditions)
     rows = []
     for m, per_ref in zip(members, results):
         for r, res in enumerate(per_ref):
