@@ -15,7 +15,9 @@ correction ||a_applied - u||^2, the smoothness price ||a_t - a_{t-1}||^2 and the
 termination penalty; `env_terms`: the base env's own kernels
 info["safety_terms"][k], weighted by params["term/<k>"], e.g. the G1's base
 velocity stabilisation). Adding a term is one entry in the filter's
-`reward_terms` and `weights`, plus its kernel.
+`reward_terms` and `weights`, plus its kernel. `min_norm_schedule` is the lambda
+curriculum's min-norm weight over training (a task's choice: g1-residual's
+--lambda-curriculum sets the filter's min_norm_weight to it at every update).
 
 State: the filter keeps the base env's whole `State` in `data` and its own
 keys in `info` (ref_index, a_ref, u, last_applied, filter_key), plus the
@@ -75,6 +77,18 @@ def survival_terms(p: dict, r: RewardInputs) -> dict[str, jax.Array]:
             "smoothness": -p["smoothness_weight"]
             * jnp.sum(jnp.square(r.applied - r.last_applied)),
             "termination": -p["termination_penalty"] * r.failed}
+
+
+def min_norm_schedule(start, final, ramp, env_steps) -> jax.Array:
+    """The lambda curriculum's min-norm weight after `env_steps` env steps (traced or
+    concrete): lambda(t) = start + (final - start) * clip(t / ramp, 0, 1), linear from
+    `start` at t = 0 to `final` at t = ramp, `final` after it; ramp 0: `final` throughout
+    (with final = start, the default: a constant lambda)."""
+    ramp = jnp.asarray(ramp, jnp.float32)
+    progress = jnp.clip(jnp.asarray(env_steps, jnp.float32) / jnp.where(ramp > 0, ramp, 1.0),
+                        0.0, 1.0)
+    progress = jnp.where(ramp > 0, progress, 1.0)
+    return start + (final - start) * progress
 
 
 def env_terms(p: dict, kernels: dict) -> dict[str, jax.Array]:

@@ -63,6 +63,9 @@ class Task:
     table:           rows -> markdown
     on_export:       (member, policy folder) -> None, after each export (e.g. the clip)
     check_hparams:   (a member's hparams) -> None, raising ConfigError on a bad value
+    member_defaults: (a member's hparams, the member) -> its hparams with the defaults
+                     that follow from its other values filled in (before check_hparams;
+                     e.g. the lambda curriculum's end at the member's own lambda)
     training_panels: [(metric, title)] of training.png
     """
 
@@ -80,6 +83,7 @@ class Task:
     table: Callable[[list[dict]], str] | None = None
     on_export: Callable[[Member, Path], None] | None = None
     check_hparams: Callable[[dict], None] | None = None
+    member_defaults: Callable[[dict, Member], dict] | None = None
     training_panels: tuple = (("episode/return", "episode return"),
                               ("episode/length", "episode length (steps)"),
                               ("episode/termination_rate", "failures / finished episodes"))
@@ -133,6 +137,8 @@ def member_hparams(task: Task, member: Member) -> dict:
                 raise ConfigError(f"{ns}.{name}: not a traced hyperparameter of task "
                                   f"{task.name} (known: {', '.join(traced_names(task))})")
             out[ns][name] = value
+    if task.member_defaults is not None:
+        out = task.member_defaults(out, member)
     check_hparams(task, out)
     return out
 
