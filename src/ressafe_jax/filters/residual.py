@@ -16,6 +16,10 @@ Its reward (`reward_terms`; the paper's Table 4 for the G1, weights in the task)
            + sum_k params["term/<k>"] * the base env's kernel k   (the G1's base
              velocity stabilisation: envs.g1.rewards.safety_terms)
 
+lambda is a constant of the run, or, with g1-residual's --lambda-curriculum, lambda(t):
+the task sets min_norm_weight anew at every PPO update (tasks/g1_filter.py), so this
+filter prices each step at the lambda of its update.
+
 min_norm_l1_weight (default 0) adds -w ||a_applied - a_ref||_1: unlike the squared
 norm, whose pull vanishes at Delta = 0, it charges the first bit of a correction as
 much as the last, so it favours corrections that are exactly zero where none is needed.

@@ -37,6 +37,25 @@ against the reference motion's own base velocities (`term/base_lin_vel_motion`,
 correction (`min_norm_l1_weight`), and the share of training episodes that carry the payloads
 (`env.payload_prob`, traced where the static `env.randomization.payload_prob` is below 1).
 
+The lambda curriculum (`--lambda-curriculum`, off by default; residual tasks only): the
+min-norm weight moves over each member's training, linearly from `filter.min_norm_weight`
+(lambda0, the first update's) to `filter.min_norm_final` (lambda1; default the member's own
+lambda0, a constant) over `filter.min_norm_ramp` env steps (0: lambda1 throughout),
+
+    lambda(t) = lambda0 + (lambda1 - lambda0) * clip(t / ramp, 0, 1)
+
+(`filters.base.min_norm_schedule`). Both are traced hparams, so a grid sweeps them in one
+compile. t is the member's curriculum state `min_norm_env_steps`: the env steps it trained
+under the schedule, num_envs x rollout_length more after each PPO update. Every update,
+the first included, prices the correction at lambda(t) of its own start; the curriculum's
+`min_norm_weight`, logged as curriculum/min_norm_weight, is lambda after the update (the
+next update's). `--resume` restores the whole curriculum state. A warm start (`--init-from`,
+`--init`) takes the curriculum from its source's export: after a source that trained with
+the curriculum the clock goes on along the schedule; after any other source (an export of an
+earlier version, or of a run without the flag) it starts at 0. Without the flag, nothing of
+this exists: the hparams, the curriculum state and the training are those of earlier
+versions.
+
 Observations: actor 122 = proprioception 93 + a_ref 29 (Table 6); critic
 691 = rigid bodies 447 + applied action 29 + two proprioception frames 186 +
 a_ref 29 (Table 5). `--actor-obs critic` gives the actor the critic's 691 (the
@@ -78,7 +97,7 @@ from ressafe_jax.evaluation.g1 import (
     with_zero_policy,
 )
 from ressafe_jax.filters import HyperplaneSafetyFilter, ResidualSafetyFilter
-from ressafe_jax.filters.base import ACTOR_OBS, validate_weights
+from ressafe_jax.filters.base import ACTOR_OBS, min_norm_schedule, validate_weights
 from ressafe_jax.policies import load_motions, load_references, reference_env_config
 from ressafe_jax.ppo.train import Curriculum
 from ressafe_jax.tasks.base import Member, Options, Task, TaskSpec, option
@@ -119,6 +138,11 @@ DH_PLANE = "box"
 # moving a_ref excludes half of U, and the coverage term charges more than survival pays).
 DH_PLANES = ("box", "anchored")
 DH_RADIUS = 1.0  # action units (0.25 effort / kp rad a joint)
+# The lambda curriculum (module docstring): its two filter weights beside min_norm_weight
+# (min_norm_final's default is the member's own min_norm_weight) and its curriculum state.
+LAMBDA_WEIGHTS = {"min_norm_final": 0.0, "min_norm_ramp": 0.0}
+LAMBDA_CLOCK = "min_norm_env_steps"  # env steps trained under the schedule
+LAMBDA_NOW = "min_norm_weight"  # lambda after the last update (logged; the env uses the clock)
 DH_WEIGHTS = {"alive_bonus": 1.6, "termination_penalty": 60.0, "smoothness_weight": 0.0,
               "bound_bonus": 1.6, "term/base_lin_vel": 2.5, "term/base_ang_vel": 4.0,
               "min_norm_weight": 0.07, "coverage_weight": 0.07, "random_input_prob": 0.01}
@@ -219,10 +243,11 @@ def make_filter(kind: str, setup: dict, params: dict, actor_obs: str,
     was recorded). env_class: the base env (G1TrackingEnv's signature)."""
 
     cfg = evaluation_config(setup["env_config"]) if evaluation else setup["env_config"]
-    env_params = {**params.get("env", {}), **params.get("curriculum", {})}
+    curriculum = params.get("curriculum", {})
+    env_params = {**params.get("env", {}), **base_env_curriculum(curriculum)}
     motions = setup["motions"] if evaluation else setup.get("train_motions", setup["motions"])
     base = env_class(motions, cfg, env_params)
-    weights = params.get("filter")
+    weights = scheduled_weights(params.get("filter"), curriculum)
     if kind not in ("residual", "dh"):
         raise ValueError(f"kind: 'residual' or 'dh', got {kind!r}")
     if kind == "residual":
@@ -232,6 +257,36 @@ def make_filter(kind: str, setup: dict, params: dict, actor_obs: str,
     return HyperplaneSafetyFilter(base, setup["reference"], weights,
                                   input_mode="reference" if evaluation else training_inputs,
                                   actor_obs=actor_obs, plane=dh["plane"], radius=dh["radius"])
+
+
+def base_env_curriculum(curriculum: dict) -> dict:
+    """The curriculum state the base env reads (push v_max): the lambda curriculum's is
+    the filter's."""
+    return {k: v for k, v in curriculum.items() if k not in (LAMBDA_CLOCK, LAMBDA_NOW)}
+
+
+def lambda_at(weights: dict, env_steps) -> jax.Array:
+    """The lambda curriculum's min-norm weight after `env_steps` (module docstring)."""
+    return min_norm_schedule(weights["min_norm_weight"], weights["min_norm_final"],
+                             weights["min_norm_ramp"], env_steps)
+
+
+def scheduled_weights(weights: dict | None, curriculum: dict) -> dict | None:
+    """The filter's reward weights at the curriculum's clock: with the lambda curriculum's
+    weights, min_norm_weight = lambda(t) and those weights left out; without, unchanged."""
+    if weights is None or "min_norm_ramp" not in weights:
+        return weights
+    if LAMBDA_CLOCK not in curriculum:
+        raise ConfigError(f"filter.min_norm_ramp: the lambda curriculum needs its clock, "
+                          f"curriculum[{LAMBDA_CLOCK!r}] (the task's curriculum_init)")
+    rest = {k: v for k, v in weights.items() if k not in LAMBDA_WEIGHTS}
+    return {**rest, "min_norm_weight": lambda_at(weights, curriculum[LAMBDA_CLOCK])}
+
+
+def advance_lambda(curriculum: dict, filter_weights: dict, steps_per_update: int) -> dict:
+    """The lambda curriculum after one PPO update of `steps_per_update` env steps."""
+    clock = curriculum[LAMBDA_CLOCK] + steps_per_update
+    return {**curriculum, LAMBDA_CLOCK: clock, LAMBDA_NOW: lambda_at(filter_weights, clock)}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -248,6 +303,12 @@ class FilterOptions(Options):
                                    "motions the filter never saw (0: none)")
     eval_conditions: str = option(",".join(CONDITIONS), "the conditions the run's "
                                   "evaluation plays, comma-separated (default all)")
+    lambda_curriculum: bool = option(False, "move the min-norm weight over training, "
+                                     "linearly from filter.min_norm_weight to "
+                                     "filter.min_norm_final (default: the same, a constant) "
+                                     "over filter.min_norm_ramp env steps per member (0: the "
+                                     "final value throughout); both traced, logged as "
+                                     "curriculum/min_norm_weight")
 
     def __post_init__(self):
         check(self.actor_obs in ACTOR_OBS, "--actor-obs",
@@ -306,8 +367,13 @@ def build(kind: str, options: FilterOptions, ppo, overrides: dict) -> Task:
     split = hold_out_motions(setup, options.held_out_motions)
     env_cfg = setup["env_config"]
     known = (ResidualSafetyFilter if kind == "residual" else HyperplaneSafetyFilter).weights
+    check_lambda_curriculum(kind, options, overrides["filter"])
+    known = {**known, **LAMBDA_WEIGHTS} if options.lambda_curriculum else known
     weights = {**known, **(RESIDUAL_WEIGHTS if kind == "residual" else DH_WEIGHTS),
                **overrides["filter"]}
+    if options.lambda_curriculum:
+        weights["min_norm_final"] = overrides["filter"].get("min_norm_final",
+                                                            weights["min_norm_weight"])
     validate_weights(weights, known)
     weights["reference_mask"] = np.ones(setup["reference"].num_checkpoints, np.float32)
     env_defaults = default_params(env_cfg)
@@ -326,10 +392,49 @@ def build(kind: str, options: FilterOptions, ppo, overrides: dict) -> Task:
                 curriculum=curriculum, curriculum_init={"push_vmax": env_cfg.push.vmax_init},
                 meta=meta, table=_table, training_panels=TRAINING_PANELS,
                 check_hparams=lambda hp: _check_hparams(hp, known))
+    if options.lambda_curriculum:
+        with_lambda_curriculum(task, "min_norm_final" in overrides["filter"])
     task.evaluate = lambda ppo_, policies, members, episodes: evaluate_members(
         kind, setup, options.actor_obs, ppo_, policies, members, episodes, dh, split,
         options.conditions)
     return task
+
+
+def check_lambda_curriculum(kind: str, options: FilterOptions, filter_overrides: dict) -> None:
+    """--lambda-curriculum is the residual's; its weights need it."""
+    if options.lambda_curriculum and kind != "residual":
+        raise ConfigError(f"--lambda-curriculum: schedules the residual filter's lambda "
+                          f"(g1-residual, g1-residual-general), not g1-{kind}'s")
+    for name in LAMBDA_WEIGHTS:
+        if name in filter_overrides and not options.lambda_curriculum:
+            raise ConfigError(f"filter.{name}: a weight of the lambda curriculum; train "
+                              "with --lambda-curriculum to set it")
+
+
+def with_lambda_curriculum(task: Task, task_sets_final: bool) -> None:
+    """`task` (built without it) with the lambda curriculum (module docstring): its clock
+    and lambda in the curriculum state, advanced after the push curriculum at every
+    update, its panel in training.png, and min_norm_final defaulting to each member's own
+    min_norm_weight unless the task's overrides set it."""
+    push, steps = task.curriculum.update, task.ppo.steps_per_update
+    task.curriculum = Curriculum(update=lambda c, hp, stats: advance_lambda(
+        push(c, hp, stats), hp["filter"], steps))
+    task.curriculum_init = {**task.curriculum_init, LAMBDA_CLOCK: 0.0,
+                            LAMBDA_NOW: float(lambda_at(task.hparams["filter"], 0.0))}
+    task.training_panels = (*task.training_panels,
+                            ("curriculum/min_norm_weight", "lambda, the min-norm weight"))
+    task.meta["lambda_curriculum"] = True
+    if not task_sets_final:
+        task.member_defaults = final_at_own_lambda
+
+
+def final_at_own_lambda(hparams: dict, member: Member) -> dict:
+    """A member's hparams whose min_norm_final, unless the member sets it, is its own
+    min_norm_weight (a constant lambda by default, whatever lambda a grid gives it)."""
+    if "min_norm_final" in member.hparams.get("filter", {}):
+        return hparams
+    weights = hparams["filter"]
+    return {**hparams, "filter": {**weights, "min_norm_final": weights["min_norm_weight"]}}
 
 
 def _default_references(options: FilterOptions) -> list[str]:
