@@ -64,3 +64,24 @@ def test_evaluate_and_transfer_refuse_an_existing_out_before_any_work(tmp_path):
         with pytest.raises(FileExistsError, match=f"{name} exists; pass --overwrite"):
             cli_main([str(tmp_path / "nowhere"), "--out", str(tmp_path)])
         assert (tmp_path / name).read_text() == "{}"
+
+
+def test_cpu_runs_many_checkpoints_in_groups_of_one_shape(monkeypatch):
+    """On a CPU the filters' evaluation runs 16 checkpoints as programs of 8 (XLA:CPU
+    crashes on the one of 16): every group has one shape, and the rows come back in
+    order, the padding dropped."""
+    from ressafe_jax.evaluation import g1 as E
+
+    shapes = []
+
+    def run_group(refs):  # [P=2, C, K=1]: the reference index per (policy, checkpoint)
+        shapes.append(len(refs))
+        return {"ref": np.tile(np.asarray(refs, float)[None, :, None], (2, 1, 1))}
+
+    monkeypatch.setattr(E, "CPU_REFERENCE_GROUP", 4)
+    out = E._by_reference_groups(run_group, list(range(10)))
+    assert shapes == [4, 4, 4]
+    np.testing.assert_array_equal(out["ref"][1, :, 0], np.arange(10))
+    shapes.clear()
+    assert E._by_reference_groups(run_group, [3, 5])["ref"].shape == (2, 2, 1)
+    assert shapes == [2]

@@ -203,13 +203,35 @@ def evaluate_filters(make_filter, act, params, ref_indices: list[int], motions: 
                         (None, 0, 0), (0, 0, 0), (None, 0, 0), (None, 0, 0))
     policy = _vmap_levels(act, (None, 0), (None, 0), (None, 0), (0, 0))
 
-    out = _run_episodes(reset, step, policy, num_episodes, horizon, threshold, params,
-                        condition_params(env_params, payload_max, push_cap, conditions), key,
-                        jnp.asarray(ref_indices, jnp.int32), jnp.asarray(ids))
+    run_group = lambda refs: _run_episodes(
+        reset, step, policy, num_episodes, horizon, threshold, params,
+        condition_params(env_params, payload_max, push_cap, conditions), key,
+        jnp.asarray(refs, jnp.int32), jnp.asarray(ids))
+    out = _by_reference_groups(run_group, list(ref_indices))
     return [[{cond: summarize({k: np.asarray(v[p, c, ci]) for k, v in out.items()}, ids[p],
                               per_episode)
               for ci, cond in enumerate(conditions)} for c in range(len(ref_indices))]
             for p in range(len(motion_ids))]
+
+
+CPU_REFERENCE_GROUP = 8  # checkpoints per program on a CPU (XLA:CPU segfaults on 16)
+
+
+def _by_reference_groups(run_group, refs: list[int]) -> dict:
+    """run_group(refs) -> {k: [P, C, ...]} over all `refs`: in one program, or on a CPU
+    in programs of CPU_REFERENCE_GROUP checkpoints (the last padded with its first, so
+    that one program shape serves every group). XLA:CPU crashes running the program of
+    all 16 general checkpoints; the results are the same either way, since every
+    (policy, reference) sees the same keys."""
+    size = CPU_REFERENCE_GROUP
+    if jax.default_backend() != "cpu" or len(refs) <= size:
+        return run_group(refs)
+    parts = []
+    for i in range(0, len(refs), size):
+        group = refs[i:i + size]
+        out = run_group(group + [group[0]] * (size - len(group)))
+        parts.append({k: v[:, :len(group)] for k, v in out.items()})
+    return {k: np.concatenate([p[k] for p in parts], axis=1) for k in parts[0]}
 
 
 def summarize(episodes: dict, motion_ids: np.ndarray, per_episode: bool = False) -> dict:
