@@ -1,5 +1,5 @@
 # On a fresh machine the first target you run creates .venv and installs the
-# project into it (about a minute); later runs reuse it.
+# project into it (about 15 s); later runs reuse it.
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
@@ -11,12 +11,19 @@ ARGS   ?=
 
 install: $(STAMP)
 
-# constraints.txt pins every package's version, so that a fresh machine resolves
-# what the results were measured with.
+# Python writes the bytecode of what it imports into .venv and src/ (a machine may
+# turn that off with PYTHONDONTWRITEBYTECODE, which costs every process seconds of
+# recompiling jax; uv installs without bytecode).
+unexport PYTHONDONTWRITEBYTECODE
+
+# constraints.txt pins every package's version (uv's too), so that a fresh machine
+# resolves what the results were measured with. uv installs them in ~15 s where pip
+# takes a minute; pip is the fallback where uv cannot be had.
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e ".[test]" -c constraints.txt
+	$(PY) -m pip install -q uv -c constraints.txt && \
+	  $(VENV)/bin/uv pip install -q --python $(PY) -e ".[test]" -c constraints.txt || \
+	  $(PY) -m pip install -q -e ".[test]" -c constraints.txt
 	touch $(STAMP)
 
 lock: $(STAMP)
