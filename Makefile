@@ -30,9 +30,10 @@ lock: $(STAMP)
 	{ sed -n '1,3p' constraints.txt; $(PY) -m pip freeze --exclude-editable | grep -v '^-e'; } > constraints.txt.new
 	mv constraints.txt.new constraints.txt
 
-# Two workers, one test file each (module fixtures are built once): ~10 min on 2 cores.
+# Two workers, one test file each (module fixtures are built once), the longest files
+# first (tests/conftest.py orders them): ~10 min on 2 cores.
 test: $(STAMP)
-	$(PY) -m pytest tests -n 2 --dist loadfile --durations=15
+	$(PY) -m pytest tests -n 2 --dist loadfile --no-loadscope-reorder --durations=15
 
 cartpole-demo: $(STAMP)
 	$(PY) -m ressafe_jax.cartpole_demo --run $(RUN) $(ARGS)

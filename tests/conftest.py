@@ -23,3 +23,23 @@ os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
 os.environ.setdefault(
     "XLA_FLAGS", "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"
     " --xla_cpu_use_fusion_emitters=false")
+
+
+# The test files' seconds on the 2-core CPU (one process, a fresh compilation cache,
+# 2026-12-23; `pytest --durations=0` sums them). `make test` hands each xdist worker one
+# file at a time in collection order (--dist loadfile --no-loadscope-reorder), so the
+# longest files go first and the short ones fill the end: both workers finish together
+# (longest-processing-time scheduling). A file not listed counts as a medium one.
+MODULE_SECONDS = {
+    "test_g1_filter.py": 316, "test_reference.py": 209, "test_sharding.py": 107,
+    "test_g1_env.py": 104, "test_transfer.py": 82, "test_experiments_cli.py": 67,
+    "test_motions.py": 51, "test_render.py": 49, "test_pipeline.py": 41, "test_ppo.py": 38,
+    "test_filters.py": 37, "test_sweep_vmap.py": 23, "test_checkpoint.py": 20,
+    "test_export.py": 16, "test_g1_model.py": 13, "test_start_sampling.py": 9,
+}
+UNLISTED_MODULE_SECONDS = 30
+
+
+def pytest_collection_modifyitems(items):
+    seconds = lambda item: MODULE_SECONDS.get(item.path.name, UNLISTED_MODULE_SECONDS)
+    items.sort(key=lambda item: -seconds(item))  # stable: a file's tests keep their order

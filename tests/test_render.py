@@ -120,14 +120,16 @@ def test_side_by_side_video_of_reference_and_filter_on_one_episode(tmp_path):
     assert again.returncode != 0 and "--overwrite" in again.stderr
 
 
-@no_fork_warning
-def test_a_filter_argument_of_another_task_is_an_error_naming_it(tmp_path):
-    proc = _run(REFERENCE, "--filter", REFERENCE, "--out", str(tmp_path / "v.mp4"))
-    if "cannot create an offscreen GL context" in proc.stderr:
-        pytest.skip("no headless GL here")
-    assert proc.returncode == 1
-    assert proc.stderr.strip().splitlines()[-1].startswith("error: policy: ")
-    assert "g1-reference" in proc.stderr and "g1-residual" in proc.stderr
+def test_a_filter_argument_of_another_task_is_an_error_naming_it(tmp_path, monkeypatch):
+    """The command line's one-line error (`run`, as `python -m` calls it; here in this
+    process: the policies are checked before anything renders)."""
+    argv = ["ressafe-render", REFERENCE, "--filter", REFERENCE, "--out", str(tmp_path / "v.mp4")]
+    monkeypatch.setattr(sys, "argv", argv)
+    with pytest.raises(SystemExit) as exit_:
+        render_cli.run()
+    message = exit_.value.code  # a message: the interpreter prints it and exits with 1
+    assert isinstance(message, str) and message.startswith("error: policy: ")
+    assert "\n" not in message and "g1-reference" in message and "g1-residual" in message
     assert not (tmp_path / "v.mp4").exists()
 
 
