@@ -115,16 +115,37 @@ def _vmap_levels(fn, *in_axes):
 
 def _run_episodes(reset, step, policy, num_episodes: int, horizon: int, threshold: float,
                   params, p_env: dict, key: jax.Array, *reset_args) -> dict:
-    """One jitted program: `reset(p_env, *reset_args, keys)`, the rollout with
-    `step(p_env, s, a)` and `policy(params, obs)` (all batched, see `_vmap_levels`),
-    then per-episode statistics [*B] on the host."""
+    """One jitted program: `reset(p_runs, *reset_args, keys)`, the rollout with
+    `step(p_runs, s, a)` and `policy(params, obs)` (all batched, see `_vmap_levels`),
+    then per-episode statistics on the host, [*B, K, E].
+
+    The innermost batch level is the runs [K x E]: every condition's episodes, run k * E
+    + e playing condition k's env params (`p_env`, stacked [K]) on episode e's key. One
+    level for both (not one each) keeps the trace of the env's step short: each vmap
+    level traces the whole MJX step again. reset_args' last axis is the runs' too
+    (`_per_run`)."""
+    conditions = len(jax.tree_util.tree_leaves(p_env)[0])
+    runs = jnp.tile(jnp.arange(num_episodes), conditions)  # run -> its episode
+
     def run(params, p_env, key, *reset_args):
-        state0 = reset(p_env, *reset_args, jax.random.split(key, num_episodes))
-        traj = rollout_batch(lambda s, a: step(p_env, s, a), lambda obs: policy(params, obs),
+        p_runs = jax.tree_util.tree_map(lambda v: jnp.repeat(v, num_episodes, axis=0), p_env)
+        state0 = reset(p_runs, *reset_args, jax.random.split(key, num_episodes)[runs])
+        traj = rollout_batch(lambda s, a: step(p_runs, s, a), lambda obs: policy(params, obs),
                              state0, horizon, _record)
         return _statistics(traj, threshold)
 
-    return jax.device_get(jax.jit(run)(params, p_env, key, *reset_args))
+    out = jax.device_get(jax.jit(run)(params, p_env, key, *reset_args))
+    return {k: _split_runs(np.asarray(v), conditions) for k, v in out.items()}
+
+
+def _per_run(ids: np.ndarray, conditions: int) -> jax.Array:
+    """[P, E] per-episode values (the motions) as [P, K x E], one per run."""
+    return jnp.asarray(np.tile(ids, (1, conditions)))
+
+
+def _split_runs(stats: np.ndarray, conditions: int) -> np.ndarray:
+    """[*B, K x E] per-run statistics as [*B, K, E]."""
+    return stats.reshape(stats.shape[:-1] + (conditions, stats.shape[-1] // conditions))
 
 
 def _horizon(motions: MotionSet, ids: np.ndarray) -> int:
@@ -155,16 +176,15 @@ def evaluate_policies(motions: MotionSet, env_config: G1EnvConfig, apply_fn, par
     ids = episode_motions(motion_ids, num_episodes, motions.num_motions)
     horizon = _horizon(motions, ids)
     env = lambda p_env: env_class(motions, cfg, p_env)
-    # Batch levels, innermost first: episodes [E], conditions [K], policies [P].
+    # Batch levels, innermost first: runs [K x E] (`_run_episodes`), policies [P].
     reset = _vmap_levels(lambda p_env, m, k: env(p_env).reset_to(k, m, jnp.zeros_like(m)),
-                         (None, 0, 0), (0, None, None), (None, 0, None))
-    step = _vmap_levels(lambda p_env, s, a: env(p_env).step(s, a),
-                        (None, 0, 0), (0, 0, 0), (None, 0, 0))
-    policy = _vmap_levels(apply_fn, (None, 0), (None, 0), (0, 0))
+                         (0, 0, 0), (None, 0, None))
+    step = _vmap_levels(lambda p_env, s, a: env(p_env).step(s, a), (0, 0, 0), (None, 0, 0))
+    policy = _vmap_levels(apply_fn, (None, 0), (0, 0))
 
     out = _run_episodes(reset, step, policy, num_episodes, horizon, DELTA_THRESHOLD, params,
                         condition_params(env_params, payload_max, push_cap, conditions), key,
-                        jnp.asarray(ids))
+                        _per_run(ids, len(conditions)))
     return [{c: summarize({k: np.asarray(v[p, ci]) for k, v in out.items()}, ids[p],
                           per_episode)
              for ci, c in enumerate(conditions)} for p in range(len(motion_ids))]
@@ -195,17 +215,17 @@ def evaluate_filters(make_filter, act, params, ref_indices: list[int], motions: 
     horizon = _horizon(motions, ids)
     reset_one = lambda p_env, r, m, k: make_filter(p_env).reset_to(
         k, ref_index=r, motion=m, frame=jnp.zeros_like(m))
-    # Batch levels, innermost first: episodes [E], conditions [K], references [C],
+    # Batch levels, innermost first: runs [K x E] (`_run_episodes`), references [C],
     # policies [P].
-    reset = _vmap_levels(reset_one, (None, None, 0, 0), (0, None, None, None),
-                         (None, 0, None, None), (None, None, 0, None))
+    reset = _vmap_levels(reset_one, (0, None, 0, 0), (None, 0, None, None),
+                         (None, None, 0, None))
     step = _vmap_levels(lambda p_env, s, a: make_filter(p_env).step(s, a),
-                        (None, 0, 0), (0, 0, 0), (None, 0, 0), (None, 0, 0))
-    policy = _vmap_levels(act, (None, 0), (None, 0), (None, 0), (0, 0))
+                        (0, 0, 0), (None, 0, 0), (None, 0, 0))
+    policy = _vmap_levels(act, (None, 0), (None, 0), (0, 0))
 
     out = _run_episodes(reset, step, policy, num_episodes, horizon, threshold, params,
                         condition_params(env_params, payload_max, push_cap, conditions), key,
-                        jnp.asarray(ref_indices, jnp.int32), jnp.asarray(ids))
+                        jnp.asarray(ref_indices, jnp.int32), _per_run(ids, len(conditions)))
     return [[{cond: summarize({k: np.asarray(v[p, c, ci]) for k, v in out.items()}, ids[p],
                               per_episode)
               for ci, cond in enumerate(conditions)} for c in range(len(ref_indices))]
