@@ -32,7 +32,7 @@ os.environ.setdefault(
 # (longest-processing-time scheduling). A file not listed counts as a medium one.
 MODULE_SECONDS = {
     "test_g1_filter.py": 316, "test_reference.py": 209, "test_sharding.py": 107,
-    "test_g1_env.py": 104, "test_transfer.py": 82, "test_experiments_cli.py": 67,
+    "test_g1_env.py": 104, "test_lambda_curriculum.py": 95, "test_transfer.py": 82, "test_experiments_cli.py": 67,
     "test_motions.py": 51, "test_render.py": 49, "test_pipeline.py": 41, "test_ppo.py": 38,
     "test_filters.py": 37, "test_sweep_vmap.py": 23, "test_checkpoint.py": 20,
     "test_export.py": 16, "test_g1_model.py": 13, "test_start_sampling.py": 9,
