@@ -85,3 +85,18 @@ def test_cpu_runs_many_checkpoints_in_groups_of_one_shape(monkeypatch):
     shapes.clear()
     assert E._by_reference_groups(run_group, [3, 5])["ref"].shape == (2, 2, 1)
     assert shapes == [2]
+
+
+def test_condition_lists_are_parsed_once_and_refused_by_field():
+    """evaluate's and transfer's --conditions and the tasks' --eval-conditions share one
+    parser: blanks and spaces dropped, an unknown or empty list refused by its field."""
+    from ressafe_jax.config import ConfigError
+    from ressafe_jax.evaluation.g1 import parse_conditions
+
+    assert parse_conditions(" payload , no_payload,") == ("payload", "no_payload")
+    with pytest.raises(ConfigError, match="--eval-conditions: pushed: expected some of"):
+        parse_conditions("payload,pushed", "--eval-conditions")
+    with pytest.raises(ConfigError, match="--conditions: none given"):
+        parse_conditions(" , ")
+    with pytest.raises(ConfigError, match="--conditions: pushed"):
+        transfer_cli.main(["policy", "--conditions", "pushed"])

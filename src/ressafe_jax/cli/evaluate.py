@@ -35,8 +35,8 @@ from ressafe_jax.evaluation.g1 import (
     CONDITIONS,
     DELTA_THRESHOLD,
     PUSH_CAP,
-    check_conditions,
     markdown_table,
+    parse_conditions,
     table_name,
 )
 from ressafe_jax.plots import per_motion_figure
@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
         raise ConfigError(f"--episodes: must be positive, got {args.episodes}")
     for flag in ("--push-vmax", "--push-cap", "--payload-max", "--delta-threshold"):
         parse_float(getattr(args, flag[2:].replace("-", "_")), flag, low=0.0)
-    conditions = check_conditions(c.strip() for c in args.conditions.split(",") if c.strip())
+    conditions = parse_conditions(args.conditions)
     refuse_existing(None if args.out is None else args.out / "results.json", args.overwrite)
     device = jax.devices()[0]
     print(f"[evaluate] {len(args.policies)} policies x {len(conditions)} conditions x "
@@ -101,7 +101,7 @@ def write_results(out: Path, rows, table, args, device) -> None:
     results.write(out / "results.json", rows, device=f"{device.platform}:{device.device_kind}",
                   episodes=args.episodes, seed=args.seed, dynamics=args.dynamics,
                   push_vmax=args.push_vmax, push_cap=args.push_cap,
-                  conditions=args.conditions.split(","), argv=sys.argv[1:])
+                  conditions=list(parse_conditions(args.conditions)), argv=sys.argv[1:])
     (out / "results.md").write_text(table)
     print(f"[evaluate] wrote {out}/results.json, results.md")
     try:

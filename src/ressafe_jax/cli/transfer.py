@@ -21,7 +21,7 @@ import sys
 from ressafe_jax import paths, results
 from ressafe_jax.cli import add_output_arguments, exit_on_user_error, refuse_existing
 from ressafe_jax.config import ConfigError
-from ressafe_jax.evaluation.g1 import check_conditions
+from ressafe_jax.evaluation.g1 import parse_conditions
 from ressafe_jax.workflows.transfer import table, transfer
 
 
@@ -49,7 +49,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     args = _parser().parse_args(argv)
     if args.episodes <= 0:
         raise ConfigError(f"--episodes: must be positive, got {args.episodes}")
-    conditions = check_conditions(c.strip() for c in args.conditions.split(",") if c.strip())
+    conditions = parse_conditions(args.conditions)
     refuse_existing(None if args.out is None else args.out / "transfer.json", args.overwrite)
     rows = transfer(args.policies, args.model, args.episodes, args.seed, conditions,
                     args.reference, not args.without_reference)

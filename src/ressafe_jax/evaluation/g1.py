@@ -61,6 +61,11 @@ def check_conditions(conditions, field: str = "--conditions") -> tuple[str, ...]
     return conditions
 
 
+def parse_conditions(text: str, field: str = "--conditions") -> tuple[str, ...]:
+    """A comma list of condition names ("payload, no_payload"), checked by name."""
+    return check_conditions((c.strip() for c in text.split(",") if c.strip()), field)
+
+
 def condition_params(env_params: dict, payload_max: float, push_cap: float = PUSH_CAP,
                      conditions=CONDITIONS) -> dict:
     """The env's traced params of each condition, stacked [K] in the order of

@@ -90,10 +90,10 @@ from ressafe_jax.envs.g1.config import check_env_hparams, set_traced_defaults, s
 from ressafe_jax.evaluation.g1 import (
     CONDITIONS,
     by_split,
-    check_conditions,
     evaluate_filters,
     evaluation_config,
     markdown_table,
+    parse_conditions,
     with_zero_policy,
 )
 from ressafe_jax.filters import HyperplaneSafetyFilter, ResidualSafetyFilter
@@ -315,11 +315,11 @@ class FilterOptions(Options):
               f"must be one of {ACTOR_OBS}, got {self.actor_obs!r}")
         check(self.held_out_motions == 0 or self.held_out_motions >= 2, "--held-out-motions",
               f"0 or >= 2 (every N-th motion), got {self.held_out_motions}")
-        check_conditions(self.conditions, "--eval-conditions")
+        parse_conditions(self.eval_conditions, "--eval-conditions")
 
     @property
     def conditions(self) -> tuple[str, ...]:
-        return tuple(c.strip() for c in self.eval_conditions.split(",") if c.strip())
+        return parse_conditions(self.eval_conditions, "--eval-conditions")
 
 
 @dataclasses.dataclass(frozen=True)
