@@ -24,8 +24,10 @@ for run in "$ROOT"/*/; do
   [ -d "$run" ] || continue
   name=$(basename "$run")
   tar czf "$OUT/$name.tgz" --exclude='train/checkpoints' --exclude='learner' -C "$ROOT" "$name"
-  if [ "${LEARNERS:-1}" != 0 ] && ls -d "$run"/policies/*/learner >/dev/null 2>&1; then
-    (cd "$ROOT" && tar czf "$OUT/$name-learners.tgz" "$name"/policies/*/learner)
+  # every export's learner, also in nested run folders (generalisation: <run>/<kind>/policies)
+  learners=$(cd "$ROOT" && find "$name" -type d -name learner -path '*/policies/*')
+  if [ "${LEARNERS:-1}" != 0 ] && [ -n "$learners" ]; then
+    (cd "$ROOT" && tar czf "$OUT/$name-learners.tgz" $learners)
   fi
 done
 ls -la "$OUT"

@@ -75,6 +75,7 @@ def test_summary_means_and_targets():
     assert not targets["half_of_single_no_payload"]   # 20 > 0.5 * 30
     assert targets["half_of_references_payload"]      # 25 <= 0.5 * 90
     assert targets["half_of_references_no_payload"]   # 20 <= 0.5 * 50
+    assert targets["no_new_falls_no_payload"]         # 20 <= 50 + 1
     assert targets["below_dh_multi_payload"]          # 25 < 35
     assert not targets["below_dh_multi_no_payload"]   # 20 > 10
     json.dumps(summary)  # fig4.json is plain JSON
@@ -86,7 +87,7 @@ def test_summary_without_dh_states_only_its_targets():
                   "multi": ([40, 30], [20, 10])}, {"single": [0], "multi": [0]})
     targets = G.summarize({"residual": rows}, specs, train, test)["targets"]
     assert set(targets) == {f"half_of_{w}_{c}" for w in ("single", "references")
-                            for c in ("payload", "no_payload")}
+                            for c in ("payload", "no_payload")} | {"no_new_falls_no_payload"}
 
 
 def test_figure_is_written(tmp_path):
@@ -152,8 +153,8 @@ def test_reevaluate_maps_evaluate_rows_and_never_overwrites(tmp_path, monkeypatc
                                                  "task_meta": {"references": refs}}))
     calls = []
 
-    def fake_evaluate_dirs(dirs, episodes, seed, references, with_reference):
-        calls.append((dirs, episodes, seed, references, with_reference))
+    def fake_evaluate_dirs(dirs, episodes, seed, references, with_reference, conditions):
+        calls.append((dirs, episodes, seed, references, with_reference, conditions))
         res = {"fall_rate_pct": 10.0, "e_pos_l_mm_mean": 40.0, "e_pos_l_mm_std": 5.0,
                "delta_norm_mean": 0.1, "intervention_pct": 2.0, "episodes": episodes}
         # as evaluate writes them: `policy` the folder evaluated (a reference's name alone)
@@ -167,7 +168,7 @@ def test_reevaluate_maps_evaluate_rows_and_never_overwrites(tmp_path, monkeypatc
     monkeypatch.setattr(G, "evaluate_dirs", fake_evaluate_dirs)
     rows = G.reevaluate(tmp_path / "src", "residual", specs, 1000, tmp_path / "new")
     assert calls == [([str(src / "policies" / "single"), str(src / "policies" / "multi")],
-                      1000, 12345, specs, True)]
+                      1000, 12345, specs, True, G.ALL_CONDITIONS)]
     by = {(r["member"], r["reference_index"]): r for r in rows}
     assert by[("multi", 1)]["trained_on"] == [0, 1] and by[("multi", 1)]["seed"] == 4
     assert by[("single", 0)]["trained_on"] == [0] and by[(None, 1)]["label"] == "c1 alone"
@@ -184,6 +185,99 @@ def test_reevaluate_maps_evaluate_rows_and_never_overwrites(tmp_path, monkeypatc
     (src / "policies" / "multi" / "checkpoints").rmdir()
     with pytest.raises(ConfigError, match="--reevaluate: no exported policy at .*multi"):
         G.reevaluate(tmp_path / "src", "residual", specs, 1000, tmp_path / "other")
+
+
+def _evaluation(folder, specs, steps, seed=12345, episodes=1000,
+                conditions=("payload", "no_payload")):
+    """An `evaluate --out folder` of two exports (GPU paths) around `specs`, with an
+    extra row of another export of `multi` (other env steps) to be left out."""
+    res = {"fall_rate_pct": 10.0, "episodes": episodes}
+    row = lambda kind, policy, r, **kw: {"kind": kind, "policy": policy, "reference": specs[r],
+                                         "reference_index": r, "label": f"{policy} {r}",
+                                         **{c: res for c in conditions}, **kw}
+    rows = [row("g1-residual", f"build/gpu/policies/{m}", r, env_steps=float(steps))
+            for m in ("single", "multi") for r in range(len(specs))]
+    rows.append(row("g1-residual", "build/old/policies/multi", 0, env_steps=1.0))
+    rows += [row("g1-reference", specs[r], r) for r in range(len(specs))]
+    results.write(folder / "results.json", rows, seed=seed, episodes=episodes,
+                  conditions=list(conditions))
+    return rows
+
+
+def test_rows_of_an_evaluation_stand_for_a_reevaluation_and_are_checked(tmp_path, monkeypatch):
+    """--rows-from: an `evaluate --out` of the run's exports made elsewhere (on a GPU)
+    gives the re-evaluation's rows, each filter row renamed to the run's export; another
+    seed, episode count, condition set, export or a missing pair is refused by name."""
+    specs = ["c0@1", "c1@1"]
+    dirs = [tmp_path / "run" / "policies" / m for m in ("single", "multi")]
+    monkeypatch.setattr(G.checkpoint, "read_meta", lambda d: {"env_steps": 500.0})
+    _evaluation(tmp_path / "ev", specs, steps=500)
+    rows = G.rows_of_evaluation(tmp_path / "ev", dirs, specs, 1000, ("payload", "no_payload"))
+    assert len(rows) == 6  # 2 exports x 2 checkpoints + 2 checkpoints alone; the old one out
+    assert {r["policy"] for r in rows if r["kind"] != "g1-reference"} == set(map(str, dirs))
+    only = G.rows_of_evaluation(tmp_path / "ev", dirs, specs, 1000, ("payload",))
+    assert all("no_payload" not in r for r in only)
+    cases = [({"seed": 7}, "--rows-from: .* 1000 episodes with seed 7; expected 1000 with "
+                           "seed 12345"),
+             ({"episodes": 50}, "50 episodes"),
+             ({"conditions": ("payload",)}, "has no no_payload condition")]
+    for i, (kw, message) in enumerate(cases):
+        _evaluation(tmp_path / f"bad{i}", specs, steps=500, **kw)
+        with pytest.raises(ConfigError, match=message):
+            G.rows_of_evaluation(tmp_path / f"bad{i}", dirs, specs, 1000, G.CONDITIONS)
+    _evaluation(tmp_path / "other", specs, steps=400)  # other exports of the same members
+    with pytest.raises(ConfigError, match="no row of multi around c0@1 .* env steps 500"):
+        G.rows_of_evaluation(tmp_path / "other", dirs, specs, 1000, G.CONDITIONS)
+    with pytest.raises(ConfigError, match="no row of the checkpoint alone around c2@1"):
+        G.rows_of_evaluation(tmp_path / "ev", dirs, [*specs, "c2@1"], 1000, G.CONDITIONS)
+    monkeypatch.undo()
+    with pytest.raises(ConfigError, match="--rows-from: only with --reevaluate"):
+        G_cli.main(["--rows-from", str(tmp_path / "ev"), "--root", str(tmp_path / "x")])
+
+
+def test_motion_splits_and_the_held_out_targets():
+    """Rows of a run with held-out motions: per filter, checkpoint group and split the
+    mean fall rate; the general filter's held-out targets over all checkpoints."""
+    def row(member, index, train_falls, held_falls):
+        split = lambda f: {"payload": {"fall_rate_pct": f}, "no_payload": {"fall_rate_pct": 0.0}}
+        return {"member": member, "reference_index": index, "trained_on": [0],
+                "payload": {"fall_rate_pct": 0.0}, "no_payload": {"fall_rate_pct": 0.0},
+                "splits": {"train_motions": split(train_falls),
+                           "held_out_motions": split(held_falls)}}
+    rows = [row(None, 0, 90, 100), row(None, 1, 90, 80),
+            row("multi", 0, 20, 30), row("multi", 1, 40, 60)]
+    splits = G.motion_splits({"residual": rows}, {"train_checkpoints": [0],
+                                                  "all_checkpoints": [0, 1]})
+    assert splits["residual-multi"]["all_checkpoints"]["held_out_motions"]["payload"] == 45
+    assert splits["reference"]["train_checkpoints"]["train_motions"]["payload"] == 90
+    targets = G.summarize({"residual": rows}, ["a@1", "b@1"], [0], [1])["targets"]
+    assert targets["held_out_within_1.5x_train_motions_payload"]  # 45 <= 1.5 * 30
+    assert targets["held_out_half_of_references_payload"]  # 45 <= 0.5 * 90
+    rows[3] = row("multi", 1, 40, 90)  # held out 60 > 1.5 x 30, > 0.5 x 90
+    targets = G.summarize({"residual": rows}, ["a@1", "b@1"], [0], [1])["targets"]
+    assert not targets["held_out_within_1.5x_train_motions_payload"]
+    assert not targets["held_out_half_of_references_payload"]
+    assert G.motion_splits({"residual": _rows(FALLS, TRAINED_ON)}, {"all": [0]}) == {}
+
+
+def test_committed_residual_at_budget_is_the_summary_of_its_gpu_evaluation():
+    """fig4-gpu-46M: the residual kind's fig4.json is `summarize` of the rows that
+    `--reevaluate ... --rows-from` took from its committed evaluation of the committed
+    exports (1000 episodes per checkpoint and condition, both members at one budget)."""
+    run = Path("experiments/generalisation/fig4-gpu-46M")
+    saved = json.loads((run / "residual" / "results.json").read_text())
+    assert saved["config"]["eval_episodes"] == 1000
+    specs, train, test = G.references()
+    dirs = [Path(saved["config"]["reevaluated_from"]) / "policies" / m
+            for m in ("single", "multi")]
+    rows = G.rows_of_evaluation(run / "evaluation", dirs, specs, 1000, G.CONDITIONS)
+    assert len(rows) == len(saved["rows"]) == 3 * 16
+    summary = G.summarize({"residual": saved["rows"]}, specs, train, test)
+    committed = json.loads((run / "fig4.json").read_text())
+    assert committed["targets"] == summary["targets"]
+    assert committed["motion_splits"] == json.loads(json.dumps(summary["motion_splits"]))
+    steps = {G.checkpoint.read_meta(d)["env_steps"] for d in dirs}
+    assert len(steps) == 1 and steps.pop() > 46e6
 
 
 def test_committed_fig4_is_the_summary_of_its_paired_equal_budget_rows():

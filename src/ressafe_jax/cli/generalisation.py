@@ -7,6 +7,9 @@ general (split 8 train / 8 test by `policies.split`).
     python -m ressafe_jax.generalisation --kinds dh --run fig4 ...   # beside a finished residual
     python -m ressafe_jax.generalisation --reevaluate experiments/generalisation/fig4-gpu-11M \
         --kinds residual --eval-episodes 1000 --run fig4-e1000       # no training
+    python -m ressafe_jax.generalisation --reevaluate RUN_DIR --kinds residual \
+        --eval-episodes 1000 --eval-conditions payload,no_payload --rows-from EVAL_DIR \
+        --run fig4-e1000   # the rows of `evaluate RUN_DIR/residual/policies/* --out EVAL_DIR`
 
 Per filter kind (the residual, `g1-residual`, and DH, `g1-dh`), one pipeline run
 of two members around all 16 checkpoints stacked in one `ReferencePolicy`:
@@ -37,6 +40,7 @@ from pathlib import Path
 import ressafe_jax.cli as cli
 from ressafe_jax import paths
 from ressafe_jax.config import ConfigError
+from ressafe_jax.evaluation.g1 import parse_conditions
 from ressafe_jax.tasks import get_task
 from ressafe_jax.tasks.base import Member
 from ressafe_jax.workflows.generalisation import (
@@ -60,6 +64,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--reevaluate", type=Path, default=None, metavar="RUN_DIR",
                         help="train nothing: evaluate the --kinds of a finished run folder "
                              "again (e.g. with more --eval-episodes) into --root/--run")
+    parser.add_argument("--rows-from", type=Path, default=None, metavar="EVAL_DIR",
+                        help="with --reevaluate: take the rows of `evaluate --out EVAL_DIR` "
+                             "of the run's exports (around the 16 checkpoints, "
+                             "--with-reference, --seed 12345) instead of evaluating again")
     parser.add_argument("--general", type=Path, default=GENERAL,
                         help="the folder of general tracking checkpoints")
     parser.set_defaults(root=paths.output("generalisation"), run="fig4")
@@ -74,6 +82,8 @@ def main(argv: list[str] | None = None) -> dict:
     bad = [k for k in kinds if k not in ("residual", "dh")]
     if bad or not kinds:
         raise ConfigError(f"--kinds: residual and/or dh, got {args.kinds!r}")
+    if args.rows_from is not None and args.reevaluate is None:
+        raise ConfigError("--rows-from: only with --reevaluate RUN_DIR")
     specs, train, test = references(args.general)
     seed = cli.parse_seeds(args.seeds)[0]
     pair = members(len(specs), train, args.single, seed)  # checks --single up front
@@ -83,7 +93,9 @@ def main(argv: list[str] | None = None) -> dict:
     if args.reevaluate is not None:
         if not args.eval_episodes:
             raise ConfigError("--eval-episodes: --reevaluate needs a number of episodes")
-        rows = {kind: reevaluate(args.reevaluate, kind, specs, args.eval_episodes, folder)
+        conditions = parse_conditions(args.eval_conditions, "--eval-conditions")
+        rows = {kind: reevaluate(args.reevaluate, kind, specs, args.eval_episodes, folder,
+                                 conditions, args.rows_from)
                 for kind in kinds}
     else:
         rows = {kind: _train_kind(kind, args, specs, folder, pair, finished) for kind in kinds}

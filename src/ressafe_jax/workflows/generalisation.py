@@ -14,8 +14,10 @@ import numpy as np
 
 from ressafe_jax import policies, results
 from ressafe_jax.config import ConfigError
+from ressafe_jax.evaluation.g1 import CONDITIONS as ALL_CONDITIONS
 from ressafe_jax.evaluation.g1 import markdown_table
 from ressafe_jax.plots import generalisation_figure
+from ressafe_jax.ppo import checkpoint
 from ressafe_jax.results import write_json
 from ressafe_jax.tasks.base import Member
 from ressafe_jax.tasks.g1_filter import EVAL_SEED, reference_specs
@@ -63,15 +65,60 @@ def summarize(rows_by_kind: dict[str, list[dict]], specs: list[str], train: list
     unseen = {name: mean(name, test) for name in table}
     others = {name: mean(name, [i for i in range(len(specs)) if i not in trained_on[name]])
               for name in table}
+    splits = motion_splits(rows_by_kind, {"train_checkpoints": train,
+                                          "test_checkpoints": test,
+                                          "all_checkpoints": train + test})
     return {"checkpoints": specs, "train": train, "test": test, "trained_on": trained_on,
             "fall_rate_pct": table, "mean_unseen_test_pct": unseen,
-            "mean_untrained_pct": others, "targets": _targets(unseen)}
+            "mean_untrained_pct": others, "motion_splits": splits,
+            "targets": {**_targets(unseen), **_held_out_targets(splits)}}
+
+
+def motion_splits(rows_by_kind: dict[str, list[dict]], groups: dict[str, list[int]]) -> dict:
+    """For runs trained with held-out motions (rows with `splits`): per filter and the
+    checkpoints alone ("reference"), checkpoint group and motion split ("train_motions",
+    "held_out_motions"), the mean fall rate (%) per condition over the group's
+    checkpoints, on the same episodes for all. {} without a split."""
+    out: dict = {}
+    for kind, rows in rows_by_kind.items():
+        for r in rows:
+            if not r.get("splits"):
+                continue
+            name = "reference" if r.get("member") is None else f"{kind}-{r['member']}"
+            for group, idx in groups.items():
+                if r["reference_index"] not in idx:
+                    continue
+                for split, by_condition in r["splits"].items():
+                    cell = out.setdefault(name, {}).setdefault(group, {}).setdefault(split, {})
+                    for c in CONDITIONS:
+                        cell.setdefault(c, []).append(by_condition[c]["fall_rate_pct"])
+    for name in out:
+        for group in out[name]:
+            for split, cell in out[name][group].items():
+                out[name][group][split] = {c: float(np.mean(v)) for c, v in cell.items()}
+    return out
+
+
+def _held_out_targets(splits: dict) -> dict:
+    """The held-out-motion targets of the multi-checkpoint residual (the general
+    filter), loaded, over all 16 checkpoints: its falls on held-out motions at most 1.5 x
+    those on its training motions, and at most half the checkpoints' own on the same
+    held-out episodes."""
+    res, ref = splits.get("residual-multi"), splits.get("reference")
+    if res is None or ref is None:
+        return {}
+    mine, own = res["all_checkpoints"], ref["all_checkpoints"]
+    held, trained = mine["held_out_motions"]["payload"], mine["train_motions"]["payload"]
+    return {"held_out_within_1.5x_train_motions_payload": held <= 1.5 * trained,
+            "held_out_half_of_references_payload":
+                held <= 0.5 * own["held_out_motions"]["payload"]}
 
 
 def _targets(unseen: dict) -> dict:
     """The issue's targets, measured: multi-checkpoint residual on unseen checkpoints
     at most half the single-checkpoint residual's and the references' own (each
-    condition), and below the multi-checkpoint DH's."""
+    condition), below the multi-checkpoint DH's, and without payload no more than 1
+    point above the references' own (no new falls)."""
     res, out = unseen.get("residual-multi"), {}
     if res is None:
         return out
@@ -80,6 +127,8 @@ def _targets(unseen: dict) -> dict:
             out[f"half_of_single_{c}"] = res[c] <= 0.5 * unseen["residual-single"][c]
         if "reference" in unseen:
             out[f"half_of_references_{c}"] = res[c] <= 0.5 * unseen["reference"][c]
+            if c == "no_payload":
+                out["no_new_falls_no_payload"] = res[c] <= unseen["reference"][c] + 1.0
         if "dh-multi" in unseen:
             out[f"below_dh_multi_{c}"] = res[c] < unseen["dh-multi"][c]
     return out
@@ -119,12 +168,14 @@ def check_paired(prior: dict, eval_episodes: int) -> None:
                           "comparison needs the same number, and fig4.json is not written")
 
 
-def reevaluate(source: Path, kind: str, specs: list[str], episodes: int,
-               out: Path) -> list[dict]:
+def reevaluate(source: Path, kind: str, specs: list[str], episodes: int, out: Path,
+               conditions=ALL_CONDITIONS, rows_from: Path | None = None) -> list[dict]:
     """The final exports of a finished kind (`source`/<kind>/policies/<member>) evaluated
     again around the `specs` checkpoints on `episodes` episodes per checkpoint and
     condition, each checkpoint alone beside them, with the pipeline's evaluation seed
-    (the same episodes as a trained run's). Writes `out`/<kind>/ (config.json, with
+    (the same episodes as a trained run's). `rows_from`: an `evaluate --out` folder of
+    these exports (e.g. evaluated on a GPU) whose rows are taken instead of evaluating
+    again (`rows_of_evaluation`). Writes `out`/<kind>/ (config.json, with
     `eval_episodes` and `reevaluated_from`, results.json, results.md); never overwrites."""
     src = source / kind
     if not (src / "config.json").exists():
@@ -139,16 +190,58 @@ def reevaluate(source: Path, kind: str, specs: list[str], episodes: int,
     dest = out / kind
     if dest.exists():
         raise FileExistsError(f"{dest} exists; choose another --run")
-    raw = evaluate_dirs([str(d) for d in dirs], episodes, seed=EVAL_SEED, references=specs,
-                        with_reference=True)
+    if rows_from is None:
+        raw = evaluate_dirs([str(d) for d in dirs], episodes, seed=EVAL_SEED,
+                            references=specs, with_reference=True, conditions=conditions)
+    else:
+        raw = rows_of_evaluation(rows_from, dirs, specs, episodes, conditions)
     by_folder = {str(d): m for d, m in zip(dirs, config["members"])}
     rows = [_as_pipeline_row(r, by_folder) for r in raw]
-    config = {**config, "eval_episodes": episodes, "reevaluated_from": str(src)}
+    config = {**config, "eval_episodes": episodes, "reevaluated_from": str(src),
+              **({} if rows_from is None else {"rows_from": str(rows_from)})}
     dest.mkdir(parents=True)
     write_json(dest / "config.json", config)
     results.write(dest / "results.json", rows, config=config)
     (dest / "results.md").write_text(markdown_table([(r["label"], r) for r in rows],
                                                     filters=True))
+    return rows
+
+
+def rows_of_evaluation(folder: Path, dirs: list[Path], specs: list[str], episodes: int,
+                       conditions) -> list[dict]:
+    """The rows of `evaluate DIRS --reference SPECS --with-reference --episodes N --seed
+    EVAL_SEED --out folder`, each filter row's `policy` renamed to its export in `dirs`
+    (matched by the member's folder name and checked to be the same export: its env
+    steps). Refused by name unless they are that evaluation: the seed, the episodes, the
+    conditions, and a row for every filter and checkpoint pair and every checkpoint alone."""
+    data = results.read(Path(folder) / "results.json")
+    where = f"--rows-from: {folder}"
+    if data.get("seed") != EVAL_SEED or data.get("episodes") != episodes:
+        raise ConfigError(f"{where} was evaluated on {data.get('episodes')} episodes with seed "
+                          f"{data.get('seed')}; expected {episodes} with seed {EVAL_SEED}")
+    missing = sorted(set(conditions) - set(data.get("conditions", [])))
+    if missing:
+        raise ConfigError(f"{where} has no {', '.join(missing)} condition")
+    exports = {d.name: d for d in dirs}
+    steps = {d.name: checkpoint.read_meta(d)["env_steps"] for d in dirs}
+    rows, seen = [], set()
+    for row in data["rows"]:
+        name = Path(row["policy"]).name
+        if row["reference"] not in specs:
+            continue
+        if row["kind"] != "g1-reference":
+            if name not in exports or row["env_steps"] != steps[name]:
+                continue  # another policy's row (or another export of the same member)
+            row = {**row, "policy": str(exports[name])}
+        seen.add((None if row["kind"] == "g1-reference" else name, row["reference"]))
+        rows.append({k: v for k, v in row.items() if k not in ALL_CONDITIONS or
+                     k in conditions})
+    needed = {(m, spec) for m in [None, *exports] for spec in specs}
+    if needed - seen:
+        m, spec = min(needed - seen, key=lambda pair: (pair[0] is not None, str(pair)))
+        raise ConfigError(f"{where} has no row of {m or 'the checkpoint alone'} around {spec} "
+                          f"(of the exports {', '.join(exports)} at env steps "
+                          f"{', '.join(f'{v:.0f}' for v in steps.values())})")
     return rows
 
 
