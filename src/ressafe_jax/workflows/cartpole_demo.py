@@ -29,6 +29,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import platform
+import threading
 import time
 from pathlib import Path
 
@@ -174,9 +175,11 @@ def filter_task(kind: str, cfg: CartPoleDemoConfig, reference, env_cfg=None):
 
 
 def run_stages(cfg: CartPoleDemoConfig, run_dir: Path, progress: bool):
-    """Trains the three stages (or reuses finished ones); returns their summaries and
-    the frozen references."""
-    # No stage evaluates itself: `compare` evaluates all three on both sets at once.
+    """Trains the three stages (or reuses finished ones) and evaluates each stage's
+    policies (`evaluate_stage`); returns their summaries, their evaluations and the
+    frozen references."""
+    # No stage evaluates itself in the pipeline: `evaluate_stage` evaluates every
+    # policy kind on both sets from the same initial states.
     options = pipeline.RunOptions(eval_episodes=0, progress=progress,
                                   select_every=cfg.select_every)
     ref_members = [Member(f"s{s}", s) for s in cfg.seeds]
@@ -184,10 +187,53 @@ def run_stages(cfg: CartPoleDemoConfig, run_dir: Path, progress: bool):
     out = {"reference": _stage("reference", task, ref_members, run_dir, options)}
     reference = load_reference([run_dir / "reference" / "policies" / m.label
                                 for m in ref_members])
-    for kind in ("dh", "residual"):
-        out[kind] = _stage(kind, filter_task(kind, cfg, reference),
-                           filter_members(cfg, reference), run_dir, options)
-    return out, reference
+    filters, evaluations = _filters_side_by_side(cfg, run_dir, reference, options)
+    return {**out, **filters}, evaluations, reference
+
+
+def _filters_side_by_side(cfg: CartPoleDemoConfig, run_dir: Path, reference, options):
+    """The DH and the residual trained at the same time, the residual in a second
+    thread, and all three stages evaluated: (summaries, evaluations). The filters need
+    the reference, not each other. One training program keeps little more than one
+    core busy (its small ops run one after another: 140 % CPU for the stages in turn),
+    two side by side fill both cores: the pair takes ~60 % of its time in turn, with
+    the same numbers. The residual, the shorter stage, is followed in its thread by the
+    evaluations of the reference and the residual while the DH trains on."""
+    stage = lambda kind: _stage(kind, filter_task(kind, cfg, reference),
+                                filter_members(cfg, reference), run_dir, options)
+    evaluate = lambda kind: evaluate_stage(cfg, run_dir, reference, kind)
+
+    def residual_then_evaluations():
+        trained = stage("residual")
+        return trained, {kind: evaluate(kind) for kind in ("reference", "residual")}
+
+    residual_side = Background(residual_then_evaluations)
+    summaries = {"dh": stage("dh")}
+    evaluations = {"dh": evaluate("dh")}
+    summaries["residual"], more = residual_side.result()
+    return summaries, {**more, **evaluations}
+
+
+class Background(threading.Thread):
+    """fn(*args) in a daemon thread, started at once: an interrupted demo exits
+    without waiting for it (an interrupted stage is trained again, or resumed)."""
+
+    def __init__(self, fn, *args):
+        super().__init__(daemon=True)
+        self._call, self._out, self._error = (lambda: fn(*args)), None, None
+        self.start()
+
+    def run(self) -> None:
+        try:
+            self._out = self._call()
+        except BaseException as error:  # re-raised by result(), in the caller's thread
+            self._error = error
+
+    def result(self):
+        self.join()
+        if self._error is not None:
+            raise self._error
+        return self._out
 
 
 def run_demo(cfg: CartPoleDemoConfig, root: Path, run: str, resume: bool = False,
@@ -196,14 +242,14 @@ def run_demo(cfg: CartPoleDemoConfig, root: Path, run: str, resume: bool = False
     stages, their comparison, metrics.json and the figure; returns the metrics."""
     run_dir, _ = pipeline.prepare_run_dir(root, run, to_dict(cfg), resume, overwrite)
     t_all = time.perf_counter()
-    stages, reference = run_stages(cfg, run_dir, progress)
+    stages, evaluations, reference = run_stages(cfg, run_dir, progress)
     t_eval = time.perf_counter()
-    metrics = compare(cfg, run_dir, reference)
+    metrics = compare(cfg, run_dir, reference, evaluations)
     metrics["stages"] = {k: {"train_seconds": v["summary"]["train_seconds"],
                              "env_steps": v["summary"]["env_steps"],
                              "env_steps_per_second": v["summary"]["env_steps_per_second"]}
                          for k, v in stages.items()}
-    metrics["compare_seconds"] = time.perf_counter() - t_eval
+    metrics["compare_seconds"] = time.perf_counter() - t_eval  # after the last stage
     metrics["total_wall_seconds"] = time.perf_counter() - t_all  # this call's (reuse: less)
     metrics["machine"] = machine()
     write_json(run_dir / "metrics.json", metrics)
@@ -246,23 +292,32 @@ def _env_fn(kind: str, cfg: CartPoleDemoConfig, reference):
     return lambda p: make(p, "reference")
 
 
-def compare(cfg: CartPoleDemoConfig, run_dir: Path, reference) -> dict:
-    """All three policies of every seed on the same initial states of each evaluation
-    set (one program per policy kind for both sets); the gap between the residual's and
-    DH's filtered actions along the residual's trajectories; the acceptance table;
-    Fig. 3 (train set, seed 0)."""
+def _member_hparams(cfg: CartPoleDemoConfig, reference, kind: str) -> list[dict]:
+    """Each seed's traced params of a stage (a filter's own reference_mask and weights)."""
+    if kind == "reference":
+        return [{} for _ in cfg.seeds]
+    task = filter_task(kind, cfg, reference)
+    return [{"filter": pipeline.member_hparams(task, m)["filter"]}
+            for m in filter_members(cfg, reference)]
+
+
+def evaluate_stage(cfg: CartPoleDemoConfig, run_dir: Path, reference, kind: str) -> dict:
+    """A stage's policies of every seed on the same initial states of each evaluation
+    set, one program for both sets: {set name: (rows, trajectories)}."""
     members = [Member(f"s{s}", s) for s in cfg.seeds]
-    acts = {kind: _policies(run_dir, kind, cfg.seeds) for kind in KINDS}
-    hps = {"reference": [{} for _ in members]}
-    for kind in ("dh", "residual"):  # each member's own traced filter params
-        task = filter_task(kind, cfg, reference)
-        hps[kind] = [{"filter": pipeline.member_hparams(task, m)["filter"]}
-                     for m in filter_members(cfg, reference)]
+    return tasks.evaluate_sets(_env_fn(kind, cfg, reference),
+                               *_policies(run_dir, kind, cfg.seeds), members,
+                               _member_hparams(cfg, reference, kind), cfg.eval_sets(),
+                               cfg.eval_episodes, cfg.cartpole.episode_length, cfg.eval_seed)
+
+
+def compare(cfg: CartPoleDemoConfig, run_dir: Path, reference, results: dict) -> dict:
+    """The three stages' evaluations (results: {kind: `evaluate_stage`}) side by side;
+    the gap between the residual's and DH's filtered actions along the residual's
+    trajectories; the acceptance table; Fig. 3 (train set, seed 0)."""
+    acts = {kind: _policies(run_dir, kind, cfg.seeds) for kind in ("dh", "residual")}
+    hps = {kind: _member_hparams(cfg, reference, kind) for kind in ("dh", "residual")}
     sets = cfg.eval_sets()
-    results = {kind: tasks.evaluate_sets(_env_fn(kind, cfg, reference), *acts[kind], members,
-                                         hps[kind], sets, cfg.eval_episodes,
-                                         cfg.cartpole.episode_length, cfg.eval_seed)
-               for kind in KINDS}
     filtered = filtered_actions_fn(cfg, reference, acts, hps)
     metrics = {"seeds": list(cfg.seeds), "sets": {}}
     for set_name in sets:
