@@ -195,9 +195,9 @@ def _filters_side_by_side(cfg: CartPoleDemoConfig, run_dir: Path, reference, opt
     """The DH and the residual trained at the same time, the residual in a second
     thread, and all three stages evaluated: (summaries, evaluations). The filters need
     the reference, not each other. One training program keeps little more than one
-    core busy (its small ops run one after another: 140 % CPU for the stages in turn),
-    two side by side fill both cores: the pair takes ~60 % of its time in turn, with
-    the same numbers. The residual, the shorter stage, is followed in its thread by the
+    core busy (its small ops run one after another: 140 % CPU for the stages in turn,
+    165 % side by side): the pair takes ~75 % of its time in turn, with the same
+    numbers. The residual, the shorter stage, is followed in its thread by the
     evaluations of the reference and the residual while the DH trains on."""
     stage = lambda kind: _stage(kind, filter_task(kind, cfg, reference),
                                 filter_members(cfg, reference), run_dir, options)
