@@ -25,17 +25,19 @@ os.environ.setdefault(
     " --xla_cpu_use_fusion_emitters=false")
 
 
-# The test files' seconds on the 2-core CPU (one process, a fresh compilation cache,
-# 2026-12-23; `pytest --durations=0` sums them). `make test` hands each xdist worker one
-# file at a time in collection order (--dist loadfile --no-loadscope-reorder), so the
-# longest files go first and the short ones fill the end: both workers finish together
-# (longest-processing-time scheduling). A file not listed counts as a medium one.
+# The test files' seconds on the 2-core CPU (`make test` on a clean clone, two workers, a
+# fresh compilation cache, 2026-12-24; `--durations=0` summed per file). `make test` hands
+# each xdist worker one file at a time in collection order (--dist loadfile
+# --no-loadscope-reorder), so the longest files go first and the short ones fill the end:
+# both workers finish together (longest-processing-time scheduling). A file not listed
+# counts as a medium one.
 MODULE_SECONDS = {
-    "test_g1_filter.py": 316, "test_reference.py": 209, "test_sharding.py": 107,
-    "test_g1_env.py": 104, "test_lambda_curriculum.py": 95, "test_transfer.py": 82, "test_experiments_cli.py": 67,
-    "test_motions.py": 51, "test_render.py": 49, "test_pipeline.py": 41, "test_ppo.py": 38,
-    "test_filters.py": 37, "test_sweep_vmap.py": 23, "test_checkpoint.py": 20,
-    "test_export.py": 16, "test_g1_model.py": 13, "test_start_sampling.py": 9,
+    "test_g1_filter.py": 332, "test_reference.py": 192, "test_transfer.py": 89,
+    "test_sharding.py": 87, "test_g1_env.py": 67, "test_lambda_curriculum.py": 60,
+    "test_render.py": 50, "test_experiments_cli.py": 50, "test_motions.py": 45,
+    "test_ppo.py": 32, "test_pipeline.py": 27, "test_checkpoint.py": 22,
+    "test_sweep_vmap.py": 20, "test_filters.py": 19, "test_g1_model.py": 11,
+    "test_export.py": 7, "test_sweep_g1.py": 6, "test_start_sampling.py": 5,
 }
 UNLISTED_MODULE_SECONDS = 30
 

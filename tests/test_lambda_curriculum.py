@@ -1,7 +1,7 @@
 """g1-residual's lambda curriculum (--lambda-curriculum, tasks/g1_filter.py): the schedule's
 values, the task without the flag as it was (hparams, curriculum state, old exports), bad
 input by name, each member's default end, the clock across a warm start, and one tiny
-training, cut by --time-limit and resumed, whose updates price the correction on schedule.
+training whose updates price the correction on schedule.
 """
 
 from __future__ import annotations
@@ -121,15 +121,14 @@ TINY = ["--preset", "cpu", "--envs", "12", "--steps", str(3 * STEPS), "--no-prog
         "--eval-episodes", "0", *LAMBDA, "ppo.updates_per_chunk=1"]
 
 
-def test_tiny_training_prices_the_correction_on_schedule_across_a_resume(tmp_path):
-    """Cut after its first chunk (--time-limit), resumed for the other two: every update
-    prices ||Delta||^2 at lambda(t) of its own start, from the first on, and the logged
-    curriculum/min_norm_weight is lambda after it; the clock goes on across the resume."""
-    run = ["--root", str(tmp_path), "--run", "lam", *TINY]
-    first = cli.main([*run, "--time-limit", "0.001"], task_name="g1-residual")
-    assert len(first["history"]) == 1
-    rest = cli.main([*run, "--resume"], task_name="g1-residual")
-    assert len(rest["history"]) == 2
+def test_tiny_training_prices_the_correction_on_schedule(tmp_path):
+    """Three chunks of one update: every update prices ||Delta||^2 at lambda(t) of its own
+    start, from the first on, and the logged curriculum/min_norm_weight is lambda after it.
+    The clock is curriculum state, so --resume restores it with the rest of the training
+    state (test_checkpoint.test_resume_continues_exactly), and the export's meta carries
+    it to --init-from (test_a_warm_start_goes_on_along_the_schedule)."""
+    out = cli.main(["--root", str(tmp_path), "--run", "lam", *TINY], task_name="g1-residual")
+    assert len(out["history"]) == 3
     rows = read_rows(tmp_path / "lam" / "train" / METRICS_FILE)
     assert [r["chunk"] for r in rows] == [1, 2, 3]
     get = lambda key: np.array([np.ravel(r[key])[0] for r in rows])
