@@ -188,7 +188,7 @@ def test_reevaluate_maps_evaluate_rows_and_never_overwrites(tmp_path, monkeypatc
 
 
 def _evaluation(folder, specs, steps, seed=12345, episodes=1000,
-                conditions=("payload", "no_payload")):
+                conditions=("payload", "no_payload"), dynamics="trained"):
     """An `evaluate --out folder` of two exports (GPU paths) around `specs`, with an
     extra row of another export of `multi` (other env steps) to be left out."""
     res = {"fall_rate_pct": 10.0, "episodes": episodes}
@@ -200,7 +200,7 @@ def _evaluation(folder, specs, steps, seed=12345, episodes=1000,
     rows.append(row("g1-residual", "build/old/policies/multi", 0, env_steps=1.0))
     rows += [row("g1-reference", specs[r], r) for r in range(len(specs))]
     results.write(folder / "results.json", rows, seed=seed, episodes=episodes,
-                  conditions=list(conditions))
+                  conditions=list(conditions), dynamics=dynamics, push_vmax=0.0)
     return rows
 
 
@@ -220,7 +220,8 @@ def test_rows_of_an_evaluation_stand_for_a_reevaluation_and_are_checked(tmp_path
     cases = [({"seed": 7}, "--rows-from: .* 1000 episodes with seed 7; expected 1000 with "
                            "seed 12345"),
              ({"episodes": 50}, "50 episodes"),
-             ({"conditions": ("payload",)}, "has no no_payload condition")]
+             ({"conditions": ("payload",)}, "has no no_payload condition"),
+             ({"dynamics": "nominal"}, "evaluated with .*'nominal'.* --dynamics trained")]
     for i, (kw, message) in enumerate(cases):
         _evaluation(tmp_path / f"bad{i}", specs, steps=500, **kw)
         with pytest.raises(ConfigError, match=message):

@@ -213,12 +213,17 @@ def rows_of_evaluation(folder: Path, dirs: list[Path], specs: list[str], episode
     EVAL_SEED --out folder`, each filter row's `policy` renamed to its export in `dirs`
     (matched by the member's folder name and checked to be the same export: its env
     steps). Refused by name unless they are that evaluation: the seed, the episodes, the
-    conditions, and a row for every filter and checkpoint pair and every checkpoint alone."""
+    dynamics and pushes, the conditions, and a row for every filter and checkpoint pair
+    and every checkpoint alone."""
     data = results.read(Path(folder) / "results.json")
     where = f"--rows-from: {folder}"
     if data.get("seed") != EVAL_SEED or data.get("episodes") != episodes:
         raise ConfigError(f"{where} was evaluated on {data.get('episodes')} episodes with seed "
                           f"{data.get('seed')}; expected {episodes} with seed {EVAL_SEED}")
+    settings = {k: data.get(k) for k in ("dynamics", "push_vmax")}
+    if settings != {"dynamics": "trained", "push_vmax": 0.0}:
+        raise ConfigError(f"{where} was evaluated with {settings}; the pipeline's evaluation "
+                          "is --dynamics trained --push-vmax 0 (the defaults)")
     missing = sorted(set(conditions) - set(data.get("conditions", [])))
     if missing:
         raise ConfigError(f"{where} has no {', '.join(missing)} condition")
