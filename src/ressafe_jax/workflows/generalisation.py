@@ -215,18 +215,8 @@ def rows_of_evaluation(folder: Path, dirs: list[Path], specs: list[str], episode
     steps). Refused by name unless they are that evaluation: the seed, the episodes, the
     dynamics and pushes, the conditions, and a row for every filter and checkpoint pair
     and every checkpoint alone."""
-    data = results.read(Path(folder) / "results.json")
     where = f"--rows-from: {folder}"
-    if data.get("seed") != EVAL_SEED or data.get("episodes") != episodes:
-        raise ConfigError(f"{where} was evaluated on {data.get('episodes')} episodes with seed "
-                          f"{data.get('seed')}; expected {episodes} with seed {EVAL_SEED}")
-    settings = {k: data.get(k) for k in ("dynamics", "push_vmax")}
-    if settings != {"dynamics": "trained", "push_vmax": 0.0}:
-        raise ConfigError(f"{where} was evaluated with {settings}; the pipeline's evaluation "
-                          "is --dynamics trained --push-vmax 0 (the defaults)")
-    missing = sorted(set(conditions) - set(data.get("conditions", [])))
-    if missing:
-        raise ConfigError(f"{where} has no {', '.join(missing)} condition")
+    data = _checked_evaluation(Path(folder) / "results.json", where, episodes, conditions)
     exports = {d.name: d for d in dirs}
     steps = {d.name: checkpoint.read_meta(d)["env_steps"] for d in dirs}
     rows, seen = [], set()
@@ -248,6 +238,24 @@ def rows_of_evaluation(folder: Path, dirs: list[Path], specs: list[str], episode
                           f"(of the exports {', '.join(exports)} at env steps "
                           f"{', '.join(f'{v:.0f}' for v in steps.values())})")
     return rows
+
+
+def _checked_evaluation(path: Path, where: str, episodes: int, conditions) -> dict:
+    """An `evaluate` results file, refused (`where` names it) unless it is the
+    pipeline's evaluation: its seed, `episodes`, trained dynamics without pushes, and
+    every one of `conditions`."""
+    data = results.read(path)
+    if data.get("seed") != EVAL_SEED or data.get("episodes") != episodes:
+        raise ConfigError(f"{where} was evaluated on {data.get('episodes')} episodes with seed "
+                          f"{data.get('seed')}; expected {episodes} with seed {EVAL_SEED}")
+    settings = {k: data.get(k) for k in ("dynamics", "push_vmax")}
+    if settings != {"dynamics": "trained", "push_vmax": 0.0}:
+        raise ConfigError(f"{where} was evaluated with {settings}; the pipeline's evaluation "
+                          "is --dynamics trained --push-vmax 0 (the defaults)")
+    missing = sorted(set(conditions) - set(data.get("conditions", [])))
+    if missing:
+        raise ConfigError(f"{where} has no {', '.join(missing)} condition")
+    return data
 
 
 def _as_pipeline_row(row: dict, by_folder: dict) -> dict:
