@@ -103,7 +103,7 @@ def test_figure_is_written(tmp_path):
     (["--kinds", ","], "--kinds: residual and/or dh"),
     (["--reference", "experiments/reference/baseline-m0"], "--reference: the experiment"),
     (["--single", "12"], "--single: 12 is not a train checkpoint"),
-    (["--reevaluate", "experiments/generalisation/fig4-gpu-11M"],
+    (["--reevaluate", "experiments/generalisation/fig4-gpu-46M-train"],
      "--eval-episodes: --reevaluate needs"),
 ])
 def test_bad_input_is_refused_before_training(tmp_path, argv, message):
@@ -284,7 +284,7 @@ def test_committed_residual_at_budget_is_the_summary_of_its_gpu_evaluation():
 def test_committed_fig4_is_the_summary_of_its_paired_equal_budget_rows():
     """experiments/generalisation/fig4.json (the issue's figure data) is what `summarize`
     makes of its run's rows: both kinds, 1000 episodes per checkpoint and condition, each
-    kind's exports trained for the same env steps and committed."""
+    kind's exports trained for the same env steps."""
     root = Path("experiments/generalisation")
     run = (root / "fig4.json").resolve().parent
     results = {k: json.loads((run / k / "results.json").read_text()) for k in ("residual", "dh")}
@@ -296,10 +296,8 @@ def test_committed_fig4_is_the_summary_of_its_paired_equal_budget_rows():
     for name, table in summary["fall_rate_pct"].items():
         for c in G.CONDITIONS:
             np.testing.assert_allclose(committed["fall_rate_pct"][name][c], table[c])
-    source = root / "fig4-gpu-11M"
-    steps = {k: json.loads((source / k / "results.json").read_text())["summary"]["env_steps"]
-             for k in ("residual", "dh")}
-    assert steps["residual"] == steps["dh"] and len(set(steps["dh"])) == 1
-    for kind in ("residual", "dh"):
-        for member in ("single", "multi"):
-            assert (source / kind / "policies" / member / "checkpoints").is_dir()
+    # equal budgets: every filter row of both kinds was made by an export of one env-step
+    # count (the exports themselves: git history, before the 46 M run replaced them)
+    steps = {(k, r["member"]): r["env_steps"] for k, res in results.items()
+             for r in res["rows"] if r["member"] is not None}
+    assert len(steps) == 4 and len(set(steps.values())) == 1
