@@ -93,15 +93,15 @@ def main(argv: list[str] | None = None) -> list[dict]:
     table = markdown_table([(table_name(r), r) for r in rows], filters)
     print(table)
     if args.out is not None:
-        write_results(args.out, rows, table, args, device)
+        write_results(args.out, rows, table, args, device, conditions)
     return rows
 
 
-def write_results(out: Path, rows, table, args, device) -> None:
+def write_results(out: Path, rows, table, args, device, conditions) -> None:
     results.write(out / "results.json", rows, device=f"{device.platform}:{device.device_kind}",
                   episodes=args.episodes, seed=args.seed, dynamics=args.dynamics,
                   push_vmax=args.push_vmax, push_cap=args.push_cap,
-                  conditions=list(parse_conditions(args.conditions)), argv=sys.argv[1:])
+                  conditions=list(conditions), argv=sys.argv[1:])
     (out / "results.md").write_text(table)
     print(f"[evaluate] wrote {out}/results.json, results.md")
     try:

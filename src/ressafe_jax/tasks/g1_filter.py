@@ -315,7 +315,7 @@ class FilterOptions(Options):
               f"must be one of {ACTOR_OBS}, got {self.actor_obs!r}")
         check(self.held_out_motions == 0 or self.held_out_motions >= 2, "--held-out-motions",
               f"0 or >= 2 (every N-th motion), got {self.held_out_motions}")
-        parse_conditions(self.eval_conditions, "--eval-conditions")
+        self.conditions  # an unknown name is refused here, before anything compiles
 
     @property
     def conditions(self) -> tuple[str, ...]:
