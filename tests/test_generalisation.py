@@ -188,9 +188,10 @@ def test_reevaluate_maps_evaluate_rows_and_never_overwrites(tmp_path, monkeypatc
 
 
 def _evaluation(folder, specs, steps, seed=12345, episodes=1000,
-                conditions=("payload", "no_payload"), dynamics="trained"):
+                conditions=("payload", "no_payload"), dynamics="trained", alone=True):
     """An `evaluate --out folder` of two exports (GPU paths) around `specs`, with an
-    extra row of another export of `multi` (other env steps) to be left out."""
+    extra row of another export of `multi` (other env steps) to be left out, and the
+    checkpoints alone unless not `alone`."""
     res = {"fall_rate_pct": 10.0, "episodes": episodes}
     row = lambda kind, policy, r, **kw: {"kind": kind, "policy": policy, "reference": specs[r],
                                          "reference_index": r, "label": f"{policy} {r}",
@@ -198,7 +199,7 @@ def _evaluation(folder, specs, steps, seed=12345, episodes=1000,
     rows = [row("g1-residual", f"build/gpu/policies/{m}", r, env_steps=float(steps))
             for m in ("single", "multi") for r in range(len(specs))]
     rows.append(row("g1-residual", "build/old/policies/multi", 0, env_steps=1.0))
-    rows += [row("g1-reference", specs[r], r) for r in range(len(specs))]
+    rows += [row("g1-reference", specs[r], r) for r in range(len(specs)) if alone]
     results.write(folder / "results.json", rows, seed=seed, episodes=episodes,
                   conditions=list(conditions), dynamics=dynamics, push_vmax=0.0)
     return rows
@@ -206,16 +207,17 @@ def _evaluation(folder, specs, steps, seed=12345, episodes=1000,
 
 def test_rows_of_an_evaluation_stand_for_a_reevaluation_and_are_checked(tmp_path, monkeypatch):
     """--rows-from: an `evaluate --out` of the run's exports made elsewhere (on a GPU)
-    gives the re-evaluation's rows, each filter row renamed to the run's export; another
-    seed, episode count, condition set, export or a missing pair is refused by name."""
+    gives the re-evaluation's rows, each filter row renamed to the run's export, also
+    split over two evaluations; another seed, episode count, condition set, export or a
+    missing pair is refused by name."""
     specs = ["c0@1", "c1@1"]
     dirs = [tmp_path / "run" / "policies" / m for m in ("single", "multi")]
     monkeypatch.setattr(G.checkpoint, "read_meta", lambda d: {"env_steps": 500.0})
     _evaluation(tmp_path / "ev", specs, steps=500)
-    rows = G.rows_of_evaluation(tmp_path / "ev", dirs, specs, 1000, ("payload", "no_payload"))
+    rows = G.rows_of_evaluation([tmp_path / "ev"], dirs, specs, 1000, ("payload", "no_payload"))
     assert len(rows) == 6  # 2 exports x 2 checkpoints + 2 checkpoints alone; the old one out
     assert {r["policy"] for r in rows if r["kind"] != "g1-reference"} == set(map(str, dirs))
-    only = G.rows_of_evaluation(tmp_path / "ev", dirs, specs, 1000, ("payload",))
+    only = G.rows_of_evaluation([tmp_path / "ev"], dirs, specs, 1000, ("payload",))
     assert all("no_payload" not in r for r in only)
     cases = [({"seed": 7}, "--rows-from: .* 1000 episodes with seed 7; expected 1000 with "
                            "seed 12345"),
@@ -225,12 +227,20 @@ def test_rows_of_an_evaluation_stand_for_a_reevaluation_and_are_checked(tmp_path
     for i, (kw, message) in enumerate(cases):
         _evaluation(tmp_path / f"bad{i}", specs, steps=500, **kw)
         with pytest.raises(ConfigError, match=message):
-            G.rows_of_evaluation(tmp_path / f"bad{i}", dirs, specs, 1000, G.CONDITIONS)
+            G.rows_of_evaluation([tmp_path / f"bad{i}"], dirs, specs, 1000, G.CONDITIONS)
     _evaluation(tmp_path / "other", specs, steps=400)  # other exports of the same members
     with pytest.raises(ConfigError, match="no row of multi around c0@1 .* env steps 500"):
-        G.rows_of_evaluation(tmp_path / "other", dirs, specs, 1000, G.CONDITIONS)
+        G.rows_of_evaluation([tmp_path / "other"], dirs, specs, 1000, G.CONDITIONS)
     with pytest.raises(ConfigError, match="no row of the checkpoint alone around c2@1"):
-        G.rows_of_evaluation(tmp_path / "ev", dirs, [*specs, "c2@1"], 1000, G.CONDITIONS)
+        G.rows_of_evaluation([tmp_path / "ev"], dirs, [*specs, "c2@1"], 1000, G.CONDITIONS)
+    _evaluation(tmp_path / "filters", specs, steps=500, alone=False)
+    with pytest.raises(ConfigError, match="no row of the checkpoint alone around c0@1"):
+        G.rows_of_evaluation([tmp_path / "filters"], dirs, specs, 1000, G.CONDITIONS)
+    split = G.rows_of_evaluation([tmp_path / "filters", tmp_path / "other"], dirs, specs,
+                                 1000, G.CONDITIONS)  # the checkpoints alone from another
+    assert len(split) == 6 and sum(r["kind"] == "g1-reference" for r in split) == 2
+    assert len(G.rows_of_evaluation([tmp_path / "ev"] * 2, dirs, specs, 1000,
+                                    G.CONDITIONS)) == 6  # a pair's first row counts
     monkeypatch.undo()
     with pytest.raises(ConfigError, match="--rows-from: only with --reevaluate"):
         G_cli.main(["--rows-from", str(tmp_path / "ev"), "--root", str(tmp_path / "x")])
@@ -271,7 +281,7 @@ def test_committed_residual_at_budget_is_the_summary_of_its_gpu_evaluation():
     specs, train, test = G.references()
     dirs = [Path(saved["config"]["reevaluated_from"]) / "policies" / m
             for m in ("single", "multi")]
-    rows = G.rows_of_evaluation(run / "evaluation", dirs, specs, 1000, G.CONDITIONS)
+    rows = G.rows_of_evaluation([run / "evaluation"], dirs, specs, 1000, G.CONDITIONS)
     assert len(rows) == len(saved["rows"]) == 3 * 16
     summary = G.summarize({"residual": saved["rows"]}, specs, train, test)
     committed = json.loads((run / "fig4.json").read_text())

@@ -64,10 +64,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--reevaluate", type=Path, default=None, metavar="RUN_DIR",
                         help="train nothing: evaluate the --kinds of a finished run folder "
                              "again (e.g. with more --eval-episodes) into --root/--run")
-    parser.add_argument("--rows-from", type=Path, default=None, metavar="EVAL_DIR",
+    parser.add_argument("--rows-from", type=Path, nargs="+", default=None, metavar="EVAL_DIR",
                         help="with --reevaluate: take the rows of `evaluate --out EVAL_DIR` "
                              "of the run's exports (around the 16 checkpoints, "
-                             "--with-reference, --seed 12345) instead of evaluating again")
+                             "--with-reference, --seed 12345) instead of evaluating again; "
+                             "several folders may split them (the checkpoints alone from "
+                             "another kind's evaluation)")
     parser.add_argument("--general", type=Path, default=GENERAL,
                         help="the folder of general tracking checkpoints")
     parser.set_defaults(root=paths.output("generalisation"), run="fig4")

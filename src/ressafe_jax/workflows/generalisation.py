@@ -169,13 +169,13 @@ def check_paired(prior: dict, eval_episodes: int) -> None:
 
 
 def reevaluate(source: Path, kind: str, specs: list[str], episodes: int, out: Path,
-               conditions=ALL_CONDITIONS, rows_from: Path | None = None) -> list[dict]:
+               conditions=ALL_CONDITIONS, rows_from: list[Path] | None = None) -> list[dict]:
     """The final exports of a finished kind (`source`/<kind>/policies/<member>) evaluated
     again around the `specs` checkpoints on `episodes` episodes per checkpoint and
     condition, each checkpoint alone beside them, with the pipeline's evaluation seed
-    (the same episodes as a trained run's). `rows_from`: an `evaluate --out` folder of
-    these exports (e.g. evaluated on a GPU) whose rows are taken instead of evaluating
-    again (`rows_of_evaluation`). Writes `out`/<kind>/ (config.json, with
+    (the same episodes as a trained run's). `rows_from`: `evaluate --out` folders of
+    these exports and the checkpoints alone (e.g. evaluated on a GPU) whose rows are taken
+    instead of evaluating again (`rows_of_evaluation`). Writes `out`/<kind>/ (config.json, with
     `eval_episodes` and `reevaluated_from`, results.json, results.md); never overwrites."""
     src = source / kind
     if not (src / "config.json").exists():
@@ -198,7 +198,7 @@ def reevaluate(source: Path, kind: str, specs: list[str], episodes: int, out: Pa
     by_folder = {str(d): m for d, m in zip(dirs, config["members"])}
     rows = [_as_pipeline_row(r, by_folder) for r in raw]
     config = {**config, "eval_episodes": episodes, "reevaluated_from": str(src),
-              **({} if rows_from is None else {"rows_from": str(rows_from)})}
+              **({} if rows_from is None else {"rows_from": [str(f) for f in rows_from]})}
     dest.mkdir(parents=True)
     write_json(dest / "config.json", config)
     results.write(dest / "results.json", rows, config=config)
@@ -207,35 +207,42 @@ def reevaluate(source: Path, kind: str, specs: list[str], episodes: int, out: Pa
     return rows
 
 
-def rows_of_evaluation(folder: Path, dirs: list[Path], specs: list[str], episodes: int,
+def rows_of_evaluation(folders: list[Path], dirs: list[Path], specs: list[str], episodes: int,
                        conditions) -> list[dict]:
     """The rows of `evaluate DIRS --reference SPECS --with-reference --episodes N --seed
     EVAL_SEED --out folder`, each filter row's `policy` renamed to its export in `dirs`
     (matched by the member's folder name and checked to be the same export: its env
-    steps). Refused by name unless they are that evaluation: the seed, the episodes, the
-    dynamics and pushes, the conditions, and a row for every filter and checkpoint pair
-    and every checkpoint alone."""
-    where = f"--rows-from: {folder}"
-    data = _checked_evaluation(Path(folder) / "results.json", where, episodes, conditions)
+    steps). `folders` may split them over several evaluations with those settings (the
+    filters in one, the checkpoints alone from another); a pair's first row counts.
+    Refused by name unless they are that evaluation: the seed, the episodes, the dynamics
+    and pushes, the conditions, and a row for every filter and checkpoint pair and every
+    checkpoint alone."""
     exports = {d.name: d for d in dirs}
     steps = {d.name: checkpoint.read_meta(d)["env_steps"] for d in dirs}
     rows, seen = [], set()
-    for row in data["rows"]:
-        name = Path(row["policy"]).name
-        if row["reference"] not in specs:
-            continue
-        if row["kind"] != "g1-reference":
-            if name not in exports or row["env_steps"] != steps[name]:
-                continue  # another policy's row (or another export of the same member)
-            row = {**row, "policy": str(exports[name])}
-        seen.add((None if row["kind"] == "g1-reference" else name, row["reference"]))
-        rows.append({k: v for k, v in row.items() if k not in ALL_CONDITIONS or
-                     k in conditions})
+    for folder in folders:
+        where = f"--rows-from: {folder}"
+        data = _checked_evaluation(Path(folder) / "results.json", where, episodes, conditions)
+        for row in data["rows"]:
+            name = Path(row["policy"]).name
+            if row["reference"] not in specs:
+                continue
+            if row["kind"] != "g1-reference":
+                if name not in exports or row["env_steps"] != steps[name]:
+                    continue  # another policy's row (or another export of the same member)
+                row = {**row, "policy": str(exports[name])}
+            pair = (None if row["kind"] == "g1-reference" else name, row["reference"])
+            if pair in seen:
+                continue
+            seen.add(pair)
+            rows.append({k: v for k, v in row.items() if k not in ALL_CONDITIONS or
+                         k in conditions})
     needed = {(m, spec) for m in [None, *exports] for spec in specs}
     if needed - seen:
         m, spec = min(needed - seen, key=lambda pair: (pair[0] is not None, str(pair)))
-        raise ConfigError(f"{where} has no row of {m or 'the checkpoint alone'} around {spec} "
-                          f"(of the exports {', '.join(exports)} at env steps "
+        raise ConfigError(f"--rows-from: {', '.join(map(str, folders))} has no row of "
+                          f"{m or 'the checkpoint alone'} around {spec} (of the exports "
+                          f"{', '.join(exports)} at env steps "
                           f"{', '.join(f'{v:.0f}' for v in steps.values())})")
     return rows
 
