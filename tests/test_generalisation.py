@@ -188,20 +188,24 @@ def test_reevaluate_maps_evaluate_rows_and_never_overwrites(tmp_path, monkeypatc
 
 
 def _evaluation(folder, specs, steps, seed=12345, episodes=1000,
-                conditions=("payload", "no_payload"), dynamics="trained", alone=True):
+                conditions=("payload", "no_payload"), dynamics="trained", alone=True,
+                push_cap=0.5):
     """An `evaluate --out folder` of two exports (GPU paths) around `specs`, with an
     extra row of another export of `multi` (other env steps) to be left out, and the
     checkpoints alone unless not `alone`."""
     res = {"fall_rate_pct": 10.0, "episodes": episodes}
+    splits = {s: {c: res for c in conditions} for s in ("train_motions", "held_out_motions")}
     row = lambda kind, policy, r, **kw: {"kind": kind, "policy": policy, "reference": specs[r],
                                          "reference_index": r, "label": f"{policy} {r}",
-                                         **{c: res for c in conditions}, **kw}
+                                         **{c: res for c in conditions}, "splits": splits,
+                                         **kw}
     rows = [row("g1-residual", f"build/gpu/policies/{m}", r, env_steps=float(steps))
             for m in ("single", "multi") for r in range(len(specs))]
     rows.append(row("g1-residual", "build/old/policies/multi", 0, env_steps=1.0))
     rows += [row("g1-reference", specs[r], r) for r in range(len(specs)) if alone]
     results.write(folder / "results.json", rows, seed=seed, episodes=episodes,
-                  conditions=list(conditions), dynamics=dynamics, push_vmax=0.0)
+                  conditions=list(conditions), dynamics=dynamics, push_vmax=0.0,
+                  push_cap=push_cap)
     return rows
 
 
@@ -244,6 +248,43 @@ def test_rows_of_an_evaluation_stand_for_a_reevaluation_and_are_checked(tmp_path
     monkeypatch.undo()
     with pytest.raises(ConfigError, match="--rows-from: only with --reevaluate"):
         G_cli.main(["--rows-from", str(tmp_path / "ev"), "--root", str(tmp_path / "x")])
+
+
+def test_push_conditions_join_from_another_evaluation_and_reach_fig4(tmp_path, monkeypatch):
+    """The push conditions evaluated in a second call join each pair's rows (also per
+    motion split), reach fig4.json's table and fig4.png's rows; a push evaluation at
+    another cap, or a pair without them, is refused by name."""
+    specs, pushed = ["c0@1", "c1@1"], ("push_payload", "push_no_payload")
+    dirs = [tmp_path / "run" / "policies" / m for m in ("single", "multi")]
+    monkeypatch.setattr(G.checkpoint, "read_meta", lambda d: {"env_steps": 500.0})
+    _evaluation(tmp_path / "ev", specs, steps=500)
+    _evaluation(tmp_path / "push", specs, steps=500, conditions=pushed)
+    every = ("payload", "no_payload", *pushed)
+    rows = G.rows_of_evaluation([tmp_path / "ev", tmp_path / "push"], dirs, specs, 1000, every)
+    assert len(rows) == 6 and all(set(every) <= set(r) for r in rows)
+    assert all(set(r["splits"]["held_out_motions"]) == set(every) for r in rows)
+    with pytest.raises(ConfigError, match="has no push_payload, push_no_payload condition"):
+        G.rows_of_evaluation([tmp_path / "ev"], dirs, specs, 1000, every)
+    _evaluation(tmp_path / "push_alone", specs, steps=400, conditions=pushed)
+    with pytest.raises(ConfigError, match="no row of multi around c0@1 under push_payload"):
+        G.rows_of_evaluation([tmp_path / "ev", tmp_path / "push_alone"], dirs, specs, 1000,
+                             every)  # its filters are other exports: only the checkpoints
+    _evaluation(tmp_path / "fast", specs, steps=500, conditions=pushed, push_cap=1.0)
+    with pytest.raises(ConfigError, match="pushed at 1.0 m/s .* the training cap, 0.5"):
+        G.rows_of_evaluation([tmp_path / "ev", tmp_path / "fast"], dirs, specs, 1000, every)
+    for r in rows:
+        r["member"] = None if r["kind"] == "g1-reference" else Path(r["policy"]).name
+        r["trained_on"] = [0]
+    summary = G.summarize({"residual": rows}, specs, [0], [1])
+    assert set(summary["fall_rate_pct"]["residual-multi"]) == set(every)
+    assert set(summary["motion_splits"]["reference"]["all_checkpoints"]["train_motions"]) \
+        == set(every)
+    assert generalisation_figure(summary, tmp_path / "fig4.png").axes[7].get_title() \
+        .startswith("(b) trained with the 8 train checkpoints, pushed, without payload")
+    short = {k: v for k, v in rows[-1].items() if k not in pushed}
+    less = G.summarize({"residual": [*rows[:-1], short]}, specs, [0], [1])
+    # a row without them: the table without them
+    assert set(less["fall_rate_pct"]["reference"]) == {"payload", "no_payload"}
 
 
 def test_motion_splits_and_the_held_out_targets():

@@ -256,15 +256,20 @@ def generalisation_figure(summary: dict, path: Path) -> plt.Figure:
     """Fig. 4: fall rate per reference checkpoint, (a) of the single-checkpoint filters
     (the checkpoint they trained with marked) and (b) of the multi-checkpoint ones
     (train checkpoints, then the unseen test ones), each beside the checkpoint alone;
-    rows: with and without payload. `summary`: `generalisation.summarize`'s."""
+    rows: the evaluation's conditions (with and without payload, and pushed where it
+    pushed). `summary`: `generalisation.summarize`'s."""
     table, train, test = summary["fall_rate_pct"], summary["train"], summary["test"]
     order = list(train) + list(test)
     series = {"a": [("reference", "reference alone", REF_COLOR),
                     ("residual-single", "residual", RES_COLOR), ("dh-single", "DH", DH_COLOR)],
               "b": [("reference", "reference alone", REF_COLOR),
                     ("residual-multi", "residual", RES_COLOR), ("dh-multi", "DH", DH_COLOR)]}
-    conditions = [("payload", "with payload"), ("no_payload", "without payload")]
-    fig, axes = plt.subplots(2, 2, figsize=(14, 7), squeeze=False)
+    titles = {"payload": "with payload", "no_payload": "without payload",
+              "push_payload": "pushed, with payload", "push_no_payload": "pushed, without payload"}
+    conditions = [(c, titles[c]) for c in table["reference" if "reference" in table
+                                               else next(iter(table))]]
+    fig, axes = plt.subplots(len(conditions), 2, figsize=(14, 3.5 * len(conditions)),
+                             squeeze=False)
     x = np.arange(len(order))
     for row, (cond, cond_title) in enumerate(conditions):
         for col, panel in enumerate(("a", "b")):
@@ -289,7 +294,7 @@ def generalisation_figure(summary: dict, path: Path) -> plt.Figure:
             ax.grid(axis="y", alpha=0.3)
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="upper center", ncol=len(labels), fontsize=8)
-    axes[1, 0].set_xlabel("reference checkpoint (catalogue index)")
-    axes[1, 1].set_xlabel("reference checkpoint (catalogue index)")
+    for ax in axes[-1]:
+        ax.set_xlabel("reference checkpoint (catalogue index)")
     save_figure(fig, path, dpi=110, rect=(0, 0, 1, 0.95))  # the legend above the panels
     return fig

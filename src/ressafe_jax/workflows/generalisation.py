@@ -14,8 +14,8 @@ import numpy as np
 
 from ressafe_jax import policies, results
 from ressafe_jax.config import ConfigError
+from ressafe_jax.evaluation.g1 import CONDITION_SPECS, PUSH_CAP, markdown_table
 from ressafe_jax.evaluation.g1 import CONDITIONS as ALL_CONDITIONS
-from ressafe_jax.evaluation.g1 import markdown_table
 from ressafe_jax.plots import generalisation_figure
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.results import write_json
@@ -50,31 +50,41 @@ def members(num: int, train: list[int], single: int, seed: int) -> list[Member]:
 def summarize(rows_by_kind: dict[str, list[dict]], specs: list[str], train: list[int],
               test: list[int]) -> dict:
     """fig4.json: per checkpoint, filter and condition the fall rate (%), and the means
-    over the unseen checkpoints that the targets are stated in."""
+    over the unseen checkpoints that the targets are stated in. The conditions: those
+    every row holds (`present_conditions`)."""
+    conditions = present_conditions(rows_by_kind)
     table: dict[str, dict] = {}
     trained_on: dict[str, list[int]] = {"reference": []}
     for kind, rows in rows_by_kind.items():
         for r in rows:
             name = "reference" if r.get("member") is None else f"{kind}-{r['member']}"
             trained_on.setdefault(name, r.get("trained_on", []))
-            entry = table.setdefault(name, {c: [np.nan] * len(specs) for c in CONDITIONS})
-            for c in CONDITIONS:
+            entry = table.setdefault(name, {c: [np.nan] * len(specs) for c in conditions})
+            for c in conditions:
                 entry[c][r["reference_index"]] = r[c]["fall_rate_pct"]
     mean = lambda name, idx: {c: float(np.mean([table[name][c][i] for i in idx]))
-                              for c in CONDITIONS}
+                              for c in conditions}
     unseen = {name: mean(name, test) for name in table}
     others = {name: mean(name, [i for i in range(len(specs)) if i not in trained_on[name]])
               for name in table}
     splits = motion_splits(rows_by_kind, {"train_checkpoints": train,
                                           "test_checkpoints": test,
-                                          "all_checkpoints": train + test})
+                                          "all_checkpoints": train + test}, conditions)
     return {"checkpoints": specs, "train": train, "test": test, "trained_on": trained_on,
             "fall_rate_pct": table, "mean_unseen_test_pct": unseen,
             "mean_untrained_pct": others, "motion_splits": splits,
             "targets": {**_targets(unseen), **_held_out_targets(splits)}}
 
 
-def motion_splits(rows_by_kind: dict[str, list[dict]], groups: dict[str, list[int]]) -> dict:
+def present_conditions(rows_by_kind: dict[str, list[dict]]) -> tuple[str, ...]:
+    """The evaluation conditions, in evaluate's order, that every row holds: payload and
+    no_payload, and the push conditions where the evaluation had them."""
+    rows = [r for kind_rows in rows_by_kind.values() for r in kind_rows]
+    return tuple(c for c in ALL_CONDITIONS if rows and all(c in r for r in rows))
+
+
+def motion_splits(rows_by_kind: dict[str, list[dict]], groups: dict[str, list[int]],
+                  conditions=CONDITIONS) -> dict:
     """For runs trained with held-out motions (rows with `splits`): per filter and the
     checkpoints alone ("reference"), checkpoint group and motion split ("train_motions",
     "held_out_motions"), the mean fall rate (%) per condition over the group's
@@ -90,7 +100,7 @@ def motion_splits(rows_by_kind: dict[str, list[dict]], groups: dict[str, list[in
                     continue
                 for split, by_condition in r["splits"].items():
                     cell = out.setdefault(name, {}).setdefault(group, {}).setdefault(split, {})
-                    for c in CONDITIONS:
+                    for c in conditions:
                         cell.setdefault(c, []).append(by_condition[c]["fall_rate_pct"])
     for name in out:
         for group in out[name]:
@@ -122,7 +132,7 @@ def _targets(unseen: dict) -> dict:
     res, out = unseen.get("residual-multi"), {}
     if res is None:
         return out
-    for c in CONDITIONS:
+    for c in (c for c in CONDITIONS if c in res):
         if "residual-single" in unseen:
             out[f"half_of_single_{c}"] = res[c] <= 0.5 * unseen["residual-single"][c]
         if "reference" in unseen:
@@ -212,17 +222,20 @@ def rows_of_evaluation(folders: list[Path], dirs: list[Path], specs: list[str], 
     """The rows of `evaluate DIRS --reference SPECS --with-reference --episodes N --seed
     EVAL_SEED --out folder`, each filter row's `policy` renamed to its export in `dirs`
     (matched by the member's folder name and checked to be the same export: its env
-    steps). `folders` may split them over several evaluations with those settings (the
-    filters in one, the checkpoints alone from another); a pair's first row counts.
-    Refused by name unless they are that evaluation: the seed, the episodes, the dynamics
-    and pushes, the conditions, and a row for every filter and checkpoint pair and every
-    checkpoint alone."""
+    steps). `folders` may split them over several evaluations with those settings: the
+    filters in one and the checkpoints alone in another, or some conditions in one and
+    the push conditions in another (a pair's conditions are joined, the first folder's
+    first). Refused by name unless they are that evaluation: the seed, the episodes, the
+    dynamics and pushes, the conditions, and every condition of every filter and
+    checkpoint pair and of every checkpoint alone."""
     exports = {d.name: d for d in dirs}
     steps = {d.name: checkpoint.read_meta(d)["env_steps"] for d in dirs}
-    rows, seen = [], set()
+    merged: dict[tuple, dict] = {}
+    evaluated: set[str] = set()
     for folder in folders:
-        where = f"--rows-from: {folder}"
-        data = _checked_evaluation(Path(folder) / "results.json", where, episodes, conditions)
+        data = _checked_evaluation(Path(folder) / "results.json", f"--rows-from: {folder}",
+                                   episodes)
+        evaluated.update(data.get("conditions", []))
         for row in data["rows"]:
             name = Path(row["policy"]).name
             if row["reference"] not in specs:
@@ -232,25 +245,42 @@ def rows_of_evaluation(folders: list[Path], dirs: list[Path], specs: list[str], 
                     continue  # another policy's row (or another export of the same member)
                 row = {**row, "policy": str(exports[name])}
             pair = (None if row["kind"] == "g1-reference" else name, row["reference"])
-            if pair in seen:
-                continue
-            seen.add(pair)
-            rows.append({k: v for k, v in row.items() if k not in ALL_CONDITIONS or
-                         k in conditions})
-    needed = {(m, spec) for m in [None, *exports] for spec in specs}
-    if needed - seen:
-        m, spec = min(needed - seen, key=lambda pair: (pair[0] is not None, str(pair)))
-        raise ConfigError(f"--rows-from: {', '.join(map(str, folders))} has no row of "
-                          f"{m or 'the checkpoint alone'} around {spec} (of the exports "
-                          f"{', '.join(exports)} at env steps "
-                          f"{', '.join(f'{v:.0f}' for v in steps.values())})")
-    return rows
+            _join_conditions(merged.setdefault(pair, {}), row, conditions)
+    where = f"--rows-from: {', '.join(map(str, folders))}"
+    missing = [c for c in conditions if c not in evaluated]
+    if missing:
+        raise ConfigError(f"{where} has no {', '.join(missing)} condition")
+    needed = sorted({(m, spec) for m in [None, *exports] for spec in specs},
+                    key=lambda pair: (pair[0] is not None, str(pair)))
+    for m, spec in needed:
+        lacking = [c for c in conditions if c not in merged.get((m, spec), {})]
+        if lacking:
+            raise ConfigError(f"{where} has no row of {m or 'the checkpoint alone'} around "
+                              f"{spec} under {', '.join(lacking)} (of the exports "
+                              f"{', '.join(exports)} at env steps "
+                              f"{', '.join(f'{v:.0f}' for v in steps.values())})")
+    return list(merged.values())
 
 
-def _checked_evaluation(path: Path, where: str, episodes: int, conditions) -> dict:
+def _join_conditions(into: dict, row: dict, conditions) -> None:
+    """`row`'s fields and `conditions` (also per motion split) into `into` where it has
+    none of them yet; the evaluation's other conditions left out."""
+    for key, value in row.items():
+        if key not in ALL_CONDITIONS and key != "splits":
+            into.setdefault(key, value)
+        elif key in conditions:
+            into.setdefault(key, value)
+    for split, by_condition in row.get("splits", {}).items():
+        cell = into.setdefault("splits", {}).setdefault(split, {})
+        for c in conditions:
+            if c in by_condition:
+                cell.setdefault(c, by_condition[c])
+
+
+def _checked_evaluation(path: Path, where: str, episodes: int) -> dict:
     """An `evaluate` results file, refused (`where` names it) unless it is the
-    pipeline's evaluation: its seed, `episodes`, trained dynamics without pushes, and
-    every one of `conditions`."""
+    pipeline's evaluation: its seed, `episodes`, trained dynamics and no pushes beyond
+    the push conditions' own."""
     data = results.read(path)
     if data.get("seed") != EVAL_SEED or data.get("episodes") != episodes:
         raise ConfigError(f"{where} was evaluated on {data.get('episodes')} episodes with seed "
@@ -259,9 +289,11 @@ def _checked_evaluation(path: Path, where: str, episodes: int, conditions) -> di
     if settings != {"dynamics": "trained", "push_vmax": 0.0}:
         raise ConfigError(f"{where} was evaluated with {settings}; the pipeline's evaluation "
                           "is --dynamics trained --push-vmax 0 (the defaults)")
-    missing = sorted(set(conditions) - set(data.get("conditions", [])))
-    if missing:
-        raise ConfigError(f"{where} has no {', '.join(missing)} condition")
+    pushed = [c for c in data.get("conditions", []) if CONDITION_SPECS[c][1]]
+    if pushed and data.get("push_cap") != PUSH_CAP:
+        raise ConfigError(f"{where} pushed at {data.get('push_cap')} m/s in "
+                          f"{', '.join(pushed)}; the pipeline's push conditions push at the "
+                          f"training cap, {PUSH_CAP} m/s (--push-cap's default)")
     return data
 
 
