@@ -7,6 +7,7 @@ does; a model without the G1's names is refused in one line naming what is missi
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import mujoco
@@ -70,3 +71,24 @@ def test_a_model_without_the_g1s_names_is_refused_in_one_line(tmp_path):
     assert len(str(err.value).splitlines()) == 1
     with pytest.raises(FileNotFoundError, match="--model"):
         transfer.NativeModel(tmp_path / "missing.xml")
+
+
+def test_committed_transfer_over_seeds_is_what_results_md_states():
+    """experiments/transfer/residual-gpu-53M-s0-s2-1000: 1000 episodes per condition, the
+    three seeds of Table 1's ResSafe on the variant, each seed's loaded falls at most twice
+    its MJX figure and at most a quarter of the Baseline's on the variant (the targets
+    RESULTS.md reports met), and the falls it prints."""
+    data = json.loads((ROOT / "experiments/transfer/residual-gpu-53M-s0-s2-1000/"
+                       "transfer.json").read_text())
+    assert data["episodes"] == 1000 and data["models"] == ["g1_mjcf/scene_variant.xml"]
+    falls = {(r["label"].split(" ")[0], r["simulator"]): r["payload"]["fall_rate_pct"]
+             for r in data["rows"]}
+    assert all(r["payload"]["episodes"] == 1000 for r in data["rows"])
+    baseline = falls[("single-m0-baseline-s0", "mujoco")]
+    printed = {"s0": (4.4, 2.5), "s1": (3.9, 4.7), "s2": (4.4, 5.2)}
+    for seed, (mjx, variant) in printed.items():
+        assert (round(falls[(seed, "mjx")], 1), round(falls[(seed, "mujoco")], 1)) == \
+            (mjx, variant)
+        assert falls[(seed, "mujoco")] <= 2 * falls[(seed, "mjx")]
+        assert falls[(seed, "mujoco")] <= baseline / 4
+    assert round(baseline, 1) == 75.0
