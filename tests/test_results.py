@@ -27,6 +27,20 @@ def test_written_results_read_back_with_their_fields(tmp_path):
     assert not list(path.parent.glob("*.tmp"))
 
 
+def test_lists_of_numbers_take_one_line_and_read_back_the_same(tmp_path):
+    """Per-episode values are written one list a line (the files stay small enough to
+    commit), everything else indented; what reads back is what was written."""
+    data = {"episodes": {"fell": [True, False, None], "e_pos_l_mm": [12.5, -3e-05, 1e20]},
+            "nested": [[1, 2], [3]], "labels": ["a", "b"], "empty": [],
+            "odd": [float("inf"), -float("inf")]}
+    path = tmp_path / "x.json"
+    results.write_json(path, data)
+    text = path.read_text()
+    assert '"fell": [true, false, null]' in text and '"e_pos_l_mm": [12.5, -3e-05, 1e+20]' in text
+    assert '"labels": [\n' in text  # strings stay one a line
+    assert json.loads(text) == data
+
+
 def test_files_without_the_schema_and_other_schemas_are_refused(tmp_path):
     for name, data in (("flat", {"fall_rate_pct_payload": 1.0}),
                        ("unversioned", {"rows": [ROW], "summary": {}}),

@@ -19,6 +19,7 @@ another schema or of a newer version, naming the file. Writing is atomic (`write
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -60,8 +61,18 @@ def write_json(path: Path, data: Any) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=True, default=_json_default))
+    text = json.dumps(data, indent=2, sort_keys=True, default=_json_default)
+    tmp.write_text(_SCALAR_LIST.sub(_one_line, text))
     tmp.replace(path)
+
+
+# An indented JSON list of numbers, booleans or nulls (per-episode values): one line.
+_SCALAR = r"(?:-?(?:\d[\d.eE+-]*|Infinity)|NaN|true|false|null)"
+_SCALAR_LIST = re.compile(rf"\[\n\s*{_SCALAR}(?:,\n\s*{_SCALAR})*\n\s*\]")
+
+
+def _one_line(match: re.Match) -> str:
+    return "[" + ", ".join(item.strip() for item in match.group(0)[1:-1].split(",")) + "]"
 
 
 def jsonable(data: Any) -> Any:
