@@ -266,8 +266,7 @@ def generalisation_figure(summary: dict, path: Path) -> plt.Figure:
                     ("residual-multi", "residual", RES_COLOR), ("dh-multi", "DH", DH_COLOR)]}
     titles = {"payload": "with payload", "no_payload": "without payload",
               "push_payload": "pushed, with payload", "push_no_payload": "pushed, without payload"}
-    conditions = [(c, titles[c]) for c in table["reference" if "reference" in table
-                                               else next(iter(table))]]
+    conditions = [(c, titles[c]) for c in next(iter(table.values()))]  # every row's
     fig, axes = plt.subplots(len(conditions), 2, figsize=(14, 3.5 * len(conditions)),
                              squeeze=False)
     x = np.arange(len(order))

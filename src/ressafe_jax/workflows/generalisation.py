@@ -266,9 +266,7 @@ def _join_conditions(into: dict, row: dict, conditions) -> None:
     """`row`'s fields and `conditions` (also per motion split) into `into` where it has
     none of them yet; the evaluation's other conditions left out."""
     for key, value in row.items():
-        if key not in ALL_CONDITIONS and key != "splits":
-            into.setdefault(key, value)
-        elif key in conditions:
+        if key != "splits" and (key not in ALL_CONDITIONS or key in conditions):
             into.setdefault(key, value)
     for split, by_condition in row.get("splits", {}).items():
         cell = into.setdefault("splits", {}).setdefault(split, {})
