@@ -310,6 +310,12 @@ def test_motion_splits_and_the_held_out_targets():
     assert not targets["held_out_within_1.5x_train_motions_payload"]
     assert not targets["held_out_half_of_references_payload"]
     assert G.motion_splits({"residual": _rows(FALLS, TRAINED_ON)}, {"all": [0]}) == {}
+    unloaded = [{**r, "splits": {k: {"no_payload": v["no_payload"]}
+                                 for k, v in r["splits"].items()}} for r in rows]
+    unloaded = [{k: v for k, v in r.items() if k != "payload"} for r in unloaded]
+    summary = G.summarize({"residual": unloaded}, ["a@1", "b@1"], [0], [1])
+    assert not any("held_out" in t for t in summary["targets"])  # no payload: none stated
+    assert "no_new_falls_no_payload" in summary["targets"]
 
 
 def test_committed_residual_at_budget_is_the_summary_of_its_gpu_evaluation():

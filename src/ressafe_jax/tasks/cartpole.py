@@ -4,8 +4,8 @@
   cartpole-residual   the residual filter around a frozen reference (--reference DIR)
   cartpole-dh         the discriminating-hyperplane filter around it
 
-`make cartpole-demo` (`ressafe_jax.workflows.cartpole_demo`) trains all three (the filters side by side);
-these entries let `python -m ressafe_jax.train` and the sweep train each alone.
+`make cartpole-demo` (`ressafe_jax.workflows.cartpole_demo`) trains all three (the filters
+side by side); these entries let `python -m ressafe_jax.train` and the sweep train each alone.
 """
 
 from __future__ import annotations

@@ -84,11 +84,12 @@ def present_conditions(rows_by_kind: dict[str, list[dict]]) -> tuple[str, ...]:
 
 
 def motion_splits(rows_by_kind: dict[str, list[dict]], groups: dict[str, list[int]],
-                  conditions=CONDITIONS) -> dict:
+                  conditions: tuple[str, ...] | None = None) -> dict:
     """For runs trained with held-out motions (rows with `splits`): per filter and the
     checkpoints alone ("reference"), checkpoint group and motion split ("train_motions",
     "held_out_motions"), the mean fall rate (%) per condition over the group's
     checkpoints, on the same episodes for all. {} without a split."""
+    conditions = present_conditions(rows_by_kind) if conditions is None else conditions
     out: dict = {}
     for kind, rows in rows_by_kind.items():
         for r in rows:
@@ -115,8 +116,8 @@ def _held_out_targets(splits: dict) -> dict:
     those on its training motions, and at most half the checkpoints' own on the same
     held-out episodes."""
     res, ref = splits.get("residual-multi"), splits.get("reference")
-    if res is None or ref is None:
-        return {}
+    if res is None or ref is None or "payload" not in res["all_checkpoints"]["train_motions"]:
+        return {}  # no general filter, or not evaluated with payload
     mine, own = res["all_checkpoints"], ref["all_checkpoints"]
     held, trained = mine["held_out_motions"]["payload"], mine["train_motions"]["payload"]
     return {"held_out_within_1.5x_train_motions_payload": held <= 1.5 * trained,
@@ -132,7 +133,7 @@ def _targets(unseen: dict) -> dict:
     res, out = unseen.get("residual-multi"), {}
     if res is None:
         return out
-    for c in (c for c in CONDITIONS if c in res):
+    for c in [c for c in CONDITIONS if c in res]:  # the conditions it was evaluated in
         if "residual-single" in unseen:
             out[f"half_of_single_{c}"] = res[c] <= 0.5 * unseen["residual-single"][c]
         if "reference" in unseen:
@@ -184,9 +185,10 @@ def reevaluate(source: Path, kind: str, specs: list[str], episodes: int, out: Pa
     again around the `specs` checkpoints on `episodes` episodes per checkpoint and
     condition, each checkpoint alone beside them, with the pipeline's evaluation seed
     (the same episodes as a trained run's). `rows_from`: `evaluate --out` folders of
-    these exports and the checkpoints alone (e.g. evaluated on a GPU) whose rows are taken
-    instead of evaluating again (`rows_of_evaluation`). Writes `out`/<kind>/ (config.json, with
-    `eval_episodes` and `reevaluated_from`, results.json, results.md); never overwrites."""
+    these exports and the checkpoints alone (e.g. evaluated on a GPU) whose rows are
+    taken instead of evaluating again (`rows_of_evaluation`). Writes `out`/<kind>/
+    (config.json, with `eval_episodes` and `reevaluated_from`, results.json, results.md);
+    never overwrites."""
     src = source / kind
     if not (src / "config.json").exists():
         raise ConfigError(f"--reevaluate: {src} holds no config.json (a finished {kind} "
