@@ -318,23 +318,29 @@ def test_motion_splits_and_the_held_out_targets():
     assert "no_new_falls_no_payload" in summary["targets"]
 
 
-def test_committed_residual_at_budget_is_the_summary_of_its_gpu_evaluation():
-    """fig4-gpu-46M: the residual kind's fig4.json is `summarize` of the rows that
-    `--reevaluate ... --rows-from` took from its committed evaluation of the committed
-    exports (1000 episodes per checkpoint and condition, both members at one budget)."""
+def test_committed_fig4_at_budget_is_the_summary_of_its_gpu_evaluations():
+    """fig4-gpu-46M: each kind's rows are what `--reevaluate ... --rows-from` took from the
+    committed evaluations of the committed exports (1000 episodes per checkpoint and
+    condition; the DH's pairs from `evaluation-dh`, the checkpoints alone from the
+    residual's `evaluation`), and fig4.json is `summarize` of both kinds' rows, every
+    member at one budget."""
     run = Path("experiments/generalisation/fig4-gpu-46M")
-    saved = json.loads((run / "residual" / "results.json").read_text())
-    assert saved["config"]["eval_episodes"] == 1000
+    evaluations = {"residual": [run / "evaluation"],
+                   "dh": [run / "evaluation-dh", run / "evaluation"]}
     specs, train, test = G.references()
-    dirs = [Path(saved["config"]["reevaluated_from"]) / "policies" / m
-            for m in ("single", "multi")]
-    rows = G.rows_of_evaluation([run / "evaluation"], dirs, specs, 1000, G.CONDITIONS)
-    assert len(rows) == len(saved["rows"]) == 3 * 16
-    summary = G.summarize({"residual": saved["rows"]}, specs, train, test)
+    saved, steps = {}, set()
+    for kind, folders in evaluations.items():
+        saved[kind] = json.loads((run / kind / "results.json").read_text())
+        assert saved[kind]["config"]["eval_episodes"] == 1000
+        dirs = [Path(saved[kind]["config"]["reevaluated_from"]) / "policies" / m
+                for m in ("single", "multi")]
+        rows = G.rows_of_evaluation(folders, dirs, specs, 1000, G.CONDITIONS)
+        assert len(rows) == len(saved[kind]["rows"]) == 3 * 16
+        steps |= {G.checkpoint.read_meta(d)["env_steps"] for d in dirs}
+    summary = G.summarize({k: r["rows"] for k, r in saved.items()}, specs, train, test)
     committed = json.loads((run / "fig4.json").read_text())
     assert committed["targets"] == summary["targets"]
     assert committed["motion_splits"] == json.loads(json.dumps(summary["motion_splits"]))
-    steps = {G.checkpoint.read_meta(d)["env_steps"] for d in dirs}
     assert len(steps) == 1 and steps.pop() > 46e6
 
 
