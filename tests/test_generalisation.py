@@ -336,6 +336,9 @@ def test_committed_fig4_at_budget_is_the_summary_of_its_gpu_evaluations():
                 for m in ("single", "multi")]
         rows = G.rows_of_evaluation(folders, dirs, specs, 1000, G.CONDITIONS)
         assert len(rows) == len(saved[kind]["rows"]) == 3 * 16
+        falls = lambda rs: {(str(r["policy"]), r["reference_index"], c): r[c]["fall_rate_pct"]
+                            for r in rs for c in G.CONDITIONS}
+        assert falls(rows) == falls(saved[kind]["rows"])
         steps |= {G.checkpoint.read_meta(d)["env_steps"] for d in dirs}
     summary = G.summarize({k: r["rows"] for k, r in saved.items()}, specs, train, test)
     committed = json.loads((run / "fig4.json").read_text())
