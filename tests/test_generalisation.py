@@ -328,6 +328,8 @@ def test_committed_fig4_at_budget_is_the_summary_of_its_gpu_evaluations():
     evaluations = {"residual": [run / "evaluation"],
                    "dh": [run / "evaluation-dh", run / "evaluation"]}
     specs, train, test = G.references()
+    falls = lambda rs: {(str(r["policy"]), r["reference_index"], c): r[c]["fall_rate_pct"]
+                        for r in rs for c in G.CONDITIONS}
     saved, steps = {}, set()
     for kind, folders in evaluations.items():
         saved[kind] = json.loads((run / kind / "results.json").read_text())
@@ -336,8 +338,6 @@ def test_committed_fig4_at_budget_is_the_summary_of_its_gpu_evaluations():
                 for m in ("single", "multi")]
         rows = G.rows_of_evaluation(folders, dirs, specs, 1000, G.CONDITIONS)
         assert len(rows) == len(saved[kind]["rows"]) == 3 * 16
-        falls = lambda rs: {(str(r["policy"]), r["reference_index"], c): r[c]["fall_rate_pct"]
-                            for r in rs for c in G.CONDITIONS}
         assert falls(rows) == falls(saved[kind]["rows"])
         steps |= {G.checkpoint.read_meta(d)["env_steps"] for d in dirs}
     summary = G.summarize({k: r["rows"] for k, r in saved.items()}, specs, train, test)
