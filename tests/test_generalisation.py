@@ -189,17 +189,17 @@ def test_reevaluate_maps_evaluate_rows_and_never_overwrites(tmp_path, monkeypatc
 
 def _evaluation(folder, specs, steps, seed=12345, episodes=1000,
                 conditions=("payload", "no_payload"), dynamics="trained", alone=True,
-                push_cap=0.5):
+                push_cap=0.5, kind="g1-residual"):
     """An `evaluate --out folder` of two exports (GPU paths) around `specs`, with an
     extra row of another export of `multi` (other env steps) to be left out, and the
-    checkpoints alone unless not `alone`."""
+    checkpoints alone unless not `alone`; the exports are of `kind`."""
     res = {"fall_rate_pct": 10.0, "episodes": episodes}
     splits = {s: {c: res for c in conditions} for s in ("train_motions", "held_out_motions")}
     row = lambda kind, policy, r, **kw: {"kind": kind, "policy": policy, "reference": specs[r],
                                          "reference_index": r, "label": f"{policy} {r}",
                                          **{c: res for c in conditions}, "splits": splits,
                                          **kw}
-    rows = [row("g1-residual", f"build/gpu/policies/{m}", r, env_steps=float(steps))
+    rows = [row(kind, f"build/gpu/policies/{m}", r, env_steps=float(steps))
             for m in ("single", "multi") for r in range(len(specs))]
     rows.append(row("g1-residual", "build/old/policies/multi", 0, env_steps=1.0))
     rows += [row("g1-reference", specs[r], r) for r in range(len(specs)) if alone]
@@ -216,7 +216,7 @@ def test_rows_of_an_evaluation_stand_for_a_reevaluation_and_are_checked(tmp_path
     missing pair is refused by name."""
     specs = ["c0@1", "c1@1"]
     dirs = [tmp_path / "run" / "policies" / m for m in ("single", "multi")]
-    monkeypatch.setattr(G.checkpoint, "read_meta", lambda d: {"env_steps": 500.0})
+    monkeypatch.setattr(G.checkpoint, "read_meta", lambda d: {"env_steps": 500.0, "kind": "g1-residual"})
     _evaluation(tmp_path / "ev", specs, steps=500)
     rows = G.rows_of_evaluation([tmp_path / "ev"], dirs, specs, 1000, ("payload", "no_payload"))
     assert len(rows) == 6  # 2 exports x 2 checkpoints + 2 checkpoints alone; the old one out
@@ -245,6 +245,14 @@ def test_rows_of_an_evaluation_stand_for_a_reevaluation_and_are_checked(tmp_path
     assert len(split) == 6 and sum(r["kind"] == "g1-reference" for r in split) == 2
     assert len(G.rows_of_evaluation([tmp_path / "ev"] * 2, dirs, specs, 1000,
                                     G.CONDITIONS)) == 6  # a pair's first row counts
+    # the DH's members have the residual's names and env steps: its rows never stand in
+    _evaluation(tmp_path / "dh", specs, steps=500, conditions=G.CONDITIONS, kind="g1-dh")
+    _evaluation(tmp_path / "res", specs, steps=500, alone=False)
+    with pytest.raises(ConfigError, match="no row of multi around c0@1"):
+        G.rows_of_evaluation([tmp_path / "dh"], dirs, specs, 1000, G.CONDITIONS)
+    mixed = G.rows_of_evaluation([tmp_path / "dh", tmp_path / "res"], dirs, specs, 1000,
+                                 G.CONDITIONS)
+    assert {r["kind"] for r in mixed} == {"g1-residual", "g1-reference"}
     monkeypatch.undo()
     with pytest.raises(ConfigError, match="--rows-from: only with --reevaluate"):
         G_cli.main(["--rows-from", str(tmp_path / "ev"), "--root", str(tmp_path / "x")])
@@ -256,7 +264,7 @@ def test_push_conditions_join_from_another_evaluation_and_reach_fig4(tmp_path, m
     another cap, or a pair without them, is refused by name."""
     specs, pushed = ["c0@1", "c1@1"], ("push_payload", "push_no_payload")
     dirs = [tmp_path / "run" / "policies" / m for m in ("single", "multi")]
-    monkeypatch.setattr(G.checkpoint, "read_meta", lambda d: {"env_steps": 500.0})
+    monkeypatch.setattr(G.checkpoint, "read_meta", lambda d: {"env_steps": 500.0, "kind": "g1-residual"})
     _evaluation(tmp_path / "ev", specs, steps=500)
     _evaluation(tmp_path / "push", specs, steps=500, conditions=pushed)
     every = ("payload", "no_payload", *pushed)

@@ -224,14 +224,15 @@ def rows_of_evaluation(folders: list[Path], dirs: list[Path], specs: list[str], 
     """The rows of `evaluate DIRS --reference SPECS --with-reference --episodes N --seed
     EVAL_SEED --out folder`, each filter row's `policy` renamed to its export in `dirs`
     (matched by the member's folder name and checked to be the same export: its env
-    steps). `folders` may split them over several evaluations with those settings: the
+    steps and kind). `folders` may split them over several evaluations with those settings: the
     filters in one and the checkpoints alone in another, or some conditions in one and
     the push conditions in another (a pair's conditions are joined, the first folder's
     first). Refused by name unless they are that evaluation: the seed, the episodes, the
     dynamics and pushes, the conditions, and every condition of every filter and
     checkpoint pair and of every checkpoint alone."""
     exports = {d.name: d for d in dirs}
-    steps = {d.name: checkpoint.read_meta(d)["env_steps"] for d in dirs}
+    metas = {d.name: checkpoint.read_meta(d) for d in dirs}
+    steps = {name: meta["env_steps"] for name, meta in metas.items()}
     merged: dict[tuple, dict] = {}
     evaluated: set[str] = set()
     for folder in folders:
@@ -243,8 +244,10 @@ def rows_of_evaluation(folders: list[Path], dirs: list[Path], specs: list[str], 
             if row["reference"] not in specs:
                 continue
             if row["kind"] != "g1-reference":
-                if name not in exports or row["env_steps"] != steps[name]:
-                    continue  # another policy's row (or another export of the same member)
+                if name not in exports or (row["kind"], row["env_steps"]) != (
+                        metas[name]["kind"], steps[name]):
+                    continue  # another policy's row: another export of the same member,
+                    # or another kind's member of the same name (the DH's `single`)
                 row = {**row, "policy": str(exports[name])}
             pair = (None if row["kind"] == "g1-reference" else name, row["reference"])
             _join_conditions(merged.setdefault(pair, {}), row, conditions)
