@@ -27,18 +27,28 @@ def test_written_results_read_back_with_their_fields(tmp_path):
     assert not list(path.parent.glob("*.tmp"))
 
 
-def test_lists_of_numbers_take_one_line_and_read_back_the_same(tmp_path):
-    """Per-episode values are written one list a line (the files stay small enough to
-    commit), everything else indented; what reads back is what was written."""
+def test_lists_and_objects_of_numbers_take_one_line_and_read_back_the_same(tmp_path):
+    """Per-episode values are written one list a line, and an object of numbers (a
+    motion's statistics) one object a line (the files stay small enough to commit);
+    everything else indented; what reads back is what was written."""
     data = {"episodes": {"fell": [True, False, None], "e_pos_l_mm": [12.5, -3e-05, 1e20]},
             "nested": [[1, 2], [3]], "labels": ["a", "b"], "empty": [],
-            "odd": [float("inf"), -float("inf")]}
+            "odd": [float("inf"), -float("inf")],
+            "per_motion": {"0": {"fall_rate_pct": 2.5, "steps_mean": -1e-07, "ok": True},
+                           "1": {"fall_rate_pct": float("nan"), "term/base_lin_vel": None}},
+            "mixed": {"a": 1, "b": "text"}, "odd keys": {'a "quoted", key': 1, "b": 2}}
     path = tmp_path / "x.json"
     results.write_json(path, data)
     text = path.read_text()
     assert '"fell": [true, false, null]' in text and '"e_pos_l_mm": [12.5, -3e-05, 1e+20]' in text
     assert '"labels": [\n' in text  # strings stay one a line
-    assert json.loads(text) == data
+    assert '"0": {"fall_rate_pct": 2.5, "ok": true, "steps_mean": -1e-07}' in text
+    assert '"1": {"fall_rate_pct": NaN, "term/base_lin_vel": null}' in text
+    assert '"mixed": {\n' in text and '"odd keys": {\n' in text  # a string value, a key
+    back = json.loads(text)
+    assert np.isnan(back["per_motion"]["1"].pop("fall_rate_pct"))  # NaN != NaN: apart
+    data["per_motion"]["1"].pop("fall_rate_pct")
+    assert back == data
 
 
 def test_files_without_the_schema_and_other_schemas_are_refused(tmp_path):

@@ -62,17 +62,23 @@ def write_json(path: Path, data: Any) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")
     text = json.dumps(data, indent=2, sort_keys=True, default=_json_default)
-    tmp.write_text(_SCALAR_LIST.sub(_one_line, text))
+    text = _SCALAR_LIST.sub(_one_line, text)
+    tmp.write_text(_SCALAR_DICT.sub(_one_line, text))
     tmp.replace(path)
 
 
-# An indented JSON list of numbers, booleans or nulls (per-episode values): one line.
+# An indented JSON list of numbers, booleans or nulls (per-episode values), or an object
+# of such values (a condition's statistics per motion): one line.
 _SCALAR = r"(?:-?(?:\d[\d.eE+-]*|Infinity)|NaN|true|false|null)"
 _SCALAR_LIST = re.compile(rf"\[\n\s*{_SCALAR}(?:,\n\s*{_SCALAR})*\n\s*\]")
+_ITEM = rf'"[\w./ -]*": {_SCALAR}'  # a plain key (no escapes, quotes or commas)
+_SCALAR_DICT = re.compile(rf"\{{\n\s*{_ITEM}(?:,\n\s*{_ITEM})*\n\s*\}}")
 
 
 def _one_line(match: re.Match) -> str:
-    return "[" + ", ".join(item.strip() for item in match.group(0)[1:-1].split(",")) + "]"
+    text = match.group(0)
+    items = ", ".join(item.strip() for item in text[1:-1].split(",\n"))
+    return text[0] + items + text[-1]
 
 
 def jsonable(data: Any) -> Any:
