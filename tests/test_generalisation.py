@@ -326,27 +326,60 @@ def test_motion_splits_and_the_held_out_targets():
     assert "no_new_falls_no_payload" in summary["targets"]
 
 
+_FALL_COLUMNS = {"falls w. payload (%)": "payload", "falls w/o payload (%)": "no_payload",
+                 "falls pushed, w. payload (%)": "push_payload",
+                 "falls pushed, w/o payload (%)": "push_no_payload"}
+
+
+def _printed_falls(folder: Path) -> dict:
+    """The fall rates an `evaluate --out folder` printed (its results.md): keyed by
+    (member or None for a checkpoint alone, the checkpoint's name, condition)."""
+    lines = [line.strip("|").split("|") for line in
+             (folder / "results.md").read_text().splitlines() if line.startswith("| ")]
+    header = [cell.strip() for cell in lines[0]]
+    falls = {}
+    for cells in lines[2:]:
+        policy = cells[0].strip()
+        if policy.endswith(" alone"):
+            member, ref = None, policy.removesuffix(" alone")
+        else:
+            member, ref = policy.split(" (")[0].split(" + ")
+        for column, cell in zip(header, cells):
+            if column in _FALL_COLUMNS:
+                falls[member, ref, _FALL_COLUMNS[column]] = float(cell)
+    return falls
+
+
 def test_committed_fig4_at_budget_is_the_summary_of_its_gpu_evaluations():
-    """fig4-gpu-46M: each kind's rows are what `--reevaluate ... --rows-from` took from the
-    committed evaluations of the committed exports (1000 episodes per checkpoint and
-    condition; the DH's pairs from `evaluation-dh`, the checkpoints alone from the
-    residual's `evaluation`), and fig4.json is `summarize` of both kinds' rows, every
-    member at one budget."""
+    """fig4-gpu-46M: each kind's rows, in all four conditions, are what the GPU
+    evaluations of the committed exports printed (`evaluation*/results.md`, 1000 episodes
+    per checkpoint and condition: the residual's with the checkpoints alone, the DH's,
+    and both again pushed; the rows were joined from their results.json by `--reevaluate
+    ... --rows-from`, the config names them), and fig4.json is `summarize` of both kinds'
+    rows, every member at one budget."""
     run = Path("experiments/generalisation/fig4-gpu-46M")
-    evaluations = {"residual": [run / "evaluation"],
-                   "dh": [run / "evaluation-dh", run / "evaluation"]}
+    evaluations = {"residual": ["evaluation", "evaluation-push"],
+                   "dh": ["evaluation-dh", "evaluation-push-dh", "evaluation",
+                          "evaluation-push"]}
     specs, train, test = G.references()
-    falls = lambda rs: {(str(r["policy"]), r["reference_index"], c): r[c]["fall_rate_pct"]
-                        for r in rs for c in G.CONDITIONS}
     saved, steps = {}, set()
     for kind, folders in evaluations.items():
         saved[kind] = json.loads((run / kind / "results.json").read_text())
-        assert saved[kind]["config"]["eval_episodes"] == 1000
-        dirs = [Path(saved[kind]["config"]["reevaluated_from"]) / "policies" / m
-                for m in ("single", "multi")]
-        rows = G.rows_of_evaluation(folders, dirs, specs, 1000, G.CONDITIONS)
-        assert len(rows) == len(saved[kind]["rows"]) == 3 * 16
-        assert falls(rows) == falls(saved[kind]["rows"])
+        config = saved[kind]["config"]
+        assert config["eval_episodes"] == 1000
+        assert config["rows_from"] == [str(run / f) for f in folders]
+        printed = {}
+        for folder in folders:  # a pair's first folder counts, as in --rows-from
+            for key, value in _printed_falls(run / folder).items():
+                printed.setdefault(key, value)
+        rows = saved[kind]["rows"]
+        assert len(rows) == 3 * 16
+        assert {r["kind"] for r in rows} == {f"g1-{kind}", "g1-reference"}
+        for r in rows:
+            for c in G.ALL_CONDITIONS:
+                key = (r["member"], Path(r["reference"]).name, c)
+                assert round(r[c]["fall_rate_pct"], 2) == pytest.approx(printed[key]), key
+        dirs = [Path(config["reevaluated_from"]) / "policies" / m for m in ("single", "multi")]
         steps |= {G.checkpoint.read_meta(d)["env_steps"] for d in dirs}
     summary = G.summarize({k: r["rows"] for k, r in saved.items()}, specs, train, test)
     committed = json.loads((run / "fig4.json").read_text())
@@ -368,7 +401,7 @@ def test_committed_fig4_is_the_summary_of_its_paired_equal_budget_rows():
     committed = json.loads((root / "fig4.json").read_text())
     assert committed["targets"] == summary["targets"]
     for name, table in summary["fall_rate_pct"].items():
-        for c in G.CONDITIONS:
+        for c in G.ALL_CONDITIONS:  # pushed at the training cap too
             np.testing.assert_allclose(committed["fall_rate_pct"][name][c], table[c])
     # equal budgets: every filter row of both kinds was made by an export of one env-step
     # count (the exports themselves: git history, before the 46 M run replaced them)
