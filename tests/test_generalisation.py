@@ -187,6 +187,9 @@ def test_reevaluate_maps_evaluate_rows_and_never_overwrites(tmp_path, monkeypatc
         G.reevaluate(tmp_path / "src", "residual", specs, 1000, tmp_path / "other")
 
 
+_META = {"env_steps": 500.0, "kind": "g1-residual"}  # of every export in these tests
+
+
 def _evaluation(folder, specs, steps, seed=12345, episodes=1000,
                 conditions=("payload", "no_payload"), dynamics="trained", alone=True,
                 push_cap=0.5, kind="g1-residual"):
@@ -216,7 +219,7 @@ def test_rows_of_an_evaluation_stand_for_a_reevaluation_and_are_checked(tmp_path
     missing pair is refused by name."""
     specs = ["c0@1", "c1@1"]
     dirs = [tmp_path / "run" / "policies" / m for m in ("single", "multi")]
-    monkeypatch.setattr(G.checkpoint, "read_meta", lambda d: {"env_steps": 500.0, "kind": "g1-residual"})
+    monkeypatch.setattr(G.checkpoint, "read_meta", lambda d: _META)
     _evaluation(tmp_path / "ev", specs, steps=500)
     rows = G.rows_of_evaluation([tmp_path / "ev"], dirs, specs, 1000, ("payload", "no_payload"))
     assert len(rows) == 6  # 2 exports x 2 checkpoints + 2 checkpoints alone; the old one out
@@ -264,7 +267,7 @@ def test_push_conditions_join_from_another_evaluation_and_reach_fig4(tmp_path, m
     another cap, or a pair without them, is refused by name."""
     specs, pushed = ["c0@1", "c1@1"], ("push_payload", "push_no_payload")
     dirs = [tmp_path / "run" / "policies" / m for m in ("single", "multi")]
-    monkeypatch.setattr(G.checkpoint, "read_meta", lambda d: {"env_steps": 500.0, "kind": "g1-residual"})
+    monkeypatch.setattr(G.checkpoint, "read_meta", lambda d: _META)
     _evaluation(tmp_path / "ev", specs, steps=500)
     _evaluation(tmp_path / "push", specs, steps=500, conditions=pushed)
     every = ("payload", "no_payload", *pushed)

@@ -223,13 +223,13 @@ def rows_of_evaluation(folders: list[Path], dirs: list[Path], specs: list[str], 
                        conditions) -> list[dict]:
     """The rows of `evaluate DIRS --reference SPECS --with-reference --episodes N --seed
     EVAL_SEED --out folder`, each filter row's `policy` renamed to its export in `dirs`
-    (matched by the member's folder name and checked to be the same export: its env
-    steps and kind). `folders` may split them over several evaluations with those settings: the
-    filters in one and the checkpoints alone in another, or some conditions in one and
-    the push conditions in another (a pair's conditions are joined, the first folder's
-    first). Refused by name unless they are that evaluation: the seed, the episodes, the
-    dynamics and pushes, the conditions, and every condition of every filter and
-    checkpoint pair and of every checkpoint alone."""
+    (matched by the member's folder name and checked to be the same export: its kind
+    and env steps). `folders` may split them over several evaluations with those
+    settings: the filters in one and the checkpoints alone in another, or some
+    conditions in one and the push conditions in another (a pair's conditions are
+    joined, the first folder's first). Refused by name unless they are that evaluation:
+    the seed, the episodes, the dynamics and pushes, the conditions, and every condition
+    of every filter and checkpoint pair and of every checkpoint alone."""
     exports = {d.name: d for d in dirs}
     metas = {d.name: checkpoint.read_meta(d) for d in dirs}
     steps = {name: meta["env_steps"] for name, meta in metas.items()}
