@@ -55,6 +55,65 @@ def test_pareto_and_results_are_written(tmp_path):
     assert (tmp_path / "pareto.png").stat().st_size > 10_000
 
 
+def _sweep_row(point, seed, falls, err, norms=(1.0, 0.4), unloaded_falls=0.0, pushed=None):
+    """A member's evaluation row: falls and E_pos-l (mm) with payload, E_pos-l without."""
+    cond = lambda f, e, n: {"fall_rate_pct": f, "e_pos_l_mm_mean": e, "delta_norm_mean": n}
+    row = {"label": f"{point}-s{seed} + ref", "member": f"{point}-s{seed}", "point": point,
+           "seed": seed, "reference_index": 0, "payload": cond(falls, 40.0, norms[0]),
+           "no_payload": cond(unloaded_falls, err, norms[1])}
+    if pushed is not None:
+        row["push_payload"], row["push_no_payload"] = cond(90, 40, 1), cond(pushed, 30, 1)
+    return row
+
+
+def test_points_over_seeds_and_the_default_picked_from_their_front():
+    """Each point's seeds: mean, spread and the targets every seed meets beside the
+    reference alone; the default is the front's point with the fewest loaded falls among
+    those that do no harm unloaded, else the front's point with the fewest."""
+    alone = {"label": "ref alone", "member": None, "reference_index": 0,
+             "payload": {"fall_rate_pct": 90.0, "e_pos_l_mm_mean": 37.0},
+             "no_payload": {"fall_rate_pct": 0.2, "e_pos_l_mm_mean": 18.0},
+             "push_no_payload": {"fall_rate_pct": 48.0, "e_pos_l_mm_mean": 30.0}}
+    rows = [_sweep_row("safe", 0, 2.0, 28.0), _sweep_row("safe", 1, 4.0, 30.0),  # tracks badly
+            _sweep_row("kind", 0, 6.0, 21.0, pushed=20.0),  # no harm, the fewest such falls
+            _sweep_row("kind", 1, 8.0, 22.0, pushed=30.0),
+            _sweep_row("lazy", 0, 20.0, 19.0), _sweep_row("lazy", 1, 30.0, 19.5),
+            _sweep_row("worse", 0, 9.0, 23.0), _sweep_row("worse", 1, 9.0, 23.0), alone]
+    over = sweeps.seed_summary(rows)
+    points = {p["point"]: p for p in over["points"]}
+    assert points["safe"]["seeds"] == [0, 1]
+    assert points["safe"]["payload.fall_rate_pct"] == {"per_seed": [2.0, 4.0], "mean": 3.0,
+                                                       "std": 1.0}
+    assert points["safe"]["targets"] == {
+        "payload_falls_le_5pct": True, "payload_falls_mean_le_3pct": True,
+        "minimal_intervention": True, "no_new_falls_no_payload": True,
+        "tracking_kept_no_payload": False}  # 30 mm > 1.25 x 18 mm on seed 1
+    kind = points["kind"]["targets"]
+    assert kind["tracking_kept_no_payload"] and kind["no_new_falls_no_payload"]
+    assert not kind["pushed_no_payload_half"]  # seed 1: 30 > 48 / 2
+    assert not kind["payload_falls_le_5pct"] and "pushed_no_payload_half" not in points["lazy"][
+        "targets"]
+    default = over["default"]
+    assert default["front"] == ["safe", "kind", "lazy"]  # "worse" is dominated by "kind"
+    assert default["point"] == "kind" and default["does_no_harm"]
+    assert "payload_falls_le_5pct" in default["missed"]
+    unloaded = [dict(r, no_payload={**r["no_payload"], "fall_rate_pct": 5.0})
+                if r["member"] else r for r in rows]  # every point topples unloaded robots
+    fallback = sweeps.seed_summary(unloaded)["default"]
+    assert fallback["point"] == "safe" and not fallback["does_no_harm"]
+    table = sweeps.points_markdown(over)
+    assert "| kind | 0,1 | 7.00 ± 1.00 |" in table and "Default: **kind**" in table
+    assert sweeps.seed_summary([alone]) is None
+
+
+def test_a_g1_sweep_writes_its_points_over_seeds(tmp_path):
+    rows = [_sweep_row("a", 0, 2.0, 20.0), _sweep_row("a", 1, 3.0, 21.0)]
+    sweeps.write(tmp_path, rows, {"grid": {}}, [], {"summary": {}})
+    saved = json.loads((tmp_path / "results.json").read_text())
+    assert saved["seed_summary"]["default"]["point"] == "a"
+    assert "| a | 0,1 | 2.50 ± 0.50 |" in (tmp_path / "points.md").read_text()
+
+
 def test_overlays_of_any_results_file_and_replot(tmp_path):
     """An overlay is any results file (a reference's evaluation.json, a run's results.json);
     a file without the schema is refused, naming it."""

@@ -28,7 +28,11 @@ results.json (one row per member: its grid values, seed and evaluation),
 results.md and, for G1 tasks, pareto.png (E_pos-l against fall rate under
 payload, the Pareto front drawn, the single-policy points overlaid where
 --overlay names their results: `evaluate`'s or a run's results.json, or a
-reference's evaluation.json). `--replot` redraws pareto.png of an existing sweep
+reference's evaluation.json) and points.md (results.json's `seed_summary`): each
+point over its seeds, mean ± spread and the targets every seed met beside the
+reference alone, and the default picked from the front of the seed means (the
+fewest loaded falls among the points that do no harm without payload:
+`workflows.sweep.DEFAULT_RULE`). `--replot` redraws pareto.png of an existing sweep
 (<root>/<run>/results.json) with other overlays, without training. Without
 --overlay, a G1 sweep overlays the committed Tables 1-2 points (DEFAULT_OVERLAY):
 

@@ -14,9 +14,11 @@ import itertools
 import math
 from pathlib import Path
 
+import numpy as np
+
 from ressafe_jax import results
 from ressafe_jax.config import ConfigError
-from ressafe_jax.plots import pareto_figure
+from ressafe_jax.plots import pareto_figure, pareto_front
 from ressafe_jax.tasks.base import Member
 
 
@@ -146,8 +148,119 @@ def member_rows(rows: list[dict], members: list[Member]) -> list[dict]:
 
 
 def write(run_dir: Path, rows, design: dict, overlays: list[dict], out) -> None:
-    """results.json (the grid or points, the rows and the run's summary) and, for G1
-    rows, pareto.png."""
-    results.write(run_dir / "results.json", rows, **design, summary=out["summary"])
-    if rows and "payload" in rows[0]:
+    """results.json (the grid or points, the rows, the run's summary and, for G1 rows,
+    the points over seeds with the default picked from them) and, for G1 rows,
+    pareto.png and points.md."""
+    g1 = bool(rows) and "payload" in rows[0]
+    over_seeds = seed_summary(rows) if g1 else None
+    extra = {"seed_summary": over_seeds} if over_seeds else {}
+    results.write(run_dir / "results.json", rows, **design, summary=out["summary"], **extra)
+    if g1:
         print(f"[sweep] wrote {_draw_pareto(run_dir, rows, overlays)}")
+    if over_seeds:
+        (run_dir / "points.md").write_text(points_markdown(over_seeds))
+        print(f"[sweep] wrote {run_dir / 'points.md'}")
+
+
+# What a point is summarised by over its seeds: (condition, metric) of evaluate's rows.
+SEED_METRICS = (("payload", "fall_rate_pct"), ("no_payload", "fall_rate_pct"),
+                ("push_payload", "fall_rate_pct"), ("push_no_payload", "fall_rate_pct"),
+                ("payload", "e_pos_l_mm_mean"), ("no_payload", "e_pos_l_mm_mean"),
+                ("payload", "delta_norm_mean"), ("no_payload", "delta_norm_mean"))
+
+
+def seed_targets(row: dict, alone: dict | None) -> dict[str, bool]:
+    """Issue 50's targets for one seed's row, beside the reference alone on the same
+    episodes (`alone`; None: only the targets that need no reference)."""
+    falls = lambda r, c: r[c]["fall_rate_pct"]
+    targets = {"payload_falls_le_5pct": falls(row, "payload") <= 5.0}
+    norms = [row[c].get("delta_norm_mean") for c in ("payload", "no_payload")]
+    if None not in norms:
+        targets["minimal_intervention"] = norms[1] <= 0.5 * norms[0]
+    if alone is not None:
+        targets["no_new_falls_no_payload"] = (falls(row, "no_payload")
+                                              <= falls(alone, "no_payload") + 0.5)
+        targets["tracking_kept_no_payload"] = (row["no_payload"]["e_pos_l_mm_mean"]
+                                               <= 1.25 * alone["no_payload"]["e_pos_l_mm_mean"])
+        if "push_no_payload" in row and "push_no_payload" in alone:
+            targets["pushed_no_payload_half"] = (falls(row, "push_no_payload")
+                                                 <= 0.5 * falls(alone, "push_no_payload"))
+    return targets
+
+
+def _alone_for(row: dict, rows: list[dict]) -> dict | None:
+    """The reference-alone row evaluated beside `row` (the same reference), if any."""
+    alone = [r for r in rows if r.get("member") is None
+             and r.get("reference_index") == row.get("reference_index")]
+    return alone[0] if alone else None
+
+
+def seed_summary(rows: list[dict]) -> dict | None:
+    """The sweep's points over their seeds (`point_over_seeds`), then the default picked
+    from them (`pick_default`). None when no row is a member's."""
+    by_point: dict[str, list[dict]] = {}
+    for r in rows:
+        if r.get("member"):
+            by_point.setdefault(r.get("point") or r["member"], []).append(r)
+    if not by_point:
+        return None
+    points = [point_over_seeds(name, members, rows) for name, members in by_point.items()]
+    return {"points": points, "default": pick_default(points)}
+
+
+def point_over_seeds(name: str, members: list[dict], rows: list[dict]) -> dict:
+    """One point's seeds: every SEED_METRICS value per seed, its mean and spread
+    (population std), and each target met by every seed (and the loaded falls' mean
+    <= 3 %), each seed beside the reference alone evaluated with it."""
+    members = sorted(members, key=lambda r: r.get("seed", 0))
+    entry = {"point": name, "grid": members[0].get("grid"),
+             "seeds": [r.get("seed") for r in members]}
+    for condition, metric in SEED_METRICS:
+        if all(metric in r.get(condition, {}) for r in members):
+            values = [float(r[condition][metric]) for r in members]
+            entry[f"{condition}.{metric}"] = {"per_seed": values, "mean": float(np.mean(values)),
+                                              "std": float(np.std(values))}
+    each = [seed_targets(r, _alone_for(r, rows)) for r in members]
+    entry["targets"] = {k: all(t.get(k, False) for t in each) for k in each[0]}
+    entry["targets"]["payload_falls_mean_le_3pct"] = entry["payload.fall_rate_pct"]["mean"] <= 3
+    return entry
+
+
+# Where the reference alone is safe, the filter must do no harm; under it, save the most.
+NO_HARM = ("no_new_falls_no_payload", "tracking_kept_no_payload")
+DEFAULT_RULE = ("the point on the front of the seed means (falls with payload against E_pos-l "
+                "without payload) with the fewest mean falls with payload among those that do "
+                "no harm without payload on every seed (no new falls, tracking within 1.25 x "
+                "the reference's); if none does, the front's point with the fewest")
+
+
+def pick_default(points: list[dict]) -> dict:
+    """The default point by DEFAULT_RULE, with the targets it meets and misses."""
+    xy = np.array([[p["payload.fall_rate_pct"]["mean"], p["no_payload.e_pos_l_mm_mean"]["mean"]]
+                   for p in points], float)
+    front = [points[i] for i in pareto_front(xy)]
+    harmless = [p for p in front if all(p["targets"].get(k, False) for k in NO_HARM)]
+    best = min(harmless or front, key=lambda p: p["payload.fall_rate_pct"]["mean"])
+    return {"point": best["point"], "rule": DEFAULT_RULE, "does_no_harm": bool(harmless),
+            "front": [p["point"] for p in front],
+            "met": sorted(k for k, v in best["targets"].items() if v),
+            "missed": sorted(k for k, v in best["targets"].items() if not v)}
+
+
+def points_markdown(over_seeds: dict) -> str:
+    """points.md: one row per point, the seed mean ± spread of each metric and the
+    targets every seed met, then the default and why."""
+    points = over_seeds["points"]
+    metrics = [m for m in (f"{c}.{k}" for c, k in SEED_METRICS) if m in points[0]]
+    lines = ["| point | seeds | " + " | ".join(metrics) + " | targets met |",
+             "| --- " * (len(metrics) + 3) + "|"]
+    for p in points:
+        cells = [f"{p[m]['mean']:.2f} ± {p[m]['std']:.2f}" for m in metrics]
+        met = sum(p["targets"].values())
+        lines.append(f"| {p['point']} | {','.join(map(str, p['seeds']))} | "
+                     + " | ".join(cells) + f" | {met} of {len(p['targets'])} |")
+    default = over_seeds["default"]
+    lines += ["", f"Default: **{default['point']}** ({default['rule']}); the front: "
+              f"{', '.join(default['front'])}. Met: {', '.join(default['met']) or 'none'}; "
+              f"missed: {', '.join(default['missed']) or 'none'}.", ""]
+    return "\n".join(lines)
