@@ -8,7 +8,8 @@
 # skips them), split into <run>-learners.tgz.partNN of 15 MiB when larger (a file that
 # comes back from $OUT holds at most 16 MiB; `cat <run>-learners.tgz.part* | tar xz`
 # joins them). Only the run folders that this call wrote to are packed (on a warm
-# machine, an earlier call's runs are still there). Each run's results.md is printed last.
+# machine, an earlier call's runs are still there). Each run's results.md (and a sweep's
+# points.md) is printed last.
 #
 #   bash scripts/device_run.sh "python -m ressafe_jax.train_g1 --preset gpu --root /tmp/runs ..."
 set -u
@@ -47,5 +48,6 @@ ls -la "$OUT"
 for run in "$ROOT"/*/; do
   written_now "$run" || continue
   [ -f "$run/results.md" ] && { echo "== $(basename "$run")"; cat "$run/results.md"; }
+  [ -f "$run/points.md" ] && cat "$run/points.md"  # a sweep's points over seeds
 done
 true
