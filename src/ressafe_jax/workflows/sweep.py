@@ -251,7 +251,7 @@ def points_markdown(over_seeds: dict) -> str:
     """points.md: one row per point, the seed mean ± spread of each metric and the
     targets every seed met, then the default and why."""
     points = over_seeds["points"]
-    metrics = [m for m in (f"{c}.{k}" for c, k in SEED_METRICS) if m in points[0]]
+    metrics = [m for m in (f"{c}.{k}" for c, k in SEED_METRICS) if all(m in p for p in points)]
     lines = ["| point | seeds | " + " | ".join(metrics) + " | targets met |",
              "| --- " * (len(metrics) + 3) + "|"]
     for p in points:
