@@ -231,8 +231,10 @@ def rows_of_evaluation(folders: list[Path], dirs: list[Path], specs: list[str], 
     the seed, the episodes, the dynamics and pushes, the conditions, and every condition
     of every filter and checkpoint pair and of every checkpoint alone."""
     exports = {d.name: d for d in dirs}
-    metas = {d.name: checkpoint.read_meta(d) for d in dirs}
-    steps = {name: meta["env_steps"] for name, meta in metas.items()}
+    made = {}  # what tells an export apart from another of the same name
+    for d in dirs:
+        meta = checkpoint.read_meta(d)
+        made[d.name] = (meta["kind"], meta["env_steps"])
     merged: dict[tuple, dict] = {}
     evaluated: set[str] = set()
     for folder in folders:
@@ -244,8 +246,7 @@ def rows_of_evaluation(folders: list[Path], dirs: list[Path], specs: list[str], 
             if row["reference"] not in specs:
                 continue
             if row["kind"] != "g1-reference":
-                if name not in exports or (row["kind"], row["env_steps"]) != (
-                        metas[name]["kind"], steps[name]):
+                if (row["kind"], row["env_steps"]) != made.get(name):
                     continue  # another policy's row: another export of the same member,
                     # or another kind's member of the same name (the DH's `single`)
                 row = {**row, "policy": str(exports[name])}
@@ -263,7 +264,7 @@ def rows_of_evaluation(folders: list[Path], dirs: list[Path], specs: list[str], 
             raise ConfigError(f"{where} has no row of {m or 'the checkpoint alone'} around "
                               f"{spec} under {', '.join(lacking)} (of the exports "
                               f"{', '.join(exports)} at env steps "
-                              f"{', '.join(f'{v:.0f}' for v in steps.values())})")
+                              f"{', '.join(f'{steps:.0f}' for _, steps in made.values())})")
     return list(merged.values())
 
 
