@@ -92,3 +92,29 @@ def test_committed_transfer_over_seeds_is_what_results_md_states():
         assert falls[(seed, "mujoco")] <= 2 * falls[(seed, "mjx")]
         assert falls[(seed, "mujoco")] <= baseline / 4
     assert round(baseline, 1) == 75.0
+
+
+def test_a_native_step_does_not_depend_on_the_env_stepped_before_it():
+    """The native model's one MjData serves every env of the batch in turn: an env's step
+    must be the same whether another env (here a falling one) was stepped before it or not.
+    The solver's warm start is each env's own, carried in its state."""
+    native = transfer.NativeModel(VARIANT)  # whole-body contacts: the solver works
+    m = mujoco.MjModel.from_xml_path(str(SCENE))
+    key = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, key, 0)
+    servos = native.act_idx
+    fields = {"body_mass": m.body_mass, "body_ipos": m.body_ipos,
+              "body_inertia": m.body_inertia, "pair_friction": m.pair_friction,
+              "kp": native.model.actuator_gainprm[servos, 0],
+              "kv": -native.model.actuator_biasprm[servos, 2],
+              "force_limit": native.model.actuator_forcerange[servos, 1]}
+    qpos, qvel = key.qpos.astype(np.float32), np.zeros(m.nv, np.float32)
+    ctrl, warm = qpos[7:].copy(), np.zeros(m.nv, np.float32)
+    tilted = qpos.copy()
+    tilted[2], tilted[3:7] = 0.5, [0.9, 0.3, 0.3, 0.0]
+    alone = native.step(qpos, qvel, ctrl, warm, fields)
+    native.step(tilted, qvel + 1.0, ctrl + 0.3, warm, fields)  # another env
+    after_another = native.step(qpos, qvel, ctrl, warm, fields)
+    for a, b in zip(alone, after_another):
+        np.testing.assert_array_equal(a, b)
+    assert np.any(alone[3] != 0)  # the warm start it hands back is the env's own

@@ -40,7 +40,9 @@ from ressafe_jax.workflows.evaluate import evaluate_dirs
 
 class NativeModel:
     """A G1 MJCF in native MuJoCo, checked, with the index maps from the project's model
-    (by name) that the native step needs. One MjData, reused for every env and step."""
+    (by name) that the native step needs. One MjData serves every env and step: reset
+    before each env's step, so that nothing of the env stepped before stays in it (the
+    solver's warm start is each env's own, carried in its state)."""
 
     def __init__(self, path: str | Path, project_xml: str = ""):
         self.path = Path(path)
@@ -73,10 +75,12 @@ class NativeModel:
         self.pair_dst = np.array([k for _, k in pairs if k >= 0], int)
         self.substeps = max(int(round(C.CONTROL_DT / m.opt.timestep)), 1)
 
-    def step(self, qpos, qvel, ctrl, fields: dict) -> tuple[np.ndarray, ...]:
+    def step(self, qpos, qvel, ctrl, warmstart, fields: dict) -> tuple[np.ndarray, ...]:
         """One control step of one env: its fields written in, `substeps` mj_step;
-        (qpos [36], qvel [35], actuator force [29]) in the project's order, float32."""
+        (qpos [36], qvel [35], actuator force [29], the solver's warm start qacc [35]) in
+        the project's order, float32."""
         m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
         m.body_mass[self.body_dst] = fields["body_mass"][self.body_src]
         m.body_ipos[self.body_dst] = fields["body_ipos"][self.body_src]
         m.body_inertia[self.body_dst] = fields["body_inertia"][self.body_src]
@@ -86,19 +90,22 @@ class NativeModel:
         m.actuator_biasprm[a, 2] = -kv
         m.actuator_forcerange[a] = np.stack([-fields["force_limit"], fields["force_limit"]], -1)
         d.qpos[self.qpos_idx], d.qvel[self.qvel_idx], d.ctrl[a] = qpos, qvel, ctrl
+        d.qacc_warmstart[self.qvel_idx] = warmstart
         mujoco.mj_step(m, d, nstep=self.substeps)
-        return (d.qpos[self.qpos_idx].astype(np.float32), d.qvel[self.qvel_idx].astype(
-            np.float32), d.actuator_force[a].astype(np.float32))
+        return tuple(x.astype(np.float32) for x in (
+            d.qpos[self.qpos_idx], d.qvel[self.qvel_idx], d.actuator_force[a],
+            d.qacc_warmstart[self.qvel_idx]))
 
-    def step_batch(self, qpos, qvel, ctrl, fields: dict):
+    def step_batch(self, qpos, qvel, ctrl, warmstart, fields: dict):
         """`step` over the leading batch axes that a pure_callback broadcasts to every
         argument alike."""
         batch = np.shape(qpos)[:-1]
         n = int(np.prod(batch))
         flat = lambda x: np.asarray(x).reshape((n,) + np.shape(x)[len(batch):])
-        q, v, c = flat(qpos), flat(qvel), flat(ctrl)
+        state = [flat(x) for x in (qpos, qvel, ctrl, warmstart)]
         f = {k: flat(x) for k, x in fields.items()}
-        out = [self.step(q[i], v[i], c[i], {k: x[i] for k, x in f.items()}) for i in range(n)]
+        out = [self.step(*(x[i] for x in state), {k: x[i] for k, x in f.items()})
+               for i in range(n)]
         return tuple(np.stack(o).reshape(batch + o[0].shape) for o in zip(*out))
 
 
@@ -153,13 +160,11 @@ class NativeG1Env(G1TrackingEnv):
 
     def _physics(self, data: mjx.Data, rand: dict) -> mjx.Data:
         fields = {k: rand["model"][k] for k in FIELDS}
-        shapes = (jax.ShapeDtypeStruct(data.qpos.shape, jnp.float32),
-                  jax.ShapeDtypeStruct(data.qvel.shape, jnp.float32),
-                  jax.ShapeDtypeStruct(data.ctrl.shape, jnp.float32))
-        qpos, qvel, force = jax.pure_callback(self.native.step_batch, shapes, data.qpos,
-                                              data.qvel, data.ctrl, fields,
-                                              vmap_method="broadcast_all")
-        return data.replace(qpos=qpos, qvel=qvel, actuator_force=force)
+        state = (data.qpos, data.qvel, data.ctrl, data.qacc_warmstart)
+        shapes = tuple(jax.ShapeDtypeStruct(x.shape, jnp.float32) for x in state)
+        qpos, qvel, force, warm = jax.pure_callback(self.native.step_batch, shapes, *state,
+                                                    fields, vmap_method="broadcast_all")
+        return data.replace(qpos=qpos, qvel=qvel, actuator_force=force, qacc_warmstart=warm)
 
 
 def native_env(model_path: str | Path, project_xml: str = ""):
