@@ -118,3 +118,16 @@ def test_a_native_step_does_not_depend_on_the_env_stepped_before_it():
     for a, b in zip(alone, after_another):
         np.testing.assert_array_equal(a, b)
     assert np.any(alone[3] != 0)  # the warm start it hands back is the env's own
+
+
+def test_the_table_tells_apart_members_of_two_runs_that_share_a_label():
+    row = lambda policy, label: {"policy": policy, "label": label, "model": "project",
+                                 "simulator": "mjx", "payload": {
+                                     "fall_rate_pct": 1.0, "e_pos_l_mm_mean": 30.0,
+                                     "delta_norm_mean": 0.5}}
+    rows = [row("runs/a", "s0 + ref"), row("refs/ref", "ref alone"),
+            row("runs/b", "s0 + ref"), row("refs/ref", "ref alone")]
+    assert transfer.policy_names(rows) == ["a: s0 + ref", "ref alone", "b: s0 + ref",
+                                           "ref alone"]
+    assert "| b: s0 + ref | project | mjx | 1.0 | 30.0 | 0.500 |  |" in transfer.table(
+        rows, ["payload"])

@@ -214,12 +214,22 @@ def table(rows: list[dict], conditions) -> str:
     head += [f"falls {c} (%)" for c in conditions] + [f"E_pos-l {c} (mm)" for c in conditions]
     head += [f"mean ‖Δ‖ {c}" for c in conditions] + ["same falls as MJX"]
     lines = ["| " + " | ".join(head) + " |", "| --- " * len(head) + "|"]
-    for r in rows:
+    for r, name in zip(rows, policy_names(rows)):
         agree = (", ".join(f"{p['same_fall']}/{p['episodes']}" for p in r["pairing"].values())
                  if "pairing" in r else "")
-        cells = [r["label"], Path(r["model"]).name, r["simulator"]]
+        cells = [name, Path(r["model"]).name, r["simulator"]]
         cells += [f"{r[c]['fall_rate_pct']:.1f}" for c in conditions]
         cells += [f"{r[c]['e_pos_l_mm_mean']:.1f}" for c in conditions]
         cells += [f"{r[c]['delta_norm_mean']:.3f}" for c in conditions] + [agree]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def policy_names(rows: list[dict]) -> list[str]:
+    """Each row's label, prefixed by its policy folder's name where rows of other folders
+    carry the same label (two runs' members are both `s0`)."""
+    folders: dict[str, set] = {}
+    for r in rows:
+        folders.setdefault(r["label"], set()).add(r["policy"])
+    return [f"{Path(r['policy']).name}: {r['label']}" if len(folders[r["label"]]) > 1
+            else r["label"] for r in rows]
