@@ -131,3 +131,11 @@ def test_the_table_tells_apart_members_of_two_runs_that_share_a_label():
                                            "ref alone"]
     assert "| b: s0 + ref | project | mjx | 1.0 | 30.0 | 0.500 |  |" in transfer.table(
         rows, ["payload"])
+    # the agreement with MJX follows the conditions' order, not the JSON's sorted keys
+    native = {**row("runs/a", "s0 + ref"), "simulator": "mujoco",
+              "no_payload": {"fall_rate_pct": 0.0, "e_pos_l_mm_mean": 20.0,
+                             "delta_norm_mean": 0.1},
+              "pairing": {"no_payload": {"same_fall": 9, "episodes": 10},
+                          "payload": {"same_fall": 7, "episodes": 10}}}
+    assert transfer.table([native], ["payload", "no_payload"]).rstrip().endswith(
+        "| 7/10, 9/10 |")

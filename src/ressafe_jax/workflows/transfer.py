@@ -215,8 +215,8 @@ def table(rows: list[dict], conditions) -> str:
     head += [f"mean ‖Δ‖ {c}" for c in conditions] + ["same falls as MJX"]
     lines = ["| " + " | ".join(head) + " |", "| --- " * len(head) + "|"]
     for r, name in zip(rows, policy_names(rows)):
-        agree = (", ".join(f"{p['same_fall']}/{p['episodes']}" for p in r["pairing"].values())
-                 if "pairing" in r else "")
+        pairs = [r["pairing"][c] for c in conditions] if "pairing" in r else []
+        agree = ", ".join(f"{p['same_fall']}/{p['episodes']}" for p in pairs)
         cells = [name, Path(r["model"]).name, r["simulator"]]
         cells += [f"{r[c]['fall_rate_pct']:.1f}" for c in conditions]
         cells += [f"{r[c]['e_pos_l_mm_mean']:.1f}" for c in conditions]
