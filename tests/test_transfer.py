@@ -94,6 +94,30 @@ def test_committed_transfer_over_seeds_is_what_results_md_states():
     assert round(baseline, 1) == 75.0
 
 
+def test_committed_pushed_transfer_is_its_readme_table_and_its_baseline_rows_agree():
+    """experiments/transfer/pushed-200: the falls its README prints, and the Baseline alone,
+    beside each of the two filters on the same episodes, the same episode by episode in
+    native MuJoCo (each env's own warm start)."""
+    data = json.loads((ROOT / "experiments/transfer/pushed-200/transfer.json").read_text())
+    readme = (ROOT / "experiments/transfer/README.md").read_text()
+    conditions = ("push_payload", "push_no_payload")
+    for r in data["rows"]:
+        assert all(r[c]["episodes"] == 200 for c in conditions)
+    alone = [r for r in data["rows"] if r["kind"] == "g1-reference"]
+    for simulator in ("mjx", "mujoco"):
+        a, b = (r for r in alone if r["simulator"] == simulator)
+        assert all(a[c]["episodes_list"] == b[c]["episodes_list"] for c in conditions)
+    names = {"experiments/ressafe/residual-gpu-53M": "Baseline + ResSafe (seed 0)",
+             "experiments/ressafe/residual-gpu-51M-full-state":
+                 "Baseline + full-state ResSafe (seed 0)",
+             "experiments/reference/baseline-m0@37": "the Baseline alone"}
+    for policy, name in names.items():
+        rows = {r["simulator"]: r for r in data["rows"] if r["policy"] == policy}
+        cells = [" / ".join(f"{rows[s][c]['fall_rate_pct']:.1f}" for c in conditions) + " %"
+                 for s in ("mjx", "mujoco")]
+        assert f"| {name} | {cells[0]} | {cells[1]} |" in readme, name
+
+
 def test_a_native_step_does_not_depend_on_the_env_stepped_before_it():
     """The native model's one MjData serves every env of the batch in turn: an env's step
     must be the same whether another env (here a falling one) was stepped before it or not.
