@@ -96,13 +96,20 @@ def test_points_over_seeds_and_the_default_picked_from_their_front():
     default = over["default"]
     assert default["front"] == ["safe", "kind", "lazy"]  # "worse" is dominated by "kind"
     assert default["point"] == "kind" and default["does_no_harm"]
+    assert not default["adoptable"]  # 7 % loaded falls: harmless but not safe enough
     assert "payload_falls_le_5pct" in default["missed"]
     unloaded = [dict(r, no_payload={**r["no_payload"], "fall_rate_pct": 5.0})
                 if r["member"] else r for r in rows]  # every point topples unloaded robots
     fallback = sweeps.seed_summary(unloaded)["default"]
     assert fallback["point"] == "safe" and not fallback["does_no_harm"]
+    assert not fallback["adoptable"]  # safe under payload, but it topples unloaded robots
     table = sweeps.points_markdown(over)
     assert "| kind | 0,1 | 7.00 ± 1.00 |" in table and "Default: **kind**" in table
+    assert "Adoptable as a task's default: no" in table
+    safe_only = [r for r in rows if r["member"] is None or r["point"] == "safe"]
+    tracked = [dict(r, no_payload={**r["no_payload"], "e_pos_l_mm_mean": 19.0})
+               if r["member"] else r for r in safe_only]  # now within 1.25 x on both seeds
+    assert sweeps.seed_summary(tracked)["default"]["adoptable"]
     assert sweeps.seed_summary([alone]) is None
 
 
@@ -149,11 +156,15 @@ def test_overlays_of_any_results_file_and_replot(tmp_path):
         bad.write_text(json.dumps(data))
         with pytest.raises(ConfigError, match=f"--overlay .*{name}.json"):
             sweeps.load_overlay(bad)
-    # --replot redraws pareto.png from the folder's results.json, training nothing.
+    # --replot makes pareto.png and points.md again from the folder's results.json,
+    # training nothing and leaving results.json as it was.
+    before = (run / "results.json").read_bytes()
     sweep.main(["--task", "g1-residual", "--root", str(tmp_path), "--run", "grid",
                 "--replot", "--overlay", str(star / "evaluation.json")])
     assert (run / "pareto.png").stat().st_size > 10_000
-    assert sorted(p.name for p in run.iterdir()) == ["pareto.png", "results.json"]
+    assert sorted(p.name for p in run.iterdir()) == ["pareto.png", "points.md", "results.json"]
+    assert "Default: **m0**" in (run / "points.md").read_text()
+    assert (run / "results.json").read_bytes() == before
     with pytest.raises(FileNotFoundError, match="no sweep results"):
         sweep.main(["--task", "g1-residual", "--root", str(tmp_path), "--run", "none",
                     "--replot"])

@@ -32,8 +32,10 @@ reference's evaluation.json) and points.md (results.json's `seed_summary`): each
 point over its seeds, mean ± spread and the targets every seed met beside the
 reference alone, and the default picked from the front of the seed means (the
 fewest loaded falls among the points that do no harm without payload:
-`workflows.sweep.DEFAULT_RULE`). `--replot` redraws pareto.png of an existing sweep
-(<root>/<run>/results.json) with other overlays, without training. Without
+`workflows.sweep.DEFAULT_RULE`), and whether that pick is adoptable as a task's
+default (it does no harm and falls in <= 5 % of the loaded episodes on every seed).
+`--replot` makes pareto.png (with other overlays) and points.md of an existing sweep
+again from its results.json, without training. Without
 --overlay, a G1 sweep overlays the committed Tables 1-2 points (DEFAULT_OVERLAY):
 
     python -m ressafe_jax.sweep --task g1-residual --root experiments/sweeps \\
@@ -76,8 +78,8 @@ def build_parser(spec) -> argparse.ArgumentParser:
                         "those of DEFAULT_OVERLAY that exist: Baseline*, Safety(w), "
                         "ResSafe; `--overlay` alone: none)")
     parser.add_argument("--replot", action="store_true",
-                        help="only redraw <root>/<run>/pareto.png from its results.json "
-                        "(with --overlay), no training")
+                        help="only make <root>/<run>/pareto.png (with --overlay) and "
+                        "points.md again from its results.json, no training")
     return parser
 
 

@@ -121,11 +121,15 @@ def overlay_rows(paths: list[str] | None) -> list[dict]:
 
 
 def replot(run_dir: Path, overlay: list[str]) -> Path:
-    """pareto.png of an existing sweep folder, redrawn from its results.json."""
+    """pareto.png and points.md of an existing sweep folder, made again from its
+    results.json's rows (which stay as they are)."""
     path = Path(run_dir) / "results.json"
     if not path.is_file():
         raise FileNotFoundError(f"--replot: no sweep results at {path}")
     rows = results.read(path)["rows"]
+    over_seeds = seed_summary(rows)
+    if over_seeds:
+        (Path(run_dir) / "points.md").write_text(points_markdown(over_seeds))
     return _draw_pareto(Path(run_dir), rows, overlay_rows(overlay))
 
 
@@ -232,6 +236,9 @@ DEFAULT_RULE = ("the point on the front of the seed means (falls with payload ag
                 "without payload) with the fewest mean falls with payload among those that do "
                 "no harm without payload on every seed (no new falls, tracking within 1.25 x "
                 "the reference's); if none does, the front's point with the fewest")
+# A pick is adoptable as a task's default only if it does no harm and keeps the loaded
+# falls within the paper's 5 % on every seed: a front of unsafe points yields none.
+ADOPTABLE = NO_HARM + ("payload_falls_le_5pct",)
 
 
 def pick_default(points: list[dict]) -> dict:
@@ -242,6 +249,7 @@ def pick_default(points: list[dict]) -> dict:
     harmless = [p for p in front if all(p["targets"].get(k, False) for k in NO_HARM)]
     best = min(harmless or front, key=lambda p: p["payload.fall_rate_pct"]["mean"])
     return {"point": best["point"], "rule": DEFAULT_RULE, "does_no_harm": bool(harmless),
+            "adoptable": all(best["targets"].get(k, False) for k in ADOPTABLE),
             "front": [p["point"] for p in front],
             "met": sorted(k for k, v in best["targets"].items() if v),
             "missed": sorted(k for k, v in best["targets"].items() if not v)}
@@ -262,5 +270,7 @@ def points_markdown(over_seeds: dict) -> str:
     default = over_seeds["default"]
     lines += ["", f"Default: **{default['point']}** ({default['rule']}); the front: "
               f"{', '.join(default['front'])}. Met: {', '.join(default['met']) or 'none'}; "
-              f"missed: {', '.join(default['missed']) or 'none'}.", ""]
+              f"missed: {', '.join(default['missed']) or 'none'}.", "",
+              "Adoptable as a task's default: " + ("yes." if default.get("adoptable") else
+              f"no, it misses one of {', '.join(ADOPTABLE)} on some seed."), ""]
     return "\n".join(lines)
