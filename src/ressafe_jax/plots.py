@@ -56,8 +56,9 @@ def cartpole_figure(traj: dict, cfg, path: Path, u_ref, u_dh, u_res, hyperplane
     for i in range(n):
         for name, color in (("dh", DH_COLOR), ("residual", RES_COLOR)):
             m = _valid(traj[name], i)
+            label = {"dh": "DH filter", "residual": "residual (ResSafe)"}[name]
             ax.plot(t[m], traj[name]["position"][m, i], color=color, alpha=0.8,
-                    label={"dh": "DH filter", "residual": "residual (ResSafe)"}[name] if i == 0 else None)
+                    label=label if i == 0 else None)
     _bounds(ax, cfg)
     ax.legend(loc="lower right")
     ax.set_title("(b) safety-filtered")
@@ -91,7 +92,8 @@ def _filtered_actions(ax, t, u_ref, u_dh, u_res, hyperplane) -> None:
 
 
 def _bounds(ax, cfg) -> None:
-    ax.axhline(cfg.cartpole.constraint_position, color="tab:red", ls="--", label="constraint p = 0.5")
+    ax.axhline(cfg.cartpole.constraint_position, color="tab:red", ls="--",
+               label="constraint p = 0.5")
     ax.axhline(cfg.cartpole.target_position, color="k", ls=":", label="target p = 0.6")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("cart position p (m)")

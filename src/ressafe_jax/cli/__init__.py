@@ -226,8 +226,8 @@ def run_task(spec: TaskSpec, args: argparse.Namespace, members_fn=None,
         eval_initial=args.eval_initial, select_every=args.select_every,
         eval_episodes=(args.eval_episodes if args.eval_episodes is not None
                        else preset.get("eval_episodes", 0)))
-    task = spec.build(task_options, ppo_cfg, {"env": overrides["env"],
-                                              "filter": parse_filter_overrides(overrides["filter"])})
+    filter_overrides = parse_filter_overrides(overrides["filter"])
+    task = spec.build(task_options, ppo_cfg, {"env": overrides["env"], "filter": filter_overrides})
     pipeline.check_selection(task, options)
     members = (members_fn or spec.members or default_members)(task_options,
                                                               parse_seeds(args.seeds), task)

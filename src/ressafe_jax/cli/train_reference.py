@@ -3,7 +3,8 @@
 families, env and PPO settings), through the one pipeline (`ressafe_jax.cli`).
 
     python -m ressafe_jax.train_reference                      # small CPU default
-    python -m ressafe_jax.train_reference --preset gpu --variants baseline_star,safety50,safety100 \\
+    python -m ressafe_jax.train_reference --preset gpu \\
+        --variants baseline_star,safety50,safety100 \\
         --init 'single-m0-baseline_star-s0=experiments/reference/baseline_star-m0' ...
 """
 

@@ -64,7 +64,8 @@ class AutoResetWrapper(Wrapper):
 
     The returned state keeps the transition's reward, done, metrics and
     info["truncation"] (so the trainer sees how the episode finished), while
-    data, obs and the rest of info come from a new `reset` where done. The reset key is carried in info["autoreset_key"].
+    data, obs and the rest of info come from a new `reset` where done. The reset
+    key is carried in info["autoreset_key"].
     """
 
     def reset(self, key: jax.Array) -> State:

@@ -70,7 +70,8 @@ it learns.
             whatever a_ref asks (the cart parks where the controller holds it).
   "mixed"   (a principled variant; the G1's default): each
             step's input is uniform on U with probability
-            params["random_input_prob"], else a_ref. The random inputs still probe the whole of U at every state
+            params["random_input_prob"], else a_ref. The random inputs still
+            probe the whole of U at every state
             the filter visits, but they are isolated steps followed by the
             (filtered) reference, which keeps the pole up: a u is then kept in
             the set exactly when one step of it, followed by the filtered

@@ -50,4 +50,5 @@ def load_or_generate(spec: str | Path, recipe: dict | None = None,
 
 
 __all__ = ["MotionSet", "load", "save", "GeneratorConfig", "DEFAULT_PATH", "load_default",
-           "make_default", "load_or_generate", "generate", "Generator", "check_motions", "default_batch"]
+           "make_default", "load_or_generate", "generate", "Generator", "check_motions",
+           "default_batch"]

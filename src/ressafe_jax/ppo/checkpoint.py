@@ -238,7 +238,8 @@ def _resolve_step(mngr, run_dir, step):
     return step
 
 
-def restore_state(run_dir: str | Path, target: Any, step: int | None = None) -> tuple[Any, dict, int]:
+def restore_state(run_dir: str | Path, target: Any,
+                  step: int | None = None) -> tuple[Any, dict, int]:
     """Restores (state, meta, step); `target` is a state (or abstract state) of the same
     structure, whose shardings the restored arrays take."""
     directory = _existing(run_dir)

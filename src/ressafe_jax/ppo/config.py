@@ -90,13 +90,16 @@ class PPOConfig:
         check(self.init_std > 0, "init_std", f"must be positive, got {self.init_std}")
         check(self.max_std == 0 or self.max_std > self.init_std, "max_std",
               f"0 (no bound) or above init_std={self.init_std}, got {self.max_std}")
-        check(self.learning_rate > 0, "learning_rate", f"must be positive, got {self.learning_rate}")
+        check(self.learning_rate > 0, "learning_rate",
+              f"must be positive, got {self.learning_rate}")
         check(0.0 <= self.gamma <= 1.0, "gamma", f"must be in [0, 1], got {self.gamma}")
-        check(0.0 <= self.gae_lambda <= 1.0, "gae_lambda", f"must be in [0, 1], got {self.gae_lambda}")
+        check(0.0 <= self.gae_lambda <= 1.0, "gae_lambda",
+              f"must be in [0, 1], got {self.gae_lambda}")
         check(self.clip_eps > 0, "clip_eps", f"must be positive, got {self.clip_eps}")
         check(self.entropy_coef >= 0, "entropy_coef", f"must be >= 0, got {self.entropy_coef}")
         check(self.value_coef >= 0, "value_coef", f"must be >= 0, got {self.value_coef}")
-        check(self.max_grad_norm > 0, "max_grad_norm", f"must be positive, got {self.max_grad_norm}")
+        check(self.max_grad_norm > 0, "max_grad_norm",
+              f"must be positive, got {self.max_grad_norm}")
         check(self.reward_scale > 0, "reward_scale", f"must be positive, got {self.reward_scale}")
 
     @property

@@ -84,7 +84,8 @@ class CartPoleDemoConfig:
 
     def __post_init__(self):
         for name in ("min_norm_weight", "termination_penalty", "dh_bound_bonus",
-                     "dh_min_norm_weight", "dh_coverage_weight", "wide_init_noise", "wide_init_velocity"):
+                     "dh_min_norm_weight", "dh_coverage_weight", "wide_init_noise",
+                     "wide_init_velocity"):
             check(getattr(self, name) >= 0, name, f"must be >= 0, got {getattr(self, name)}")
         check(0.0 <= self.dh_random_input_prob <= 1.0, "dh_random_input_prob",
               f"must be in [0, 1], got {self.dh_random_input_prob}")
