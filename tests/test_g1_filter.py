@@ -445,6 +445,29 @@ def test_committed_table2_seeds_hold_the_full_state_target():
     assert f"**{np.mean(falls):.1f} ± {np.std(falls, ddof=1):.1f} %**" in table
 
 
+def test_committed_pareto_sweep_is_its_readme_table_and_its_default_is_not_adopted():
+    """experiments/ressafe/pareto-gpu-25M: 8 members at 25.4 M env steps, 2 seeds per
+    final lambda, 1000 episodes per condition; each seed's falls in the folder README's
+    table; the rule's pick, made again from the rows, is lambda1 = 1 and not adoptable."""
+    from ressafe_jax.workflows import sweep as sweeps
+
+    run = Path("experiments/ressafe/pareto-gpu-25M")
+    data = json.loads((run / "results.json").read_text())
+    assert data["summary"]["total_env_steps"] == [25436160.0] * 8
+    members = [r for r in data["rows"] if r.get("member")]
+    assert len(members) == 8 and {r["seed"] for r in members} == {0, 1}
+    assert all(r[c]["episodes"] == 1000 for r in data["rows"] for c in evaluate.CONDITIONS)
+    readme = (run.parent / "README.md").read_text()
+    for r in members:
+        cell = lambda key: " / ".join(f"{r[c][key]:.1f}" for c in ("payload", "no_payload"))
+        assert (f"| {r['min_norm_final']:g}, s{r['seed']} | {cell('e_pos_l_mm_mean')} mm | "
+                f"{cell('fall_rate_pct')} % |") in readme, r["member"]
+    default = sweeps.seed_summary(data["rows"])["default"]
+    assert default["point"] == "min_norm_final=1" and default["does_no_harm"]
+    assert not default["adoptable"] and "payload_falls_le_5pct" in default["missed"]
+    assert "Default: **min_norm_final=1**" in (run / "points.md").read_text()
+
+
 def test_held_out_motions_never_reach_training_and_are_evaluated_apart():
     """--held-out-motions N: the split is in the task's meta (and so in every export's),
     the training env plays the train motions only, evaluation plays all of them, and
