@@ -158,6 +158,8 @@ def test_overlays_of_any_results_file_and_replot(tmp_path):
             sweeps.load_overlay(bad)
     # --replot makes pareto.png and points.md again from the folder's results.json,
     # training nothing and leaving results.json as it was.
+    assert sweeps.pareto_target(members) == (5.0, 25.0)  # 1.25 x the reference's 20 mm
+    assert sweeps.pareto_target(members[:1]) is None
     before = (run / "results.json").read_bytes()
     sweep.main(["--task", "g1-residual", "--root", str(tmp_path), "--run", "grid",
                 "--replot", "--overlay", str(star / "evaluation.json")])

@@ -223,12 +223,14 @@ def _point_names(rows: list[dict]) -> tuple[list[str], str]:
 
 def pareto_figure(rows: list[dict], overlay: list[dict], path: Path,
                   fall_condition: str = "payload",
-                  error_condition: str = "no_payload") -> plt.Figure:
+                  error_condition: str = "no_payload",
+                  target: tuple[float, float] | None = None) -> plt.Figure:
     """E_pos-l under `error_condition` (the tracking a filter costs where the reference
     alone is safe) against the fall rate under `fall_condition` (what it saves), one
     point per sweep member (grid values in the label), the members' Pareto front
-    drawn, and `overlay` rows (evaluate's: Baseline, Baseline*, Safety(w), ResSafe) as
-    labelled stars."""
+    drawn, `overlay` rows (evaluate's: Baseline, Baseline*, Safety(w), ResSafe) as
+    labelled stars and, given `target` (the most falls, the most E_pos-l), the region
+    where a point meets both shaded."""
     point = lambda r: [r[fall_condition]["fall_rate_pct"], r[error_condition]["e_pos_l_mm_mean"]]
     xy = np.array([point(r) for r in rows], float)
     fig, ax = plt.subplots(figsize=(8.0, 6.0))
@@ -246,6 +248,12 @@ def pareto_figure(rows: list[dict], overlay: list[dict], path: Path,
         x, y = point(r)
         ax.scatter([x], [y], marker="*", s=120, color="tab:blue", zorder=4)
         ax.annotate(r["label"], (x, y), fontsize=7, xytext=(4, -8), textcoords="offset points")
+    if target is not None:  # the region within the points' axes, the axes kept
+        (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+        ax.fill_between([0.0, target[0]], 0.0, target[1], color="tab:green", alpha=0.15,
+                        label=f"target: falls <= {target[0]:g} %, E_pos-l <= {target[1]:.1f} mm")
+        ax.set_xlim(min(x0, 0.0), x1)
+        ax.set_ylim(y0, y1)
     ax.set_xlabel(f"fall rate, {fall_condition.replace('_', ' ')} (%)")
     ax.set_ylabel(f"E_pos-l, {error_condition.replace('_', ' ')} (mm)")
     ax.grid(alpha=0.3)

@@ -134,9 +134,25 @@ def replot(run_dir: Path, overlay: list[str]) -> Path:
 
 
 def _draw_pareto(run_dir: Path, rows: list[dict], overlays: list[dict]) -> Path:
-    """<run_dir>/pareto.png of the sweep's members (rows with a member) and overlays."""
-    pareto_figure([r for r in rows if r.get("member")], overlays, run_dir / "pareto.png")
+    """<run_dir>/pareto.png of the sweep's members (rows with a member) and overlays, with
+    the target region beside the first reference alone evaluated with them
+    (`pareto_target`)."""
+    pareto_figure([r for r in rows if r.get("member")], overlays, run_dir / "pareto.png",
+                  target=pareto_target(rows))
     return run_dir / "pareto.png"
+
+
+# Issue 50's targets on the two axes of pareto.png (`seed_targets` holds them all).
+PAYLOAD_FALLS_MAX_PCT, TRACKING_MAX_RATIO = 5.0, 1.25
+
+
+def pareto_target(rows: list[dict]) -> tuple[float, float] | None:
+    """(the most loaded falls, the most unloaded E_pos-l) a point may have to meet both
+    axes' targets, beside the first reference-alone row; None without one."""
+    alone = [r for r in rows if r.get("member") is None and "no_payload" in r]
+    if not alone:
+        return None
+    return PAYLOAD_FALLS_MAX_PCT, TRACKING_MAX_RATIO * alone[0]["no_payload"]["e_pos_l_mm_mean"]
 
 
 def member_rows(rows: list[dict], members: list[Member]) -> list[dict]:
@@ -177,7 +193,7 @@ def seed_targets(row: dict, alone: dict | None) -> dict[str, bool]:
     """Issue 50's targets for one seed's row, beside the reference alone on the same
     episodes (`alone`; None: only the targets that need no reference)."""
     falls = lambda r, c: r[c]["fall_rate_pct"]
-    targets = {"payload_falls_le_5pct": falls(row, "payload") <= 5.0}
+    targets = {"payload_falls_le_5pct": falls(row, "payload") <= PAYLOAD_FALLS_MAX_PCT}
     norms = [row[c].get("delta_norm_mean") for c in ("payload", "no_payload")]
     if None not in norms:
         targets["minimal_intervention"] = norms[1] <= 0.5 * norms[0]
@@ -185,7 +201,8 @@ def seed_targets(row: dict, alone: dict | None) -> dict[str, bool]:
         targets["no_new_falls_no_payload"] = (falls(row, "no_payload")
                                               <= falls(alone, "no_payload") + 0.5)
         targets["tracking_kept_no_payload"] = (row["no_payload"]["e_pos_l_mm_mean"]
-                                               <= 1.25 * alone["no_payload"]["e_pos_l_mm_mean"])
+                                               <= TRACKING_MAX_RATIO
+                                               * alone["no_payload"]["e_pos_l_mm_mean"])
         if "push_no_payload" in row and "push_no_payload" in alone:
             targets["pushed_no_payload_half"] = (falls(row, "push_no_payload")
                                                  <= 0.5 * falls(alone, "push_no_payload"))
