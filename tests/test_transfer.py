@@ -85,13 +85,12 @@ def test_committed_transfer_over_seeds_is_what_results_md_states():
              for r in data["rows"]}
     assert all(r["payload"]["episodes"] == 1000 for r in data["rows"])
     baseline = falls[("single-m0-baseline-s0", "mujoco")]
-    printed = {"s0": (4.4, 2.5), "s1": (3.9, 4.7), "s2": (4.4, 5.2)}
-    for seed, (mjx, variant) in printed.items():
-        assert (round(falls[(seed, "mjx")], 1), round(falls[(seed, "mujoco")], 1)) == \
-            (mjx, variant)
-        assert falls[(seed, "mujoco")] <= 2 * falls[(seed, "mjx")]
-        assert falls[(seed, "mujoco")] <= baseline / 4
-    assert round(baseline, 1) == 75.0
+    table = (ROOT / "experiments/RESULTS.md").read_text()
+    for seed in ("s0", "s1", "s2"):
+        mjx, variant = falls[(seed, "mjx")], falls[(seed, "mujoco")]
+        assert f"seed {seed[1]} | {mjx:.1f} / " in table and f"| **{variant:.1f}** / " in table
+        assert variant <= 2 * mjx and variant <= baseline / 4
+    assert f"| {baseline:.1f} / " in table
 
 
 def test_committed_pushed_transfer_is_its_readme_table_and_its_baseline_rows_agree():
