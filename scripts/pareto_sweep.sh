@@ -7,9 +7,13 @@
 # chained over calls (--init-from the previous link: members keep their labels and the
 # curriculum's clock goes on) up to STEPS env steps per member.
 #
-#   TIME=520 EPISODES=0 bash scripts/pareto_sweep.sh --root /tmp/runs --run pareto-l1
-#   INIT=/tmp/runs/pareto-l1 TIME=520 EPISODES=0 bash scripts/pareto_sweep.sh ... --run pareto-l2
+#   TIME=490 EPISODES=0 bash scripts/pareto_sweep.sh --root /tmp/runs --run pareto-l1
+#   INIT=/tmp/runs/pareto-l1 TIME=450 EPISODES=0 bash scripts/pareto_sweep.sh ... --run pareto-l2
 #   INIT=/tmp/runs/pareto-l2 EPISODES=1000 bash scripts/pareto_sweep.sh ... --run pareto-l3
+#
+# (experiments/ressafe/pareto-gpu-25M, on H200s: 22, 19 and 5 chunks; a link trains up to one
+# chunk past TIME, about 45 s, and needs about a minute more for start-up and export, so TIME
+# <= 490 keeps a link inside a 600 s call.)
 #
 # Environment: STEPS (per member, default 25,436,160: 46 chunks of 3072 envs), FINALS
 # (default 0.07,0.3,1,3), RAMP (default 16.5e6), SEEDS (default 0,1), ENVS, PRESET, TIME
