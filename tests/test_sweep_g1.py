@@ -105,7 +105,7 @@ def test_points_over_seeds_and_the_default_picked_from_their_front():
     assert not fallback["adoptable"]  # safe under payload, but it topples unloaded robots
     table = sweeps.points_markdown(over)
     assert "| kind | 0,1 | 7.00 ± 1.00 |" in table and "Default: **kind**" in table
-    assert "Adoptable as a task's default: no" in table
+    assert "Adoptable as a task's default: no, some seed misses payload_falls_le_5pct." in table
     safe_only = [r for r in rows if r["member"] is None or r["point"] == "safe"]
     tracked = [dict(r, no_payload={**r["no_payload"], "e_pos_l_mm_mean": 19.0})
                if r["member"] else r for r in safe_only]  # now within 1.25 x on both seeds

@@ -83,12 +83,17 @@ def test_committed_transfer_over_seeds_is_what_results_md_states():
     assert data["episodes"] == 1000 and data["models"] == ["g1_mjcf/scene_variant.xml"]
     falls = {(r["label"].split(" ")[0], r["simulator"]): r["payload"]["fall_rate_pct"]
              for r in data["rows"]}
+    unloaded = {(r["label"].split(" ")[0], r["simulator"]): r["no_payload"]["fall_rate_pct"]
+                for r in data["rows"]}
     assert all(r["payload"]["episodes"] == 1000 for r in data["rows"])
     baseline = falls[("single-m0-baseline-s0", "mujoco")]
     table = (ROOT / "experiments/RESULTS.md").read_text()
     for seed in ("s0", "s1", "s2"):
         mjx, variant = falls[(seed, "mjx")], falls[(seed, "mujoco")]
         assert f"seed {seed[1]} | {mjx:.1f} / " in table and f"| **{variant:.1f}** / " in table
+        assert (f"| Baseline + ResSafe seed {seed[1]} | {mjx:.1f} / "
+                f"{unloaded[(seed, 'mjx')]:.1f} % | **{variant:.1f}** / "
+                f"{unloaded[(seed, 'mujoco')]:.1f} % |") in table
         assert variant <= 2 * mjx and variant <= baseline / 4
     assert f"| {baseline:.1f} / " in table
 

@@ -129,8 +129,14 @@ def replot(run_dir: Path, overlay: list[str]) -> Path:
     rows = results.read(path)["rows"]
     over_seeds = seed_summary(rows)
     if over_seeds:
-        (Path(run_dir) / "points.md").write_text(points_markdown(over_seeds))
+        _write_points(Path(run_dir), over_seeds)
     return _draw_pareto(Path(run_dir), rows, overlay_rows(overlay))
+
+
+def _write_points(run_dir: Path, over_seeds: dict) -> Path:
+    """<run_dir>/points.md of the points over their seeds (`points_markdown`)."""
+    (run_dir / "points.md").write_text(points_markdown(over_seeds))
+    return run_dir / "points.md"
 
 
 def _draw_pareto(run_dir: Path, rows: list[dict], overlays: list[dict]) -> Path:
@@ -178,8 +184,7 @@ def write(run_dir: Path, rows, design: dict, overlays: list[dict], out) -> None:
     if g1:
         print(f"[sweep] wrote {_draw_pareto(run_dir, rows, overlays)}")
     if over_seeds:
-        (run_dir / "points.md").write_text(points_markdown(over_seeds))
-        print(f"[sweep] wrote {run_dir / 'points.md'}")
+        print(f"[sweep] wrote {_write_points(run_dir, over_seeds)}")
 
 
 # What a point is summarised by over its seeds: (condition, metric) of evaluate's rows.
@@ -289,5 +294,6 @@ def points_markdown(over_seeds: dict) -> str:
               f"{', '.join(default['front'])}. Met: {', '.join(default['met']) or 'none'}; "
               f"missed: {', '.join(default['missed']) or 'none'}.", "",
               "Adoptable as a task's default: " + ("yes." if default.get("adoptable") else
-              f"no, it misses one of {', '.join(ADOPTABLE)} on some seed."), ""]
+              "no, some seed misses " + ", ".join(k for k in ADOPTABLE
+                                                   if k not in default["met"]) + "."), ""]
     return "\n".join(lines)
