@@ -235,6 +235,35 @@ def test_min_norm_terms_vanish_without_a_correction_and_charge_one():
     np.testing.assert_allclose(still.reward - moved.reward, 0.5 * 0.16 + 0.3 * 0.4, rtol=1e-5)
 
 
+def test_calm_price_charges_a_correction_only_where_no_disturbance_acts():
+    """The calm price and the kernels' calm scale act on steps that the base env flags
+    calm (disturbed = 0) only; Delta = 0 costs nothing; a base env that reports no
+    flag (the cart-pole) is disturbed throughout, so its reward is the paper's."""
+    from ressafe_jax.filters.base import RewardInputs
+    weights = {"min_norm_weight": 0.1, "min_norm_calm_weight": 2.0, "calm_terms_scale": 0.25,
+               "term/still": 4.0}
+    env = ResidualSafetyFilter(CartPole(), constant_policy(jnp.array([0.2])), weights)
+    u = jnp.array([0.2])
+    terms = lambda applied, disturbed: env.reward_terms(RewardInputs(
+        applied - u, u, u, applied, u, jnp.zeros(()), {"still": jnp.asarray(0.5)},
+        jnp.asarray(disturbed)))
+    calm, disturbed = terms(u + 0.3, 0.0), terms(u + 0.3, 1.0)
+    np.testing.assert_allclose(calm["min_norm_calm"], -2.0 * 0.09, rtol=1e-5)
+    np.testing.assert_allclose(calm["min_norm"], -0.1 * 0.09, rtol=1e-5)
+    assert float(disturbed["min_norm_calm"]) == 0.0
+    np.testing.assert_allclose(calm["still"], 0.25 * 4.0 * 0.5, rtol=1e-6)
+    np.testing.assert_allclose(disturbed["still"], 4.0 * 0.5, rtol=1e-6)
+    assert float(terms(u, 0.0)["min_norm_calm"]) == 0.0
+    # Stepped on the cart-pole, which has no flag: no calm price, the flag logged as 1.
+    state = env.reset(jax.random.PRNGKey(0))
+    moved = env.step(state, jnp.array([-0.4]))
+    assert float(moved.metrics["filter/rew_min_norm_calm"]) == 0.0
+    assert float(moved.metrics["filter/disturbed"]) == 1.0
+    with pytest.raises(ConfigError, match="filter.min_norm_calm_weight"):
+        ResidualSafetyFilter(CartPole(), constant_policy(jnp.zeros(1)),
+                             {"min_norm_calm_weight": -1.0})
+
+
 def test_residual_episode_ends_on_violation_or_time_limit():
     base = CartPole()
     # Pushing right at full force: crosses 0.5 quickly and must terminate, not truncate.
@@ -343,7 +372,7 @@ def test_a_reward_term_is_one_entry_of_reward_terms_and_weights():
     terms = {k[len("filter/rew_"):]: float(v) for k, v in nxt.metrics.items()
              if k.startswith("filter/rew_")}
     assert set(terms) == {"alive", "min_norm", "smoothness", "termination", "min_norm_l1",
-                          "brake"}
+                          "min_norm_calm", "brake"}
     np.testing.assert_allclose(terms["brake"], -1.0, rtol=1e-6)
     np.testing.assert_allclose(float(nxt.reward), sum(terms.values()), atol=1e-6)
     with pytest.raises(ConfigError, match="filter.brake_weight"):

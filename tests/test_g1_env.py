@@ -407,6 +407,24 @@ def test_push_curriculum():
     np.testing.assert_allclose(batch, [0.11, 0.09], atol=1e-7)
 
 
+def test_disturbed_flags_loaded_episodes_and_the_steps_after_a_push(motions, first):
+    """info["disturbed"] (privileged, for the residual's calm price): 1 throughout a
+    loaded episode; unloaded, 1 for push.disturbed_window s from each push on, and
+    never while v_max = 0 (no push lands)."""
+    assert first.info["disturbed"].shape == (NUM_ENVS,)
+    cfg = G1EnvConfig(push=PushConfig(interval=0.1, disturbed_window=0.04))  # 5 and 2 steps
+    pushed = G1TrackingEnv(motions, cfg, params={"push_vmax": 0.2})
+    unloaded = {"payload_mass": jnp.zeros(6)}
+    loaded = {"payload_mass": jnp.full(6, 0.5)}
+    flags = lambda env, rand: [float(env._disturbed(jnp.asarray(t), rand)) for t in range(12)]
+    assert flags(pushed, unloaded) == [0, 0, 0, 0, 0, 1, 1, 0, 0, 0, 1, 1]
+    assert flags(pushed, loaded) == [1.0] * 12
+    still = G1TrackingEnv(motions, cfg, params={"push_vmax": 0.0})
+    assert flags(still, unloaded) == [0.0] * 12
+    with pytest.raises(ConfigError, match="push.disturbed_window"):
+        PushConfig(disturbed_window=-1.0)
+
+
 def test_push_velocity():
     u = jax.random.uniform(jax.random.PRNGKey(0), (256, 2))
     kicks = jax.vmap(lambda x: R.push_velocity(x, jnp.asarray(0.5)))(u)

@@ -58,7 +58,9 @@ class RewardInputs(NamedTuple):
     """What a step's reward terms may read: the filter's action, the filtered input
     u, the reference's action, the applied control (after the clip), the previous
     applied control, the failure flag (1.0: a violation or a base-env failure, not
-    the base env's own time limit) and the base env's unweighted kernels."""
+    the base env's own time limit), the base env's unweighted kernels and its
+    privileged disturbance flag (info["disturbed"]: 1.0 while a payload or a recent
+    push acts; 1.0 throughout for a base env that does not report it)."""
     action: jax.Array
     u: jax.Array
     a_ref: jax.Array
@@ -66,6 +68,7 @@ class RewardInputs(NamedTuple):
     last_applied: jax.Array
     failed: jax.Array
     env_terms: dict
+    disturbed: jax.Array = 1.0
 
 
 def survival_terms(p: dict, r: RewardInputs) -> dict[str, jax.Array]:
@@ -203,6 +206,7 @@ class SafetyFilter(Wrapper, abc.ABC):
                                                inner.info.get("safety_terms", {})))
         metrics = {**inner.metrics, "filter/delta_sq": zero, "filter/delta_norm": zero,
                    "filter/intervened": zero, "filter/unsafe": zero, "filter/alive": zero,
+                   "filter/disturbed": zero,
                    **{f"filter/rew_{k}": zero for k in names}}
         return State(data=inner, obs=self._obs(inner.obs, u), reward=zero, done=zero,
                      metrics=metrics, info=info)
@@ -223,15 +227,17 @@ class SafetyFilter(Wrapper, abc.ABC):
         a_ref, u_next = self._next_input(info["ref_index"], nxt.obs, key_u)
 
         delta_sq = jnp.sum(jnp.square(applied - u))
+        disturbed = jnp.asarray(nxt.info.get("disturbed", 1.0), jnp.float32)
         terms = self.reward_terms(RewardInputs(action, u, a_ref_now, applied,
                                                info["last_applied"], failed,
-                                               nxt.info.get("safety_terms", {})))
+                                               nxt.info.get("safety_terms", {}), disturbed))
         reward = sum(terms.values())
 
         metrics = {**nxt.metrics, "filter/delta_sq": delta_sq,
                    "filter/delta_norm": jnp.sqrt(delta_sq),
                    "filter/intervened": (delta_sq > 1e-6).astype(jnp.float32),
                    "filter/unsafe": unsafe.astype(jnp.float32), "filter/alive": 1.0 - failed,
+                   "filter/disturbed": disturbed,
                    **{f"filter/rew_{k}": v for k, v in terms.items()}}
         new_info = {"ref_index": info["ref_index"], "a_ref": a_ref, "u": u_next,
                     "last_applied": applied, "filter_key": key_filter, "unsafe": unsafe,

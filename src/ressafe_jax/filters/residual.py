@@ -13,8 +13,19 @@ Its reward (`reward_terms`; the paper's Table 4 for the G1, weights in the task)
            - smoothness_weight   * ||a_t - a_{t-1}||^2              (applied actions)
            - termination_penalty * failed
            - min_norm_l1_weight  * ||a_applied - a_ref||_1
-           + sum_k params["term/<k>"] * the base env's kernel k   (the G1's base
+           - min_norm_calm_weight * calm * ||a_applied - a_ref||^2
+           + (1 - calm * (1 - calm_terms_scale))
+             * sum_k params["term/<k>"] * the base env's kernel k   (the G1's base
              velocity stabilisation: envs.g1.rewards.safety_terms)
+
+calm = 1 - info["disturbed"], the base env's privileged flag (the G1: 1.0 while the
+episode carries a payload or a push landed within push.disturbed_window seconds; a
+base env without it is disturbed throughout, so calm = 0). The calm price
+(min_norm_calm_weight > 0) charges a correction more where no disturbance acts, and
+calm_terms_scale < 1 pays the stabilisation kernels less there: a filter trained so
+learns to stay out of the way of a reference that is safe on its own, and to correct
+where a disturbance acts. The actor never observes the flag; it has to tell the two
+apart from its own observations. Defaults (0, 1): the paper's reward.
 
 lambda is a constant of the run, or, with g1-residual's --lambda-curriculum, lambda(t):
 the task sets min_norm_weight anew at every PPO update (tasks/g1_filter.py), so this
@@ -48,7 +59,8 @@ class ResidualSafetyFilter(SafetyFilter):
     action box, so that any applied control is reachable from any a_ref.
     """
 
-    weights = {**DEFAULT_WEIGHTS, "min_norm_l1_weight": 0.0}
+    weights = {**DEFAULT_WEIGHTS, "min_norm_l1_weight": 0.0, "min_norm_calm_weight": 0.0,
+               "calm_terms_scale": 1.0}
 
     def __init__(self, env: Env, reference: ReferencePolicy, params: dict | None = None,
                  max_delta: float | None = None, actor_obs: str = "safety"):
@@ -69,6 +81,11 @@ class ResidualSafetyFilter(SafetyFilter):
 
     def reward_terms(self, r: RewardInputs) -> dict[str, jax.Array]:
         p = self.params
+        correction = r.applied - r.u
+        calm = 1.0 - r.disturbed
+        env_scale = 1.0 - calm * (1.0 - p["calm_terms_scale"])
         return {**survival_terms(p, r),
-                "min_norm_l1": -p["min_norm_l1_weight"] * jnp.sum(jnp.abs(r.applied - r.u)),
-                **env_terms(p, r.env_terms)}
+                "min_norm_l1": -p["min_norm_l1_weight"] * jnp.sum(jnp.abs(correction)),
+                "min_norm_calm": -p["min_norm_calm_weight"] * calm
+                * jnp.sum(jnp.square(correction)),
+                **{k: env_scale * v for k, v in env_terms(p, r.env_terms).items()}}

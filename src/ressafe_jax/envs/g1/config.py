@@ -113,6 +113,8 @@ class PushConfig:
       `fall_rate_up` of the finished episodes fell, - step above `fall_rate_down`;
       for tracking policies, whose episodes end with their motion clip, so that
       episode length says little), or "off" (v_max stays at its value).
+    disturbed_window: the seconds after a push (v_max > 0) during which the env
+      reports its steps as disturbed (info["disturbed"]; `G1TrackingEnv._disturbed`).
     """
 
     enabled: bool = True
@@ -125,8 +127,11 @@ class PushConfig:
     curriculum: str = "episode_length"
     fall_rate_up: float = 0.05
     fall_rate_down: float = 0.15
+    disturbed_window: float = 1.0  # s after a push that info["disturbed"] reports
 
     def __post_init__(self):
+        check(self.disturbed_window >= 0, "push.disturbed_window",
+              f"must be >= 0, got {self.disturbed_window}")
         check(self.curriculum in ("episode_length", "fall_rate", "off"), "push.curriculum",
               f"must be 'episode_length', 'fall_rate' or 'off', got {self.curriculum!r}")
         check(0 <= self.fall_rate_up <= self.fall_rate_down <= 1, "push.fall_rate_up",

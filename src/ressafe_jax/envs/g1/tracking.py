@@ -36,6 +36,7 @@ info (identical structure at reset and step):
   last_action [29], proprio_prev [93]
   randomization                   {"model": per-env model fields, "joint_offset", "payload_mass"}
   unsafe (bool), time_out, safety_terms
+  disturbed                       1.0 while a payload or a recent push acts (`_disturbed`)
   tracking                        robot and reference kinematics for tracking rewards:
       body_pos/quat/linvel/angvel [30, .] world frame (linvel at the body origin),
       ref_body_pos/quat/linvel/angvel, ref_qpos [36], ref_qvel [35],
@@ -110,6 +111,7 @@ class G1TrackingEnv(Env):
         self._nominal_mass = jnp.asarray(sys_.mj_model.body_mass, jnp.float32)
         self._nominal_ipos = jnp.asarray(sys_.mj_model.body_ipos, jnp.float32)
         self.push_interval = max(int(round(config.push.interval / self.control_dt)), 1)
+        self._disturbed_steps = int(round(config.push.disturbed_window / self.control_dt))
         self._num_draws = R.num_draws(sys_, config.randomization)
 
     def _checked_params(self, params: dict | None) -> dict[str, jax.Array]:
@@ -269,6 +271,19 @@ class G1TrackingEnv(Env):
             data = data.replace(qvel=data.qvel.at[:2].add(kick))
         return self._physics(data, rand)
 
+    def _disturbed(self, step: jax.Array, rand: dict) -> jax.Array:
+        """1.0 on a step that a disturbance acts on, else 0.0: the episode carries a
+        payload, or a push (v_max > 0) landed within the last push.disturbed_window
+        seconds. Privileged: no observation holds it; a filter's reward may read it
+        (the residual's calm price, filters/residual.py)."""
+        loaded = jnp.sum(rand["payload_mass"]) > 0
+        if not self.config.push.enabled:
+            return loaded.astype(jnp.float32)
+        pushed = ((step >= self.push_interval)
+                  & (step % self.push_interval < self._disturbed_steps)
+                  & (self.params["push_vmax"] > 0))
+        return (loaded | pushed).astype(jnp.float32)
+
     def _physics(self, data: mjx.Data, rand: dict) -> mjx.Data:
         """`substeps` MJX steps of the episode's model (fields `rand["model"]`); another
         simulator can stand in here (`workflows.transfer.NativeG1Env`)."""
@@ -375,6 +390,6 @@ class G1TrackingEnv(Env):
                    for k_, v in metrics.items()}
         info = {**info, "last_action": action, "proprio_prev": proprio,
                 "unsafe": fall | nan, "time_out": f32(time_out), "safety_terms": safety,
-                "tracking": tracking}
+                "tracking": tracking, "disturbed": self._disturbed(info["step"], rand)}
         return State(data=data, obs=obs, reward=f32(reward), done=f32(done),
                      metrics=metrics, info=info)
