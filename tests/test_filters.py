@@ -248,7 +248,20 @@ def test_calm_price_charges_a_correction_only_where_no_disturbance_acts():
         applied - u, u, u, applied, u, jnp.zeros(()), {"still": jnp.asarray(0.5)},
         jnp.asarray(disturbed)))
     calm, disturbed = terms(u + 0.3, 0.0), terms(u + 0.3, 1.0)
-    np.testing.assert_allclose(calm["min_norm_calm"], -2.0 * 0.09, rtol=1e-5)
+    # alive (1.0 here) x (1 - exp(-2 x 0.09 / 1)): near 2 x 0.09 for a small correction ...
+    np.testing.assert_allclose(calm["min_norm_calm"], -(1 - np.exp(-0.18)), rtol=1e-5)
+    tiny = terms(u + 0.01, 0.0)["min_norm_calm"]
+    np.testing.assert_allclose(tiny, -2.0 * 1e-4, rtol=1e-3)
+    # ... and never more than the alive bonus, so that a calm step that survives pays.
+    huge = terms(u + 30.0, 0.0)
+    assert -1.0 <= float(huge["min_norm_calm"]) < -0.99
+    assert float(huge["alive"] + huge["min_norm_calm"]) >= 0.0
+    # A cap of 1e9: the plain quadratic, to float precision.
+    plain = ResidualSafetyFilter(CartPole(), constant_policy(u), {**weights,
+                                                                  "calm_price_cap": 1e9})
+    price = plain.reward_terms(RewardInputs(u + 3.0, u, u, u + 3.0, u, jnp.zeros(()),
+                                            {"still": jnp.asarray(0.5)}, jnp.asarray(0.0)))
+    np.testing.assert_allclose(price["min_norm_calm"], -2.0 * 9.0, rtol=1e-5)
     np.testing.assert_allclose(calm["min_norm"], -0.1 * 0.09, rtol=1e-5)
     assert float(disturbed["min_norm_calm"]) == 0.0
     np.testing.assert_allclose(calm["still"], 0.25 * 4.0 * 0.5, rtol=1e-6)

@@ -13,7 +13,8 @@ Its reward (`reward_terms`; the paper's Table 4 for the G1, weights in the task)
            - smoothness_weight   * ||a_t - a_{t-1}||^2              (applied actions)
            - termination_penalty * failed
            - min_norm_l1_weight  * ||a_applied - a_ref||_1
-           - min_norm_calm_weight * calm * ||a_applied - a_ref||^2
+           - calm * cap * (1 - exp(-min_norm_calm_weight * ||a_applied - a_ref||^2 / cap))
+             (cap = calm_price_cap, or the alive bonus where it is 0)
            + (1 - calm * (1 - calm_terms_scale))
              * sum_k params["term/<k>"] * the base env's kernel k   (the G1's base
              velocity stabilisation: envs.g1.rewards.safety_terms)
@@ -21,7 +22,9 @@ Its reward (`reward_terms`; the paper's Table 4 for the G1, weights in the task)
 calm = 1 - info["disturbed"], the base env's privileged flag (the G1: 1.0 while the
 episode carries a payload or a push landed within push.disturbed_window seconds; a
 base env without it is disturbed throughout, so calm = 0). The calm price
-(min_norm_calm_weight > 0) charges a correction more where no disturbance acts, and
+(min_norm_calm_weight > 0) charges a correction more where no disturbance acts (about
+min_norm_calm_weight * ||Delta||^2 for a small one, never more than the alive bonus
+unless calm_price_cap says otherwise: `calm_price`), and
 calm_terms_scale < 1 pays the stabilisation kernels less there: a filter trained so
 learns to stay out of the way of a reference that is safe on its own, and to correct
 where a disturbance acts. The actor never observes the flag; it has to tell the two
@@ -60,7 +63,7 @@ class ResidualSafetyFilter(SafetyFilter):
     """
 
     weights = {**DEFAULT_WEIGHTS, "min_norm_l1_weight": 0.0, "min_norm_calm_weight": 0.0,
-               "calm_terms_scale": 1.0}
+               "calm_price_cap": 0.0, "calm_terms_scale": 1.0}
 
     def __init__(self, env: Env, reference: ReferencePolicy, params: dict | None = None,
                  max_delta: float | None = None, actor_obs: str = "safety"):
@@ -86,6 +89,20 @@ class ResidualSafetyFilter(SafetyFilter):
         env_scale = 1.0 - calm * (1.0 - p["calm_terms_scale"])
         return {**survival_terms(p, r),
                 "min_norm_l1": -p["min_norm_l1_weight"] * jnp.sum(jnp.abs(correction)),
-                "min_norm_calm": -p["min_norm_calm_weight"] * calm
-                * jnp.sum(jnp.square(correction)),
+                "min_norm_calm": -calm * calm_price(
+                    p["min_norm_calm_weight"], p["calm_price_cap"], p["alive_bonus"],
+                    jnp.sum(jnp.square(correction))),
                 **{k: env_scale * v for k, v in env_terms(p, r.env_terms).items()}}
+
+
+def calm_price(weight, cap, alive_bonus, delta_sq) -> jax.Array:
+    """The calm price of a correction: weight * ||Delta||^2 for a small one, saturating
+    at `cap`, cap * (1 - exp(-weight * ||Delta||^2 / cap)); cap <= 0 (the default): the
+    alive bonus, so that a calm step that survives never pays less than nothing. A
+    plain quadratic (a cap of 1e9 is one to float precision) at weight 3 costs more
+    than the alive bonus of 1.6 for ||Delta|| > 0.73: a residual that has not yet learnt
+    to keep still then gains by ending its calm episodes, and learns to fall (measured:
+    experiments/ressafe/calm-price-gpu-53M)."""
+    cap = jnp.where(cap > 0, cap, alive_bonus)
+    cap = jnp.maximum(cap, 1e-6)
+    return -cap * jnp.expm1(-weight * delta_sq / cap)

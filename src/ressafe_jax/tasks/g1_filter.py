@@ -34,8 +34,12 @@ Levers beside the paper's formulation, all traced (a sweep trains a grid of them
 compile; `scripts/lever_study.sh` is the study that compares them): the stabilisation kernels
 against the reference motion's own base velocities (`term/base_lin_vel_motion`,
 `term/base_ang_vel_motion`, 0 by default; `envs.g1.rewards.safety_terms`), an L1 price on the
-correction (`min_norm_l1_weight`), and the share of training episodes that carry the payloads
-(`env.payload_prob`, traced where the static `env.randomization.payload_prob` is below 1).
+correction (`min_norm_l1_weight`), the share of training episodes that carry the payloads
+(`env.payload_prob`, traced where the static `env.randomization.payload_prob` is below 1), and
+the calm price (`min_norm_calm_weight`, `calm_price_cap`, `calm_terms_scale`; 0, 0, 1 by
+default): on the steps the env reports calm (privileged: no payload, no push within
+`push.disturbed_window` s) a correction costs more and the kernels pay less
+(`filters.residual`; `scripts/calm_study.sh`).
 
 The lambda curriculum (`--lambda-curriculum`, off by default; residual tasks only): the
 min-norm weight moves over each member's training, linearly from `filter.min_norm_weight`
