@@ -426,17 +426,21 @@ def test_committed_table1_seeds_share_one_budget_and_their_evaluation():
 
 
 def test_committed_table2_seeds_hold_the_full_state_target():
-    """Table 2's three full-state seeds: seeds 1 and 2 at Table 1's env steps, the
-    full-state actor (691 dims), around the same Baseline; every seed's loaded falls
+    """Table 2's three full-state seeds, each at Table 1's env steps, the full-state actor
+    (691 dims), around the same Baseline, evaluated together; every seed's loaded falls
     <= 1 % on 1000 episodes per condition, and RESULTS.md's mean row is their mean."""
     root = Path("experiments/ressafe")
     table1 = json.loads((root / "residual-gpu-53M/results.json").read_text())
-    for seed in (1, 2):
-        meta = checkpoint.read_meta(root / f"residual-gpu-53M-full-state-s{seed}")
+    exports = ["residual-gpu-53M-full-state", "residual-gpu-53M-full-state-s1",
+               "residual-gpu-53M-full-state-s2"]
+    for seed, export in enumerate(exports):
+        meta = checkpoint.read_meta(root / export)
         assert meta["total_env_steps"] == table1["summary"]["env_steps"][0]
         assert meta["seed"] == seed and meta["task_meta"]["actor_obs"] == "critic"
         assert [r["path"] for r in meta["task_meta"]["references"]] == [REFERENCE]
-    rows = json.loads((root / "seeds-gpu-53M-full-state/evaluation.json").read_text())["rows"]
+    data = json.loads((root / "seeds-gpu-53M-full-state/evaluation.json").read_text())
+    rows = data["rows"]
+    assert [r["policy"] for r in rows[:3]] == [f"experiments/ressafe/{e}" for e in exports]
     assert [r["kind"] for r in rows] == ["g1-residual"] * 3 + ["g1-reference"]
     assert all(r[c]["episodes"] == 1000 for r in rows for c in evaluate.CONDITIONS)
     falls = [r["payload"]["fall_rate_pct"] for r in rows[:3]]
@@ -466,6 +470,27 @@ def test_committed_pareto_sweep_is_its_readme_table_and_its_default_is_not_adopt
     assert default["point"] == "min_norm_final=1" and default["does_no_harm"]
     assert not default["adoptable"] and "payload_falls_le_5pct" in default["missed"]
     assert "Default: **min_norm_final=1**" in (run / "points.md").read_text()
+
+
+def test_committed_calm_price_run_is_its_readme_table():
+    """experiments/ressafe/calm-price-gpu-53M: two seeds at Table 1's env steps under the
+    calm price without a cap (its config has no calm_price_cap: 78b68e5's plain quadratic),
+    1000 episodes per condition; each seed's falls in the folder README's table, and the
+    unloaded falls that the README calls a failure."""
+    run = Path("experiments/ressafe/calm-price-gpu-53M")
+    data = json.loads((run / "results.json").read_text())
+    table1 = json.loads(Path("experiments/ressafe/residual-gpu-53M/results.json").read_text())
+    assert data["summary"]["total_env_steps"] == table1["summary"]["env_steps"] * 2
+    weights = data["config"]["hparams"]["filter"]
+    assert weights["min_norm_calm_weight"] == 3.0 and weights["calm_terms_scale"] == 0.0
+    assert "calm_price_cap" not in weights
+    assert data["config"]["hparams"]["env"]["payload_prob"] == 0.75
+    assert all(r[c]["episodes"] == 1000 for r in data["rows"] for c in evaluate.CONDITIONS)
+    readme = (run.parent / "README.md").read_text()
+    for r in (r for r in data["rows"] if r.get("member")):
+        falls = lambda a, b: f"{r[a]['fall_rate_pct']:.1f} / **{r[b]['fall_rate_pct']:.1f}** %"
+        assert f"| s{r['seed']} | " in readme and falls("payload", "no_payload") in readme
+        assert r["no_payload"]["fall_rate_pct"] > 90.0
 
 
 def test_held_out_motions_never_reach_training_and_are_evaluated_apart():

@@ -98,7 +98,8 @@ class ResidualSafetyFilter(SafetyFilter):
 def calm_price(weight, cap, alive_bonus, delta_sq) -> jax.Array:
     """The calm price of a correction: weight * ||Delta||^2 for a small one, saturating
     at `cap`, cap * (1 - exp(-weight * ||Delta||^2 / cap)); cap <= 0 (the default): the
-    alive bonus, so that a calm step that survives never pays less than nothing. A
+    alive bonus, so that the calm price never takes more than survival earns (what
+    is left to pay is the paper's own small lambda and smoothness terms). A
     plain quadratic (a cap of 1e9 is one to float precision) at weight 3 costs more
     than the alive bonus of 1.6 for ||Delta|| > 0.73: a residual that has not yet learnt
     to keep still then gains by ending its calm episodes, and learns to fall (measured:
