@@ -28,7 +28,7 @@ unless calm_price_cap says otherwise: `calm_price`), and
 calm_terms_scale < 1 pays the stabilisation kernels less there: a filter trained so
 learns to stay out of the way of a reference that is safe on its own, and to correct
 where a disturbance acts. The actor never observes the flag; it has to tell the two
-apart from its own observations. Defaults (0, 1): the paper's reward.
+apart from its own observations. Defaults (0, 0, 1): the paper's reward.
 
 lambda is a constant of the run, or, with g1-residual's --lambda-curriculum, lambda(t):
 the task sets min_norm_weight anew at every PPO update (tasks/g1_filter.py), so this
@@ -103,7 +103,8 @@ def calm_price(weight, cap, alive_bonus, delta_sq) -> jax.Array:
     plain quadratic (a cap of 1e9 is one to float precision) at weight 3 costs more
     than the alive bonus of 1.6 for ||Delta|| > 0.73: a residual that has not yet learnt
     to keep still then gains by ending its calm episodes, and learns to fall (measured:
-    experiments/ressafe/calm-price-gpu-53M)."""
+    experiments/ressafe/calm-price-gpu-53M). With no cap and an alive bonus <= 0 the
+    price is void (capped at 1e-6): set calm_price_cap where survival pays nothing."""
     cap = jnp.where(cap > 0, cap, alive_bonus)
     cap = jnp.maximum(cap, 1e-6)
     return -cap * jnp.expm1(-weight * delta_sq / cap)
