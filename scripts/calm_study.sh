@@ -19,7 +19,8 @@
 # (default 0: the alive bonus; 1e9: the plain quadratic), PROB (default 0.75), SEEDS
 # (default 0,1), PRESET (default gpu), TIME (seconds of training, compile included;
 # default none), EPISODES (evaluation episodes per condition: 0 for a link that does not
-# finish), INIT (the previous link's run folder, with its learners).
+# finish), INIT (the previous link's run folder, with its learners), MODE (--member-mode,
+# default auto: vmap on a GPU).
 set -euo pipefail
 STEPS=${STEPS:-53084160}
 REST=$STEPS
@@ -35,7 +36,7 @@ TIME_ARGS=()
 [ -n "${TIME:-}" ] && TIME_ARGS=(--time-limit "$TIME")
 echo "[calm_study] $REST of $STEPS env steps per member"
 python -m ressafe_jax.train_g1 --preset "${PRESET:-gpu}" --seeds "${SEEDS:-0,1}" --steps "$REST" \
-  --stages 1 --eval-episodes "${EPISODES:-1000}" --no-progress --member-mode vmap \
+  --stages 1 --eval-episodes "${EPISODES:-1000}" --no-progress --member-mode "${MODE:-auto}" \
   "${INIT_ARGS[@]}" "${TIME_ARGS[@]}" "$@" \
   env.randomization.payload_prob="${PROB:-0.75}" filter.min_norm_calm_weight="${CALM:-3}" \
   filter.calm_terms_scale=0 filter.calm_price_cap="${CAP:-0}"

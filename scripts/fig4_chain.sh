@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Issue 51, point 1: one filter kind of Fig. 4 (the single- and the multi-checkpoint
+# member, 12288 envs each, every 4th motion held out of training) trained in links of
+# one device call each up to STEPS env steps per member, each link warm-started from
+# the previous one's learners (--init-from <link>/<kind>: the members keep their labels).
+# Evaluation is a separate step (the README of experiments/generalisation has it), so a
+# link never runs past its call.
+#
+#   KIND=residual TIME=480 bash scripts/fig4_chain.sh --root /tmp/runs --run fig4-r1
+#   KIND=residual INIT=build/fig4-r1 bash scripts/fig4_chain.sh --root /tmp/runs --run fig4-r2
+#
+# Environment: KIND (residual or dh), STEPS (per member, default 50,872,320: 23 chunks),
+# TIME (seconds of training, compile included; default none), INIT (the previous link's
+# run folder, holding <kind>/policies/*/learner), PRESET (default gpu), MODE (--member-mode,
+# default auto: vmap on a GPU; a vmapped G1 chunk hangs on XLA CPU).
+set -euo pipefail
+KIND=${KIND:?KIND: residual or dh}
+STEPS=${STEPS:-50872320}
+REST=$STEPS
+INIT_ARGS=()
+if [ -n "${INIT:-}" ]; then
+  done_steps=$(python -c "import json, sys; s = json.load(open(sys.argv[1]))['summary']
+print(int(min(s.get('total_env_steps', s['env_steps']))))" "$INIT/$KIND/results.json")
+  REST=$((STEPS - done_steps))
+  [ "$REST" -gt 0 ] || { echo "fig4_chain: $INIT already has $done_steps env steps"; exit 1; }
+  INIT_ARGS=(--init-from "$INIT/$KIND")
+fi
+TIME_ARGS=()
+[ -n "${TIME:-}" ] && TIME_ARGS=(--time-limit "$TIME")
+echo "[fig4_chain] $KIND: $REST of $STEPS env steps per member"
+python -m ressafe_jax.generalisation --kinds "$KIND" --preset "${PRESET:-gpu}" --steps "$REST" \
+  --eval-episodes 0 --held-out-motions 4 --member-mode "${MODE:-auto}" --no-progress \
+  "${INIT_ARGS[@]}" "${TIME_ARGS[@]}" "$@"
