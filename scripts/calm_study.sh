@@ -23,18 +23,7 @@
 # default auto: vmap on a GPU).
 set -euo pipefail
 STEPS=${STEPS:-53084160}
-REST=$STEPS
-INIT_ARGS=()
-if [ -n "${INIT:-}" ]; then
-  done_steps=$(python -c "import json, sys; s = json.load(open(sys.argv[1]))['summary']
-print(int(min(s.get('total_env_steps', s['env_steps']))))" "$INIT/results.json")
-  REST=$((STEPS - done_steps))
-  [ "$REST" -gt 0 ] || { echo "calm_study: $INIT already has $done_steps env steps"; exit 1; }
-  INIT_ARGS=(--init-from "$INIT")
-fi
-TIME_ARGS=()
-[ -n "${TIME:-}" ] && TIME_ARGS=(--time-limit "$TIME")
-echo "[calm_study] $REST of $STEPS env steps per member"
+source "$(dirname "$0")/chain_link.sh"
 python -m ressafe_jax.train_g1 --preset "${PRESET:-gpu}" --seeds "${SEEDS:-0,1}" --steps "$REST" \
   --stages 1 --eval-episodes "${EPISODES:-1000}" --no-progress --member-mode "${MODE:-auto}" \
   "${INIT_ARGS[@]}" "${TIME_ARGS[@]}" "$@" \

@@ -16,18 +16,8 @@
 set -euo pipefail
 KIND=${KIND:?KIND: residual or dh}
 STEPS=${STEPS:-50872320}
-REST=$STEPS
-INIT_ARGS=()
-if [ -n "${INIT:-}" ]; then
-  done_steps=$(python -c "import json, sys; s = json.load(open(sys.argv[1]))['summary']
-print(int(min(s.get('total_env_steps', s['env_steps']))))" "$INIT/$KIND/results.json")
-  REST=$((STEPS - done_steps))
-  [ "$REST" -gt 0 ] || { echo "fig4_chain: $INIT already has $done_steps env steps"; exit 1; }
-  INIT_ARGS=(--init-from "$INIT/$KIND")
-fi
-TIME_ARGS=()
-[ -n "${TIME:-}" ] && TIME_ARGS=(--time-limit "$TIME")
-echo "[fig4_chain] $KIND: $REST of $STEPS env steps per member"
+INIT_RUN=${INIT:+$INIT/$KIND}
+source "$(dirname "$0")/chain_link.sh"
 python -m ressafe_jax.generalisation --kinds "$KIND" --preset "${PRESET:-gpu}" --steps "$REST" \
   --eval-episodes 0 --held-out-motions 4 --member-mode "${MODE:-auto}" --no-progress \
   "${INIT_ARGS[@]}" "${TIME_ARGS[@]}" "$@"

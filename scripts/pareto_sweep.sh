@@ -22,18 +22,7 @@
 # with its learners: the rest of STEPS is trained).
 set -euo pipefail
 STEPS=${STEPS:-25436160}
-REST=$STEPS
-INIT_ARGS=()
-if [ -n "${INIT:-}" ]; then
-  done_steps=$(python -c "import json, sys; s = json.load(open(sys.argv[1]))['summary']
-print(int(min(s.get('total_env_steps', s['env_steps']))))" "$INIT/results.json")
-  REST=$((STEPS - done_steps))
-  [ "$REST" -gt 0 ] || { echo "pareto_sweep: $INIT already has $done_steps env steps"; exit 1; }
-  INIT_ARGS=(--init-from "$INIT")
-fi
-TIME_ARGS=()
-[ -n "${TIME:-}" ] && TIME_ARGS=(--time-limit "$TIME")
-echo "[pareto_sweep] $REST of $STEPS env steps per member"
+source "$(dirname "$0")/chain_link.sh"
 python -m ressafe_jax.sweep --task g1-residual --preset "${PRESET:-gpu}" --envs "${ENVS:-3072}" \
   --seeds "${SEEDS:-0,1}" --steps "$REST" --stages 1 --eval-episodes "${EPISODES:-1000}" \
   --no-progress --lambda-curriculum --grid "filter.min_norm_final=${FINALS:-0.07,0.3,1,3}" \
