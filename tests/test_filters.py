@@ -17,6 +17,7 @@ from ressafe_jax.filters import (
     project_to_halfspace,
     project_to_safe_set,
 )
+from ressafe_jax.filters.base import RewardInputs
 
 LOW, HIGH = -jnp.ones(2), jnp.ones(2)
 
@@ -239,34 +240,31 @@ def test_calm_price_charges_a_correction_only_where_no_disturbance_acts():
     """The calm price and the kernels' calm scale act on steps that the base env flags
     calm (disturbed = 0) only; Delta = 0 costs nothing; a base env that reports no
     flag (the cart-pole) is disturbed throughout, so its reward is the paper's."""
-    from ressafe_jax.filters.base import RewardInputs
     weights = {"min_norm_weight": 0.1, "min_norm_calm_weight": 2.0, "calm_terms_scale": 0.25,
                "term/still": 4.0}
-    env = ResidualSafetyFilter(CartPole(), constant_policy(jnp.array([0.2])), weights)
     u = jnp.array([0.2])
-    terms = lambda applied, disturbed: env.reward_terms(RewardInputs(
+    env = ResidualSafetyFilter(CartPole(), constant_policy(u), weights)
+    plain = ResidualSafetyFilter(CartPole(), constant_policy(u),
+                                 {**weights, "calm_price_cap": 1e9})
+    terms = lambda applied, disturbed, f=env: f.reward_terms(RewardInputs(
         applied - u, u, u, applied, u, jnp.zeros(()), {"still": jnp.asarray(0.5)},
         jnp.asarray(disturbed)))
     calm, disturbed = terms(u + 0.3, 0.0), terms(u + 0.3, 1.0)
+    np.testing.assert_allclose(calm["min_norm"], -0.1 * 0.09, rtol=1e-5)
+    assert float(disturbed["min_norm_calm"]) == 0.0
+    assert float(terms(u, 0.0)["min_norm_calm"]) == 0.0
+    np.testing.assert_allclose(calm["still"], 0.25 * 4.0 * 0.5, rtol=1e-6)
+    np.testing.assert_allclose(disturbed["still"], 4.0 * 0.5, rtol=1e-6)
     # alive (1.0 here) x (1 - exp(-2 x 0.09 / 1)): near 2 x 0.09 for a small correction ...
     np.testing.assert_allclose(calm["min_norm_calm"], -(1 - np.exp(-0.18)), rtol=1e-5)
-    tiny = terms(u + 0.01, 0.0)["min_norm_calm"]
-    np.testing.assert_allclose(tiny, -2.0 * 1e-4, rtol=1e-3)
-    # ... and never more than the alive bonus, so that a calm step that survives pays.
+    np.testing.assert_allclose(terms(u + 0.01, 0.0)["min_norm_calm"], -2.0 * 1e-4, rtol=1e-3)
+    # ... never more than the alive bonus, which survival still earns ...
     huge = terms(u + 30.0, 0.0)
     assert -1.0 <= float(huge["min_norm_calm"]) < -0.99
     assert float(huge["alive"] + huge["min_norm_calm"]) >= 0.0
-    # A cap of 1e9: the plain quadratic, to float precision.
-    plain = ResidualSafetyFilter(CartPole(), constant_policy(u), {**weights,
-                                                                  "calm_price_cap": 1e9})
-    price = plain.reward_terms(RewardInputs(u + 3.0, u, u, u + 3.0, u, jnp.zeros(()),
-                                            {"still": jnp.asarray(0.5)}, jnp.asarray(0.0)))
-    np.testing.assert_allclose(price["min_norm_calm"], -2.0 * 9.0, rtol=1e-5)
-    np.testing.assert_allclose(calm["min_norm"], -0.1 * 0.09, rtol=1e-5)
-    assert float(disturbed["min_norm_calm"]) == 0.0
-    np.testing.assert_allclose(calm["still"], 0.25 * 4.0 * 0.5, rtol=1e-6)
-    np.testing.assert_allclose(disturbed["still"], 4.0 * 0.5, rtol=1e-6)
-    assert float(terms(u, 0.0)["min_norm_calm"]) == 0.0
+    # ... and with a cap of 1e9 the plain quadratic, to float precision.
+    np.testing.assert_allclose(terms(u + 3.0, 0.0, plain)["min_norm_calm"], -2.0 * 9.0,
+                               rtol=1e-5)
     # Stepped on the cart-pole, which has no flag: no calm price, the flag logged as 1.
     state = env.reset(jax.random.PRNGKey(0))
     moved = env.step(state, jnp.array([-0.4]))
