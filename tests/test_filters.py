@@ -275,6 +275,49 @@ def test_calm_price_charges_a_correction_only_where_no_disturbance_acts():
                              {"min_norm_calm_weight": -1.0})
 
 
+class _FlaggedCartPole(CartPole):
+    """A cart-pole that reports the G1's privileged disturbance flag, a constant."""
+
+    def __init__(self, disturbed: float):
+        super().__init__()
+        self.disturbed = disturbed
+
+    def reset(self, key):
+        state = super().reset(key)
+        return state.replace(info={**state.info, "disturbed": jnp.asarray(self.disturbed)})
+
+    def step(self, state, action):
+        nxt = super().step(state, action)
+        return nxt.replace(info={**nxt.info, "disturbed": jnp.asarray(self.disturbed)})
+
+
+def test_calm_pull_weight_is_set_on_calm_states_only():
+    """info["pull_weight"], the trainer's pull-loss weight at a state: the residual's
+    calm_pull_weight where the base env reports calm, 0 where it reports a disturbance
+    or no flag at all, and 0 for a filter that does not know the weight (the DH). It
+    leaves the reward alone."""
+    ref = constant_policy(jnp.array([0.2]))
+    weights = {"calm_pull_weight": 2.5, "min_norm_weight": 0.1}
+
+    def pulls(base, filt=ResidualSafetyFilter, params=weights):
+        env = filt(base, ref, params)
+        state = env.reset(jax.random.PRNGKey(0))
+        return (float(state.info["pull_weight"]),
+                float(env.step(state, jnp.zeros(env.action_size)).info["pull_weight"]))
+
+    assert pulls(_FlaggedCartPole(0.0)) == (2.5, 2.5)
+    assert pulls(_FlaggedCartPole(1.0)) == (0.0, 0.0)
+    assert pulls(CartPole()) == (0.0, 0.0)
+    assert pulls(_FlaggedCartPole(0.0), params={"min_norm_weight": 0.1}) == (0.0, 0.0)
+    assert pulls(_FlaggedCartPole(0.0), HyperplaneSafetyFilter, {}) == (0.0, 0.0)
+    calm = ResidualSafetyFilter(_FlaggedCartPole(0.0), ref, weights)
+    plain = ResidualSafetyFilter(_FlaggedCartPole(0.0), ref, {"min_norm_weight": 0.1})
+    step = lambda env: env.step(env.reset(jax.random.PRNGKey(1)), jnp.array([0.3]))
+    assert float(step(calm).reward) == float(step(plain).reward)
+    with pytest.raises(ConfigError, match="filter.calm_pull_weight"):
+        ResidualSafetyFilter(CartPole(), ref, {"calm_pull_weight": -1.0})
+
+
 def test_residual_episode_ends_on_violation_or_time_limit():
     base = CartPole()
     # Pushing right at full force: crosses 0.5 quickly and must terminate, not truncate.

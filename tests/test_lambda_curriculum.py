@@ -40,8 +40,8 @@ def test_without_the_flag_the_task_is_as_it_was():
     warm-start and resume as before), and the same curriculum update."""
     task = tasks.make("g1-residual")
     assert sorted(task.hparams["filter"]) == [
-        "alive_bonus", "calm_price_cap", "calm_terms_scale", "min_norm_calm_weight",
-        "min_norm_l1_weight",
+        "alive_bonus", "calm_price_cap", "calm_pull_weight", "calm_terms_scale",
+        "min_norm_calm_weight", "min_norm_l1_weight",
         "min_norm_weight", "reference_mask",
         "smoothness_weight", "term/base_ang_vel", "term/base_ang_vel_motion",
         "term/base_lin_vel", "term/base_lin_vel_motion", "termination_penalty"]

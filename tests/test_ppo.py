@@ -5,8 +5,10 @@ import pytest
 
 from ressafe_jax.config import ConfigError, override
 from ressafe_jax.envs.cartpole import CartPole, CartPoleConfig
+from ressafe_jax.filters import ResidualSafetyFilter, constant_policy
 from ressafe_jax.ppo.config import PPOConfig
-from ressafe_jax.ppo.networks import ActorCritic
+from ressafe_jax.ppo.losses import Transition, ppo_loss
+from ressafe_jax.ppo.networks import ActorCritic, policy_obs
 from ressafe_jax.ppo.runner import Runner
 from ressafe_jax.ppo.train import Curriculum, default_hparams, make_ppo
 
@@ -172,3 +174,54 @@ def test_max_std_bounds_the_std_smoothly():
     assert float(jax.grad(lambda s: std_at(capped, s))(0.0)) > 0
     with pytest.raises(ConfigError, match="max_std"):
         PPOConfig(init_std=0.5, max_std=0.3)
+
+
+class _CalmCartPole(CartPole):
+    """A cart-pole whose every state is calm (the G1's privileged flag at 0)."""
+
+    def reset(self, key):
+        state = super().reset(key)
+        return state.replace(info={**state.info, "disturbed": jnp.zeros(())})
+
+    def step(self, state, action):
+        nxt = super().step(state, action)
+        return nxt.replace(info={**nxt.info, "disturbed": jnp.zeros(())})
+
+
+def test_the_pull_loss_pulls_the_mean_action_toward_zero_where_weighted():
+    """ppo_loss adds mean(pull * ||mean action||^2), nothing where the weight is 0; a
+    residual trained with a calm pull keeps its mean correction smaller than the same
+    residual without one (the weight is a traced hparam: one program trains both)."""
+    sizes = {"actor": (3,), "critic": (4,)}
+    net = ActorCritic(sizes, 2, (8,), "elu", 0.5)
+    params = net.init(jax.random.PRNGKey(0))
+    obs = {"actor": jax.random.normal(jax.random.PRNGKey(1), (6, 3)),
+           "critic": jnp.ones((6, 4))}
+    mean, std = net.mean_std(params, obs["actor"])
+    zeros = jnp.zeros(6)
+    batch = lambda pull: Transition(obs, mean + 0.1, net.log_prob(mean, std, mean + 0.1),
+                                      mean, std, zeros, zeros, zeros, zeros, pull)
+    hp = {"clip_eps": 0.2, "value_coef": 1.0, "entropy_coef": 0.0}
+    loss = lambda pull: ppo_loss(params, net.init_normalizer(), batch(pull), zeros + 1.0,
+                                   zeros, hp, net, False, False)
+    (plain, plain_metrics), (pulled, metrics) = loss(zeros), loss(zeros.at[:3].set(2.0))
+    expected = 2.0 * float(jnp.sum(jnp.square(mean[:3]))) / 6
+    assert float(plain_metrics["loss/pull"]) == 0.0
+    np.testing.assert_allclose(float(pulled - plain), expected, rtol=1e-5)
+    np.testing.assert_allclose(float(metrics["loss/pull"]), expected, rtol=1e-5)
+
+    ref = constant_policy(jnp.array([0.0]))
+    env_fn = lambda p: ResidualSafetyFilter(_CalmCartPole(), ref, p["filter"], max_delta=3.0)
+    cfg = PPOConfig(num_envs=32, rollout_length=16, num_minibatches=2, num_epochs=4,
+                    hidden_sizes=(16,), updates_per_chunk=5, total_env_steps=32 * 16 * 20)
+    ppo = make_ppo(env_fn, cfg, {"filter": {"calm_pull_weight": 0.0}}, episode_length=100)
+    probe = policy_obs(jax.vmap(env_fn({"filter": {}}).reset)(
+        jax.random.split(jax.random.PRNGKey(2), 64)).obs)
+    mean_delta = {}
+    for weight in (0.0, 30.0):
+        hparams = default_hparams(cfg, {"filter": {"calm_pull_weight": weight}})
+        state, history = Runner(ppo).train(jax.random.PRNGKey(0), hparams, progress=False)
+        pp = ppo.policy_params(state)
+        mean_delta[weight] = float(jnp.mean(jnp.abs(ppo.policy(pp, probe))))
+        assert (history[-1]["loss/pull"] > 0) == (weight > 0)
+    assert mean_delta[30.0] < 0.3 * mean_delta[0.0], mean_delta

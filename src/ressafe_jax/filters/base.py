@@ -21,8 +21,12 @@ curriculum's min-norm weight over training (a task's choice: g1-residual's
 
 State: the filter keeps the base env's whole `State` in `data` and its own
 keys in `info` (ref_index, a_ref, u, last_applied, filter_key), plus the
-base env's `unsafe` and `time_out` flags for the wrappers and the trainer.
-No base env carries anything for the filter.
+base env's `unsafe` and `time_out` flags for the wrappers and the trainer, and
+`pull_weight`: the weight, at this state, of the trainer's pull loss, which
+pulls the actor's mean action toward 0, no correction (`ppo.losses.ppo_loss`).
+It is params["calm_pull_weight"] on calm states (the base env's
+info["disturbed"] is 0) and 0 elsewhere, and 0 for a filter that does not know
+the weight. No base env carries anything for the filter.
 
 Observations (the actor sees the deployable state and the input u):
   actor  = [base obs["safety_actor"],  u]   (or the critic's, actor_obs="critic")
@@ -181,6 +185,12 @@ class SafetyFilter(Wrapper, abc.ABC):
     def applied_action(self, action: jax.Array, u: jax.Array, a_ref: jax.Array) -> jax.Array:
         return jnp.clip(self.filter_action(action, u, a_ref), self.base_low, self.base_high)
 
+    def pull_weight(self, base_info: dict) -> jax.Array:
+        """The pull loss's weight at a base state (module docstring): the calm pull
+        weight where the base env reports no disturbance, else 0."""
+        calm = 1.0 - jnp.asarray(base_info.get("disturbed", 1.0), jnp.float32)
+        return jnp.asarray(self.params.get("calm_pull_weight", 0.0), jnp.float32) * calm
+
     def reset(self, key: jax.Array) -> State:
         return self.reset_to(key)
 
@@ -200,7 +210,8 @@ class SafetyFilter(Wrapper, abc.ABC):
         zero = jnp.zeros(())
         info = {"ref_index": ref_index, "a_ref": a_ref, "u": u,
                 "last_applied": jnp.zeros_like(a_ref), "filter_key": key_filter,
-                "unsafe": inner.info["unsafe"], "time_out": inner.info.get("time_out", zero)}
+                "unsafe": inner.info["unsafe"], "time_out": inner.info.get("time_out", zero),
+                "pull_weight": self.pull_weight(inner.info)}
         blank = jnp.zeros(self.action_size)
         names = self.reward_terms(RewardInputs(blank, u, a_ref, u, u, zero,
                                                inner.info.get("safety_terms", {})))
@@ -241,6 +252,6 @@ class SafetyFilter(Wrapper, abc.ABC):
                    **{f"filter/rew_{k}": v for k, v in terms.items()}}
         new_info = {"ref_index": info["ref_index"], "a_ref": a_ref, "u": u_next,
                     "last_applied": applied, "filter_key": key_filter, "unsafe": unsafe,
-                    "time_out": time_out}
+                    "time_out": time_out, "pull_weight": self.pull_weight(nxt.info)}
         return State(data=nxt, obs=self._obs(nxt.obs, u_next), reward=reward, done=terminated,
                      metrics=metrics, info=new_info)

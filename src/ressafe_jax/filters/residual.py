@@ -34,6 +34,14 @@ lambda is a constant of the run, or, with g1-residual's --lambda-curriculum, lam
 the task sets min_norm_weight anew at every PPO update (tasks/g1_filter.py), so this
 filter prices each step at the lambda of its update.
 
+calm_pull_weight (default 0) acts on the policy, not on the reward: on calm steps the
+trainer adds calm_pull_weight * ||mean action||^2 to the PPO loss (`pull_weight` in
+filters/base.py), a pull of the residual's mean Delta toward 0 where no disturbance acts.
+Unlike the calm price, it charges neither the exploration noise nor survival: a price on
+the sampled Delta of a G1 residual is mostly the noise's (training's E||Delta||^2 is 2.8
+where the deterministic policy's ||Delta|| is 0.9, experiments/ressafe/residual-gpu-53M),
+and a price that outgrows the alive bonus teaches the residual to fall.
+
 min_norm_l1_weight (default 0) adds -w ||a_applied - a_ref||_1: unlike the squared
 norm, whose pull vanishes at Delta = 0, it charges the first bit of a correction as
 much as the last, so it favours corrections that are exactly zero where none is needed.
@@ -63,7 +71,7 @@ class ResidualSafetyFilter(SafetyFilter):
     """
 
     weights = {**DEFAULT_WEIGHTS, "min_norm_l1_weight": 0.0, "min_norm_calm_weight": 0.0,
-               "calm_price_cap": 0.0, "calm_terms_scale": 1.0}
+               "calm_price_cap": 0.0, "calm_terms_scale": 1.0, "calm_pull_weight": 0.0}
 
     def __init__(self, env: Env, reference: ReferencePolicy, params: dict | None = None,
                  max_delta: float | None = None, actor_obs: str = "safety"):

@@ -22,6 +22,7 @@ class Transition(NamedTuple):
     reward: jax.Array  # [..]
     done: jax.Array  # [..] 1.0 if the episode ended after this step
     truncation: jax.Array  # [..] 1.0 if it ended by the time limit only
+    pull: jax.Array  # [..] the pull loss's weight at obs (env info["pull_weight"], or 0)
 
 
 def compute_gae(rewards, values, bootstrap_value, dones, truncations, gamma, lam):
@@ -51,7 +52,10 @@ def compute_gae(rewards, values, bootstrap_value, dones, truncations, gamma, lam
 
 def ppo_loss(params, normalizer, batch: Transition, advantages, targets, hp, net: ActorCritic,
              normalize_obs: bool, clip_value_loss: bool):
-    """Clipped-surrogate PPO loss for one minibatch.
+    """Clipped-surrogate PPO loss for one minibatch, plus the pull loss
+    mean(pull * ||mean action||^2): a pull of the actor's mean toward 0 on the steps
+    whose env weights it (a safety filter's calm steps: 0 there means no correction;
+    0 weight everywhere, the default, is plain PPO).
 
     Shapes: leaves of `batch`, `advantages`, `targets` have leading dim `[B]`.
     `hp` holds the traced hyperparameters (clip_eps, value_coef, entropy_coef).
@@ -74,12 +78,15 @@ def ppo_loss(params, normalizer, batch: Transition, advantages, targets, hp, net
     value_loss = value_err.mean()
 
     entropy = net.entropy(mean, std).mean()
-    loss = policy_loss + hp["value_coef"] * value_loss - hp["entropy_coef"] * entropy
+    pull_loss = jnp.mean(batch.pull * jnp.sum(jnp.square(mean), axis=-1))
+    loss = (policy_loss + hp["value_coef"] * value_loss - hp["entropy_coef"] * entropy
+            + pull_loss)
     kl = gaussian_kl(batch.mean, batch.std, mean, std).mean()
     metrics = {
         "loss/policy": policy_loss,
         "loss/value": value_loss,
         "loss/entropy": entropy,
+        "loss/pull": pull_loss,
         "loss/approx_kl": kl,
         "loss/clip_fraction": jnp.mean(jnp.abs(ratio - 1.0) > eps),
     }

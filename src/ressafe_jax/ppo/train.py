@@ -205,9 +205,10 @@ def _rollout(setup: _Setup, state: TrainState, env: Env):
                                              key_act)
         nxt = env.step(env_state, action)
         done, truncated = nxt.done, nxt.info["truncation"]
+        pull = env_state.info.get("pull_weight", jnp.zeros_like(done))
         tr = Transition(obs=obs, action=raw, log_prob=setup.net.log_prob(mean, std, raw),
                         mean=mean, std=std, value=value, reward=nxt.reward, done=done,
-                        truncation=truncated)
+                        truncation=truncated, pull=pull)
         episode = {"episodes": done.sum(), "terminations": (done * (1.0 - truncated)).sum(),
                    "episode_return": (done * nxt.metrics["episode_return"]).sum(),
                    "episode_length": (done * nxt.metrics["episode_length"]).sum()}

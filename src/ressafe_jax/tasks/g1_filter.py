@@ -39,7 +39,9 @@ correction (`min_norm_l1_weight`), the share of training episodes that carry the
 the calm price (`min_norm_calm_weight`, `calm_price_cap`, `calm_terms_scale`; 0, 0, 1 by
 default): on the steps the env reports calm (privileged: no payload, no push within
 `push.disturbed_window` s) a correction costs more and the kernels pay less
-(`filters.residual`; `scripts/calm_study.sh`).
+(`filters.residual`; `scripts/calm_study.sh`), and the calm pull (`calm_pull_weight`, 0 by
+default): on those steps the PPO loss pulls the actor's mean correction toward 0, the
+reward unchanged (`scripts/pull_study.sh`).
 
 The lambda curriculum (`--lambda-curriculum`, off by default; residual tasks only): the
 min-norm weight moves over each member's training, linearly from `filter.min_norm_weight`
