@@ -13,7 +13,7 @@
 #   TIME=490 EPISODES=0 bash scripts/pull_study.sh --root /tmp/runs --run pull-l1
 #   INIT=build/pull-l1 EPISODES=1000 bash scripts/pull_study.sh --root /tmp/runs --run pull-l2
 #
-# Environment: STEPS (per member, default 53,084,160: Table 1's), PULLS (default 0.2,1,5),
+# Environment: STEPS (per member, default 53,084,160: Table 1's), PULLS (default 0.3,3),
 # PROB (default 0.75), SEEDS (default 0), ENVS (default 12288), PRESET (default gpu), TIME
 # (seconds of training, compile included; default none), EPISODES (evaluation episodes
 # per condition: 0 for a link that does not finish), INIT (the previous link's run folder,
@@ -23,5 +23,5 @@ STEPS=${STEPS:-53084160}
 source "$(dirname "$0")/chain_link.sh"
 python -m ressafe_jax.sweep --task g1-residual --preset "${PRESET:-gpu}" --envs "${ENVS:-12288}" \
   --seeds "${SEEDS:-0}" --steps "$REST" --stages 1 --eval-episodes "${EPISODES:-1000}" \
-  --no-progress --member-mode "${MODE:-auto}" --grid "filter.calm_pull_weight=${PULLS:-0.2,1,5}" \
+  --no-progress --member-mode "${MODE:-auto}" --grid "filter.calm_pull_weight=${PULLS:-0.3,3}" \
   "${INIT_ARGS[@]}" "${TIME_ARGS[@]}" "$@" env.randomization.payload_prob="${PROB:-0.75}"
