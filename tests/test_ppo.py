@@ -217,11 +217,12 @@ def test_the_pull_loss_pulls_the_mean_action_toward_zero_where_weighted():
     ppo = make_ppo(env_fn, cfg, {"filter": {"calm_pull_weight": 0.0}}, episode_length=100)
     probe = policy_obs(jax.vmap(env_fn({"filter": {}}).reset)(
         jax.random.split(jax.random.PRNGKey(2), 64)).obs)
-    mean_delta = {}
+    mean_delta, runner = {}, Runner(ppo)
     for weight in (0.0, 30.0):
         hparams = default_hparams(cfg, {"filter": {"calm_pull_weight": weight}})
-        state, history = Runner(ppo).train(jax.random.PRNGKey(0), hparams, progress=False)
+        state, history = runner.train(jax.random.PRNGKey(0), hparams, progress=False)
         pp = ppo.policy_params(state)
         mean_delta[weight] = float(jnp.mean(jnp.abs(ppo.policy(pp, probe))))
         assert (history[-1]["loss/pull"] > 0) == (weight > 0)
     assert mean_delta[30.0] < 0.3 * mean_delta[0.0], mean_delta
+    assert runner._compiled_chunk._cache_size() == 1  # the weight is traced
