@@ -493,6 +493,44 @@ def test_committed_calm_price_run_is_its_readme_table():
         assert r["no_payload"]["fall_rate_pct"] > 90.0
 
 
+def test_committed_calm_pull_run_is_its_readme_table():
+    """experiments/ressafe/calm-pull-gpu-44M: two pull weights on the paper's reward, 75 % of
+    the episodes loaded, trained to 44.2 M env steps (the README says the call's time limit
+    cut it there), evaluated on 1000 episodes per condition beside the Baseline alone; each
+    row's falls, ‖Δ‖ and ratio in the folder README's table, and the correction off on the
+    unloaded steps that the README claims."""
+    run = Path("experiments/ressafe/calm-pull-gpu-44M")
+    config = json.loads((run / "config.json").read_text())
+    assert config["grid"] == {"filter.calm_pull_weight": [0.3, 3.0]}
+    weights = config["hparams"]["filter"]
+    assert weights["min_norm_weight"] == 0.07 and weights["min_norm_calm_weight"] == 0.0
+    assert weights["calm_terms_scale"] == 1.0 and weights["term/base_ang_vel"] == 4.0
+    assert config["hparams"]["env"]["payload_prob"] == 0.75
+    summary = json.loads((run / "results.json").read_text())["summary"]
+    assert summary["env_steps"] == [44236800.0, 44236800.0]
+    evaluation = json.loads((run / "evaluation.json").read_text())
+    assert evaluation["seed"] == 12345 and evaluation["conditions"] == list(evaluate.CONDITIONS)
+    rows = {r["label"].split(" + ")[0]: r for r in evaluation["rows"]}
+    assert all(r[c]["episodes"] == 1000 for r in rows.values() for c in evaluate.CONDITIONS)
+    readme = (run.parent / "README.md").read_text()
+    for weight in ("0.3", "3"):
+        r = rows[f"calm_pull_weight={weight}-s0"]
+        assert r["total_env_steps"] == 44236800.0
+        pct = lambda c: f"{r[c]['fall_rate_pct']:.1f}"
+        delta = lambda c: f"{r[c]['delta_norm_mean']:.2f}"
+        ratio = r["no_payload"]["delta_norm_mean"] / r["payload"]["delta_norm_mean"]
+        line = next(x for x in readme.splitlines() if x.startswith(f"| pull {weight}, s0 |"))
+        cells = line.replace("*", "")
+        assert f"{pct('payload')} / {pct('no_payload')} %" in cells
+        assert f"{pct('push_payload')} / {pct('push_no_payload')} %" in cells
+        assert f"{delta('payload')} / {delta('no_payload')} | {ratio:.2f} |" in cells
+        assert r["no_payload"]["intervention_pct"] < 0.1 < r["payload"]["intervention_pct"]
+        assert ratio < 0.5
+    alone = rows["baseline-m0@37 alone"]
+    assert (alone["payload"]["fall_rate_pct"], alone["no_payload"]["fall_rate_pct"]) == \
+        pytest.approx((89.9, 0.3), abs=0.05)
+
+
 def test_held_out_motions_never_reach_training_and_are_evaluated_apart():
     """--held-out-motions N: the split is in the task's meta (and so in every export's),
     the training env plays the train motions only, evaluation plays all of them, and
