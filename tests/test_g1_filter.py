@@ -529,6 +529,15 @@ def test_committed_calm_pull_run_is_its_readme_table():
     alone = rows["baseline-m0@37 alone"]
     assert (alone["payload"]["fall_rate_pct"], alone["no_payload"]["fall_rate_pct"]) == \
         pytest.approx((89.9, 0.3), abs=0.05)
+    # The same exports on other episodes, on the CPU: the README's numbers and its reading.
+    cpu = json.loads((run / "evaluation-cpu-seed777.json").read_text())
+    assert cpu["seed"] == 777 and cpu["device"] == "cpu:cpu"
+    pull = next(r for r in cpu["rows"] if r["label"].startswith("calm_pull_weight=0.3-s0"))
+    assert all(pull[c]["episodes"] == 200 for c in evaluate.CONDITIONS)
+    falls = f"{pull['payload']['fall_rate_pct']:.1f} / {pull['no_payload']['fall_rate_pct']:.1f} %"
+    assert f"0.3 falls in {falls} with / without payload" in " ".join(readme.split())
+    assert pull["no_payload"]["intervention_pct"] < 0.1
+    assert pull["no_payload"]["delta_norm_mean"] < 0.5 * pull["payload"]["delta_norm_mean"]
 
 
 def test_held_out_motions_never_reach_training_and_are_evaluated_apart():
