@@ -18,6 +18,10 @@ from ressafe_jax.filters import (
     project_to_safe_set,
 )
 from ressafe_jax.filters.base import RewardInputs
+from ressafe_jax.ppo.config import PPOConfig
+from ressafe_jax.ppo.networks import policy_obs
+from ressafe_jax.ppo.runner import Runner
+from ressafe_jax.ppo.train import default_hparams, make_ppo
 
 LOW, HIGH = -jnp.ones(2), jnp.ones(2)
 
@@ -316,6 +320,28 @@ def test_calm_pull_weight_is_set_on_calm_states_only():
     assert float(step(calm).reward) == float(step(plain).reward)
     with pytest.raises(ConfigError, match="filter.calm_pull_weight"):
         ResidualSafetyFilter(CartPole(), ref, {"calm_pull_weight": -1.0})
+
+
+def test_a_residual_trained_with_the_calm_pull_keeps_its_mean_correction_small():
+    """On a base env whose states are all calm, the pull keeps the trained residual's mean
+    correction below 0.3 x that of the same residual without it; the weight is a traced
+    hparam, so one compiled program trains both."""
+    ref = constant_policy(jnp.array([0.0]))
+    env_fn = lambda p: ResidualSafetyFilter(_FlaggedCartPole(0.0), ref, p["filter"], max_delta=3.0)
+    cfg = PPOConfig(num_envs=32, rollout_length=16, num_minibatches=2, num_epochs=4,
+                    hidden_sizes=(16,), updates_per_chunk=5, total_env_steps=32 * 16 * 20)
+    ppo = make_ppo(env_fn, cfg, {"filter": {"calm_pull_weight": 0.0}}, episode_length=100)
+    probe = policy_obs(jax.vmap(env_fn({"filter": {}}).reset)(
+        jax.random.split(jax.random.PRNGKey(2), 64)).obs)
+    mean_delta, runner = {}, Runner(ppo)
+    for weight in (0.0, 30.0):
+        hparams = default_hparams(cfg, {"filter": {"calm_pull_weight": weight}})
+        state, history = runner.train(jax.random.PRNGKey(0), hparams, progress=False)
+        pp = ppo.policy_params(state)
+        mean_delta[weight] = float(jnp.mean(jnp.abs(ppo.policy(pp, probe))))
+        assert (history[-1]["loss/pull"] > 0) == (weight > 0)
+    assert mean_delta[30.0] < 0.3 * mean_delta[0.0], mean_delta
+    assert runner._compiled_chunk._cache_size() == 1  # the weight is traced
 
 
 def test_residual_episode_ends_on_violation_or_time_limit():

@@ -5,10 +5,9 @@ import pytest
 
 from ressafe_jax.config import ConfigError, override
 from ressafe_jax.envs.cartpole import CartPole, CartPoleConfig
-from ressafe_jax.filters import ResidualSafetyFilter, constant_policy
 from ressafe_jax.ppo.config import PPOConfig
 from ressafe_jax.ppo.losses import Transition, ppo_loss
-from ressafe_jax.ppo.networks import ActorCritic, policy_obs
+from ressafe_jax.ppo.networks import ActorCritic
 from ressafe_jax.ppo.runner import Runner
 from ressafe_jax.ppo.train import Curriculum, default_hparams, make_ppo
 
@@ -176,22 +175,9 @@ def test_max_std_bounds_the_std_smoothly():
         PPOConfig(init_std=0.5, max_std=0.3)
 
 
-class _CalmCartPole(CartPole):
-    """A cart-pole whose every state is calm (the G1's privileged flag at 0)."""
-
-    def reset(self, key):
-        state = super().reset(key)
-        return state.replace(info={**state.info, "disturbed": jnp.zeros(())})
-
-    def step(self, state, action):
-        nxt = super().step(state, action)
-        return nxt.replace(info={**nxt.info, "disturbed": jnp.zeros(())})
-
-
-def test_the_pull_loss_pulls_the_mean_action_toward_zero_where_weighted():
-    """ppo_loss adds mean(pull * ||mean action||^2), nothing where the weight is 0; a
-    residual trained with a calm pull keeps its mean correction smaller than the same
-    residual without one (the weight is a traced hparam: one program trains both)."""
+def test_the_pull_loss_is_the_weighted_squared_mean_action():
+    """ppo_loss adds mean(pull * ||mean action||^2), nothing where the weight is 0 (the
+    training it causes: test_filters' calm-pull test)."""
     sizes = {"actor": (3,), "critic": (4,)}
     net = ActorCritic(sizes, 2, (8,), "elu", 0.5)
     params = net.init(jax.random.PRNGKey(0))
@@ -209,20 +195,3 @@ def test_the_pull_loss_pulls_the_mean_action_toward_zero_where_weighted():
     assert float(plain_metrics["loss/pull"]) == 0.0
     np.testing.assert_allclose(float(pulled - plain), expected, rtol=1e-5)
     np.testing.assert_allclose(float(metrics["loss/pull"]), expected, rtol=1e-5)
-
-    ref = constant_policy(jnp.array([0.0]))
-    env_fn = lambda p: ResidualSafetyFilter(_CalmCartPole(), ref, p["filter"], max_delta=3.0)
-    cfg = PPOConfig(num_envs=32, rollout_length=16, num_minibatches=2, num_epochs=4,
-                    hidden_sizes=(16,), updates_per_chunk=5, total_env_steps=32 * 16 * 20)
-    ppo = make_ppo(env_fn, cfg, {"filter": {"calm_pull_weight": 0.0}}, episode_length=100)
-    probe = policy_obs(jax.vmap(env_fn({"filter": {}}).reset)(
-        jax.random.split(jax.random.PRNGKey(2), 64)).obs)
-    mean_delta, runner = {}, Runner(ppo)
-    for weight in (0.0, 30.0):
-        hparams = default_hparams(cfg, {"filter": {"calm_pull_weight": weight}})
-        state, history = runner.train(jax.random.PRNGKey(0), hparams, progress=False)
-        pp = ppo.policy_params(state)
-        mean_delta[weight] = float(jnp.mean(jnp.abs(ppo.policy(pp, probe))))
-        assert (history[-1]["loss/pull"] > 0) == (weight > 0)
-    assert mean_delta[30.0] < 0.3 * mean_delta[0.0], mean_delta
-    assert runner._compiled_chunk._cache_size() == 1  # the weight is traced
