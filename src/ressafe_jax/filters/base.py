@@ -75,6 +75,12 @@ class RewardInputs(NamedTuple):
     disturbed: jax.Array = 1.0
 
 
+def disturbed_flag(base_info: dict) -> jax.Array:
+    """The base env's privileged disturbance flag (info["disturbed"]), 1.0 where the base
+    env does not report one: without a flag every step counts as disturbed."""
+    return jnp.asarray(base_info.get("disturbed", 1.0), jnp.float32)
+
+
 def survival_terms(p: dict, r: RewardInputs) -> dict[str, jax.Array]:
     """The terms every filter shares (weights in DEFAULT_WEIGHTS): survival, the
     min-norm price of the correction that reaches the robot (after the clip, so a
@@ -185,11 +191,11 @@ class SafetyFilter(Wrapper, abc.ABC):
     def applied_action(self, action: jax.Array, u: jax.Array, a_ref: jax.Array) -> jax.Array:
         return jnp.clip(self.filter_action(action, u, a_ref), self.base_low, self.base_high)
 
-    def pull_weight(self, base_info: dict) -> jax.Array:
-        """The pull loss's weight at a base state (module docstring): the calm pull
-        weight where the base env reports no disturbance, else 0."""
-        calm = 1.0 - jnp.asarray(base_info.get("disturbed", 1.0), jnp.float32)
-        return jnp.asarray(self.params.get("calm_pull_weight", 0.0), jnp.float32) * calm
+    def pull_weight(self, disturbed: jax.Array) -> jax.Array:
+        """The pull loss's weight at a base state with this disturbance flag (module
+        docstring): the calm pull weight where no disturbance acts, else 0."""
+        return jnp.asarray(self.params.get("calm_pull_weight", 0.0), jnp.float32) * (
+            1.0 - disturbed)
 
     def reset(self, key: jax.Array) -> State:
         return self.reset_to(key)
@@ -211,7 +217,7 @@ class SafetyFilter(Wrapper, abc.ABC):
         info = {"ref_index": ref_index, "a_ref": a_ref, "u": u,
                 "last_applied": jnp.zeros_like(a_ref), "filter_key": key_filter,
                 "unsafe": inner.info["unsafe"], "time_out": inner.info.get("time_out", zero),
-                "pull_weight": self.pull_weight(inner.info)}
+                "pull_weight": self.pull_weight(disturbed_flag(inner.info))}
         blank = jnp.zeros(self.action_size)
         names = self.reward_terms(RewardInputs(blank, u, a_ref, u, u, zero,
                                                inner.info.get("safety_terms", {})))
@@ -238,7 +244,7 @@ class SafetyFilter(Wrapper, abc.ABC):
         a_ref, u_next = self._next_input(info["ref_index"], nxt.obs, key_u)
 
         delta_sq = jnp.sum(jnp.square(applied - u))
-        disturbed = jnp.asarray(nxt.info.get("disturbed", 1.0), jnp.float32)
+        disturbed = disturbed_flag(nxt.info)
         terms = self.reward_terms(RewardInputs(action, u, a_ref_now, applied,
                                                info["last_applied"], failed,
                                                nxt.info.get("safety_terms", {}), disturbed))
@@ -252,6 +258,6 @@ class SafetyFilter(Wrapper, abc.ABC):
                    **{f"filter/rew_{k}": v for k, v in terms.items()}}
         new_info = {"ref_index": info["ref_index"], "a_ref": a_ref, "u": u_next,
                     "last_applied": applied, "filter_key": key_filter, "unsafe": unsafe,
-                    "time_out": time_out, "pull_weight": self.pull_weight(nxt.info)}
+                    "time_out": time_out, "pull_weight": self.pull_weight(disturbed)}
         return State(data=nxt, obs=self._obs(nxt.obs, u_next), reward=reward, done=terminated,
                      metrics=metrics, info=new_info)

@@ -274,8 +274,8 @@ class G1TrackingEnv(Env):
     def _disturbed(self, step: jax.Array, rand: dict) -> jax.Array:
         """1.0 on a step that a disturbance acts on, else 0.0: the episode carries a
         payload, or a push (v_max > 0) landed within the last push.disturbed_window
-        seconds. Privileged: no observation holds it; a filter's reward may read it
-        (the residual's calm price, filters/residual.py)."""
+        seconds. Privileged: no observation holds it; a filter may read it (the
+        residual's calm price and calm pull, filters/residual.py and filters/base.py)."""
         loaded = jnp.sum(rand["payload_mass"]) > 0
         if not self.config.push.enabled:
             return loaded.astype(jnp.float32)
