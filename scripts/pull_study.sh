@@ -12,11 +12,13 @@
 #
 #   TIME=490 EPISODES=0 bash scripts/pull_study.sh --root /tmp/runs --run pull-l1
 #   INIT=build/pull-l1 EPISODES=1000 bash scripts/pull_study.sh --root /tmp/runs --run pull-l2
+#   TIME=490 EPISODES=0 PULLS=0.3 SEEDS=1,2 bash scripts/pull_study.sh --root /tmp/runs --run seeds-l1
+#   INIT=build/seeds-l1 EPISODES=0 PULLS=0.3 SEEDS=1,2 bash scripts/pull_study.sh --root /tmp/runs --run seeds-l2
 #
-# (experiments/ressafe/calm-pull-gpu-44M: link 1 on one H100, where TIME=490 stopped it after
-# chunk 20 of 24, 44.2 M env steps per member; its learners are not committed (the tree's size):
-# link 2 needs that folder's results.json and policies/*/learner, as scripts/device_run.sh
-# brings them back, in build/pull-l1.)
+# (experiments/ressafe/calm-pull-gpu-53M, whose README section has the evaluation. A link
+# needs the previous one's results.json, config.json and policies/*/learner, as
+# scripts/device_run.sh brings them back; on an H100 TIME=490 reaches about 44 M env steps a
+# member, on an H200 about 51 M.)
 #
 # Environment: STEPS (per member, default 53,084,160: Table 1's), PULLS (default 0.3,3),
 # PROB (default 0.75), SEEDS (default 0), ENVS (default 12288), PRESET (default gpu), TIME

@@ -493,51 +493,66 @@ def test_committed_calm_price_run_is_its_readme_table():
         assert r["no_payload"]["fall_rate_pct"] > 90.0
 
 
+def _pull_cells(r: dict) -> tuple[str, ...]:
+    """A calm-pull row's cells as the folder README writes them (falls, pushed, ‖Δ‖, ratio)."""
+    pct = lambda c: f"{r[c]['fall_rate_pct']:.1f}"
+    delta = lambda c: f"{r[c]['delta_norm_mean']:.2f}"
+    ratio = r["no_payload"]["delta_norm_mean"] / r["payload"]["delta_norm_mean"]
+    return (f"{pct('payload')} / {pct('no_payload')} %",
+            f"{pct('push_payload')} / {pct('push_no_payload')} %",
+            f"{delta('payload')} / {delta('no_payload')} | {ratio:.2f} |")
+
+
 def test_committed_calm_pull_run_is_its_readme_table():
-    """experiments/ressafe/calm-pull-gpu-44M: two pull weights on the paper's reward, 75 % of
-    the episodes loaded, trained to 44.2 M env steps (the README says the call's time limit
-    cut it there), evaluated on 1000 episodes per condition beside the Baseline alone; each
-    row's falls, ‖Δ‖ and ratio in the folder README's table, and the correction off on the
-    unloaded steps that the README claims."""
-    run = Path("experiments/ressafe/calm-pull-gpu-44M")
-    config = json.loads((run / "config.json").read_text())
-    assert config["grid"] == {"filter.calm_pull_weight": [0.3, 3.0]}
-    weights = config["hparams"]["filter"]
-    assert weights["min_norm_weight"] == 0.07 and weights["min_norm_calm_weight"] == 0.0
-    assert weights["calm_terms_scale"] == 1.0 and weights["term/base_ang_vel"] == 4.0
-    assert config["hparams"]["env"]["payload_prob"] == 0.75
-    summary = json.loads((run / "results.json").read_text())["summary"]
-    assert summary["env_steps"] == [44236800.0, 44236800.0]
-    evaluation = json.loads((run / "evaluation.json").read_text())
+    """experiments/ressafe/calm-pull-gpu-53M: the pull on the paper's reward, 75 % of the
+    episodes loaded, every member at Table 1's 53.1 M env steps over two chained links;
+    weight 0.3 at seeds 0-2 evaluated together (1000 episodes per condition beside the
+    Baseline alone), weight 3 at seed 0 in its link's own evaluation: each row in the folder
+    README's table, and the claims of its reading (no unloaded fall, the correction off
+    unloaded, the milder pushes that Table 1's ResSafe halves and the pull does not)."""
+    run = Path("experiments/ressafe/calm-pull-gpu-53M")
+    read = lambda name: json.loads((run / name).read_text())
+    for name, grid in (("link1-config.json", [0.3, 3.0]), ("link2-config.json", [0.3, 3.0]),
+                       ("seeds-link1-config.json", [0.3]), ("seeds-link2-config.json", [0.3])):
+        config = read(name)
+        assert config["grid"] == {"filter.calm_pull_weight": grid}
+        weights = config["hparams"]["filter"]
+        assert weights["min_norm_weight"] == 0.07 and weights["min_norm_calm_weight"] == 0.0
+        assert weights["calm_terms_scale"] == 1.0 and weights["term/base_ang_vel"] == 4.0
+        assert config["hparams"]["env"]["payload_prob"] == 0.75
+    assert [m["seed"] for m in read("seeds-link1-config.json")["members"]] == [1, 2]
+    for name in ("link2-results.json", "seeds-link2-results.json"):
+        assert read(name)["summary"]["total_env_steps"] == [53084160.0, 53084160.0]
+    readme = " ".join((run.parent / "README.md").read_text().split())
+    evaluation = read("evaluation.json")
     assert evaluation["seed"] == 12345 and evaluation["conditions"] == list(evaluate.CONDITIONS)
     rows = {r["label"].split(" + ")[0]: r for r in evaluation["rows"]}
-    assert all(r[c]["episodes"] == 1000 for r in rows.values() for c in evaluate.CONDITIONS)
-    readme = (run.parent / "README.md").read_text()
-    for weight in ("0.3", "3"):
-        r = rows[f"calm_pull_weight={weight}-s0"]
-        assert r["total_env_steps"] == 44236800.0
-        pct = lambda c: f"{r[c]['fall_rate_pct']:.1f}"
-        delta = lambda c: f"{r[c]['delta_norm_mean']:.2f}"
-        ratio = r["no_payload"]["delta_norm_mean"] / r["payload"]["delta_norm_mean"]
-        line = next(x for x in readme.splitlines() if x.startswith(f"| pull {weight}, s0 |"))
-        cells = line.replace("*", "")
-        assert f"{pct('payload')} / {pct('no_payload')} %" in cells
-        assert f"{pct('push_payload')} / {pct('push_no_payload')} %" in cells
-        assert f"{delta('payload')} / {delta('no_payload')} | {ratio:.2f} |" in cells
-        assert r["no_payload"]["intervention_pct"] < 0.1 < r["payload"]["intervention_pct"]
-        assert ratio < 0.5
+    rows["calm_pull_weight=3-s0"] = next(r for r in read("link2-results.json")["rows"]
+                                         if r["label"].startswith("calm_pull_weight=3-s0"))
+    for label, r in rows.items():
+        assert all(r[c]["episodes"] == 1000 for c in evaluate.CONDITIONS)
+        if label.endswith("alone"):
+            continue
+        weight, seed = label.removeprefix("calm_pull_weight=").split("-")
+        line = next(x for x in readme.split("| pull ")[1:] if x.startswith(f"{weight}, {seed}"))
+        assert all(cell in line.replace("*", "") for cell in _pull_cells(r)), label
+        unloaded = r["no_payload"]
+        assert unloaded["fall_rate_pct"] < 0.15 and unloaded["intervention_pct"] < 0.11
+        assert r["no_payload"]["delta_norm_mean"] < 0.5 * r["payload"]["delta_norm_mean"]
     alone = rows["baseline-m0@37 alone"]
     assert (alone["payload"]["fall_rate_pct"], alone["no_payload"]["fall_rate_pct"]) == \
         pytest.approx((89.9, 0.3), abs=0.05)
-    # The same exports on other episodes, on the CPU: the README's numbers and its reading.
-    cpu = json.loads((run / "evaluation-cpu-seed777.json").read_text())
-    assert cpu["seed"] == 777 and cpu["device"] == "cpu:cpu"
-    pull = next(r for r in cpu["rows"] if r["label"].startswith("calm_pull_weight=0.3-s0"))
-    assert all(pull[c]["episodes"] == 200 for c in evaluate.CONDITIONS)
-    falls = f"{pull['payload']['fall_rate_pct']:.1f} / {pull['no_payload']['fall_rate_pct']:.1f} %"
-    assert f"0.3 falls in {falls} with / without payload" in " ".join(readme.split())
-    assert pull["no_payload"]["intervention_pct"] < 0.1
-    assert pull["no_payload"]["delta_norm_mean"] < 0.5 * pull["payload"]["delta_norm_mean"]
+    # Pushes at 0.25 m/s: Table 1's seeds halve the unloaded falls, the pulled seeds do not.
+    push = read("push-cap-0.25.json")
+    assert push["push_cap"] == 0.25 and push["seed"] == 12345
+    pushed = lambda prefix: [r["push_no_payload"]["fall_rate_pct"] for r in push["rows"]
+                             if r["label"].startswith(prefix)]
+    # two evaluate groups (the trainings differ in env config), the Baseline beside each
+    alone_pull, alone_table1 = pushed("baseline-m0@37 alone")
+    assert max(pushed("calm_pull_weight=0.3")) > 0.8 * alone_pull
+    assert all(x < 0.6 * alone_table1 for x in pushed("s")) and len(pushed("s")) == 3
+    falls = ", ".join(f"{x:.1f}" for x in pushed("s"))
+    assert f"({falls} % against the Baseline's {alone_table1:.1f} %)" in readme
 
 
 def test_held_out_motions_never_reach_training_and_are_evaluated_apart():
