@@ -555,6 +555,25 @@ def test_committed_calm_pull_run_is_its_readme_table():
     assert f"({falls} % against the Baseline's {alone_table1:.1f} %)" in readme
 
 
+def test_minimal_task_is_the_committed_calm_pull_formulation():
+    """g1-residual-minimal is a registry entry, not a copy: g1-residual with the calm pull's
+    weight and payload share, built to the traced hparams and env config that trained
+    calm-pull-gpu-53M's weight-0.3 members; a user's own override of either wins."""
+    config = json.loads(Path("experiments/ressafe/calm-pull-gpu-53M/seeds-link1-config.json")
+                        .read_text())
+    task = tasks.make("g1-residual-minimal")
+    assert task.name == "g1-residual-minimal"
+    assert task.hparams["env"] == config["hparams"]["env"]
+    committed = {**config["hparams"]["filter"], **config["members"][0]["hparams"]["filter"]}
+    assert {k: np.asarray(v).tolist() for k, v in task.hparams["filter"].items()} == committed
+    assert task.meta["env_config"] == config["task_meta"]["env_config"]
+    own = tasks.make("g1-residual-minimal", env=["randomization.payload_prob=0.5"],
+                     filter={"calm_pull_weight": 1.0})
+    assert own.hparams["filter"]["calm_pull_weight"] == 1.0
+    assert own.hparams["env"]["payload_prob"] == 0.5
+    assert tasks.make("g1-residual").hparams["filter"]["calm_pull_weight"] == 0.0
+
+
 def test_held_out_motions_never_reach_training_and_are_evaluated_apart():
     """--held-out-motions N: the split is in the task's meta (and so in every export's),
     the training env plays the train motions only, evaluation plays all of them, and

@@ -27,6 +27,7 @@ _REGISTRY = {
     "g1-reference": "ressafe_jax.tasks.g1_reference:REFERENCE",
     "g1-residual": "ressafe_jax.tasks.g1_filter:RESIDUAL",
     "g1-residual-general": "ressafe_jax.tasks.g1_filter:GENERAL_RESIDUAL",
+    "g1-residual-minimal": "ressafe_jax.tasks.g1_filter:MINIMAL_RESIDUAL",
     "g1-dh": "ressafe_jax.tasks.g1_filter:DH",
 }
 

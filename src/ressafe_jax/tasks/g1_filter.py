@@ -522,6 +522,25 @@ RESIDUAL = TaskSpec(name="g1-residual",
                     summary="ResSafe: residual safety filter around frozen G1 tracking policies",
                     ppo=FILTER_PPO, presets=PRESETS, build=lambda *a: build("residual", *a),
                     options=FilterOptions, root="g1")
+# g1-residual-minimal: the calm pull (issue 50; experiments/ressafe/calm-pull-gpu-53M), the
+# formulation measured to correct only where the Baseline needs it (no unloaded fall,
+# tracking within 1 % of the Baseline's, the unloaded correction 0.22 x the loaded one, on 3
+# seeds) at 5.9-8.1 % loaded falls against g1-residual's 3.5-4.5 %. The paper's reward; the
+# PPO loss pulls the mean correction toward 0 on calm steps; a quarter of the training
+# episodes unloaded. The user's own overrides of these win.
+MINIMAL_FILTER = {"calm_pull_weight": 0.3}
+MINIMAL_ENV = ("randomization.payload_prob=0.75",)
+
+
+def build_minimal(options: FilterOptions, ppo, overrides: dict) -> Task:
+    """g1-residual with the calm pull's defaults (MINIMAL_FILTER, MINIMAL_ENV)."""
+    task = build("residual", options, ppo, {
+        **overrides, "env": [*MINIMAL_ENV, *overrides["env"]],
+        "filter": {**MINIMAL_FILTER, **overrides["filter"]}})
+    task.name = "g1-residual-minimal"
+    return task
+
+
 DH = TaskSpec(name="g1-dh",
               summary="discriminating-hyperplane filter around frozen G1 tracking policies",
               ppo=FILTER_PPO, presets=PRESETS, build=lambda *a: build("dh", *a),
@@ -531,3 +550,7 @@ GENERAL_RESIDUAL = TaskSpec(
     summary="ResSafe over the general tracking checkpoints and motions, motions held out",
     ppo=FILTER_PPO, presets=PRESETS, build=lambda *a: build("residual", *a),
     options=GeneralOptions, root="g1")
+MINIMAL_RESIDUAL = TaskSpec(
+    name="g1-residual-minimal",
+    summary="ResSafe with the calm pull: the correction off where the reference is safe",
+    ppo=FILTER_PPO, presets=PRESETS, build=build_minimal, options=FilterOptions, root="g1")
