@@ -9,6 +9,7 @@ committed single-motion Baseline (experiments/reference/baseline-m0).
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import shutil
 from pathlib import Path
@@ -553,6 +554,21 @@ def test_committed_calm_pull_run_is_its_readme_table():
     assert all(x < 0.6 * alone_table1 for x in pushed("s")) and len(pushed("s")) == 3
     falls = ", ".join(f"{x:.1f}" for x in pushed("s"))
     assert f"({falls} % against the Baseline's {alone_table1:.1f} %)" in readme
+
+
+def test_lever_figure_draws_every_committed_formulation(tmp_path):
+    """scripts/plot_levers.py: every formulation of its GROUPS found in the committed files
+    (1-3 seeds each), the figure written, and the reading it shows: the calm pull's
+    correction ratio under the 0.5 target on every seed, Table 1's above 0.9."""
+    spec = importlib.util.spec_from_file_location("plot_levers", "scripts/plot_levers.py")
+    levers = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(levers)
+    levers.main(["--out", str(tmp_path / "levers.png")])
+    assert (tmp_path / "levers.png").stat().st_size > 10_000
+    ratios = {name: [levers.axes_of(r)[2] for r in levers.seed_rows(path, prefix)]
+              for name, (path, prefix) in levers.GROUPS.items()}
+    assert all(1 <= len(v) <= 3 for v in ratios.values())
+    assert max(ratios["calm pull 0.3, 53 M"]) < 0.5 < 0.9 < min(ratios["paper (Table 1), 53 M"])
 
 
 def test_minimal_task_is_the_committed_calm_pull_formulation():
