@@ -543,6 +543,16 @@ def test_committed_calm_pull_run_is_its_readme_table():
     alone = rows["baseline-m0@37 alone"]
     assert (alone["payload"]["fall_rate_pct"], alone["no_payload"]["fall_rate_pct"]) == \
         pytest.approx((89.9, 0.3), abs=0.05)
+    # The committed export on other episodes, on the CPU: the README's numbers and reading.
+    cpu = read("evaluation-cpu-seed777.json")
+    assert cpu["seed"] == 777 and cpu["device"] == "cpu:cpu"
+    assert cpu["argv"][0] == str(run / "pull0.3-s0")
+    pull = next(r for r in cpu["rows"] if r["label"].startswith("calm_pull_weight=0.3-s0"))
+    assert all(pull[c]["episodes"] == 200 for c in evaluate.CONDITIONS)
+    falls = f"{pull['payload']['fall_rate_pct']:.1f} / {pull['no_payload']['fall_rate_pct']:.1f} %"
+    assert f"--seed 777`, 12 min 55 s): {falls} falls with / without" in readme
+    assert pull["no_payload"]["intervention_pct"] < 0.1
+    assert pull["no_payload"]["delta_norm_mean"] < 0.5 * pull["payload"]["delta_norm_mean"]
     # Pushes at 0.25 m/s: Table 1's seeds halve the unloaded falls, the pulled seeds do not.
     push = read("push-cap-0.25.json")
     assert push["push_cap"] == 0.25 and push["seed"] == 12345
