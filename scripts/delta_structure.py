@@ -7,9 +7,10 @@ full-clip episodes from frame 0 (pushes off), until each episode's first done.
 
 Prints per condition: mean ||Delta||, the share of E||Delta||^2 that the mean Delta
 vector holds (a standing offset would hold all of it), Delta's lag-k autocorrelation,
-its per-step change against a_ref's, and how much of its variance a regression on
-a_ref's deviation from its mean explains (a damping of the motion would explain it);
-then the cosine between the two conditions' mean Delta. CPU: about 2.5 minutes.
+its per-step change against a_ref's, how much of its variance a regression on a_ref's
+deviation from its mean explains (a damping of the motion would explain it), and mean
+||Delta|| in windows of the episode (WINDOWS, in control steps: how soon a correction
+starts); then the cosine between the two conditions' mean Delta. CPU: about 2.5 minutes.
 """
 from __future__ import annotations
 
@@ -58,6 +59,16 @@ def autocorrelation(delta, alive, lag: int) -> float:
                  / (centred ** 2 * alive[..., None]).sum())
 
 
+WINDOWS = ((0, 25), (25, 50), (50, 100), (100, 200), (200, 400))  # control steps (50 Hz)
+
+
+def norm_by_window(delta, alive) -> dict:
+    """Mean ||Delta|| over the alive steps of each window [t0, t1) of WINDOWS."""
+    norms = np.linalg.norm(delta, axis=2)
+    return {f"delta_norm_steps_{t0}_{t1}": float(norms[:, t0:t1][alive[:, t0:t1]].mean())
+            for t0, t1 in WINDOWS if alive[:, t0:t1].any()}
+
+
 def describe(delta, u, alive) -> dict:
     d, a_ref = delta[alive], u[alive]
     mean = d.mean(0)
@@ -69,7 +80,7 @@ def describe(delta, u, alive) -> dict:
             **{f"autocorr_lag{k}": autocorrelation(delta, alive, k) for k in (1, 5, 25)},
             "delta_step_change": step(delta), "a_ref_step_change": step(u),
             "damping_r2": 1 - ((dc - slope * uc) ** 2).sum() / (dc ** 2).sum(),
-            "mean_delta": mean}
+            **norm_by_window(delta, alive), "mean_delta": mean}
 
 
 def main() -> None:
