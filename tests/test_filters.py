@@ -195,6 +195,17 @@ def test_hyperplane_bound_bonus_needs_a_feasible_plane():
     np.testing.assert_allclose(bad.info["last_applied"], [1.0], atol=1e-6)
 
 
+def test_an_actor_obs_the_base_env_lacks_is_refused_by_name():
+    """actor_obs="history" reads obs["safety_history"] (the G1's); the cart-pole gives
+    none, so the filter names the option and the missing key; an unknown name too."""
+    for cls in (ResidualSafetyFilter, HyperplaneSafetyFilter):
+        env = cls(CartPole(), constant_policy(jnp.zeros(1)), actor_obs="history")
+        with pytest.raises(ConfigError, match=r"actor_obs: 'history' .*safety_history.*CartPole"):
+            env.observation_size
+    with pytest.raises(ConfigError, match="actor_obs: must be one of"):
+        ResidualSafetyFilter(CartPole(), constant_policy(jnp.zeros(1)), actor_obs="full")
+
+
 def test_residual_reward_applied_action_and_termination():
     lam = 0.3
     base = CartPole()

@@ -76,7 +76,7 @@ def first(stack):
 def test_obs_dims(env, motions):
     sizes = env.observation_size
     assert sizes == {"actor": (158,), "critic": (701,), "safety_actor": (93,),
-                     "safety_critic": (662,)}
+                     "safety_history": (186,), "safety_critic": (662,)}
     assert {k: v[0] for k, v in sizes.items()} == obs_dims(2)
     # The paper's residual: actor 93 + a_ref 29 = 122, critic 505 + 93 x 2 = 691.
     assert sizes["safety_actor"][0] + 29 == 122
@@ -91,6 +91,8 @@ def test_filter_obs_dims(env):
     from ressafe_jax.filters.residual import ResidualSafetyFilter
     filt = ResidualSafetyFilter(env, constant_policy(jnp.zeros(29)))
     assert filt.observation_size == {"actor": (122,), "critic": (691,)}
+    history = ResidualSafetyFilter(env, constant_policy(jnp.zeros(29)), actor_obs="history")
+    assert history.observation_size == {"actor": (93 * 2 + 29,), "critic": (691,)}
 
 
 def test_reset_and_step_same_structure(env):
@@ -178,6 +180,11 @@ def test_zero_action_steps_and_auto_reset(stack, first):
         state = step(state, zeros)
         for name, value in state.obs.items():
             assert np.isfinite(np.asarray(value)).all(), name
+        # The history: this step's deployable state, then the last step's (its own at a reset).
+        done = np.asarray(state.done) > 0
+        last = np.where(done[:, None], state.obs["safety_actor"], prev.obs["safety_actor"])
+        np.testing.assert_array_equal(
+            state.obs["safety_history"], np.concatenate([state.obs["safety_actor"], last], 1))
         assert np.isfinite(np.asarray(state.reward)).all()
         # The tracked frame advances by one, or restarts after a done.
         done = np.asarray(state.done) > 0

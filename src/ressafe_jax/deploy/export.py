@@ -339,7 +339,8 @@ def _part(arrays: dict, name: str) -> dict:
 def pair_forward(arrays: dict, reference_obs: np.ndarray, filter_state: np.ndarray) -> dict:
     """The filtered action of a pair export, NumPy only: {"a_ref", "delta", "a_applied"}
     for the reference's observation and the filter's state (its actor observation
-    without a_ref: the G1's 93 proprioceptive dims, or 691 for the full-state actor)."""
+    without a_ref: the G1's 93 proprioceptive dims, 186 for the history actor (this
+    step's and the last step's), or 691 for the full-state actor)."""
     a_ref = forward(_part(arrays, "reference"), reference_obs)
     delta = forward(_part(arrays, "filter"),
                     np.concatenate([np.asarray(filter_state, np.float32), a_ref], -1))

@@ -10,6 +10,8 @@ Observation convention, shared by all envs so that filters are generic:
   obs["critic"]        privileged input of the task policy's value function
   obs["safety_actor"]  deployable state a safety filter sees (no task command)
   obs["safety_critic"] privileged state for a safety filter's value function
+  obs["safety_history"] optional: the deployable state with its last step (the G1's;
+                       a filter with actor_obs="history" reads it)
 `state.info["unsafe"]` (bool) flags a constraint violation at this step, e.g.
 p > 0.5 for the cart-pole or a fall for the G1; `state.info["time_out"]` (1.0)
 says that an env ended the episode by a time limit of its own (the G1's clip end).

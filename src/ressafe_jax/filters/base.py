@@ -29,7 +29,8 @@ info["disturbed"] is 0) and 0 elsewhere, and 0 for a filter that does not know
 the weight. No base env carries anything for the filter.
 
 Observations (the actor sees the deployable state and the input u):
-  actor  = [base obs["safety_actor"],  u]   (or the critic's, actor_obs="critic")
+  actor  = [base obs["safety_actor"],  u]   (the critic's with actor_obs="critic", the
+                                           state with its last step with "history")
   critic = [base obs["safety_critic"], u]
 
 params["reference_mask"] [K] (optional): the reference checkpoints an episode
@@ -108,7 +109,10 @@ def env_terms(p: dict, kernels: dict) -> dict[str, jax.Array]:
     """The base env's kernels that params weight (`term/<name>`); others are left out."""
     return {name: p[f"term/{name}"] * value for name, value in kernels.items()
             if f"term/{name}" in p}
-ACTOR_OBS = ("safety", "critic")
+# --actor-obs: the base env observation the filter's actor sees (before a_ref)
+ACTOR_HEADS = {"safety": "safety_actor", "critic": "safety_critic",
+               "history": "safety_history"}
+ACTOR_OBS = tuple(ACTOR_HEADS)
 
 
 def _concrete(value):
@@ -172,8 +176,16 @@ class SafetyFilter(Wrapper, abc.ABC):
     def actor_input(self, base_obs: dict, u: jax.Array) -> jax.Array:
         """The actor's observation; the deployable state and u unless a filter says
         otherwise (the hyperplane sees the state only)."""
-        head = base_obs["safety_critic" if self.actor_obs == "critic" else "safety_actor"]
-        return jnp.concatenate([head, u])
+        return jnp.concatenate([self.actor_state(base_obs), u])
+
+    def actor_state(self, base_obs: dict) -> jax.Array:
+        """The base env's observation that `actor_obs` names (ACTOR_HEADS)."""
+        key = ACTOR_HEADS[self.actor_obs]
+        if key not in base_obs:
+            raise ConfigError(f"actor_obs: {self.actor_obs!r} reads the base env's "
+                              f"obs[{key!r}], which {type(self.env.unwrapped).__name__} "
+                              f"does not give")
+        return base_obs[key]
 
     @abc.abstractmethod
     def reward_terms(self, r: RewardInputs) -> dict[str, jax.Array]:

@@ -252,7 +252,7 @@ class HyperplaneSafetyFilter(SafetyFilter):
 
     def actor_input(self, base_obs: dict, u: jax.Array) -> jax.Array:
         # (a(x), b(x)): the hyperplane is a function of the state only.
-        return base_obs["safety_critic" if self.actor_obs == "critic" else "safety_actor"]
+        return self.actor_state(base_obs)
 
     def reward_terms(self, r: RewardInputs) -> dict[str, jax.Array]:
         """The module docstring's reward: survival, min-norm and smoothness (shared),

@@ -66,6 +66,8 @@ Observations: actor 122 = proprioception 93 + a_ref 29 (Table 6); critic
 691 = rigid bodies 447 + applied action 29 + two proprioception frames 186 +
 a_ref 29 (Table 5). `--actor-obs critic` gives the actor the critic's 691 (the
 paper's Appendix B: its Table 1 and 2 residuals use the full state).
+`--actor-obs history` gives it the deployable state at t and t-1, 186 + a_ref 29 = 215
+(not the paper's: a deployable actor that can see one step of the dynamics).
 
 Table numbers are the paper's, in its order: 1-2 results, 3 real world, 4 reward,
 5 critic and 6 actor observations, 7 hyperparameters, 8 randomisation.
@@ -303,7 +305,8 @@ class FilterOptions(Options):
         (), f"frozen tracking checkpoints DIR[@STEP] (none: {DEFAULT_REFERENCE})",
         metavar="DIR[@STEP]")
     actor_obs: str = option("safety", "safety: the deployable 122 dims; critic: the 691-dim "
-                            "state", choices=ACTOR_OBS)
+                            "state; history: the deployable state at t and t-1, 215 dims",
+                            choices=ACTOR_OBS)
     held_out_motions: int = option(0, "hold every N-th motion of a multi-motion reference "
                                    "set (i %% N == N - 1) out of training, for evaluation on "
                                    "motions the filter never saw (0: none)")

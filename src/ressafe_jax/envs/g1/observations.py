@@ -25,6 +25,7 @@ Entries (dims for K = 2):
   critic         = bodies (447) + proprio_t, proprio_{t-1} (186) + command (65)
                    + reference root position in the robot root frame (3)              = 701
   safety_actor   = proprio_t (93); a filter appends a_ref (29)                  -> 122
+  safety_history = proprio_t, proprio_{t-1} (186), deployable; + a_ref         -> 215
   safety_critic  = bodies (447) + applied action (29) + proprio_t, proprio_{t-1} (186)
                  = 662; a filter appends a_ref (29)                            -> 691 = 505 + 93 x 2
 """
@@ -52,6 +53,7 @@ def obs_dims(command_frames: int = 2) -> dict[str, int]:
     return {"actor": PROPRIO_DIM + cmd,
             "critic": BODY_DIM + HISTORY_STEPS * PROPRIO_DIM + cmd + 3,
             "safety_actor": PROPRIO_DIM,
+            "safety_history": HISTORY_STEPS * PROPRIO_DIM,
             "safety_critic": BODY_DIM + 29 + HISTORY_STEPS * PROPRIO_DIM}
 
 

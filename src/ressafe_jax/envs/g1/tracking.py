@@ -330,6 +330,7 @@ class G1TrackingEnv(Env):
         obs = {"actor": jnp.concatenate([proprio, command]),
                "critic": jnp.concatenate([bodies, history, command, ref_root_local]),
                "safety_actor": proprio,
+               "safety_history": history,
                "safety_critic": jnp.concatenate([bodies, action, history])}
         return {k_: O.finite(v) for k_, v in obs.items()}
 
