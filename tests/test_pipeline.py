@@ -80,7 +80,8 @@ def test_stage_chunks_are_evenly_spaced_and_end_with_the_last():
 
 def test_registry_names_every_task_and_refuses_unknown_ones():
     assert task_names() == ["cartpole-reference", "cartpole-residual", "cartpole-dh",
-                            "g1-reference", "g1-residual", "g1-residual-general", "g1-dh"]
+                            "g1-reference", "g1-residual", "g1-residual-general",
+                            "g1-residual-minimal", "g1-dh"]
     for name in task_names():
         spec = get_task(name)
         assert spec.name == name and {"cpu", "gpu"} <= set(spec.presets)
