@@ -109,6 +109,8 @@ def env_terms(p: dict, kernels: dict) -> dict[str, jax.Array]:
     """The base env's kernels that params weight (`term/<name>`); others are left out."""
     return {name: p[f"term/{name}"] * value for name, value in kernels.items()
             if f"term/{name}" in p}
+
+
 # --actor-obs: the base env observation the filter's actor sees (before a_ref)
 ACTOR_HEADS = {"safety": "safety_actor", "critic": "safety_critic",
                "history": "safety_history"}
