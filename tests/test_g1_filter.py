@@ -28,6 +28,7 @@ from ressafe_jax.evaluation.g1 import by_split
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.robot.rotations import quat_to_mat
 from ressafe_jax.tasks import g1_filter as T
+from ressafe_jax.workflows.evaluate import FILTER_KINDS
 
 REFERENCE = T.DEFAULT_REFERENCE
 NUM_ENVS = 4
@@ -588,7 +589,8 @@ def test_minimal_task_is_the_committed_calm_pull_formulation():
     config = json.loads(Path("experiments/ressafe/calm-pull-gpu-53M/seeds-link1-config.json")
                         .read_text())
     task = tasks.make("g1-residual-minimal")
-    assert task.name == "g1-residual-minimal"
+    # its exports are g1-residual policies, the kind that evaluate (and export, transfer) load
+    assert task.name == "g1-residual" and task.name in FILTER_KINDS
     assert task.hparams["env"] == config["hparams"]["env"]
     committed = {**config["hparams"]["filter"], **config["members"][0]["hparams"]["filter"]}
     assert {k: np.asarray(v).tolist() for k, v in task.hparams["filter"].items()} == committed

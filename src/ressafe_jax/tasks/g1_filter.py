@@ -536,12 +536,12 @@ MINIMAL_ENV = ("randomization.payload_prob=0.75",)
 
 
 def build_minimal(options: FilterOptions, ppo, overrides: dict) -> Task:
-    """g1-residual with the calm pull's defaults (MINIMAL_FILTER, MINIMAL_ENV)."""
-    task = build("residual", options, ppo, {
+    """g1-residual with the calm pull's defaults (MINIMAL_FILTER, MINIMAL_ENV). The task,
+    and so its exports' kind, stays g1-residual, which evaluate, export and transfer
+    load; the run's config names the registry entry."""
+    return build("residual", options, ppo, {
         **overrides, "env": [*MINIMAL_ENV, *overrides["env"]],
         "filter": {**MINIMAL_FILTER, **overrides["filter"]}})
-    task.name = "g1-residual-minimal"
-    return task
 
 
 DH = TaskSpec(name="g1-dh",
