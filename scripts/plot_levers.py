@@ -14,6 +14,7 @@ its name, the mean of a formulation's seeds. The formulations and their files ar
 from __future__ import annotations
 
 import argparse
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -37,9 +38,15 @@ BASELINE = "baseline-m0@37 alone"
 FALL_TARGET, TRACKING_RATIO, DELTA_RATIO = 5.0, 1.25, 0.5
 
 
+@functools.cache
+def file_rows(path: Path) -> list[dict]:
+    """The rows of one results file, read once (several formulations share a file)."""
+    return results.read(path)["rows"]
+
+
 def seed_rows(path: Path, prefix: str) -> list[dict]:
     """The filter rows of `path` whose labels start with `prefix` (one per seed)."""
-    rows = [r for r in results.read(path)["rows"]
+    rows = [r for r in file_rows(path)
             if not r["label"].endswith(" alone") and r["label"].startswith(prefix)]
     if not rows:
         raise SystemExit(f"{path}: no rows labelled {prefix}...")
@@ -92,7 +99,7 @@ def main(argv: list[str] | None = None) -> Path:
         raise SystemExit(f"--out {args.out} exists; remove it first")
     groups = {name: np.array([axes_of(r) for r in seed_rows(path, prefix)])
               for name, (path, prefix) in GROUPS.items()}
-    alone = next(r for r in results.read(GROUPS["calm pull 0.3, 53 M"][0])["rows"]
+    alone = next(r for r in file_rows(GROUPS["calm pull 0.3, 53 M"][0])
                  if r["label"] == BASELINE)
     lever_figure(groups, axes_of(alone), args.out)
     print(f"wrote {args.out}: {sum(len(g) for g in groups.values())} points in "
