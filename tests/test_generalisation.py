@@ -103,7 +103,7 @@ def test_figure_is_written(tmp_path):
     (["--kinds", ","], "--kinds: residual and/or dh"),
     (["--reference", "experiments/reference/baseline-m0"], "--reference: the experiment"),
     (["--single", "12"], "--single: 12 is not a train checkpoint"),
-    (["--reevaluate", "experiments/generalisation/fig4-gpu-46M-train"],
+    (["--reevaluate", "experiments/generalisation/fig4-gpu-49M-train"],
      "--eval-episodes: --reevaluate needs"),
 ])
 def test_bad_input_is_refused_before_training(tmp_path, argv, message):
@@ -298,6 +298,63 @@ def test_push_conditions_join_from_another_evaluation_and_reach_fig4(tmp_path, m
     assert set(less["fall_rate_pct"]["reference"]) == {"payload", "no_payload"}
 
 
+def test_rows_of_an_evaluation_in_another_checkpoint_order_take_the_summarys_indices(
+        tmp_path, monkeypatch):
+    """evaluate numbers its checkpoints in its own --reference order (a glob's, not the
+    split's train-then-test): the rows taken from it are renumbered to `specs`, so that
+    fig4.json's train and test means are over the right checkpoints; a row whose index
+    names another checkpoint is refused by the summary."""
+    specs = ["c0@1", "c1@1", "c2@1"]
+    dirs = [tmp_path / "run" / "policies" / m for m in ("single", "multi")]
+    monkeypatch.setattr(G.checkpoint, "read_meta", lambda d: _META)
+    evaluated = [specs[2], specs[0], specs[1]]  # the order evaluate was given
+    _evaluation(tmp_path / "ev", evaluated, steps=500)
+    rows = G.rows_of_evaluation([tmp_path / "ev"], dirs, specs, 1000, G.CONDITIONS)
+    assert all(specs[r["reference_index"]] == r["reference"] for r in rows)
+    assert {r["reference_index"] for r in rows if r["reference"] == "c2@1"} == {2}
+    for r in rows:
+        r["member"] = None if r["kind"] == "g1-reference" else Path(r["policy"]).name
+        r["payload"] = {**r["payload"],
+                                         "fall_rate_pct": 90.0 if r["reference"] == "c2@1"
+                                         else 10.0}
+    summary = G.summarize({"residual": rows}, specs, [0, 1], [2])
+    assert summary["mean_unseen_test_pct"]["reference"]["payload"] == 90.0
+    wrong = [{**r, "reference_index": (r["reference_index"] + 1) % 3} for r in rows]
+    with pytest.raises(ValueError, match="of c2@1 has reference_index 0, .* is c0@1"):
+        G.summarize({"residual": wrong}, specs, [0, 1], [2])
+
+
+def test_a_finished_kinds_folder_gives_its_checkpoints_alone_to_rows_from(tmp_path,
+                                                                          monkeypatch):
+    """--rows-from also takes a finished kind's folder (the pipeline's results file: its
+    rows and config): its checkpoints alone join an evaluation of other exports of the
+    same members on the same seeded episodes, its own members' rows are left out (other
+    env steps); one of other episodes, or of rows that do not share one push cap, is
+    refused by name."""
+    specs = ["c0@1", "c1@1"]
+    dirs = [tmp_path / "run" / "policies" / m for m in ("single", "multi")]
+    monkeypatch.setattr(G.checkpoint, "read_meta", lambda d: _META)
+    every = G.ALL_CONDITIONS
+    _evaluation(tmp_path / "filters", specs, steps=500, alone=False, conditions=every)
+    earlier = _evaluation(tmp_path / "ev", specs, steps=400, conditions=every)
+    for r in earlier:
+        r.update(dynamics="trained", push_vmax=0.0, push_cap=0.5)
+    kind = tmp_path / "old" / "residual"
+    results.write(kind / "results.json", earlier, config={"eval_episodes": 1000})
+    rows = G.rows_of_evaluation([tmp_path / "filters", kind], dirs, specs, 1000, every)
+    assert len(rows) == 6 and sum(r["kind"] == "g1-reference" for r in rows) == 2
+    assert {r["policy"] for r in rows if r["kind"] != "g1-reference"} == set(map(str, dirs))
+    results.write(tmp_path / "short" / "results.json", earlier, config={"eval_episodes": 50})
+    with pytest.raises(ConfigError, match="short was evaluated on 50 episodes .* expected 1000"):
+        G.rows_of_evaluation([tmp_path / "filters", tmp_path / "short"], dirs, specs, 1000,
+                             every)
+    earlier[0]["push_cap"] = 1.0
+    results.write(tmp_path / "mixed" / "results.json", earlier, config={"eval_episodes": 1000})
+    with pytest.raises(ConfigError, match="mixed: its rows do not share one push_cap"):
+        G.rows_of_evaluation([tmp_path / "filters", tmp_path / "mixed"], dirs, specs, 1000,
+                             every)
+
+
 def test_motion_splits_and_the_held_out_targets():
     """Rows of a run with held-out motions: per filter, checkpoint group and split the
     mean fall rate; the general filter's held-out targets over all checkpoints."""
@@ -334,11 +391,12 @@ _FALL_COLUMNS = {"falls w. payload (%)": "payload", "falls w/o payload (%)": "no
                  "falls pushed, w/o payload (%)": "push_no_payload"}
 
 
-def _printed_falls(folder: Path) -> dict:
-    """The fall rates an `evaluate --out folder` printed (its results.md): keyed by
-    (member or None for a checkpoint alone, the checkpoint's name, condition)."""
+def _printed_falls(table: Path) -> dict:
+    """The fall rates an `evaluate --out folder` printed (its results.md, or a copy of
+    it): keyed by (member or None for a checkpoint alone, the checkpoint's name,
+    condition)."""
     lines = [line.strip("|").split("|") for line in
-             (folder / "results.md").read_text().splitlines() if line.startswith("| ")]
+             table.read_text().splitlines() if line.startswith("| ")]
     header = [cell.strip() for cell in lines[0]]
     falls = {}
     for cells in lines[2:]:
@@ -354,32 +412,38 @@ def _printed_falls(folder: Path) -> dict:
 
 
 def test_committed_fig4_at_budget_is_the_summary_of_its_gpu_evaluations():
-    """fig4-gpu-46M: each kind's rows, in all four conditions, are what the GPU
-    evaluations of the committed exports printed (`evaluation*/results.md`, 1000 episodes
-    per checkpoint and condition: the residual's with the checkpoints alone, the DH's,
-    and both again pushed; the rows were joined from their results.json by `--reevaluate
-    ... --rows-from`, the config names them), and fig4.json is `summarize` of both kinds'
-    rows, every member at one budget."""
-    run = Path("experiments/generalisation/fig4-gpu-46M")
-    evaluations = {"residual": ["evaluation", "evaluation-push"],
-                   "dh": ["evaluation-dh", "evaluation-push-dh", "evaluation",
-                          "evaluation-push"]}
+    """fig4-gpu-49M: each kind's rows are what the GPU evaluations printed (1000 episodes
+    per checkpoint and condition): the filters' own of the committed exports
+    (`evaluation*/results.md`: the residual in all four conditions, the DH with and
+    without payload), the checkpoints alone those of the 46.4 M run's evaluation on the
+    same seeded episodes (`checkpoints-alone-46M/`). The rows were joined by
+    `--reevaluate ... --rows-from` (the config names the sources), every row's index is
+    its checkpoint's place in the split, and fig4.json is `summarize` of both kinds' rows,
+    every member of both kinds one export of 48.7 M env steps."""
+    run = Path("experiments/generalisation/fig4-gpu-49M")
+    alone = [run / "checkpoints-alone-46M" / f for f in ("evaluation.md", "evaluation-push.md")]
+    tables = {"residual": [run / "evaluation" / "results.md", *alone],
+              "dh": [run / "evaluation-dh" / "results.md", *alone]}
+    sources = {"residual": [run / "evaluation", run.parent / "fig4-gpu-46M" / "residual"],
+               "dh": [run / "evaluation-dh", run / "residual"]}
+    conditions = {"residual": G.ALL_CONDITIONS, "dh": G.CONDITIONS}
     specs, train, test = G.references()
     saved, steps = {}, set()
-    for kind, folders in evaluations.items():
+    for kind, folders in tables.items():
         saved[kind] = json.loads((run / kind / "results.json").read_text())
         config = saved[kind]["config"]
         assert config["eval_episodes"] == 1000
-        assert config["rows_from"] == [str(run / f) for f in folders]
+        assert config["rows_from"] == [str(f) for f in sources[kind]]
         printed = {}
-        for folder in folders:  # a pair's first folder counts, as in --rows-from
-            for key, value in _printed_falls(run / folder).items():
+        for table in folders:
+            for key, value in _printed_falls(table).items():
                 printed.setdefault(key, value)
         rows = saved[kind]["rows"]
         assert len(rows) == 3 * 16
         assert {r["kind"] for r in rows} == {f"g1-{kind}", "g1-reference"}
         for r in rows:
-            for c in G.ALL_CONDITIONS:
+            assert specs[r["reference_index"]] == r["reference"]
+            for c in conditions[kind]:
                 key = (r["member"], Path(r["reference"]).name, c)
                 assert round(r[c]["fall_rate_pct"], 2) == pytest.approx(printed[key]), key
         dirs = [Path(config["reevaluated_from"]) / "policies" / m for m in ("single", "multi")]
@@ -388,7 +452,7 @@ def test_committed_fig4_at_budget_is_the_summary_of_its_gpu_evaluations():
     committed = json.loads((run / "fig4.json").read_text())
     assert committed["targets"] == summary["targets"]
     assert committed["motion_splits"] == json.loads(json.dumps(summary["motion_splits"]))
-    assert len(steps) == 1 and steps.pop() > 46e6
+    assert steps == {48660480.0}
 
 
 def test_committed_fig4_is_the_summary_of_its_paired_equal_budget_rows():
@@ -404,10 +468,11 @@ def test_committed_fig4_is_the_summary_of_its_paired_equal_budget_rows():
     committed = json.loads((root / "fig4.json").read_text())
     assert committed["targets"] == summary["targets"]
     for name, table in summary["fall_rate_pct"].items():
-        for c in G.ALL_CONDITIONS:  # pushed at the training cap too
+        assert set(table) == set(committed["fall_rate_pct"][name]) >= set(G.CONDITIONS)
+        for c in table:  # and pushed at the training cap where every row has it
             np.testing.assert_allclose(committed["fall_rate_pct"][name][c], table[c])
     # equal budgets: every filter row of both kinds was made by an export of one env-step
-    # count (the exports themselves: git history, before the 46 M run replaced them)
+    # count
     steps = {(k, r["member"]): r["env_steps"] for k, res in results.items()
              for r in res["rows"] if r["member"] is not None}
     assert len(steps) == 4 and len(set(steps.values())) == 1

@@ -56,6 +56,7 @@ def summarize(rows_by_kind: dict[str, list[dict]], specs: list[str], train: list
     table: dict[str, dict] = {}
     trained_on: dict[str, list[int]] = {"reference": []}
     for kind, rows in rows_by_kind.items():
+        _check_indices(rows, specs, kind)
         for r in rows:
             name = "reference" if r.get("member") is None else f"{kind}-{r['member']}"
             trained_on.setdefault(name, r.get("trained_on", []))
@@ -74,6 +75,16 @@ def summarize(rows_by_kind: dict[str, list[dict]], specs: list[str], train: list
             "fall_rate_pct": table, "mean_unseen_test_pct": unseen,
             "mean_untrained_pct": others, "motion_splits": splits,
             "targets": {**_targets(unseen), **_held_out_targets(splits)}}
+
+
+def _check_indices(rows: list[dict], specs: list[str], kind: str) -> None:
+    """Every row's `reference_index` is its checkpoint's place in `specs`."""
+    for r in rows:
+        i = r["reference_index"]
+        if "reference" in r and not (0 <= i < len(specs) and specs[i] == r["reference"]):
+            raise ValueError(f"{kind}: the row {r.get('label')!r} of {r['reference']} has "
+                             f"reference_index {i}, which in the summary's checkpoints is "
+                             f"{specs[i] if 0 <= i < len(specs) else 'none'}")
 
 
 def present_conditions(rows_by_kind: dict[str, list[dict]]) -> tuple[str, ...]:
@@ -222,14 +233,16 @@ def reevaluate(source: Path, kind: str, specs: list[str], episodes: int, out: Pa
 def rows_of_evaluation(folders: list[Path], dirs: list[Path], specs: list[str], episodes: int,
                        conditions) -> list[dict]:
     """The rows of `evaluate DIRS --reference SPECS --with-reference --episodes N --seed
-    EVAL_SEED --out folder`, each filter row's `policy` renamed to its export in `dirs`
-    (matched by the member's folder name and checked to be the same export: its kind
-    and env steps). `folders` may split them over several evaluations with those
-    settings: the filters in one and the checkpoints alone in another, or some
-    conditions in one and the push conditions in another (a pair's conditions are
-    joined, the first folder's first). Refused by name unless they are that evaluation:
-    the seed, the episodes, the dynamics and pushes, the conditions, and every condition
-    of every filter and checkpoint pair and of every checkpoint alone."""
+    EVAL_SEED --out folder` (or of a finished kind's folder, `as_evaluation`: e.g. the
+    checkpoints alone of an earlier run), each filter row's `policy` renamed to its
+    export in `dirs` (matched by the member's folder name and checked to be the same
+    export: its kind and env steps) and its `reference_index` its place in `specs`.
+    `folders` may split them over several evaluations with those settings: the filters
+    in one and the checkpoints alone in another, or some conditions in one and the push
+    conditions in another (a pair's conditions are joined, the first folder's first).
+    Refused by name unless they are that evaluation: the seed, the episodes, the
+    dynamics and pushes, the conditions, and every condition of every filter and
+    checkpoint pair and of every checkpoint alone."""
     exports = {d.name: d for d in dirs}
     made = {}  # what tells an export apart from another of the same name
     for d in dirs:
@@ -250,6 +263,9 @@ def rows_of_evaluation(folders: list[Path], dirs: list[Path], specs: list[str], 
                     continue  # another policy's row: another export of the same member,
                     # or another kind's member of the same name (the DH's `single`)
                 row = {**row, "policy": str(exports[name])}
+            # evaluate numbers its checkpoints in its own --reference order (a glob's),
+            # the summary in `specs`' (train, then test)
+            row = {**row, "reference_index": specs.index(row["reference"])}
             pair = (None if row["kind"] == "g1-reference" else name, row["reference"])
             _join_conditions(merged.setdefault(pair, {}), row, conditions)
     where = f"--rows-from: {', '.join(map(str, folders))}"
@@ -282,10 +298,12 @@ def _join_conditions(into: dict, row: dict, conditions) -> None:
 
 
 def _checked_evaluation(path: Path, where: str, episodes: int) -> dict:
-    """An `evaluate` results file, refused (`where` names it) unless it is the
-    pipeline's evaluation: its seed, `episodes`, trained dynamics and no pushes beyond
-    the push conditions' own."""
+    """An `evaluate` results file, or a finished kind's (`as_evaluation`), refused
+    (`where` names it) unless it is the pipeline's evaluation: its seed, `episodes`,
+    trained dynamics and no pushes beyond the push conditions' own."""
     data = results.read(path)
+    if "config" in data and "seed" not in data:
+        data = as_evaluation(data, where)
     if data.get("seed") != EVAL_SEED or data.get("episodes") != episodes:
         raise ConfigError(f"{where} was evaluated on {data.get('episodes')} episodes with seed "
                           f"{data.get('seed')}; expected {episodes} with seed {EVAL_SEED}")
@@ -299,6 +317,23 @@ def _checked_evaluation(path: Path, where: str, episodes: int) -> dict:
                           f"{', '.join(pushed)}; the pipeline's push conditions push at the "
                           f"training cap, {PUSH_CAP} m/s (--push-cap's default)")
     return data
+
+
+def as_evaluation(data: dict, where: str) -> dict:
+    """A finished kind's results file (the pipeline's evaluation, or an earlier
+    --reevaluate: rows of its members and of the checkpoints alone) in the form of
+    `evaluate --out`'s, so that its rows (e.g. its checkpoints alone, beside other
+    exports of the same members) can stand in --rows-from: the pipeline's seed, its
+    `eval_episodes`, and the settings and conditions that all its rows share."""
+    rows = data["rows"]
+    settings = {k: {r.get(k) for r in rows} for k in ("dynamics", "push_vmax", "push_cap")}
+    mixed = [k for k, v in settings.items() if len(v) != 1]
+    if not rows or mixed:
+        raise ConfigError(f"{where}: its rows do not share one {', '.join(mixed) or 'row'}")
+    conditions = [c for c in ALL_CONDITIONS if all(c in r for r in rows)]
+    return {**{k: v.pop() for k, v in settings.items()}, "seed": EVAL_SEED,
+            "episodes": data["config"].get("eval_episodes"), "conditions": conditions,
+            "rows": rows}
 
 
 def _as_pipeline_row(row: dict, by_folder: dict) -> dict:
