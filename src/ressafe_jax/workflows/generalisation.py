@@ -254,20 +254,9 @@ def rows_of_evaluation(folders: list[Path], dirs: list[Path], specs: list[str], 
         data = _checked_evaluation(Path(folder) / "results.json", f"--rows-from: {folder}",
                                    episodes)
         evaluated.update(data.get("conditions", []))
-        for row in data["rows"]:
-            name = Path(row["policy"]).name
-            if row["reference"] not in specs:
-                continue
-            if row["kind"] != "g1-reference":
-                if (row["kind"], row["env_steps"]) != made.get(name):
-                    continue  # another policy's row: another export of the same member,
-                    # or another kind's member of the same name (the DH's `single`)
-                row = {**row, "policy": str(exports[name])}
-            # evaluate numbers its checkpoints in its own --reference order (a glob's),
-            # the summary in `specs`' (train, then test)
-            row = {**row, "reference_index": specs.index(row["reference"])}
-            pair = (None if row["kind"] == "g1-reference" else name, row["reference"])
-            _join_conditions(merged.setdefault(pair, {}), row, conditions)
+        for row in filter(None, (_as_run_row(r, exports, made, specs) for r in data["rows"])):
+            name = None if row["kind"] == "g1-reference" else Path(row["policy"]).name
+            _join_conditions(merged.setdefault((name, row["reference"]), {}), row, conditions)
     where = f"--rows-from: {', '.join(map(str, folders))}"
     missing = [c for c in conditions if c not in evaluated]
     if missing:
@@ -282,6 +271,22 @@ def rows_of_evaluation(folders: list[Path], dirs: list[Path], specs: list[str], 
                               f"{', '.join(exports)} at env steps "
                               f"{', '.join(f'{steps:.0f}' for _, steps in made.values())})")
     return list(merged.values())
+
+
+def _as_run_row(row: dict, exports: dict, made: dict, specs: list[str]) -> dict | None:
+    """An evaluation's row as the run's: a filter row's `policy` its export in `exports`
+    and its `reference_index` its checkpoint's place in `specs` (evaluate numbers them in
+    its own --reference order, a glob's; the summary train, then test). None for a row of
+    another checkpoint, or of another policy: another export of the same member, or
+    another kind's member of the same name (the DH's `single`)."""
+    name = Path(row["policy"]).name
+    if row["reference"] not in specs:
+        return None
+    if row["kind"] != "g1-reference":
+        if (row["kind"], row["env_steps"]) != made.get(name):
+            return None
+        row = {**row, "policy": str(exports[name])}
+    return {**row, "reference_index": specs.index(row["reference"])}
 
 
 def _join_conditions(into: dict, row: dict, conditions) -> None:
