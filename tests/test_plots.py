@@ -7,6 +7,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
 
 from ressafe_jax import plots
 
@@ -56,6 +57,30 @@ def test_per_motion_bars_are_the_values(figures, tmp_path, source):
                     else expected_err[label])
             np.testing.assert_allclose(heights, want)
     assert [t.get_text() for t in fig.axes[0].get_xticklabels()] == ["0", "1", "3"]
+
+
+def test_per_motion_heatmap_for_many_policies(figures, tmp_path):
+    """More than MAX_BARS policies (two filters around 16 checkpoints: 32 rows): one
+    heatmap row per policy, its cells the values (NaN where a row lacks the motion),
+    its label with the overall value, the held-out motions framed."""
+    rows = [_eval_row(f"p{i}", {0: 10.0 * i, 1: 5.0, 3: 1.0 * i}, float(i))
+            for i in range(plots.MAX_BARS + 2)]
+    del rows[0]["payload"]["per_motion"][3]
+    assert plots.per_motion_figure(rows, tmp_path / "per_motion.png", held_out=[1])
+    (fig,) = figures
+    heatmaps = [ax for ax in fig.axes if ax.images]  # the colour bars are axes too
+    assert len(heatmaps) == 4
+    falls_without, falls_with = heatmaps[0], heatmaps[1]
+    np.testing.assert_allclose(falls_without.images[0].get_array().filled(np.nan)[:, 0],
+                               [10.0 * i for i in range(len(rows))])
+    with_payload = falls_with.images[0].get_array()
+    assert with_payload.mask[0, 2] and not with_payload.mask[1, 2]
+    assert with_payload[1, 2] == pytest.approx(0.5)  # p1's motion 3: 1.0, half with payload
+    assert [t.get_text() for t in falls_without.get_yticklabels()][:2] == ["p0 (40.0)",
+                                                                           "p1 (40.0)"]
+    frames = [p for p in falls_without.patches if isinstance(p, Rectangle)]
+    assert [f.get_x() for f in frames] == [0.5]  # motion 1, the second column
+    assert "held-out motions framed" in falls_without.get_title()
 
 
 # --- training_figure -------------------------------------------------------

@@ -155,45 +155,78 @@ def _motion_value(per_motion: dict, motion: int, key: str) -> float:
     return np.nan if entry is None else entry[key]
 
 
+MAX_BARS = 6  # per_motion_figure: more policies than this are drawn as heatmap rows
+_MOTION_CONDITIONS = [("no_payload", "without payload"), ("payload", "with payload")]
+_MOTION_PANELS = [("fall_rate_pct", "fall rate (%)"), ("e_pos_l_mm_mean", "E_pos-l (mm)")]
+
+
 def per_motion_figure(rows: list[dict], path: Path, held_out: list[int] | None = None) -> bool:
     """Per-motion evaluation of tracking policies (evaluate's or train_reference's
-    result rows): fall rate and E_pos-l on each motion, without and with payload,
-    one bar per policy; motions in `held_out` (those a filter never trained on) are
-    shaded grey. Returns False, writing nothing, when no row covers more than one
-    motion (a single-motion policy's table says it all)."""
-    conditions = [("no_payload", "without payload"), ("payload", "with payload")]
+    result rows): fall rate and E_pos-l on each motion, without and with payload; one
+    bar per policy, or, for more than MAX_BARS policies (e.g. two filters around 16
+    checkpoints), one heatmap row per policy. Motions in `held_out` (those a filter
+    never trained on) are shaded grey (bars) or framed (heatmaps). Returns False,
+    writing nothing, when no row covers more than one motion (a single-motion policy's
+    table says it all)."""
     rows = [r for r in rows if len(r["no_payload"]["per_motion"]) > 1]
     if not rows:
         return False
-    motions = sorted({int(m) for r in rows for c, _ in conditions for m in r[c]["per_motion"]})
-    x = np.arange(len(motions))
-    width = 0.8 / len(rows)
-    panels = [("fall_rate_pct", "fall rate (%)"), ("e_pos_l_mm_mean", "E_pos-l (mm)")]
-    fig, axes = plt.subplots(len(panels), len(conditions), squeeze=False,
-                             figsize=(max(8.0, 0.32 * len(motions)) * len(conditions) / 1.6, 6.4))
-    for col, (cond, cond_title) in enumerate(conditions):
-        for row_i, (key, title) in enumerate(panels):
+    motions = sorted({int(m) for r in rows for c, _ in _MOTION_CONDITIONS
+                      for m in r[c]["per_motion"]})
+    held = [j for j, m in enumerate(motions) if m in (held_out or ())]
+    draw = _motion_bars if len(rows) <= MAX_BARS else _motion_heatmap
+    width = max(8.0, 0.32 * len(motions)) * len(_MOTION_CONDITIONS) / 1.6
+    height = 6.4 if draw is _motion_bars else 2.0 + 0.28 * len(rows) * len(_MOTION_PANELS)
+    fig, axes = plt.subplots(len(_MOTION_PANELS), len(_MOTION_CONDITIONS), squeeze=False,
+                             figsize=(width, height))
+    for col, (cond, cond_title) in enumerate(_MOTION_CONDITIONS):
+        for row_i, (key, title) in enumerate(_MOTION_PANELS):
             ax = axes[row_i, col]
-            for i, r in enumerate(rows):
-                values = [_motion_value(r[cond]["per_motion"], m, key) for m in motions]
-                ax.bar(x - 0.4 + (i + 0.5) * width, values, width, label=r["label"])
-            overall = " / ".join(f"{r[cond][key]:.1f}" for r in rows)
-            ax.set_title(f"{title}, {cond_title} (overall {overall})", fontsize=9)
-            for j, m in enumerate(motions):
-                if m in (held_out or ()):
-                    ax.axvspan(j - 0.5, j + 0.5, color="0.85", zorder=0,
-                               label="held out of training" if j == motions.index(
-                                   min(set(held_out) & set(motions))) else None)
-            ax.set_xticks(x, [str(m) for m in motions], fontsize=6)
-            ax.set_xlim(-0.6, len(motions) - 0.4)
-            ax.grid(axis="y", alpha=0.3)
-            if key == "fall_rate_pct":
-                ax.set_ylim(0, 100)
-            if row_i == len(panels) - 1:
+            values = np.array([[_motion_value(r[cond]["per_motion"], m, key) for m in motions]
+                               for r in rows])
+            draw(ax, rows, values, held, key, f"{title}, {cond_title}", cond, col == 0)
+            ax.set_xticks(np.arange(len(motions)), [str(m) for m in motions], fontsize=6)
+            if row_i == len(_MOTION_PANELS) - 1:
                 ax.set_xlabel("motion")
-    axes[0, 0].legend(fontsize=7)
+    if draw is _motion_bars:
+        axes[0, 0].legend(fontsize=7)
     save_figure(fig, path, dpi=110)
     return True
+
+
+def _motion_bars(ax, rows, values, held, key, title, cond, first_column) -> None:
+    """One bar per policy and motion; the held-out motions shaded."""
+    width = 0.8 / len(rows)
+    x = np.arange(values.shape[1])
+    for i, r in enumerate(rows):
+        ax.bar(x - 0.4 + (i + 0.5) * width, values[i], width, label=r["label"])
+    overall = " / ".join(f"{r[cond][key]:.1f}" for r in rows)
+    ax.set_title(f"{title} (overall {overall})", fontsize=9)
+    for j in held:
+        ax.axvspan(j - 0.5, j + 0.5, color="0.85", zorder=0,
+                   label="held out of training" if j == held[0] else None)
+    ax.set_xlim(-0.6, len(x) - 0.4)
+    ax.grid(axis="y", alpha=0.3)
+    if key == "fall_rate_pct":
+        ax.set_ylim(0, 100)
+
+
+def _motion_heatmap(ax, rows, values, held, key, title, cond, first_column) -> None:
+    """One row per policy (its label and overall value), one column per motion; the
+    held-out motions framed."""
+    falls = key == "fall_rate_pct"
+    image = ax.imshow(np.ma.masked_invalid(values), aspect="auto", interpolation="nearest",
+                      cmap="Reds" if falls else "viridis",
+                      **({"vmin": 0.0, "vmax": 100.0} if falls else {}))
+    ax.figure.colorbar(image, ax=ax, fraction=0.03, pad=0.01)
+    ax.set_yticks(np.arange(len(rows)),
+                  [f"{r['label']} ({r[cond][key]:.1f})" for r in rows] if first_column
+                  else [f"{r[cond][key]:.1f}" for r in rows], fontsize=6)
+    for j in held:
+        ax.add_patch(plt.Rectangle((j - 0.5, -0.5), 1.0, len(rows), fill=False,
+                                   edgecolor="black", linewidth=1.2))
+    framed = ", held-out motions framed" if held else ""
+    ax.set_title(f"{title} (overall in brackets{framed})", fontsize=9)
 
 
 def pareto_front(points: np.ndarray) -> np.ndarray:
