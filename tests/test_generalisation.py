@@ -455,6 +455,28 @@ def test_committed_fig4_at_budget_is_the_summary_of_its_gpu_evaluations():
     assert steps == {48660480.0}
 
 
+def test_committed_fig4_cpu_recheck_is_its_readme_claim():
+    """fig4-gpu-49M/evaluation-cpu-seed777: the committed multi export around the 8
+    unseen checkpoints on other episodes (seed 777, on the CPU), each alone beside it;
+    the README's means are those of its rows."""
+    run = Path("experiments/generalisation/fig4-gpu-49M")
+    data = json.loads((run / "evaluation-cpu-seed777" / "results.json").read_text())
+    specs, _, test = G.references()
+    assert data["seed"] == 777 and data["episodes"] == 100 and data["device"] == "cpu:cpu"
+    by_kind = {}
+    for r in data["rows"]:
+        by_kind.setdefault(r["kind"], []).append(r)
+    assert {r["reference"] for r in by_kind["g1-residual"]} == {specs[i] for i in test}
+    assert all(r["policy"].endswith("fig4-gpu-49M-train/residual/policies/multi")
+               for r in by_kind["g1-residual"])
+    mean = lambda kind, c: round(float(np.mean([r[c]["fall_rate_pct"] for r in by_kind[kind]])),
+                                 1)
+    claim = (f"falls in {mean('g1-residual', 'payload')} / {mean('g1-residual', 'no_payload')} "
+             f"% (w. / w/o payload), the checkpoints alone in "
+             f"{mean('g1-reference', 'payload')} /\n{mean('g1-reference', 'no_payload')} %")
+    assert claim in (run.parent / "README.md").read_text()
+
+
 def test_committed_fig4_is_the_summary_of_its_paired_equal_budget_rows():
     """experiments/generalisation/fig4.json (the issue's figure data) is what `summarize`
     makes of its run's rows: both kinds, 1000 episodes per checkpoint and condition, each
