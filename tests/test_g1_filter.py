@@ -637,3 +637,30 @@ def test_the_general_filter_is_a_registry_entry_around_the_train_checkpoints():
     from ressafe_jax import policies
     train = policies.split_specs(T.GENERAL)["train"]
     assert len(train) == 8 and T._default_references(options) == train
+
+
+def test_payload_probe_scores_what_the_observation_carries():
+    """scripts/payload_probe.py's regression: a payload mass that one input column carries
+    is found (R^2 near 1, every loaded/unloaded call right) from the paper's actor input,
+    one that only the last step's proprioception carries only from the history input; the
+    test episodes are never fit, and steps after an episode's fall never count."""
+    spec = importlib.util.spec_from_file_location("payload_probe", "scripts/payload_probe.py")
+    probe = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(probe)
+    rng = np.random.default_rng(0)
+    episodes, steps, dims = 40, 20, 2 * probe.PROPRIO + 29
+    mass = np.where(np.arange(episodes) % 2 == 0, rng.uniform(1.0, 9.0, episodes), 0.0)
+    obs = rng.normal(size=(episodes, steps, dims))
+    alive = np.ones((episodes, steps), bool)
+    now = obs.copy()
+    now[..., 3] = mass[:, None]  # this step's proprioception carries the mass
+    fit = probe.probe(now, alive, mass, "safety", (0, steps))
+    assert fit["r2"] > 0.95 and fit["hit_rate"] == 1.0 and fit["steps"] == 10 * steps
+    last = obs.copy()
+    last[..., probe.PROPRIO + 3] = mass[:, None]  # only the last step's
+    assert probe.probe(last, alive, mass, "history", (0, steps))["r2"] > 0.95
+    assert probe.probe(last, alive, mass, "safety", (0, steps))["r2"] < 0.5
+    assert probe.features(obs, "safety").shape[-1] == probe.PROPRIO + 29
+    fallen = alive.copy()
+    fallen[:, 2:] = False
+    assert probe.probe(now, fallen, mass, "safety", (0, steps))["steps"] == 10 * 2
