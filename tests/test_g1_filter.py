@@ -664,3 +664,20 @@ def test_payload_probe_scores_what_the_observation_carries():
     fallen = alive.copy()
     fallen[:, 2:] = False
     assert probe.probe(now, fallen, mass, "safety", (0, steps))["steps"] == 10 * 2
+
+
+def test_committed_payload_probe_is_its_readme_reading():
+    """calm-pull-gpu-53M/payload-probe.json: the paper's actor input carries the payload
+    from the first steps on, and the history input adds nothing; the README's numbers are
+    the file's."""
+    run = Path("experiments/ressafe/calm-pull-gpu-53M")
+    scores = json.loads((run / "payload-probe.json").read_text())["scores"]
+    windows = list(scores["safety"])
+    assert windows[0] == "steps_0_5" and len(windows) == 4
+    assert all(scores["safety"][w]["r2"] >= 0.97 for w in windows[1:])
+    assert all(abs(scores["safety"][w]["r2"] - scores["history"][w]["r2"]) < 0.01
+               for w in windows)
+    history = ", ".join(f"{scores['history'][w]['r2']:.2f}" for w in windows)
+    readme = " ".join((run.parent / "README.md").read_text().split())
+    assert f"the same to the second decimal ({history})" in readme
+    assert f"R^2 = {scores['safety']['steps_0_5']['r2']:.2f} of the mass" in readme
