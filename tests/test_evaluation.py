@@ -1,6 +1,8 @@
 """`rollout_batch`: envs batched over several leading axes (policies x episodes), the
 time scan outermost, give what `rollout` gives one policy at a time."""
 
+from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -8,6 +10,7 @@ import pytest
 
 from ressafe_jax.cli import evaluate as evaluate_cli
 from ressafe_jax.cli import transfer as transfer_cli
+from ressafe_jax.config import ConfigError
 from ressafe_jax.envs.cartpole import CartPole
 from ressafe_jax.evaluation.rollout import rollout, rollout_batch
 
@@ -66,6 +69,28 @@ def test_evaluate_and_transfer_refuse_an_existing_out_before_any_work(tmp_path):
         assert (tmp_path / name).read_text() == "{}"
 
 
+def test_reference_split_names_the_general_familys_checkpoints(tmp_path):
+    """--reference-split: the general family's unseen test (or train, or all) checkpoints
+    without listing them, the catalogue's split (the one Fig. 4 and g1-residual-general
+    train and evaluate on); with --reference too, or without the family, refused by name."""
+    from ressafe_jax.policies import split_specs
+    from ressafe_jax.workflows.generalisation import references
+
+    specs, train, test = references()
+    assert evaluate_cli.reference_specs(None, "test") == [specs[i] for i in test]
+    assert evaluate_cli.reference_specs(None, "train") == [specs[i] for i in train]
+    assert evaluate_cli.reference_specs(None, "all") == specs
+    assert set(evaluate_cli.reference_specs(None, "test")).isdisjoint(
+        split_specs(Path("experiments/reference/general"))["train"])
+    assert evaluate_cli.reference_specs(["a@1"], None) == ["a@1"]
+    with pytest.raises(ConfigError, match="--reference-split: .* not both"):
+        evaluate_cli.reference_specs(["a@1"], "test")
+    with pytest.raises(ConfigError, match="--reference-split: no general checkpoints at"):
+        evaluate_cli.reference_specs(None, "test", tmp_path / "none")
+    with pytest.raises(SystemExit):
+        evaluate_cli.main(["x", "--reference-split", "unseen"])
+
+
 def test_cpu_runs_many_checkpoints_in_groups_of_one_shape(monkeypatch):
     """On a CPU the filters' evaluation runs 16 checkpoints as programs of 8 (XLA:CPU
     crashes on the one of 16): every group has one shape, and the rows come back in
@@ -90,7 +115,6 @@ def test_cpu_runs_many_checkpoints_in_groups_of_one_shape(monkeypatch):
 def test_condition_lists_are_parsed_once_and_refused_by_field():
     """evaluate's and transfer's --conditions and the tasks' --eval-conditions share one
     parser: blanks and spaces dropped, an unknown or empty list refused by its field."""
-    from ressafe_jax.config import ConfigError
     from ressafe_jax.evaluation.g1 import parse_conditions
 
     assert parse_conditions(" payload , no_payload,") == ("payload", "no_payload")

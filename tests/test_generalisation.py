@@ -473,8 +473,8 @@ def test_committed_fig4_cpu_recheck_is_its_readme_claim():
                                  1)
     claim = (f"falls in {mean('g1-residual', 'payload')} / {mean('g1-residual', 'no_payload')} "
              f"% (w. / w/o payload), the checkpoints alone in "
-             f"{mean('g1-reference', 'payload')} /\n{mean('g1-reference', 'no_payload')} %")
-    assert claim in (run.parent / "README.md").read_text()
+             f"{mean('g1-reference', 'payload')} / {mean('g1-reference', 'no_payload')} %")
+    assert claim in " ".join((run.parent / "README.md").read_text().split())
 
 
 def test_committed_fig4_is_the_summary_of_its_paired_equal_budget_rows():

@@ -4,6 +4,7 @@ tracking (reference) policies and safety filters alike.
     python -m ressafe_jax.evaluate experiments/reference/baseline-m0 --episodes 1000
     python -m ressafe_jax.evaluate experiments/ressafe/residual-gpu-53M --with-reference
     python -m ressafe_jax.evaluate FILTER --reference experiments/reference/general/*  # others
+    python -m ressafe_jax.evaluate FILTER --reference-split test  # the general family's unseen
 
 Each argument is a policy folder written by a trainer ("DIR@STEP" picks a
 checkpoint). A tracking policy runs alone; a filter runs around the reference
@@ -40,7 +41,9 @@ from ressafe_jax.evaluation.g1 import (
     table_name,
 )
 from ressafe_jax.plots import per_motion_figure
+from ressafe_jax.policies import split_specs
 from ressafe_jax.workflows.evaluate import DYNAMICS, FILTER_KINDS, evaluate_dirs
+from ressafe_jax.workflows.generalisation import GENERAL
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -64,6 +67,10 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--reference", nargs="+", default=None, metavar="DIR[@STEP]",
                         help="filters: run around these tracking checkpoints instead of "
                         "their own")
+    parser.add_argument("--reference-split", choices=("train", "test", "all"), default=None,
+                        help="filters: run around the general family's train, unseen test or "
+                        f"all checkpoints ({GENERAL}, the catalogue's split) instead of "
+                        "listing them with --reference")
     parser.add_argument("--with-reference", action="store_true",
                         help="filters: also each reference alone, on the same episodes")
     parser.add_argument("--delta-threshold", type=float,
@@ -72,6 +79,21 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--seed", type=int, default=0)
     add_output_arguments(parser, "results.json and results.md")
     return parser
+
+
+def reference_specs(reference: list[str] | None, split: str | None,
+                    general: Path = GENERAL) -> list[str] | None:
+    """--reference's checkpoints, or those of --reference-split in the general family
+    (its catalogue split: train, test, or all of them, train first)."""
+    if split is None:
+        return reference
+    if reference:
+        raise ConfigError("--reference-split: names the checkpoints itself; give it or "
+                          "--reference, not both")
+    if not general.is_dir():
+        raise ConfigError(f"--reference-split: no general checkpoints at {general}")
+    parts = split_specs(general)
+    return parts["train"] + parts["test"] if split == "all" else parts[split]
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
@@ -86,8 +108,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
     print(f"[evaluate] {len(args.policies)} policies x {len(conditions)} conditions x "
           f"{args.episodes} episodes, {args.dynamics} dynamics, on "
           f"{device.platform}:{device.device_kind}", flush=True)
+    references = reference_specs(args.reference, args.reference_split)
     rows = evaluate_dirs(args.policies, args.episodes, args.seed, args.push_vmax,
-                         args.payload_max, args.dynamics, args.reference,
+                         args.payload_max, args.dynamics, references,
                          args.with_reference, args.delta_threshold, args.push_cap, conditions)
     filters = any(r["kind"] in FILTER_KINDS for r in rows)
     table = markdown_table([(table_name(r), r) for r in rows], filters)
