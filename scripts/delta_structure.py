@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ressafe_jax.policies import load_policy, policy_fn
-from ressafe_jax.tasks.g1_filter import EVAL_SEED, filter_setup, make_filter
+from ressafe_jax.tasks.g1_filter import EVAL_SEED, export_filter_env
 from ressafe_jax.workflows.evaluate import FILTER_KINDS
 from ressafe_jax.workflows.render import env_params
 
@@ -29,10 +29,7 @@ from ressafe_jax.workflows.render import env_params
 def rollouts(filter_dir: str, reference: str, episodes: int, steps: int, payload: float):
     """Delta [E, T, A], a_ref [E, T, A] and alive [E, T] (before the first done)."""
     params, meta, _, _ = load_policy(filter_dir, FILTER_KINDS)
-    task_meta = meta["task_meta"]
-    setup = filter_setup([reference], task_meta["filter_env_overrides"])
-    env = make_filter(task_meta["filter"], setup, {"env": env_params(payload)},
-                      task_meta["actor_obs"], evaluation=True, dh=task_meta.get("dh"))
+    env, _ = export_filter_env(meta["task_meta"], [reference], env_params(payload))
     act = policy_fn(meta)
 
     def one(key):

@@ -25,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ressafe_jax.policies import load_policy
-from ressafe_jax.tasks.g1_filter import EVAL_SEED, filter_setup, make_filter
+from ressafe_jax.tasks.g1_filter import EVAL_SEED, export_filter_env
 from ressafe_jax.workflows.evaluate import FILTER_KINDS
 from ressafe_jax.workflows.render import env_params
 
@@ -39,10 +39,7 @@ def rollouts(like: str, reference: str, episodes: int, steps: int, payload: floa
     """The actor's history observation [E, T, 215], alive [E, T] (before the first
     done) and the total payload mass [E] of `episodes` reference-alone episodes."""
     _, meta, _, _ = load_policy(like, FILTER_KINDS)
-    task_meta = meta["task_meta"]
-    setup = filter_setup([reference], task_meta["filter_env_overrides"])
-    env = make_filter(task_meta["filter"], setup, {"env": env_params(payload)}, "history",
-                      evaluation=True)
+    env, _ = export_filter_env(meta["task_meta"], [reference], env_params(payload), "history")
     zero = jnp.zeros(env.action_size)
 
     def one(key):

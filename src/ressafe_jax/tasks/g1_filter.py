@@ -267,6 +267,19 @@ def make_filter(kind: str, setup: dict, params: dict, actor_obs: str,
                                   actor_obs=actor_obs, plane=dh["plane"], radius=dh["radius"])
 
 
+def export_filter_env(task_meta: dict, specs: list[str], env_params: dict,
+                      actor_obs: str | None = None, dynamics: str = "trained"):
+    """(the evaluation env of an exported filter around the references `specs`, their
+    setup): the export's filter and env overrides (its meta's task_meta), the base env's
+    traced `env_params`; `actor_obs` another actor observation than the export's (e.g.
+    for a probe that plays no policy)."""
+    setup = filter_setup(specs, task_meta["filter_env_overrides"], dynamics=dynamics)
+    env = make_filter(task_meta["filter"], setup, {"env": env_params},
+                      actor_obs or task_meta["actor_obs"], evaluation=True,
+                      dh=task_meta.get("dh"))
+    return env, setup
+
+
 def base_env_curriculum(curriculum: dict) -> dict:
     """The curriculum state the base env reads (push v_max): the lambda curriculum's is
     the filter's."""

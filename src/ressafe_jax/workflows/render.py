@@ -56,7 +56,7 @@ from ressafe_jax.policies import (
     reference_motion_id,
 )
 from ressafe_jax.robot import constants as C
-from ressafe_jax.tasks.g1_filter import filter_setup, make_filter
+from ressafe_jax.tasks.g1_filter import export_filter_env
 from ressafe_jax.workflows.evaluate import FILTER_KINDS, REFERENCE_KINDS, env_for
 
 CONTROL_HZ = 50
@@ -198,9 +198,7 @@ def filter_episodes(policy: str, filter_dir: str, payload: float, seed: int, epi
         print(f"[render] note: {policy} is not a reference {folder} was trained with "
               f"({', '.join(str(r['path']) for r in task_meta.get('references', []))})",
               file=sys.stderr)
-    setup = filter_setup([policy], task_meta["filter_env_overrides"], dynamics=dynamics)
-    env = make_filter(task_meta["filter"], setup, {"env": env_params(payload)},
-                      task_meta["actor_obs"], evaluation=True, dh=task_meta.get("dh"))
+    env, setup = export_filter_env(task_meta, [policy], env_params(payload), dynamics=dynamics)
     motions = setup["motions"]
     motion = setup["motion_id"] if setup["motion_id"] is not None \
         else episode % motions.num_motions
