@@ -103,7 +103,7 @@ def test_figure_is_written(tmp_path):
     (["--kinds", ","], "--kinds: residual and/or dh"),
     (["--reference", "experiments/reference/baseline-m0"], "--reference: the experiment"),
     (["--single", "12"], "--single: 12 is not a train checkpoint"),
-    (["--reevaluate", "experiments/generalisation/fig4-gpu-49M-train"],
+    (["--reevaluate", "experiments/generalisation/fig4-gpu-51M-train"],
      "--eval-episodes: --reevaluate needs"),
 ])
 def test_bad_input_is_refused_before_training(tmp_path, argv, message):
@@ -292,6 +292,11 @@ def test_push_conditions_join_from_another_evaluation_and_reach_fig4(tmp_path, m
         == set(every)
     assert generalisation_figure(summary, tmp_path / "fig4.png").axes[7].get_title() \
         .startswith("(b) trained with the 8 train checkpoints, pushed, without payload")
+    # fig4.json keeps its keys sorted: the panels keep their order when drawn from it
+    saved = json.loads(json.dumps(summary, sort_keys=True))
+    titles = [ax.get_title() for ax in generalisation_figure(saved, tmp_path / "s.png").axes]
+    assert [t.split(", ", 1)[1].split(":")[0] for t in titles[::2]] == [
+        "with payload", "without payload", "pushed, with payload", "pushed, without payload"]
     short = {k: v for k, v in rows[-1].items() if k not in pushed}
     less = G.summarize({"residual": [*rows[:-1], short]}, specs, [0], [1])
     # a row without them: the table without them
@@ -412,21 +417,17 @@ def _printed_falls(table: Path) -> dict:
 
 
 def test_committed_fig4_at_budget_is_the_summary_of_its_gpu_evaluations():
-    """fig4-gpu-49M: each kind's rows are what the GPU evaluations printed (1000 episodes
-    per checkpoint and condition): the filters' own of the committed exports
-    (`evaluation*/results.md`: the residual in all four conditions, the DH with and
-    without payload), the checkpoints alone those of the 46.4 M run's evaluation on the
-    same seeded episodes (`checkpoints-alone-46M/`). The rows were joined by
-    `--reevaluate ... --rows-from` (the config names the sources), every row's index is
-    its checkpoint's place in the split, and fig4.json is `summarize` of both kinds' rows,
-    every member of both kinds one export of 48.7 M env steps."""
-    run = Path("experiments/generalisation/fig4-gpu-49M")
-    alone = [run / "checkpoints-alone-46M" / f for f in ("evaluation.md", "evaluation-push.md")]
-    tables = {"residual": [run / "evaluation" / "results.md", *alone],
-              "dh": [run / "evaluation-dh" / "results.md", *alone]}
-    sources = {"residual": [run / "evaluation", run.parent / "fig4-gpu-46M" / "residual"],
-               "dh": [run / "evaluation-dh", run / "residual"]}
-    conditions = {"residual": G.ALL_CONDITIONS, "dh": G.CONDITIONS}
+    """fig4-gpu-51M: each kind's rows are what the GPU evaluations printed (1000 episodes
+    per checkpoint and condition, all four conditions): the residual's evaluation with the
+    checkpoints alone (`evaluation/results.md`), the DH's (`evaluation-dh/results.md`),
+    whose checkpoints alone are the residual evaluation's rows of the same seeded episodes.
+    The rows were joined by `--reevaluate ... --rows-from` (the config names the sources),
+    every row's index is its checkpoint's place in the split, and fig4.json is `summarize`
+    of both kinds' rows, every member of both kinds one export of 50.9 M env steps."""
+    run = Path("experiments/generalisation/fig4-gpu-51M")
+    tables = {"residual": [run / "evaluation" / "results.md"],
+              "dh": [run / "evaluation-dh" / "results.md", run / "evaluation" / "results.md"]}
+    sources = {"residual": [run / "evaluation"], "dh": [run / "evaluation-dh", run / "residual"]}
     specs, train, test = G.references()
     saved, steps = {}, set()
     for kind, folders in tables.items():
@@ -443,23 +444,23 @@ def test_committed_fig4_at_budget_is_the_summary_of_its_gpu_evaluations():
         assert {r["kind"] for r in rows} == {f"g1-{kind}", "g1-reference"}
         for r in rows:
             assert specs[r["reference_index"]] == r["reference"]
-            for c in conditions[kind]:
+            for c in G.ALL_CONDITIONS:
                 key = (r["member"], Path(r["reference"]).name, c)
                 assert round(r[c]["fall_rate_pct"], 2) == pytest.approx(printed[key]), key
         dirs = [Path(config["reevaluated_from"]) / "policies" / m for m in ("single", "multi")]
-        steps |= {G.checkpoint.read_meta(d)["env_steps"] for d in dirs}
+        steps |= {G.checkpoint.read_meta(d)["total_env_steps"] for d in dirs}
     summary = G.summarize({k: r["rows"] for k, r in saved.items()}, specs, train, test)
     committed = json.loads((run / "fig4.json").read_text())
     assert committed["targets"] == summary["targets"]
     assert committed["motion_splits"] == json.loads(json.dumps(summary["motion_splits"]))
-    assert steps == {48660480.0}
+    assert steps == {50872320.0}
 
 
 def test_committed_fig4_cpu_recheck_is_its_readme_claim():
-    """fig4-gpu-49M/evaluation-cpu-seed777: the committed multi export around the 8
+    """fig4-gpu-51M/evaluation-cpu-seed777: the committed multi export around the 8
     unseen checkpoints on other episodes (seed 777, on the CPU), each alone beside it;
     the README's means are those of its rows."""
-    run = Path("experiments/generalisation/fig4-gpu-49M")
+    run = Path("experiments/generalisation/fig4-gpu-51M")
     data = json.loads((run / "evaluation-cpu-seed777" / "results.json").read_text())
     specs, _, test = G.references()
     assert data["seed"] == 777 and data["episodes"] == 100 and data["device"] == "cpu:cpu"
@@ -467,7 +468,7 @@ def test_committed_fig4_cpu_recheck_is_its_readme_claim():
     for r in data["rows"]:
         by_kind.setdefault(r["kind"], []).append(r)
     assert {r["reference"] for r in by_kind["g1-residual"]} == {specs[i] for i in test}
-    assert all(r["policy"].endswith("fig4-gpu-49M-train/residual/policies/multi")
+    assert all(r["policy"].endswith("fig4-gpu-51M-train/residual/policies/multi")
                for r in by_kind["g1-residual"])
     mean = lambda kind, c: round(float(np.mean([r[c]["fall_rate_pct"] for r in by_kind[kind]])),
                                  1)
@@ -494,7 +495,8 @@ def test_committed_fig4_is_the_summary_of_its_paired_equal_budget_rows():
         for c in table:  # and pushed at the training cap where every row has it
             np.testing.assert_allclose(committed["fall_rate_pct"][name][c], table[c])
     # equal budgets: every filter row of both kinds was made by an export of one env-step
-    # count
-    steps = {(k, r["member"]): r["env_steps"] for k, res in results.items()
+    # count (its warm starts' included), at least the issue's 50 M
+    steps = {(k, r["member"]): r["total_env_steps"] for k, res in results.items()
              for r in res["rows"] if r["member"] is not None}
     assert len(steps) == 4 and len(set(steps.values())) == 1
+    assert min(steps.values()) >= 50e6

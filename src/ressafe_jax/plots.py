@@ -309,7 +309,8 @@ def generalisation_figure(summary: dict, path: Path) -> plt.Figure:
                     ("residual-multi", "residual", RES_COLOR), ("dh-multi", "DH", DH_COLOR)]}
     titles = {"payload": "with payload", "no_payload": "without payload",
               "push_payload": "pushed, with payload", "push_no_payload": "pushed, without payload"}
-    conditions = [(c, titles[c]) for c in next(iter(table.values()))]  # every row's
+    present = next(iter(table.values()))  # every row's conditions, in the titles' order
+    conditions = [(c, title) for c, title in titles.items() if c in present]
     fig, axes = plt.subplots(len(conditions), 2, figsize=(14, 3.5 * len(conditions)),
                              squeeze=False)
     x = np.arange(len(order))
@@ -321,7 +322,7 @@ def generalisation_figure(summary: dict, path: Path) -> plt.Figure:
             for i, (name, label, color) in enumerate(shown):
                 values = [table[name][cond][j] for j in order]
                 ax.bar(x - 0.4 + (i + 0.5) * width, values, width, color=color, label=label)
-            ax.axvline(len(train) - 0.5, color="k", lw=0.8)
+            ax.axvline(len(train) - 0.5, color="k", lw=1.2, ls="--", zorder=3)  # train | test
             if panel == "a":
                 for j in summary["trained_on"].get("residual-single", []):
                     ax.axvspan(order.index(j) - 0.45, order.index(j) + 0.45, color="gold",

@@ -6,7 +6,7 @@ general (split 8 train / 8 test by `policies.split`).
     python -m ressafe_jax.generalisation --kinds residual --run fig4 --resume ...
     python -m ressafe_jax.generalisation --kinds dh --run fig4 ...   # beside a finished residual
     python -m ressafe_jax.generalisation --kinds residual --eval-episodes 1000 \
-        --reevaluate experiments/generalisation/fig4-gpu-49M-train --run fig4-e1000  # no training
+        --reevaluate experiments/generalisation/fig4-gpu-51M-train --run fig4-e1000  # no training
     python -m ressafe_jax.generalisation --reevaluate RUN_DIR --kinds residual \
         --eval-episodes 1000 --eval-conditions payload,no_payload --rows-from EVAL_DIR \
         --run fig4-e1000   # the rows of `evaluate RUN_DIR/residual/policies/* --out EVAL_DIR`
