@@ -15,7 +15,9 @@
 #   TIME=490 EPISODES=0 PULLS=0.3 SEEDS=1,2 bash scripts/pull_study.sh --root /tmp/runs --run seeds-l1
 #   INIT=build/seeds-l1 EPISODES=0 PULLS=0.3 SEEDS=1,2 bash scripts/pull_study.sh --root /tmp/runs --run seeds-l2
 #
-# (experiments/ressafe/calm-pull-gpu-53M, whose README section has the evaluation. A link
+# (experiments/ressafe/calm-pull-gpu-53M, whose README section has the evaluation; the
+# third link, all three seeds to 70.8 M from their own learners through `sweep --init
+# PATTERN=DIR`, is in the calm-pull-gpu-71M section. A link
 # needs the previous one's results.json, config.json and policies/*/learner, as
 # scripts/device_run.sh brings them back; on an H100 TIME=490 reaches about 44 M env steps a
 # member, on an H200 about 51 M.)

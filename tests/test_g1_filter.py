@@ -567,6 +567,44 @@ def test_committed_calm_pull_run_is_its_readme_table():
     assert f"({falls} % against the Baseline's {alone_table1:.1f} %)" in readme
 
 
+def test_committed_calm_pull_at_71M_is_its_readme_table():
+    """experiments/ressafe/calm-pull-gpu-71M: the three weight-0.3 seeds, each warm-started
+    from its own 53.1 M learner (one vmapped link), 70.8 M env steps each; on the standard
+    episodes (seed 12345, all conditions) each row is the README's, and the reading holds on
+    both episode sets: no unloaded fall, the correction off unloaded (on in < 0.25 % of the
+    steps, ratio < 0.25)."""
+    run = Path("experiments/ressafe/calm-pull-gpu-71M")
+    read = lambda name: json.loads((run / name).read_text())
+    config = read("link3-config.json")
+    assert config["grid"] == {"filter.calm_pull_weight": [0.3]}
+    assert config["hparams"]["env"]["payload_prob"] == 0.75
+    assert config["hparams"]["filter"]["min_norm_weight"] == 0.07
+    assert [m["seed"] for m in config["members"]] == [0, 1, 2]
+    assert [Path(p).parent.name for p in config["init"]] == ["s0", "s1", "s2"]
+    assert read("link3-results.json")["summary"]["total_env_steps"] == [70778880.0] * 3
+    readme = " ".join((run.parent / "README.md").read_text().split())
+    standard, other = read("evaluation.json"), read("evaluation-seed777.json")
+    assert standard["seed"] == 12345 and standard["conditions"] == list(evaluate.CONDITIONS)
+    assert other["seed"] == 777 and other["conditions"] == ["payload", "no_payload"]
+    for evaluation in (standard, other):
+        for r in evaluation["rows"]:
+            assert all(r[c]["episodes"] == 1000 for c in evaluation["conditions"])
+            if r["label"].endswith(" alone"):
+                continue
+            assert r["total_env_steps"] == 70778880
+            unloaded = r["no_payload"]
+            assert unloaded["fall_rate_pct"] == 0.0 and unloaded["intervention_pct"] < 0.25
+            assert unloaded["delta_norm_mean"] < 0.25 * r["payload"]["delta_norm_mean"]
+    for r in standard["rows"]:
+        if not r["label"].endswith(" alone"):
+            seed = r["label"].split(" + ")[0].split("-")[-1]
+            line = next(x for x in readme.split("| 71 M, ")[1:] if x.startswith(f"{seed} |"))
+            assert all(cell in line.replace("*", "") for cell in _pull_cells(r)), seed
+    loaded = [r["payload"]["fall_rate_pct"] for r in other["rows"]
+              if not r["label"].endswith(" alone")]
+    assert ", ".join(f"{x:.1f}" for x in loaded) + " % loaded falls" in readme
+
+
 def test_lever_figure_draws_every_committed_formulation(tmp_path):
     """scripts/plot_levers.py: every formulation of its GROUPS found in the committed files
     (1-3 seeds each), the figure written, and the reading it shows: the calm pull's
@@ -579,7 +617,8 @@ def test_lever_figure_draws_every_committed_formulation(tmp_path):
     ratios = {name: [levers.axes_of(r)[2] for r in levers.seed_rows(path, prefix)]
               for name, (path, prefix) in levers.GROUPS.items()}
     assert all(1 <= len(v) <= 3 for v in ratios.values())
-    assert max(ratios["calm pull 0.3, 53 M"]) < 0.5 < 0.9 < min(ratios["paper (Table 1), 53 M"])
+    assert max(ratios["calm pull 0.3, 53 M"] + ratios["calm pull 0.3, 71 M"]) < 0.5
+    assert 0.9 < min(ratios["paper (Table 1), 53 M"])
 
 
 def test_minimal_task_is_the_committed_calm_pull_formulation():
