@@ -25,7 +25,8 @@ def chained_history(run_dirs: list[Path]) -> tuple[list[dict], list[str]]:
     history, labels = [], None
     for run_dir in run_dirs:
         summary = json.loads((run_dir / "results.json").read_text())["summary"]
-        run_labels = [m["label"] for m in json.loads((run_dir / "config.json").read_text())["members"]]
+        config = json.loads((run_dir / "config.json").read_text())
+        run_labels = [m["label"] for m in config["members"]]
         if labels is not None and run_labels != labels:
             raise ValueError(f"{run_dir}: members {run_labels} differ from {labels}")
         labels = run_labels

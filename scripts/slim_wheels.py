@@ -2,8 +2,9 @@
 so that more of the 64 MiB a device call carries is left for checkpoints: drops
 MuJoCo's experimental viewer ("studio", 16 MB), its interactive viewer and Filament
 renderer (2.2 MB; the classic offscreen renderer stays), its C headers and MJX's test
-models (6 MB), which training, evaluation and rendering never import, and PyOpenGL/ml_collections/jaxopt, which
-nothing here imports. Rewrites the wheels in place (RECORD updated).
+models (6 MB), which training, evaluation and rendering never import, and
+PyOpenGL/ml_collections/jaxopt, which nothing here imports. Rewrites the wheels in place
+(RECORD updated).
 
     python scripts/slim_wheels.py .whl
 """
@@ -29,7 +30,8 @@ def slim(path: Path) -> None:
                 data = src.read(info)
                 if info.filename.endswith(".dist-info/RECORD"):
                     lines = data.decode().splitlines()
-                    data = ("\n".join(l for l in lines if not l.startswith(DROP_DIRS)) + "\n").encode()
+                    kept = (line for line in lines if not line.startswith(DROP_DIRS))
+                    data = ("\n".join(kept) + "\n").encode()
                 dst.writestr(info, data)
     tmp.replace(path)
     print(f"slimmed {path.name}: {path.stat().st_size / 1e6:.1f} MB")
