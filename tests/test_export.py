@@ -142,7 +142,7 @@ def test_pair_export_computes_the_applied_action_as_the_filter_env_does(tmp_path
         np.testing.assert_allclose(onnx_out[name], want, atol=2e-5, err_msg=name)
     assert np.abs(delta).max() > 1e-3  # the filter really corrects
     with pytest.raises(export.ExportError, match="g1-residual"):
-        export_cli.main(["experiments/ressafe/dh-gpu-55M", "--pair",
+        export_cli.main(["experiments/ressafe/dh-anchored-gpu-53M", "--pair",
                          "--out", str(tmp_path / "dh.onnx")])
     with pytest.raises(export.ExportError, match="no pair export"):
         export.numpy_pair(tmp_path / "pair.onnx")
