@@ -542,9 +542,9 @@ RESIDUAL = TaskSpec(name="g1-residual",
 # the formulation measured to correct only where the Baseline needs it (no unloaded fall,
 # tracking within 4 % of the Baseline's, the unloaded correction about 0.2 x the loaded one,
 # on 3 seeds) at 5.9-8.1 % loaded falls at 53.1 M env steps and 2.4-6.0 % at 70.8 M, against
-# g1-residual's 3.5-4.5 % at 53.1 M. The paper's reward; the
-# PPO loss pulls the mean correction toward 0 on calm steps; a quarter of the training
-# episodes unloaded. The user's own overrides of these win.
+# g1-residual's 3.5-4.5 % at 53.1 M. The paper's reward; the PPO loss pulls the mean
+# correction toward 0 on calm steps; a quarter of the training episodes unloaded. The
+# user's own overrides of these win.
 MINIMAL_FILTER = {"calm_pull_weight": 0.3}
 MINIMAL_ENV = ("randomization.payload_prob=0.75",)
 
