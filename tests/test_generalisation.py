@@ -416,6 +416,14 @@ def _printed_falls(table: Path) -> dict:
     return falls
 
 
+def _committed_summary(run: Path) -> tuple[dict, dict]:
+    """A committed Fig. 4 run folder's two kinds' results files, and `summarize` of their
+    rows (what its fig4.json must be)."""
+    results = {k: json.loads((run / k / "results.json").read_text()) for k in ("residual", "dh")}
+    specs, train, test = G.references()
+    return results, G.summarize({k: r["rows"] for k, r in results.items()}, specs, train, test)
+
+
 def test_committed_fig4_at_budget_is_the_summary_of_its_gpu_evaluations():
     """fig4-gpu-51M: each kind's rows are what the GPU evaluations printed (1000 episodes
     per checkpoint and condition, all four conditions): the residual's evaluation with the
@@ -428,10 +436,10 @@ def test_committed_fig4_at_budget_is_the_summary_of_its_gpu_evaluations():
     tables = {"residual": [run / "evaluation" / "results.md"],
               "dh": [run / "evaluation-dh" / "results.md", run / "evaluation" / "results.md"]}
     sources = {"residual": [run / "evaluation"], "dh": [run / "evaluation-dh", run / "residual"]}
-    specs, train, test = G.references()
-    saved, steps = {}, set()
+    specs = G.references()[0]
+    saved, summary = _committed_summary(run)
+    steps = set()
     for kind, folders in tables.items():
-        saved[kind] = json.loads((run / kind / "results.json").read_text())
         config = saved[kind]["config"]
         assert config["eval_episodes"] == 1000
         assert config["rows_from"] == [str(f) for f in sources[kind]]
@@ -449,7 +457,6 @@ def test_committed_fig4_at_budget_is_the_summary_of_its_gpu_evaluations():
                 assert round(r[c]["fall_rate_pct"], 2) == pytest.approx(printed[key]), key
         dirs = [Path(config["reevaluated_from"]) / "policies" / m for m in ("single", "multi")]
         steps |= {G.checkpoint.read_meta(d)["total_env_steps"] for d in dirs}
-    summary = G.summarize({k: r["rows"] for k, r in saved.items()}, specs, train, test)
     committed = json.loads((run / "fig4.json").read_text())
     assert committed["targets"] == summary["targets"]
     assert committed["motion_splits"] == json.loads(json.dumps(summary["motion_splits"]))
@@ -483,11 +490,8 @@ def test_committed_fig4_is_the_summary_of_its_paired_equal_budget_rows():
     makes of its run's rows: both kinds, 1000 episodes per checkpoint and condition, each
     kind's exports trained for the same env steps."""
     root = Path("experiments/generalisation")
-    run = (root / "fig4.json").resolve().parent
-    results = {k: json.loads((run / k / "results.json").read_text()) for k in ("residual", "dh")}
+    results, summary = _committed_summary((root / "fig4.json").resolve().parent)
     assert all(r["config"]["eval_episodes"] == 1000 for r in results.values())
-    specs, train, test = G.references()
-    summary = G.summarize({k: r["rows"] for k, r in results.items()}, specs, train, test)
     committed = json.loads((root / "fig4.json").read_text())
     assert committed["targets"] == summary["targets"]
     for name, table in summary["fall_rate_pct"].items():
