@@ -17,6 +17,7 @@ def figures(monkeypatch):
     """The figures the plotting functions save, kept for inspection, none written."""
     drawn = []
     monkeypatch.setattr(Figure, "savefig", lambda self, *args, **kwargs: drawn.append(self))
+    monkeypatch.setattr(plots, "compact_png", lambda path: None)  # nothing was written
     return drawn
 
 
@@ -203,3 +204,32 @@ def test_pareto_names_sweep_members_by_their_grid_values(figures, tmp_path):
     seeded = [{**r, "seed": seed} for r, seed in zip(rows, (0, 1))]
     plots.pareto_figure(seeded, [], tmp_path / "pareto-seeds.png")
     assert [t.get_text() for t in figures[-1].axes[0].texts] == ["0.07/3 s0", "1/0 s1"]
+
+
+def test_save_figure_writes_a_png_as_a_palette_image_of_the_same_picture(tmp_path):
+    """plots.save_figure: a PNG comes out as a 256-colour palette image, smaller than the
+    RGBA that matplotlib writes and the same picture to within a few grey levels; another
+    format is written as matplotlib writes it."""
+    from PIL import Image
+
+    def figure():
+        fig, ax = plots.plt.subplots(figsize=(4, 3))
+        x = np.linspace(0, 6, 200)
+        for k in range(5):
+            ax.plot(x, np.sin(x + k), label=str(k))
+        ax.legend()
+        return fig
+
+    raw = tmp_path / "raw.png"
+    fig = figure()
+    fig.tight_layout()
+    fig.savefig(raw, dpi=110)
+    plots.save_figure(figure(), tmp_path / "compact.png")
+    plots.save_figure(figure(), tmp_path / "figure.pdf")
+    compact = Image.open(tmp_path / "compact.png")
+    assert compact.mode == "P" and Image.open(raw).mode == "RGBA"
+    assert (tmp_path / "compact.png").stat().st_size < 0.7 * raw.stat().st_size
+    diff = np.abs(np.asarray(compact.convert("RGB"), np.int16)
+                  - np.asarray(Image.open(raw).convert("RGB"), np.int16))
+    assert diff.mean() < 2.0 and np.percentile(diff, 99) < 40
+    assert (tmp_path / "figure.pdf").read_bytes().startswith(b"%PDF")

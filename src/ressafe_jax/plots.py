@@ -18,12 +18,29 @@ REF_COLOR = "tab:gray"
 
 def save_figure(fig: plt.Figure, path: Path, dpi: int = 110, rect=None) -> None:
     """Lays out (within `rect`, figure fractions, if given), writes (making its folder)
-    and closes a figure."""
+    and closes a figure. A PNG is written as a 256-colour palette image (`compact_png`)."""
     fig.tight_layout(rect=rect)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
+    if path.suffix.lower() == ".png":
+        compact_png(path)
+
+
+def compact_png(path: Path) -> None:
+    """Rewrites an opaque PNG in place as a 256-colour palette image: a line or bar plot
+    looks the same and takes about a third of the bytes (the committed figures share the
+    tree's size budget). A PNG with transparency is left as it is."""
+    from PIL import Image  # matplotlib's own dependency
+
+    with Image.open(path) as image:
+        image.load()
+    if image.mode == "P":
+        return
+    if image.mode in ("RGBA", "LA") and image.getchannel("A").getextrema()[0] < 255:
+        return
+    image.convert("RGB").quantize(256).save(path, optimize=True)
 
 
 def _valid(traj: dict, i: int):
@@ -64,11 +81,7 @@ def cartpole_figure(traj: dict, cfg, path: Path, u_ref, u_dh, u_res, hyperplane
     ax.set_title("(b) safety-filtered")
 
     _filtered_actions(axes[2], t, u_ref, u_dh, u_res, hyperplane)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
     return fig
 
 
