@@ -24,9 +24,10 @@ export PYTHONPATH=/tmp/site:$PWD/src PYTHONUNBUFFERED=1
 # (the next link of a chain) loads them instead of compiling again.
 export JAX_COMPILATION_CACHE_DIR=${JAX_COMPILATION_CACHE_DIR:-/tmp/jax-cache}
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee "$OUT/device.txt"
+# line-buffered: a command that the call's time limit kills still leaves its lines in the log
 for cmd in "$@"; do
   echo "[device_run] $cmd" | tee -a "$OUT/log.txt"
-  bash -c "$cmd" 2>&1 | grep -v "warp" | tee -a "$OUT/log.txt"
+  bash -c "$cmd" 2>&1 | grep --line-buffered -v "warp" | tee -a "$OUT/log.txt"
   echo "[device_run] rc ${PIPESTATUS[0]}" | tee -a "$OUT/log.txt"
 done
 for run in "$ROOT"/*/; do

@@ -10,7 +10,9 @@
 #   KIND=residual INIT=build/fig4-r1 bash scripts/fig4_chain.sh --root /tmp/runs --run fig4-r2
 #
 # Environment: KIND (residual or dh), STEPS (per member, default 50,872,320: 23 chunks),
-# TIME (seconds of training, compile included; default none), INIT (the previous link's
+# TIME (seconds of training, compile included; default none; training ends after the first
+# chunk past it, so leave a chunk, the setup and the export below a call's limit: TIME=520
+# with 2 x 12288 envs ran past an H100 call's 600 s on 2026-12-25), INIT (the previous link's
 # run folder, holding <kind>/policies/*/learner), PRESET (default gpu), MODE (--member-mode,
 # default auto: vmap on a GPU; a vmapped G1 chunk hangs on XLA CPU).
 set -euo pipefail
