@@ -463,11 +463,53 @@ def test_committed_fig4_at_budget_is_the_summary_of_its_gpu_evaluations():
     assert steps == {50872320.0}
 
 
-def test_committed_fig4_cpu_recheck_is_its_readme_claim():
-    """fig4-gpu-51M/evaluation-cpu-seed777: the committed multi export around the 8
-    unseen checkpoints on other episodes (seed 777, on the CPU), each alone beside it;
-    the README's means are those of its rows."""
-    run = Path("experiments/generalisation/fig4-gpu-51M")
+def test_committed_pulled_fig4_is_the_summary_of_its_rows():
+    """fig4-pull-gpu-51M (issue 50's calm pull on the general family): the residual's
+    training config carries the pull and the 75 % payload share, each residual row is what
+    the GPU evaluation printed (all four conditions, 1000 episodes, both members at 50.9 M
+    env steps), and fig4.json is `summarize` of these rows beside fig4-gpu-51M's DH rows;
+    the targets it meets and misses are the README's."""
+    root = Path("experiments/generalisation")
+    run = root / "fig4-pull-gpu-51M"
+    residual = json.loads((run / "residual" / "results.json").read_text())
+    dh = json.loads((root / "fig4-gpu-51M" / "dh" / "results.json").read_text())
+    config = residual["config"]
+    assert config["eval_episodes"] == 1000 and config["rows_from"] == [str(run / "evaluation")]
+    training = json.loads((Path(config["reevaluated_from"]) / "config.json").read_text())
+    assert training["hparams"]["filter"]["calm_pull_weight"] == 0.3
+    assert training["hparams"]["env"]["payload_prob"] == 0.75
+    printed = _printed_falls(run / "evaluation" / "results.md")
+    assert len(residual["rows"]) == 3 * 16
+    for r in residual["rows"]:
+        for c in G.ALL_CONDITIONS:
+            key = (r["member"], Path(r["reference"]).name, c)
+            assert round(r[c]["fall_rate_pct"], 2) == pytest.approx(printed[key]), key
+        assert r["member"] is None or r["total_env_steps"] == 50872320
+    specs, train, test = G.references()
+    # the checkpoints alone are the residual call's own (a later kind's rows replace them)
+    summary = G.summarize({"dh": dh["rows"], "residual": residual["rows"]}, specs, train, test)
+    committed = json.loads((run / "fig4.json").read_text())
+    assert committed["targets"] == summary["targets"]
+    for name, table in summary["fall_rate_pct"].items():
+        for c in table:
+            np.testing.assert_allclose(committed["fall_rate_pct"][name][c], table[c])
+    met = {k for k, v in committed["targets"].items() if v}
+    assert {"below_dh_multi_payload", "below_dh_multi_no_payload", "no_new_falls_no_payload",
+            "held_out_within_1.5x_train_motions_payload"} <= met
+    assert "half_of_references_payload" not in met
+    unseen = committed["mean_unseen_test_pct"]["residual-multi"]
+    readme = " ".join((root / "README.md").read_text().split())
+    assert f"/ **{unseen['payload']:.1f}** | 28.2 / **{unseen['no_payload']:.1f}** |" in readme
+
+
+@pytest.mark.parametrize("folder, export", [
+    ("fig4-gpu-51M", "fig4-gpu-51M-train/residual/policies/multi"),
+    ("fig4-pull-gpu-51M", "fig4-pull-r1/residual/policies/multi")])
+def test_committed_fig4_cpu_recheck_is_its_readme_claim(folder, export):
+    """<folder>/evaluation-cpu-seed777: the multi export around the 8 unseen checkpoints
+    on other episodes (seed 777, on the CPU), each alone beside it; the README's means are
+    those of its rows."""
+    run = Path("experiments/generalisation") / folder
     data = json.loads((run / "evaluation-cpu-seed777" / "results.json").read_text())
     specs, _, test = G.references()
     assert data["seed"] == 777 and data["episodes"] == 100 and data["device"] == "cpu:cpu"
@@ -475,8 +517,7 @@ def test_committed_fig4_cpu_recheck_is_its_readme_claim():
     for r in data["rows"]:
         by_kind.setdefault(r["kind"], []).append(r)
     assert {r["reference"] for r in by_kind["g1-residual"]} == {specs[i] for i in test}
-    assert all(r["policy"].endswith("fig4-gpu-51M-train/residual/policies/multi")
-               for r in by_kind["g1-residual"])
+    assert all(r["policy"].endswith(export) for r in by_kind["g1-residual"])
     mean = lambda kind, c: round(float(np.mean([r[c]["fall_rate_pct"] for r in by_kind[kind]])),
                                  1)
     claim = (f"falls in {mean('g1-residual', 'payload')} / {mean('g1-residual', 'no_payload')} "
