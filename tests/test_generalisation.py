@@ -497,9 +497,11 @@ def test_committed_pulled_fig4_is_the_summary_of_its_rows():
     assert {"below_dh_multi_payload", "below_dh_multi_no_payload", "no_new_falls_no_payload",
             "held_out_within_1.5x_train_motions_payload"} <= met
     assert "half_of_references_payload" not in met
-    unseen = committed["mean_unseen_test_pct"]["residual-multi"]
+    multi = committed["fall_rate_pct"]["residual-multi"]
+    mean = lambda c, idx: f"{np.mean([multi[c][i] for i in idx]):.1f}"
+    cells = " | ".join(f"{mean(c, train)} / **{mean(c, test)}**" for c in G.ALL_CONDITIONS)
     readme = " ".join((root / "README.md").read_text().split())
-    assert f"/ **{unseen['payload']:.1f}** | 28.2 / **{unseen['no_payload']:.1f}** |" in readme
+    assert f"| + pulled residual, 8 train checkpoints | {cells} |" in readme
 
 
 @pytest.mark.parametrize("folder, export", [
