@@ -29,6 +29,7 @@ GROUPS = {
     "full-state actor (Table 2), 53 M": (R / "seeds-gpu-53M-full-state/evaluation.json", "s"),
     "calm pull 0.3, 53 M": (R / "calm-pull-gpu-53M/evaluation.json", "calm_pull_weight=0.3"),
     "calm pull 0.3, 71 M": (R / "calm-pull-gpu-71M/evaluation.json", "calm_pull_weight=0.3"),
+    "calm pull 0.3, 84 M": (R / "calm-pull-gpu-84M/evaluation.json", "calm_pull_weight=0.3"),
     "calm pull 3, 53 M (1 seed)": (R / "calm-pull-gpu-53M/link2-results.json",
                                    "calm_pull_weight=3-"),
     **{f"λ curriculum to {lam}, 25 M": (R / "pareto-gpu-25M/results.json",

@@ -17,7 +17,8 @@
 #
 # (experiments/ressafe/calm-pull-gpu-53M, whose README section has the evaluation; the
 # third link, all three seeds to 70.8 M from their own learners through `sweep --init
-# PATTERN=DIR`, is in the calm-pull-gpu-71M section. A link needs the previous one's
+# PATTERN=DIR`, is in the calm-pull-gpu-71M section, the fourth (to 84.0 M) in the
+# calm-pull-gpu-84M one. A link needs the previous one's
 # results.json, config.json and policies/*/learner, as
 # scripts/device_run.sh brings them back; on an H100 TIME=490 reaches about 44 M env steps a
 # member, on an H200 about 51 M.)

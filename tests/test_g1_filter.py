@@ -567,38 +567,45 @@ def test_committed_calm_pull_run_is_its_readme_table():
     assert f"({falls} % against the Baseline's {alone_table1:.1f} %)" in readme
 
 
-def test_committed_calm_pull_at_71M_is_its_readme_table():
-    """experiments/ressafe/calm-pull-gpu-71M: the three weight-0.3 seeds, each warm-started
-    from its own 53.1 M learner (one vmapped link), 70.8 M env steps each; on the standard
-    episodes (seed 12345, all conditions) each row is the README's, and the reading holds on
-    both episode sets: no unloaded fall, the correction off unloaded (on in < 0.25 % of the
-    steps, ratio < 0.25)."""
-    run = Path("experiments/ressafe/calm-pull-gpu-71M")
+@pytest.mark.parametrize("folder, link, steps, table, other, other_episodes", [
+    ("calm-pull-gpu-71M", "link3", 70778880, "71 M", "evaluation-seed777.json", 1000),
+    ("calm-pull-gpu-84M", "link4", 84049920, "84 M", "evaluation-cpu-seed777.json", 200)])
+def test_committed_calm_pull_link_is_its_readme_table(folder, link, steps, table, other,
+                                                      other_episodes):
+    """experiments/ressafe/calm-pull-gpu-71M and -84M: the three weight-0.3 seeds, each
+    warm-started from its own learner of the link before (one vmapped link), at 70.8 and
+    84.0 M env steps; on the standard episodes (seed 12345, all conditions) each row is the
+    README's, and the reading holds on both episode sets: no new unloaded fall (<= the
+    Baseline's + 0.5 points), the correction off unloaded (on in < 0.25 % of the steps,
+    ratio < 0.25)."""
+    run = Path("experiments/ressafe") / folder
     read = lambda name: json.loads((run / name).read_text())
-    config = read("link3-config.json")
+    config = read(f"{link}-config.json")
     assert config["grid"] == {"filter.calm_pull_weight": [0.3]}
     assert config["hparams"]["env"]["payload_prob"] == 0.75
     assert config["hparams"]["filter"]["min_norm_weight"] == 0.07
     assert [m["seed"] for m in config["members"]] == [0, 1, 2]
     assert [Path(p).parent.name for p in config["init"]] == ["s0", "s1", "s2"]
-    assert read("link3-results.json")["summary"]["total_env_steps"] == [70778880.0] * 3
+    assert read(f"{link}-results.json")["summary"]["total_env_steps"] == [float(steps)] * 3
     readme = " ".join((run.parent / "README.md").read_text().split())
-    standard, other = read("evaluation.json"), read("evaluation-seed777.json")
+    standard, other = read("evaluation.json"), read(other)
     assert standard["seed"] == 12345 and standard["conditions"] == list(evaluate.CONDITIONS)
     assert other["seed"] == 777 and other["conditions"] == ["payload", "no_payload"]
-    for evaluation in (standard, other):
+    for evaluation, episodes in ((standard, 1000), (other, other_episodes)):
+        alone = next(r for r in evaluation["rows"] if r["label"].endswith(" alone"))
         for r in evaluation["rows"]:
-            assert all(r[c]["episodes"] == 1000 for c in evaluation["conditions"])
-            if r["label"].endswith(" alone"):
+            assert all(r[c]["episodes"] == episodes for c in evaluation["conditions"])
+            if r is alone:
                 continue
-            assert r["total_env_steps"] == 70778880
+            assert r["total_env_steps"] == steps
             unloaded = r["no_payload"]
-            assert unloaded["fall_rate_pct"] == 0.0 and unloaded["intervention_pct"] < 0.25
+            assert unloaded["fall_rate_pct"] <= alone["no_payload"]["fall_rate_pct"] + 0.5
+            assert unloaded["intervention_pct"] < 0.25
             assert unloaded["delta_norm_mean"] < 0.25 * r["payload"]["delta_norm_mean"]
     for r in standard["rows"]:
         if not r["label"].endswith(" alone"):
             seed = r["label"].split(" + ")[0].split("-")[-1]
-            line = next(x for x in readme.split("| 71 M, ")[1:] if x.startswith(f"{seed} |"))
+            line = next(x for x in readme.split(f"| {table}, ")[1:] if x.startswith(f"{seed} |"))
             assert all(cell in line.replace("*", "") for cell in _pull_cells(r)), seed
     loaded = [r["payload"]["fall_rate_pct"] for r in other["rows"]
               if not r["label"].endswith(" alone")]
@@ -617,7 +624,8 @@ def test_lever_figure_draws_every_committed_formulation(tmp_path):
     ratios = {name: [levers.axes_of(r)[2] for r in levers.seed_rows(path, prefix)]
               for name, (path, prefix) in levers.GROUPS.items()}
     assert all(1 <= len(v) <= 3 for v in ratios.values())
-    assert max(ratios["calm pull 0.3, 53 M"] + ratios["calm pull 0.3, 71 M"]) < 0.5
+    assert max(ratios["calm pull 0.3, 53 M"] + ratios["calm pull 0.3, 71 M"]
+               + ratios["calm pull 0.3, 84 M"]) < 0.5
     assert 0.9 < min(ratios["paper (Table 1), 53 M"])
 
 

@@ -538,13 +538,13 @@ RESIDUAL = TaskSpec(name="g1-residual",
                     summary="ResSafe: residual safety filter around frozen G1 tracking policies",
                     ppo=FILTER_PPO, presets=PRESETS, build=lambda *a: build("residual", *a),
                     options=FilterOptions, root="g1")
-# g1-residual-minimal: the calm pull (issue 50; experiments/ressafe/calm-pull-gpu-53M, -71M),
-# the formulation measured to correct only where the Baseline needs it (no unloaded fall,
-# tracking within 4 % of the Baseline's, the unloaded correction about 0.2 x the loaded one,
-# on 3 seeds) at 5.9-8.1 % loaded falls at 53.1 M env steps and 2.4-6.0 % at 70.8 M, against
-# g1-residual's 3.5-4.5 % at 53.1 M. The paper's reward; the PPO loss pulls the mean
-# correction toward 0 on calm steps; a quarter of the training episodes unloaded. The
-# user's own overrides of these win.
+# g1-residual-minimal: the calm pull (issue 50; experiments/ressafe/calm-pull-gpu-53M, -71M,
+# -84M), the formulation measured to correct only where the Baseline needs it (at most one
+# unloaded fall in 1000, tracking within 4 % of the Baseline's, the unloaded correction about
+# 0.2 x the loaded one, on 3 seeds) at 5.9-8.1 % loaded falls at 53.1 M env steps, 2.4-6.0 %
+# at 70.8 M and 3.8-5.0 % at 84.0 M, against g1-residual's 3.5-4.5 % at 53.1 M. The paper's
+# reward; the PPO loss pulls the mean correction toward 0 on calm steps; a quarter of the
+# training episodes unloaded. The user's own overrides of these win.
 MINIMAL_FILTER = {"calm_pull_weight": 0.3}
 MINIMAL_ENV = ("randomization.payload_prob=0.75",)
 
