@@ -10,6 +10,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from PIL import Image  # noqa: E402  (matplotlib's own dependency)
 
 DH_COLOR = "tab:blue"
 RES_COLOR = "tab:brown"
@@ -32,8 +33,6 @@ def compact_png(path: Path) -> None:
     """Rewrites an opaque PNG in place as a 256-colour palette image: a line or bar plot
     looks the same and takes about a third of the bytes (the committed figures share the
     tree's size budget). A PNG with transparency is left as it is."""
-    from PIL import Image  # matplotlib's own dependency
-
     with Image.open(path) as image:
         image.load()
     if image.mode == "P":
