@@ -57,6 +57,28 @@ FALLS = {None: ([90, 90, 80, 100], [40, 40, 60, 40]),
 TRAINED_ON = {"single": [0], "multi": [0, 1]}
 
 
+def test_the_checkpoints_alone_come_from_one_kind_whatever_the_join_order():
+    """summarize: where two kinds carry their own rows of the checkpoints alone (a kind
+    joined from another call, on other episodes), the residual's are the table and the
+    motion splits, in either order of the kinds; without the residual, the DH's."""
+    specs, train, test = [f"c{i}@1" for i in range(4)], [0, 1], [2, 3]
+    split = lambda r: {**r, "splits": {s: {c: r[c] for c in G.CONDITIONS}
+                                       for s in ("train_motions", "held_out_motions")}}
+    rows = [split(r) for r in _rows(FALLS, TRAINED_ON)]
+    dh = [split({**r, "payload": {"fall_rate_pct": 0.0}}) if r["member"] is None else r
+          for r in rows]
+    own = [r["payload"]["fall_rate_pct"] for r in rows if r["member"] is None]
+    for order in ({"residual": rows, "dh": dh}, {"dh": dh, "residual": rows}):
+        summary = G.summarize(order, specs, train, test)
+        assert summary["fall_rate_pct"]["reference"]["payload"] == own
+        splits = summary["motion_splits"]["reference"]["all_checkpoints"]["train_motions"]
+        assert splits["payload"] == pytest.approx(np.mean(own))
+    assert G.summarize({"dh": dh}, specs, train, test)["fall_rate_pct"]["reference"][
+        "payload"] == [0.0] * 4
+    kept = G.one_reference({"dh": dh, "residual": rows})
+    assert all(r["member"] is not None for r in kept["dh"]) and kept["residual"] == rows
+
+
 def test_summary_means_and_targets():
     specs, train, test = [f"c{i}@1" for i in range(4)], [0, 1], [2, 3]
     rows = _rows(FALLS, TRAINED_ON)
@@ -486,10 +508,11 @@ def test_committed_pulled_fig4_is_the_summary_of_its_rows():
             assert round(r[c]["fall_rate_pct"], 2) == pytest.approx(printed[key]), key
         assert r["member"] is None or r["total_env_steps"] == 50872320
     specs, train, test = G.references()
-    # the checkpoints alone are the residual call's own (a later kind's rows replace them)
-    summary = G.summarize({"dh": dh["rows"], "residual": residual["rows"]}, specs, train, test)
+    # the checkpoints alone are the residual call's own (`one_reference`)
+    summary = G.summarize({"residual": residual["rows"], "dh": dh["rows"]}, specs, train, test)
     committed = json.loads((run / "fig4.json").read_text())
     assert committed["targets"] == summary["targets"]
+    assert committed["motion_splits"] == json.loads(json.dumps(summary["motion_splits"]))
     for name, table in summary["fall_rate_pct"].items():
         for c in table:
             np.testing.assert_allclose(committed["fall_rate_pct"][name][c], table[c])

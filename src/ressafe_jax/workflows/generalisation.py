@@ -51,7 +51,9 @@ def summarize(rows_by_kind: dict[str, list[dict]], specs: list[str], train: list
               test: list[int]) -> dict:
     """fig4.json: per checkpoint, filter and condition the fall rate (%), and the means
     over the unseen checkpoints that the targets are stated in. The conditions: those
-    every row holds (`present_conditions`)."""
+    every row holds (`present_conditions`). The checkpoints alone are one kind's rows
+    (`one_reference`)."""
+    rows_by_kind = one_reference(rows_by_kind)
     conditions = present_conditions(rows_by_kind)
     table: dict[str, dict] = {}
     trained_on: dict[str, list[int]] = {"reference": []}
@@ -75,6 +77,17 @@ def summarize(rows_by_kind: dict[str, list[dict]], specs: list[str], train: list
             "fall_rate_pct": table, "mean_unseen_test_pct": unseen,
             "mean_untrained_pct": others, "motion_splits": splits,
             "targets": {**_targets(unseen), **_held_out_targets(splits)}}
+
+
+def one_reference(rows_by_kind: dict[str, list[dict]]) -> dict[str, list[dict]]:
+    """The kinds' rows with the checkpoints alone (member None) kept from one kind only: the
+    residual's where it has them, else the first kind's that does. A kind joined from
+    another call may carry its own rows of them, on other episodes; without this, which
+    ones reached fig4.json would follow the order the kinds were joined in."""
+    has = [k for k, rows in rows_by_kind.items() if any(r.get("member") is None for r in rows)]
+    source = "residual" if "residual" in has else next(iter(has), None)
+    return {k: [r for r in rows if k == source or r.get("member") is not None]
+            for k, rows in rows_by_kind.items()}
 
 
 def _check_indices(rows: list[dict], specs: list[str], kind: str) -> None:
