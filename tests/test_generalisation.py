@@ -438,6 +438,14 @@ def _printed_falls(table: Path) -> dict:
     return falls
 
 
+def _assert_rows_printed(rows: list[dict], printed: dict) -> None:
+    """Every row's fall rate in every condition is the one the evaluation printed."""
+    for r in rows:
+        for c in G.ALL_CONDITIONS:
+            key = (r["member"], Path(r["reference"]).name, c)
+            assert round(r[c]["fall_rate_pct"], 2) == pytest.approx(printed[key]), key
+
+
 def _committed_summary(run: Path) -> tuple[dict, dict]:
     """A committed Fig. 4 run folder's two kinds' results files, and `summarize` of their
     rows (what its fig4.json must be)."""
@@ -472,11 +480,8 @@ def test_committed_fig4_at_budget_is_the_summary_of_its_gpu_evaluations():
         rows = saved[kind]["rows"]
         assert len(rows) == 3 * 16
         assert {r["kind"] for r in rows} == {f"g1-{kind}", "g1-reference"}
-        for r in rows:
-            assert specs[r["reference_index"]] == r["reference"]
-            for c in G.ALL_CONDITIONS:
-                key = (r["member"], Path(r["reference"]).name, c)
-                assert round(r[c]["fall_rate_pct"], 2) == pytest.approx(printed[key]), key
+        assert all(specs[r["reference_index"]] == r["reference"] for r in rows)
+        _assert_rows_printed(rows, printed)
         dirs = [Path(config["reevaluated_from"]) / "policies" / m for m in ("single", "multi")]
         steps |= {G.checkpoint.read_meta(d)["total_env_steps"] for d in dirs}
     committed = json.loads((run / "fig4.json").read_text())
@@ -502,11 +507,8 @@ def test_committed_pulled_fig4_is_the_summary_of_its_rows():
     assert training["hparams"]["env"]["payload_prob"] == 0.75
     printed = _printed_falls(run / "evaluation" / "results.md")
     assert len(residual["rows"]) == 3 * 16
-    for r in residual["rows"]:
-        for c in G.ALL_CONDITIONS:
-            key = (r["member"], Path(r["reference"]).name, c)
-            assert round(r[c]["fall_rate_pct"], 2) == pytest.approx(printed[key]), key
-        assert r["member"] is None or r["total_env_steps"] == 50872320
+    _assert_rows_printed(residual["rows"], printed)
+    assert all(r["member"] is None or r["total_env_steps"] == 50872320 for r in residual["rows"])
     specs, train, test = G.references()
     # the checkpoints alone are the residual call's own (`one_reference`)
     summary = G.summarize({"residual": residual["rows"], "dh": dh["rows"]}, specs, train, test)
