@@ -198,6 +198,33 @@ def test_reference_and_dh_grids_are_accepted_and_checked(task, good, bad, tmp_pa
         sweep.main([*root, "--run", "bad", "--grid", bad])
 
 
+def test_a_loaded_share_that_the_static_config_would_ignore_is_refused(tmp_path, monkeypatch):
+    """Episodes draw the loaded share only where the static env.randomization.payload_prob
+    is below 1: a traced env.payload_prob below 1 beside a static share of 1 would train
+    every episode loaded, so it is refused before anything compiles, naming the field and
+    the fix (2026-12-25: `--point 'push-only env.payload_prob=0'` trained with payloads);
+    with the static share below 1, any traced share in [0, 1] trains."""
+    from ressafe_jax import pipeline
+
+    def reached(task_, members, *args, **kwargs):
+        raise _Reached([(m.label, m.hparams) for m in members])
+
+    monkeypatch.setattr(pipeline, "train_members", reached)
+    argv = lambda run, *opts, env=(): ["--task", "g1-residual", "--root", str(tmp_path), *TINY,
+                                       *env, "--seeds", "0", "--run", run, *opts]
+    for args, env in ((["--point", "push-only env.payload_prob=0"], ()),
+                      (["--grid", "env.payload_prob=0.5,1"], ()),
+                      (["--grid", "filter.alive_bonus=1"], ["env.payload_prob=0.5"])):
+        with pytest.raises(ConfigError, match=r"env.payload_prob: (0|0\.5) would be ignored"
+                                              r".*env.randomization.payload_prob="):
+            sweep.main(argv("refused", *args, env=env))
+    with pytest.raises(_Reached) as got:
+        sweep.main(argv("drawn", "--point", "push-only env.payload_prob=0", "--point",
+                        "loaded env.payload_prob=1", env=["env.randomization.payload_prob=0.5"]))
+    assert [h for _, h in got.value.args[0]] == [{"env": {"payload_prob": 0.0}},
+                                                 {"env": {"payload_prob": 1.0}}]
+
+
 def test_named_points_are_members_of_their_own(tmp_path, monkeypatch):
     """--point trains named points of several hparams (not a product), one member per
     point and seed; a point of an untraced name, a repeated name or --grid beside
@@ -208,7 +235,8 @@ def test_named_points_are_members_of_their_own(tmp_path, monkeypatch):
         raise _Reached([(m.label, m.hparams) for m in members])
 
     monkeypatch.setattr(pipeline, "train_members", reached)
-    root = ["--task", "g1-residual", "--root", str(tmp_path), *TINY, "--seeds", "0,1"]
+    root = ["--task", "g1-residual", "--root", str(tmp_path), *TINY,
+            "env.randomization.payload_prob=0.5", "--seeds", "0,1"]  # the share drawn
     with pytest.raises(_Reached) as got:
         sweep.main([*root, "--point", "paper", "--point",
                     "motion filter.term/base_lin_vel=0 filter.term/base_lin_vel_motion=2.5 "

@@ -413,7 +413,7 @@ def build(kind: str, options: FilterOptions, ppo, overrides: dict) -> Task:
                 env_fn=lambda p: make_filter(kind, setup, p, options.actor_obs, dh=dh),
                 curriculum=curriculum, curriculum_init={"push_vmax": env_cfg.push.vmax_init},
                 meta=meta, table=_table, training_panels=TRAINING_PANELS,
-                check_hparams=lambda hp: _check_hparams(hp, known))
+                check_hparams=lambda hp: _check_hparams(hp, known, env_cfg))
     if options.lambda_curriculum:
         with_lambda_curriculum(task, "min_norm_final" in overrides["filter"])
     task.evaluate = lambda ppo_, policies, members, episodes: evaluate_members(
@@ -490,9 +490,9 @@ def hold_out_motions(setup: dict, every: int) -> dict | None:
     return split
 
 
-def _check_hparams(hparams: dict, known: dict) -> None:
+def _check_hparams(hparams: dict, known: dict, env_cfg) -> None:
     validate_weights(hparams["filter"], known)
-    check_env_hparams(hparams["env"])
+    check_env_hparams(hparams["env"], env_cfg)
 
 
 EVAL_SEED = 12345  # every filter run's evaluation episodes (the Tables' and Fig. 4's)

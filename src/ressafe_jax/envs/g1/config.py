@@ -442,11 +442,27 @@ def set_traced_defaults(env_hparams: dict, traced: dict, settable: tuple) -> Non
     check_env_hparams(env_hparams)
 
 
-def check_env_hparams(env: dict) -> None:
+def check_env_hparams(env: dict, config: G1EnvConfig | None = None) -> None:
     """The G1 env's traced params a member may set: masses and weights >= 0, shares in
-    [0, 1]."""
+    [0, 1]; with the static `config`, a share that it would ignore is refused too."""
     for name in ("payload_max_mass", "safety_weight", "push_vmax"):
         if name in env and float(env[name]) < 0:
             raise ConfigError(f"env.{name}: must be >= 0, got {float(env[name])}")
     if "payload_prob" in env and not 0.0 <= float(env["payload_prob"]) <= 1.0:
         raise ConfigError(f"env.payload_prob: must be in [0, 1], got {float(env['payload_prob'])}")
+    if config is not None:
+        check_share_drawn(env, config)
+
+
+def check_share_drawn(env: dict, config: G1EnvConfig) -> None:
+    """Episodes draw the loaded share only where the static randomization.payload_prob is
+    below 1 (`randomize.sample_payload`): elsewhere a traced env.payload_prob below 1
+    would be ignored, every episode loaded, so it is refused, naming the fix."""
+    share = float(env.get("payload_prob", 1.0))
+    if config.randomization.payload and config.randomization.payload_prob >= 1.0 and share < 1.0:
+        raise ConfigError(
+            f"env.payload_prob: {share:g} would be ignored: episodes draw the loaded share "
+            f"only where env.randomization.payload_prob is below 1 (it is "
+            f"{config.randomization.payload_prob:g} here); pass "
+            f"env.randomization.payload_prob={share:g} for every member, or a value below 1 "
+            f"beside the --grid / --point")
