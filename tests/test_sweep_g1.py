@@ -22,6 +22,8 @@ def test_grid_keys_and_values_are_checked_by_name(tmp_path):
     root = ["--task", "g1-residual", "--root", str(tmp_path), *TINY]
     for grid, message in (("filter.bogus=1,2", "filter.bogus: not a traced"),
                           ("env.start_hazard=0", "env.start_hazard: not a traced"),
+                          ("env.randomization.payload_prob=0",  # a static key: the way to set it
+                           r"not a traced.*positional override.*env.randomization.payload_prob=0$"),
                           ("min_norm_weight=1", "namespace"),
                           ("filter.min_norm_weight=nan", "finite"),
                           ("filter.min_norm_weight=1,x", "numbers"),

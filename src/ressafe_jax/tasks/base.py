@@ -134,8 +134,10 @@ def member_hparams(task: Task, member: Member) -> dict:
     for ns, values in member.hparams.items():
         for name, value in values.items():
             if ns not in out or name not in out[ns]:
+                hint = (f"; a static setting is a positional override that every member "
+                        f"shares: {ns}.{name}={value:g}" if "." in name else "")
                 raise ConfigError(f"{ns}.{name}: not a traced hyperparameter of task "
-                                  f"{task.name} (known: {', '.join(traced_names(task))})")
+                                  f"{task.name} (known: {', '.join(traced_names(task))}){hint}")
             out[ns][name] = value
     if task.member_defaults is not None:
         out = task.member_defaults(out, member)
