@@ -612,6 +612,68 @@ def test_committed_calm_pull_link_is_its_readme_table(folder, link, steps, table
     assert ", ".join(f"{x:.1f}" for x in loaded) + " % loaded falls" in readme
 
 
+def test_committed_push_cap_run_is_its_readme_table():
+    """experiments/ressafe/push-cap-gpu-27M: meant as a push-only training, it set the traced
+    share (0) beside the static share of 1, which episodes ignore (now refused), so both runs
+    are the paper's formulation with every episode loaded, at 26.5 M env steps, the push
+    curriculum short of its cap: its configs show it, each seed's row and the cap table are the
+    README's, and the reading holds: the residual's share of the Baseline's pushed unloaded
+    falls grows with the cap, from under 0.55 at 0.25 m/s to over 0.85 at 0.5."""
+    run = Path("experiments/ressafe/push-cap-gpu-27M")
+    read = lambda name: json.loads((run / name).read_text())
+    readme = " ".join((run.parent / "README.md").read_text().split())
+    ratios, pushed = {}, {}
+    for actor, label in (("safety", "122 dims"), ("full-state", "full state")):
+        config, results = read(f"{actor}-config.json"), read(f"{actor}-results.json")
+        assert list(config["points"].values()) == [{"env.payload_prob": 0.0}]
+        assert config["task_meta"]["env_config"]["randomization"]["payload_prob"] == 1.0
+        assert config["task_meta"]["actor_obs"] == {"safety": "safety"}.get(actor, "critic")
+        summary = results["summary"]
+        assert summary["total_env_steps"] == [26542080.0] * 2
+        assert max(summary["curriculum"]["push_vmax"]) < 0.35
+        assert min(summary["final"]["env/payload_mass"]) > 8.0  # every episode loaded
+        assert min(summary["final"]["env/filter/disturbed"]) == 1.0
+        rows = {r["label"].split(" + ")[0]: r for r in results["rows"]}
+        alone = rows.pop("baseline-m0@37 alone")
+        for name, r in rows.items():
+            assert all(r[c]["episodes"] == 1000 for c in evaluate.CONDITIONS)
+            f = lambda c, k="fall_rate_pct", d=1: f"{r[c][k]:.{d}f}"
+            cells = [f"{f('payload', 'e_pos_l_mm_mean')} / {f('no_payload', 'e_pos_l_mm_mean')} mm",
+                     f"{f('payload')} / {f('no_payload')} %",
+                     f"{f('push_payload')} / {f('push_no_payload')} %",
+                     f"{f('payload', 'delta_norm_mean', 2)} / {f('no_payload', 'delta_norm_mean', 2)}"]
+            line = f"| {label}, {name.split('-')[-1]} | " + " | ".join(cells) + " |"
+            assert line in readme, line
+            ratios[name] = {0.5: r["push_no_payload"]["fall_rate_pct"]
+                            / alone["push_no_payload"]["fall_rate_pct"]}
+            pushed[name] = {0.5: r["push_no_payload"]["fall_rate_pct"]}
+    for cap in (0.25, 0.35, 0.42):
+        evaluation = read(f"push-cap-{cap}.json")
+        assert evaluation["push_cap"] == cap and evaluation["seed"] == 12345
+        group = []  # each evaluate group's Baseline row follows its policies
+        for r in evaluation["rows"]:
+            falls = r["push_no_payload"]["fall_rate_pct"]
+            assert r["push_no_payload"]["episodes"] == 1000
+            if r["label"].endswith(" alone"):
+                ratios.update({n: {**ratios[n], cap: pushed[n][cap] / falls} for n in group})
+                group = []
+                continue
+            group.append(r["label"].split(" + ")[0])
+            pushed[group[-1]][cap] = falls
+    for name in ("push-only-s0", "push-only-s1"):
+        by_cap = [ratios[name][c] for c in (0.25, 0.35, 0.42, 0.5)]
+        assert by_cap == sorted(by_cap) and by_cap[0] < 0.55 and by_cap[-1] > 0.85, name
+    lines = (run.parent / "README.md").read_text().splitlines()
+    for cap, shown in ((0.25, "0.25 m/s"), (0.35, "0.35 m/s"), (0.42, "0.42 m/s"),
+                       (0.5, "0.5 m/s (above)")):
+        row = next(x for x in lines if x.startswith(f"| {shown} | "))
+        assert row.endswith(f"| {ratios['push-only-s0'][cap]:.2f} / "
+                            f"{ratios['push-only-s1'][cap]:.2f} |"), row
+        for prefix in ("push-only", "push-only-full")[:1 if cap in (0.35, 0.42) else 2]:
+            s0, s1 = pushed[f"{prefix}-s0"][cap], pushed[f"{prefix}-s1"][cap]
+            assert f"| {s0:.1f} / {s1:.1f} % |" in row, (row, prefix)
+
+
 def test_lever_figure_draws_every_committed_formulation(tmp_path):
     """scripts/plot_levers.py: every formulation of its GROUPS found in the committed files
     (1-3 seeds each), the figure written, and the reading it shows: the calm pull's
