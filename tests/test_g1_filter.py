@@ -637,11 +637,11 @@ def test_committed_push_cap_run_is_its_readme_table():
         alone = rows.pop("baseline-m0@37 alone")
         for name, r in rows.items():
             assert all(r[c]["episodes"] == 1000 for c in evaluate.CONDITIONS)
-            f = lambda c, k="fall_rate_pct", d=1: f"{r[c][k]:.{d}f}"
-            cells = [f"{f('payload', 'e_pos_l_mm_mean')} / {f('no_payload', 'e_pos_l_mm_mean')} mm",
-                     f"{f('payload')} / {f('no_payload')} %",
-                     f"{f('push_payload')} / {f('push_no_payload')} %",
-                     f"{f('payload', 'delta_norm_mean', 2)} / {f('no_payload', 'delta_norm_mean', 2)}"]
+            pair = lambda a, b, k="fall_rate_pct", d=1: f"{r[a][k]:.{d}f} / {r[b][k]:.{d}f}"
+            cells = [pair("payload", "no_payload", "e_pos_l_mm_mean") + " mm",
+                     pair("payload", "no_payload") + " %",
+                     pair("push_payload", "push_no_payload") + " %",
+                     pair("payload", "no_payload", "delta_norm_mean", 2)]
             line = f"| {label}, {name.split('-')[-1]} | " + " | ".join(cells) + " |"
             assert line in readme, line
             ratios[name] = {0.5: r["push_no_payload"]["fall_rate_pct"]
