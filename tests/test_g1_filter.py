@@ -663,6 +663,11 @@ def test_committed_push_cap_run_is_its_readme_table():
     for name in ("push-only-s0", "push-only-s1"):
         by_cap = [ratios[name][c] for c in (0.25, 0.35, 0.42, 0.5)]
         assert by_cap == sorted(by_cap) and by_cap[0] < 0.55 and by_cap[-1] > 0.85, name
+    cpu = read("evaluation-cpu-seed777.json")  # other episodes, the CPU: no help at the cap
+    assert (cpu["seed"], cpu["device"], cpu["episodes"]) == (777, "cpu:cpu", 200)
+    *seeds, alone = [r["push_no_payload"]["fall_rate_pct"] for r in cpu["rows"]]
+    assert min(seeds) > 0.85 * alone
+    assert f"{seeds[0]:.1f} / {seeds[1]:.1f} % against the Baseline's {alone:.1f} %" in readme
     lines = (run.parent / "README.md").read_text().splitlines()
     for cap, shown in ((0.25, "0.25 m/s"), (0.35, "0.35 m/s"), (0.42, "0.42 m/s"),
                        (0.5, "0.5 m/s (above)")):
