@@ -204,8 +204,9 @@ def test_a_loaded_share_that_the_static_config_would_ignore_is_refused(tmp_path,
     """Episodes draw the loaded share only where the static env.randomization.payload_prob
     is below 1: a traced env.payload_prob below 1 beside a static share of 1 would train
     every episode loaded, so it is refused before anything compiles, naming the field and
-    the fix (2026-12-25: `--point 'push-only env.payload_prob=0'` trained with payloads);
-    with the static share below 1, any traced share in [0, 1] trains."""
+    the fix (2026-12-25: `--point 'push-only env.payload_prob=0'` trained with payloads),
+    as is a payload mass with the payloads off; with the static share below 1, any traced
+    share in [0, 1] trains."""
     from ressafe_jax import pipeline
 
     def reached(task_, members, *args, **kwargs):
@@ -220,6 +221,10 @@ def test_a_loaded_share_that_the_static_config_would_ignore_is_refused(tmp_path,
         with pytest.raises(ConfigError, match=r"env.payload_prob: (0|0\.5) would be ignored"
                                               r".*env.randomization.payload_prob="):
             sweep.main(argv("refused", *args, env=env))
+    with pytest.raises(ConfigError, match="env.payload_max_mass: 1 would be ignored: "
+                                          "env.randomization.payload is off"):
+        sweep.main(argv("unloaded", "--grid", "env.payload_max_mass=1,3",
+                        env=["env.randomization.payload=false"]))
     with pytest.raises(_Reached) as got:
         sweep.main(argv("drawn", "--point", "push-only env.payload_prob=0", "--point",
                         "loaded env.payload_prob=1", env=["env.randomization.payload_prob=0.5"]))

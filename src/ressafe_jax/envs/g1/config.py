@@ -455,11 +455,17 @@ def check_env_hparams(env: dict, config: G1EnvConfig | None = None) -> None:
 
 
 def check_share_drawn(env: dict, config: G1EnvConfig) -> None:
-    """Episodes draw the loaded share only where the static randomization.payload_prob is
-    below 1 (`randomize.sample_payload`): elsewhere a traced env.payload_prob below 1
-    would be ignored, every episode loaded, so it is refused, naming the fix."""
+    """Payload params that the static config would ignore are refused, naming the fix:
+    episodes draw the loaded share only where the static randomization.payload_prob is
+    below 1 (`randomize.sample_payload`), and no payload at all with randomization.payload
+    off, where a member's payload params must stay the config's own."""
     share = float(env.get("payload_prob", 1.0))
-    if config.randomization.payload and config.randomization.payload_prob >= 1.0 and share < 1.0:
+    if not config.randomization.payload:
+        for name, own in default_params(config).items():
+            if name in ("payload_max_mass", "payload_prob") and float(env.get(name, own)) != own:
+                raise ConfigError(f"env.{name}: {float(env[name]):g} would be ignored: "
+                                  f"env.randomization.payload is off (no episode is loaded)")
+    elif config.randomization.payload_prob >= 1.0 and share < 1.0:
         raise ConfigError(
             f"env.payload_prob: {share:g} would be ignored: episodes draw the loaded share "
             f"only where env.randomization.payload_prob is below 1 (it is "
