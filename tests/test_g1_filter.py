@@ -668,10 +668,21 @@ def test_committed_push_cap_run_is_its_readme_table():
     *seeds, alone = [r["push_no_payload"]["fall_rate_pct"] for r in cpu["rows"]]
     assert min(seeds) > 0.85 * alone
     assert f"{seeds[0]:.1f} / {seeds[1]:.1f} % against the Baseline's {alone:.1f} %" in readme
+    # Table 1's seed 0 over the same caps, each beside its own Baseline alone
+    table1 = {0.25: run.parent / "calm-pull-gpu-53M/push-cap-0.25.json",
+              0.35: run / "table1-push-cap-0.35-cpu.json",
+              0.42: run / "table1-push-cap-0.42-cpu.json",
+              0.5: run.parent / "seeds-gpu-53M/evaluation.json"}
     lines = (run.parent / "README.md").read_text().splitlines()
     for cap, shown in ((0.25, "0.25 m/s"), (0.35, "0.35 m/s"), (0.42, "0.42 m/s"),
                        (0.5, "0.5 m/s (above)")):
         row = next(x for x in lines if x.startswith(f"| {shown} | "))
+        evaluation = json.loads(table1[cap].read_text())
+        assert evaluation["push_cap"] == cap and evaluation["seed"] == 12345
+        falls = {r["label"].split(" + ")[0]: r["push_no_payload"]["fall_rate_pct"]
+                 for r in evaluation["rows"]}  # the last Baseline row: Table 1's group's
+        t1, alone = falls["s0"], falls["baseline-m0@37 alone"]
+        assert f"| {t1:.1f} / {alone:.1f} % ({t1 / alone:.2f}) |" in row, row
         assert row.endswith(f"| {ratios['push-only-s0'][cap]:.2f} / "
                             f"{ratios['push-only-s1'][cap]:.2f} |"), row
         for prefix in ("push-only", "push-only-full")[:1 if cap in (0.35, 0.42) else 2]:
