@@ -461,8 +461,9 @@ def check_share_drawn(env: dict, config: G1EnvConfig) -> None:
     off, where a member's payload params must stay the config's own."""
     share = float(env.get("payload_prob", 1.0))
     if not config.randomization.payload:
-        for name, own in default_params(config).items():
-            if name in ("payload_max_mass", "payload_prob") and float(env.get(name, own)) != own:
+        own = default_params(config)
+        for name in ("payload_max_mass", "payload_prob"):
+            if name in env and float(env[name]) != own[name]:
                 raise ConfigError(f"env.{name}: {float(env[name]):g} would be ignored: "
                                   f"env.randomization.payload is off (no episode is loaded)")
     elif config.randomization.payload_prob >= 1.0 and share < 1.0:
