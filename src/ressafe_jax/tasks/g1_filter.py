@@ -94,7 +94,12 @@ from ressafe_jax import paths, policies
 from ressafe_jax.config import ConfigError, check, override, override_in, to_dict
 from ressafe_jax.envs.g1 import G1TrackingEnv, default_params
 from ressafe_jax.envs.g1 import randomize as R
-from ressafe_jax.envs.g1.config import check_env_hparams, set_traced_defaults, split_env_overrides
+from ressafe_jax.envs.g1.config import (
+    G1EnvConfig,
+    check_env_hparams,
+    set_traced_defaults,
+    split_env_overrides,
+)
 from ressafe_jax.evaluation.g1 import (
     CONDITIONS,
     by_split,
@@ -490,7 +495,7 @@ def hold_out_motions(setup: dict, every: int) -> dict | None:
     return split
 
 
-def _check_hparams(hparams: dict, known: dict, env_cfg) -> None:
+def _check_hparams(hparams: dict, known: dict, env_cfg: G1EnvConfig) -> None:
     validate_weights(hparams["filter"], known)
     check_env_hparams(hparams["env"], env_cfg)
 

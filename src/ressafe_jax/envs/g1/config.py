@@ -444,7 +444,8 @@ def set_traced_defaults(env_hparams: dict, traced: dict, settable: tuple) -> Non
 
 def check_env_hparams(env: dict, config: G1EnvConfig | None = None) -> None:
     """The G1 env's traced params a member may set: masses and weights >= 0, shares in
-    [0, 1]; with the static `config`, a share that it would ignore is refused too."""
+    [0, 1]; with the static `config`, payload params that it would ignore are refused too
+    (`check_share_drawn`)."""
     for name in ("payload_max_mass", "safety_weight", "push_vmax"):
         if name in env and float(env[name]) < 0:
             raise ConfigError(f"env.{name}: must be >= 0, got {float(env[name])}")
@@ -459,14 +460,15 @@ def check_share_drawn(env: dict, config: G1EnvConfig) -> None:
     episodes draw the loaded share only where the static randomization.payload_prob is
     below 1 (`randomize.sample_payload`), and no payload at all with randomization.payload
     off, where a member's payload params must stay the config's own."""
-    share = float(env.get("payload_prob", 1.0))
     if not config.randomization.payload:
         own = default_params(config)
         for name in ("payload_max_mass", "payload_prob"):
             if name in env and float(env[name]) != own[name]:
                 raise ConfigError(f"env.{name}: {float(env[name]):g} would be ignored: "
                                   f"env.randomization.payload is off (no episode is loaded)")
-    elif config.randomization.payload_prob >= 1.0 and share < 1.0:
+        return
+    share = float(env.get("payload_prob", 1.0))
+    if config.randomization.payload_prob >= 1.0 and share < 1.0:
         raise ConfigError(
             f"env.payload_prob: {share:g} would be ignored: episodes draw the loaded share "
             f"only where env.randomization.payload_prob is below 1 (it is "
