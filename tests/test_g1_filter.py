@@ -709,22 +709,96 @@ def test_lever_figure_draws_every_committed_formulation(tmp_path):
 
 def test_minimal_task_is_the_committed_calm_pull_formulation():
     """g1-residual-minimal is a registry entry, not a copy: g1-residual with the calm pull's
-    weight and payload share, built to the traced hparams and env config that trained
-    calm-pull-gpu-53M's weight-0.3 members; a user's own override of either wins."""
-    config = json.loads(Path("experiments/ressafe/calm-pull-gpu-53M/seeds-link1-config.json")
-                        .read_text())
-    task = tasks.make("g1-residual-minimal")
-    # its exports are g1-residual policies, the kind that evaluate (and export, transfer) load
-    assert task.name == "g1-residual" and task.name in FILTER_KINDS
-    assert task.hparams["env"] == config["hparams"]["env"]
-    committed = {**config["hparams"]["filter"], **config["members"][0]["hparams"]["filter"]}
-    assert {k: np.asarray(v).tolist() for k, v in task.hparams["filter"].items()} == committed
-    assert task.meta["env_config"] == config["task_meta"]["env_config"]
+    weight and payload share and the full-state actor, built to the traced hparams, env config
+    and task meta that trained calm-pull-full-state-gpu-53M; `--actor-obs safety` gives
+    calm-pull-gpu-53M's 122-dim one; a user's own override of either wins."""
+    read = lambda path: json.loads(Path(path).read_text())
+    full = read("experiments/ressafe/calm-pull-full-state-gpu-53M/s0-config.json")
+    deployable = read("experiments/ressafe/calm-pull-gpu-53M/seeds-link1-config.json")
+    for config, task in ((full, tasks.make("g1-residual-minimal")),
+                         (deployable, tasks.make("g1-residual-minimal", actor_obs="safety"))):
+        # its exports are g1-residual policies, the kind that evaluate (and export) load
+        assert task.name == "g1-residual" and task.name in FILTER_KINDS
+        assert task.hparams["env"] == config["hparams"]["env"]
+        committed = {**config["hparams"]["filter"], **config["members"][0]["hparams"]["filter"]}
+        assert {k: np.asarray(v).tolist() for k, v in task.hparams["filter"].items()} == committed
+        assert task.meta["env_config"] == config["task_meta"]["env_config"]
+        assert task.meta["actor_obs"] == config["task_meta"]["actor_obs"]
+    assert json.loads(json.dumps(tasks.make("g1-residual-minimal").meta)) == full["task_meta"]
     own = tasks.make("g1-residual-minimal", env=["randomization.payload_prob=0.5"],
                      filter={"calm_pull_weight": 1.0})
     assert own.hparams["filter"]["calm_pull_weight"] == 1.0
     assert own.hparams["env"]["payload_prob"] == 0.5
     assert tasks.make("g1-residual").hparams["filter"]["calm_pull_weight"] == 0.0
+    assert tasks.make("g1-residual").meta["actor_obs"] == "safety"
+
+
+def test_committed_full_state_pull_runs_are_their_readme_table():
+    """experiments/ressafe/calm-pull-full-state-gpu-53M: three seeds of the calm pull with the
+    full-state actor at Table 1's budget, each evaluated on 1000 episodes per condition beside
+    the Baseline alone; every README cell is the results', and the reading holds: every target
+    of issue 50 but pushes met on every seed, the loaded mean under 3 %."""
+    run = Path("experiments/ressafe/calm-pull-full-state-gpu-53M")
+    readme = " ".join((run.parent / "README.md").read_text().split())
+    loaded = []
+    for seed in (0, 1, 2):
+        config = json.loads((run / f"s{seed}-config.json").read_text())
+        results = json.loads((run / f"s{seed}-results.json").read_text())
+        assert config["task_meta"]["actor_obs"] == "critic"
+        assert config["task_meta"]["env_config"]["randomization"]["payload_prob"] == 0.75
+        assert [m["hparams"]["filter"]["calm_pull_weight"] for m in config["members"]] == [0.3]
+        assert results["summary"]["total_env_steps"] == [53084160.0]
+        default = results["seed_summary"]["default"]
+        assert default["missed"] == ["pushed_no_payload_half"] and len(default["met"]) == 5
+        r, alone = results["rows"]
+        assert r["seed"] == seed and alone["label"] == "baseline-m0@37 alone"
+        assert all(x[c]["episodes"] == 1000 for x in (r, alone) for c in evaluate.CONDITIONS)
+        v = lambda c, k, d=1: f"{r[c][k]:.{d}f}"
+        e, f, d, i = "e_pos_l_mm_mean", "fall_rate_pct", "delta_norm_mean", "intervention_pct"
+        ratio = r["no_payload"][d] / r["payload"][d]
+        cells = [f"{v('payload', e)} / **{v('no_payload', e)}** mm",
+                 f"**{v('payload', f)}** / **{v('no_payload', f)}** %",
+                 f"{v('push_payload', f)} / {v('push_no_payload', f)} %",
+                 f"{v('payload', d, 2)} / {v('no_payload', d, 2)}", f"**{ratio:.2f}**",
+                 f"{v('payload', i)} / **{v('no_payload', i, 2)}** %"]
+        line = f"| s{seed} | " + " | ".join(cells) + " |"
+        assert line in readme, line
+        assert r["no_payload"]["fall_rate_pct"] <= alone["no_payload"]["fall_rate_pct"] + 0.5
+        assert r["no_payload"]["e_pos_l_mm_mean"] <= 1.25 * alone["no_payload"]["e_pos_l_mm_mean"]
+        assert ratio <= 0.5 and r["payload"]["fall_rate_pct"] <= 5
+        pushed = [x["push_no_payload"]["fall_rate_pct"] for x in (r, alone)]
+        assert pushed[0] > 0.5 * pushed[1]  # the one target missed
+        loaded.append(r["payload"]["fall_rate_pct"])
+    assert np.mean(loaded) <= 3
+    assert f"**{np.mean(loaded):.2f} ± {np.std(loaded, ddof=1):.2f}** / 0.0 %" in readme
+    bench = json.loads((run / "bench.json").read_text())["best"]
+    assert bench["num_envs"] == 12288
+    first = json.loads((run / "s0-results.json").read_text())["summary"]
+    share = first["env_steps_per_second"] / bench["env_steps_per_s"]
+    assert f"the training ran at {100 * share:.1f} % of the env alone" in readme
+
+
+def test_committed_push_only_run_trained_unloaded_and_did_not_help():
+    """push-cap-gpu-27M/push-only-true-*: the push-only training as meant (the static share at
+    0: no training episode loaded, the curriculum near its cap); its README row is its results',
+    and it leaves the Baseline's pushed unloaded falls where they were."""
+    run = Path("experiments/ressafe/push-cap-gpu-27M")
+    config = json.loads((run / "push-only-true-config.json").read_text())
+    results = json.loads((run / "push-only-true-results.json").read_text())
+    assert config["task_meta"]["env_config"]["randomization"]["payload_prob"] == 0.0
+    final = results["summary"]["final"]
+    assert final["env/payload_mass"] == [0.0] and final["curriculum/push_vmax"][0] > 0.45
+    r, alone = results["rows"]
+    assert all(x[c]["episodes"] == 500 for x in (r, alone) for c in evaluate.CONDITIONS)
+    assert r["push_no_payload"]["fall_rate_pct"] > 0.95 * alone["push_no_payload"]["fall_rate_pct"]
+    readme = " ".join((run.parent / "README.md").read_text().split())
+    for row, name in ((r, "push-only residual, s0"), (alone, "the Baseline alone")):
+        pair = lambda a, b, k="fall_rate_pct", d=1: f"{row[a][k]:.{d}f} / {row[b][k]:.{d}f}"
+        cells = [pair("payload", "no_payload", "e_pos_l_mm_mean") + " mm",
+                 pair("payload", "no_payload") + " %",
+                 f"{row['push_payload']['fall_rate_pct']:.1f} / "
+                 f"**{row['push_no_payload']['fall_rate_pct']:.1f}** %"]
+        assert f"| {name} | " + " | ".join(cells) in readme, (name, cells)
 
 
 def test_held_out_motions_never_reach_training_and_are_evaluated_apart():

@@ -371,6 +371,16 @@ class DHOptions(FilterOptions):
         return {"plane": self.dh_plane, "radius": float(self.dh_radius)}
 
 
+@dataclasses.dataclass(frozen=True)
+class MinimalOptions(FilterOptions):
+    """g1-residual-minimal's settings: the residual's, its actor on the full state."""
+
+    actor_obs: str = option("critic", "critic: the 691-dim state (default; on hardware it "
+                            "needs a base-velocity estimate); safety: the deployable 122 "
+                            "dims; history: the deployable state at t and t-1, 215 dims",
+                            choices=ACTOR_OBS)
+
+
 GENERAL = Path("experiments/reference/general")  # the general tracking checkpoints
 
 
@@ -543,13 +553,14 @@ RESIDUAL = TaskSpec(name="g1-residual",
                     summary="ResSafe: residual safety filter around frozen G1 tracking policies",
                     ppo=FILTER_PPO, presets=PRESETS, build=lambda *a: build("residual", *a),
                     options=FilterOptions, root="g1")
-# g1-residual-minimal: the calm pull (issue 50; experiments/ressafe/calm-pull-gpu-53M, -71M,
-# -84M), the formulation measured to correct only where the Baseline needs it (at most one
-# unloaded fall in 1000, tracking within 4 % of the Baseline's, the unloaded correction about
-# 0.2 x the loaded one, on 3 seeds) at 5.9-8.1 % loaded falls at 53.1 M env steps, 2.4-6.0 %
-# at 70.8 M and 3.8-5.0 % at 84.0 M, against g1-residual's 3.5-4.5 % at 53.1 M. The paper's
-# reward; the PPO loss pulls the mean correction toward 0 on calm steps; a quarter of the
-# training episodes unloaded. The user's own overrides of these win.
+# g1-residual-minimal: the calm pull (issue 50) with the full-state actor, the formulation
+# measured to meet every target of issue 50 but pushes (experiments/ressafe/
+# calm-pull-full-state-gpu-53M, 3 seeds at Table 1's 53.1 M env steps: 1.0-1.4 % loaded falls,
+# no unloaded fall in 1000, tracking at 0.94-0.98 x the Baseline's, the unloaded correction
+# about 0.2 x the loaded one). The paper's reward; the PPO loss pulls the mean correction
+# toward 0 on calm steps; a quarter of the training episodes unloaded. `--actor-obs safety`
+# keeps the deployable 122 dims (calm-pull-gpu-53M, -71M, -84M: 3.8-5.0 % loaded falls at
+# 84.0 M). The user's own overrides of these win.
 MINIMAL_FILTER = {"calm_pull_weight": 0.3}
 MINIMAL_ENV = ("randomization.payload_prob=0.75",)
 
@@ -574,5 +585,6 @@ GENERAL_RESIDUAL = TaskSpec(
     options=GeneralOptions, root="g1")
 MINIMAL_RESIDUAL = TaskSpec(
     name="g1-residual-minimal",
-    summary="ResSafe with the calm pull: the correction off where the reference is safe",
-    ppo=FILTER_PPO, presets=PRESETS, build=build_minimal, options=FilterOptions, root="g1")
+    summary="ResSafe with the calm pull and a full-state actor: the correction off where "
+    "the reference is safe",
+    ppo=FILTER_PPO, presets=PRESETS, build=build_minimal, options=MinimalOptions, root="g1")
