@@ -771,6 +771,13 @@ def test_committed_full_state_pull_runs_are_their_readme_table():
         loaded.append(r["payload"]["fall_rate_pct"])
     assert np.mean(loaded) <= 3
     assert f"**{np.mean(loaded):.2f} ± {np.std(loaded, ddof=1):.2f}** / 0.0 %" in readme
+    cpu = json.loads((run / "evaluation-cpu-seed777.json").read_text())  # other episodes
+    assert (cpu["seed"], cpu["device"], cpu["episodes"]) == (777, "cpu:cpu", 200)
+    *seeds, alone = cpu["rows"]
+    assert all(r["payload"]["fall_rate_pct"] <= 5 and r["no_payload"]["fall_rate_pct"] == 0
+               for r in seeds) and alone["payload"]["fall_rate_pct"] > 80
+    falls = ", ".join(f"{r['payload']['fall_rate_pct']:.1f}" for r in seeds[:2])
+    assert f"{falls} and {seeds[2]['payload']['fall_rate_pct']:.1f} % loaded falls" in readme
     bench = json.loads((run / "bench.json").read_text())["best"]
     assert bench["num_envs"] == 12288
     first = json.loads((run / "s0-results.json").read_text())["summary"]
