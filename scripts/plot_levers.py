@@ -23,7 +23,8 @@ from ressafe_jax import results
 from ressafe_jax.plots import plt, save_figure
 
 R = Path("experiments/ressafe")
-# name -> (results file, the start of its members' labels: one formulation's seeds)
+# name -> (results file or files, the start of its members' labels: one formulation's seeds)
+PULL_FULL = R / "calm-pull-full-state-gpu-53M"
 GROUPS = {
     "paper (Table 1), 53 M": (R / "seeds-gpu-53M/evaluation.json", "s"),
     "full-state actor (Table 2), 53 M": (R / "seeds-gpu-53M-full-state/evaluation.json", "s"),
@@ -32,6 +33,8 @@ GROUPS = {
     "calm pull 0.3, 84 M": (R / "calm-pull-gpu-84M/evaluation.json", "calm_pull_weight=0.3"),
     "calm pull 3, 53 M (1 seed)": (R / "calm-pull-gpu-53M/link2-results.json",
                                    "calm_pull_weight=3-"),
+    "calm pull 0.3, full-state actor, 53 M": (
+        tuple(PULL_FULL / f"s{seed}-results.json" for seed in range(3)), "calm_pull_weight=0.3"),
     **{f"λ curriculum to {lam}, 25 M": (R / "pareto-gpu-25M/results.json",
                                         f"min_norm_final={lam}-")
        for lam in ("0.07", "0.3", "1", "3")},
@@ -46,9 +49,10 @@ def file_rows(path: Path) -> list[dict]:
     return results.read(path)["rows"]
 
 
-def seed_rows(path: Path, prefix: str) -> list[dict]:
-    """The filter rows of `path` whose labels start with `prefix` (one per seed)."""
-    rows = [r for r in file_rows(path)
+def seed_rows(path: Path | tuple[Path, ...], prefix: str) -> list[dict]:
+    """The filter rows of `path` (or of each of several files, one seed each) whose labels
+    start with `prefix` (one per seed)."""
+    rows = [r for one in (path if isinstance(path, tuple) else (path,)) for r in file_rows(one)
             if not r["label"].endswith(" alone") and r["label"].startswith(prefix)]
     if not rows:
         raise SystemExit(f"{path}: no rows labelled {prefix}...")
@@ -65,7 +69,7 @@ def axes_of(row: dict) -> tuple[float, float, float]:
 def lever_figure(groups: dict[str, np.ndarray], baseline: tuple, path: Path) -> plt.Figure:
     """The two panels (module docstring) of `groups` {name: [seeds, 3] axes_of}."""
     fig, (left, right) = plt.subplots(1, 2, figsize=(13.0, 5.5))
-    colours = plt.get_cmap("tab10")
+    colours = plt.get_cmap("tab20" if len(groups) > 10 else "tab10")
     for i, (name, xyz) in enumerate(groups.items()):
         mean = xyz.mean(axis=0)
         for ax, col in ((left, 1), (right, 2)):

@@ -703,7 +703,9 @@ def test_lever_figure_draws_every_committed_formulation(tmp_path):
               for name, (path, prefix) in levers.GROUPS.items()}
     assert all(1 <= len(v) <= 3 for v in ratios.values())
     assert max(ratios["calm pull 0.3, 53 M"] + ratios["calm pull 0.3, 71 M"]
-               + ratios["calm pull 0.3, 84 M"]) < 0.5
+               + ratios["calm pull 0.3, 84 M"]
+               + ratios["calm pull 0.3, full-state actor, 53 M"]) < 0.5
+    assert len(ratios["calm pull 0.3, full-state actor, 53 M"]) == 3  # one file a seed
     assert 0.9 < min(ratios["paper (Table 1), 53 M"])
 
 
