@@ -98,6 +98,34 @@ def test_committed_transfer_over_seeds_is_what_results_md_states():
     assert f"| {baseline:.1f} / " in table
 
 
+def test_committed_full_state_pull_transfer_is_its_readme_table_and_meets_the_targets():
+    """experiments/transfer/calm-pull-full-state-200: g1-residual-minimal's three seeds on the
+    variant, each seed's loaded falls at most twice its MJX figure and at most a quarter of
+    the Baseline's on the variant; every README cell is the file's."""
+    data = json.loads((ROOT / "experiments/transfer/calm-pull-full-state-200/transfer.json")
+                      .read_text())
+    readme = " ".join((ROOT / "experiments/transfer/README.md").read_text().split())
+    assert data["episodes"] == 200 and data["models"] == ["g1_mjcf/scene_variant.xml"]
+    rows = {(r["label"].split(" ")[0], r["simulator"]): r for r in data["rows"]}
+    falls = lambda r: " / ".join(f"{r[c]['fall_rate_pct']:.1f}" for c in ("payload",
+                                                                        "no_payload"))
+    baseline = rows[("baseline-m0@37", "mujoco")]
+    for seed in range(3):
+        mjx, variant = (rows[(f"calm_pull_weight=0.3-s{seed}", s)] for s in ("mjx", "mujoco"))
+        assert variant["payload"]["fall_rate_pct"] <= 2 * mjx["payload"]["fall_rate_pct"]
+        assert variant["payload"]["fall_rate_pct"] <= baseline["payload"]["fall_rate_pct"] / 4
+        same = ", ".join(f"{variant['pairing'][c]['same_fall']} / 200"
+                         for c in ("payload", "no_payload"))
+        tracking = " / ".join(f"{variant[c]['e_pos_l_mm_mean']:.1f}"
+                              for c in ("payload", "no_payload"))
+        line = (f"| Baseline + pull seed {seed} | {falls(mjx)} % | "
+                f"**{variant['payload']['fall_rate_pct']:.1f}** / "
+                f"{variant['no_payload']['fall_rate_pct']:.1f} % | {tracking} mm | {same} |")
+        assert line in readme, line
+    assert f"| the Baseline alone | {falls(rows[('baseline-m0@37', 'mjx')])} % | " \
+           f"{falls(baseline)} % |" in readme
+
+
 def test_committed_pushed_transfer_is_its_readme_table_and_its_baseline_rows_agree():
     """experiments/transfer/pushed-200: the falls its README prints, and the Baseline alone,
     beside each of the two filters on the same episodes, the same episode by episode in
