@@ -60,6 +60,22 @@ def test_per_motion_bars_are_the_values(figures, tmp_path, source):
     assert [t.get_text() for t in fig.axes[0].get_xticklabels()] == ["0", "1", "3"]
 
 
+def test_per_motion_draws_only_the_conditions_evaluated(figures, tmp_path):
+    """`evaluate --conditions payload`: rows without no_payload get the loaded panels alone
+    (one column), and single-motion rows of that kind still write nothing, without an
+    error."""
+    rows = [_eval_row("a", {0: 10.0, 1: 90.0}, 20.0), _eval_row("b", {0: 50.0, 1: 0.0}, 5.0)]
+    for r in rows:
+        del r["no_payload"]
+    assert plots.per_motion_figure(rows, tmp_path / "loaded.png")
+    (fig,) = figures
+    assert len(fig.axes) == 2 and "with payload" in fig.axes[0].get_title()
+    np.testing.assert_allclose([p.get_height() for p in fig.axes[0].containers[0]], [5.0, 45.0])
+    single = _eval_row("c", {0: 10.0}, 1.0)
+    del single["no_payload"]
+    assert not plots.per_motion_figure([single], tmp_path / "single.png")
+
+
 def test_per_motion_heatmap_for_many_policies(figures, tmp_path):
     """More than MAX_BARS policies (two filters around 16 checkpoints: 32 rows): one
     heatmap row per policy, its cells the values (NaN where a row lacks the motion),

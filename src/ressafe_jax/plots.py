@@ -179,19 +179,20 @@ def per_motion_figure(rows: list[dict], path: Path, held_out: list[int] | None =
     checkpoints), one heatmap row per policy. Motions in `held_out` (those a filter
     never trained on) are shaded grey (bars) or framed (heatmaps). Returns False,
     writing nothing, when no row covers more than one motion (a single-motion policy's
-    table says it all)."""
-    rows = [r for r in rows if len(r["no_payload"]["per_motion"]) > 1]
+    table says it all). Only the conditions that every row holds are drawn (evaluate
+    --conditions payload: the loaded panels alone)."""
+    conditions = [(c, t) for c, t in _MOTION_CONDITIONS if all(c in r for r in rows)]
+    rows = [r for r in rows if conditions and len(r[conditions[0][0]]["per_motion"]) > 1]
     if not rows:
         return False
-    motions = sorted({int(m) for r in rows for c, _ in _MOTION_CONDITIONS
-                      for m in r[c]["per_motion"]})
+    motions = sorted({int(m) for r in rows for c, _ in conditions for m in r[c]["per_motion"]})
     held = [j for j, m in enumerate(motions) if m in (held_out or ())]
     draw = _motion_bars if len(rows) <= MAX_BARS else _motion_heatmap
-    width = max(8.0, 0.32 * len(motions)) * len(_MOTION_CONDITIONS) / 1.6
+    width = max(8.0, 0.32 * len(motions)) * len(conditions) / 1.6
     height = 6.4 if draw is _motion_bars else 2.0 + 0.28 * len(rows) * len(_MOTION_PANELS)
-    fig, axes = plt.subplots(len(_MOTION_PANELS), len(_MOTION_CONDITIONS), squeeze=False,
+    fig, axes = plt.subplots(len(_MOTION_PANELS), len(conditions), squeeze=False,
                              figsize=(width, height))
-    for col, (cond, cond_title) in enumerate(_MOTION_CONDITIONS):
+    for col, (cond, cond_title) in enumerate(conditions):
         for row_i, (key, title) in enumerate(_MOTION_PANELS):
             ax = axes[row_i, col]
             values = np.array([[_motion_value(r[cond]["per_motion"], m, key) for m in motions]
