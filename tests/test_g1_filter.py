@@ -780,6 +780,11 @@ def test_committed_full_state_pull_runs_are_their_readme_table():
                for r in seeds) and alone["payload"]["fall_rate_pct"] > 80
     falls = ", ".join(f"{r['payload']['fall_rate_pct']:.1f}" for r in seeds[:2])
     assert f"{falls} and {seeds[2]['payload']['fall_rate_pct']:.1f} % loaded falls" in readme
+    heavy = json.loads((run / "evaluation-payload4-cpu.json").read_text())  # beyond 3 kg
+    assert heavy["argv"][heavy["argv"].index("--payload-max") + 1] == "4"
+    falls = [r["payload"]["fall_rate_pct"] for r in heavy["rows"]]  # each beside its alone
+    assert f"this formulation {falls[0]:.1f} %, Table 1's ResSafe {falls[2]:.1f} %, " \
+           f"Table 2's {falls[4]:.1f} %, the Baseline alone {falls[1]:.1f} %" in readme
     bench = json.loads((run / "bench.json").read_text())["best"]
     assert bench["num_envs"] == 12288
     first = json.loads((run / "s0-results.json").read_text())["summary"]
