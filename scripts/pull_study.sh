@@ -14,6 +14,9 @@
 #   INIT=build/pull-l1 EPISODES=1000 bash scripts/pull_study.sh --root /tmp/runs --run pull-l2
 #   TIME=490 EPISODES=0 PULLS=0.3 SEEDS=1,2 bash scripts/pull_study.sh --root /tmp/runs --run seeds-l1
 #   INIT=build/seeds-l1 EPISODES=0 PULLS=0.3 SEEDS=1,2 bash scripts/pull_study.sh --root /tmp/runs --run seeds-l2
+#   # the full-state actor (g1-residual-minimal's default), e.g. a front over the weight:
+#   PULLS=0.1,0.3,1,3 SEEDS=0,1 ENVS=3072 STEPS=25436160 TIME=480 EPISODES=0 \
+#       bash scripts/pull_study.sh --root /tmp/runs --run front-l1 --actor-obs critic
 #
 # (experiments/ressafe/calm-pull-gpu-53M, whose README section has the evaluation; the
 # third link, all three seeds to 70.8 M from their own learners through `sweep --init
