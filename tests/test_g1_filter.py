@@ -773,6 +773,14 @@ def test_committed_full_state_pull_runs_are_their_readme_table():
         loaded.append(r["payload"]["fall_rate_pct"])
     assert np.mean(loaded) <= 3
     assert f"**{np.mean(loaded):.2f} ± {np.std(loaded, ddof=1):.2f}** / 0.0 %" in readme
+
+
+def test_committed_full_state_pull_beyond_its_standard_episodes_is_its_readme():
+    """calm-pull-full-state-gpu-53M's checks beyond the GPU's standard episodes: other episodes
+    on the CPU (every seed <= 5 % loaded, no unloaded fall), payloads heavier than in training
+    beside Tables 1-2's seed 0, and the throughput against `bench g1-env` in the same call."""
+    run = Path("experiments/ressafe/calm-pull-full-state-gpu-53M")
+    readme = " ".join((run.parent / "README.md").read_text().split())
     cpu = json.loads((run / "evaluation-cpu-seed777.json").read_text())  # other episodes
     assert (cpu["seed"], cpu["device"], cpu["episodes"]) == (777, "cpu:cpu", 200)
     *seeds, alone = cpu["rows"]
