@@ -182,7 +182,7 @@ def per_motion_figure(rows: list[dict], path: Path, held_out: list[int] | None =
     table says it all). Only the conditions that every row holds are drawn (evaluate
     --conditions payload: the loaded panels alone)."""
     conditions = [(c, t) for c, t in _MOTION_CONDITIONS if all(c in r for r in rows)]
-    rows = [r for r in rows if conditions and len(r[conditions[0][0]]["per_motion"]) > 1]
+    rows = [r for r in rows if len(r[conditions[0][0]]["per_motion"]) > 1] if conditions else []
     if not rows:
         return False
     motions = sorted({int(m) for r in rows for c, _ in conditions for m in r[c]["per_motion"]})

@@ -315,6 +315,18 @@ def advance_lambda(curriculum: dict, filter_weights: dict, steps_per_update: int
     return {**curriculum, LAMBDA_CLOCK: clock, LAMBDA_NOW: lambda_at(filter_weights, clock)}
 
 
+ACTOR_OBS_HELP = {"safety": "the deployable 122 dims",
+                  "critic": "the 691-dim state (on hardware it needs a base-velocity estimate)",
+                  "history": "the deployable state at t and t-1, 215 dims"}
+
+
+def actor_obs_option(default: str):
+    """The --actor-obs field of a filter task's Options, its default named first."""
+    names = [default, *(n for n in ACTOR_OBS if n != default)]
+    return option(default, "; ".join(f"{n}: {ACTOR_OBS_HELP[n]}" for n in names),
+                  choices=ACTOR_OBS)
+
+
 @dataclasses.dataclass(frozen=True)
 class FilterOptions(Options):
     """g1-residual's own settings (`tasks.make("g1-residual", ...)`, or its flags)."""
@@ -322,9 +334,7 @@ class FilterOptions(Options):
     reference: tuple[str, ...] = option(
         (), f"frozen tracking checkpoints DIR[@STEP] (none: {DEFAULT_REFERENCE})",
         metavar="DIR[@STEP]")
-    actor_obs: str = option("safety", "safety: the deployable 122 dims; critic: the 691-dim "
-                            "state; history: the deployable state at t and t-1, 215 dims",
-                            choices=ACTOR_OBS)
+    actor_obs: str = actor_obs_option("safety")
     held_out_motions: int = option(0, "hold every N-th motion of a multi-motion reference "
                                    "set (i %% N == N - 1) out of training, for evaluation on "
                                    "motions the filter never saw (0: none)")
@@ -375,10 +385,7 @@ class DHOptions(FilterOptions):
 class MinimalOptions(FilterOptions):
     """g1-residual-minimal's settings: the residual's, its actor on the full state."""
 
-    actor_obs: str = option("critic", "critic: the 691-dim state (default; on hardware it "
-                            "needs a base-velocity estimate); safety: the deployable 122 "
-                            "dims; history: the deployable state at t and t-1, 215 dims",
-                            choices=ACTOR_OBS)
+    actor_obs: str = actor_obs_option("critic")
 
 
 GENERAL = Path("experiments/reference/general")  # the general tracking checkpoints
