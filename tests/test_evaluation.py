@@ -1,6 +1,7 @@
 """`rollout_batch`: envs batched over several leading axes (policies x episodes), the
 time scan outermost, give what `rollout` gives one policy at a time."""
 
+import json
 from pathlib import Path
 
 import jax
@@ -12,6 +13,13 @@ from ressafe_jax.cli import evaluate as evaluate_cli
 from ressafe_jax.cli import transfer as transfer_cli
 from ressafe_jax.config import ConfigError
 from ressafe_jax.envs.cartpole import CartPole
+from ressafe_jax.evaluation.g1 import (
+    KICK_DIRECTIONS,
+    KICK_SPEED_EDGES,
+    _episode_kick,
+    kick_markdown,
+    kick_table,
+)
 from ressafe_jax.evaluation.rollout import rollout, rollout_batch
 
 GAINS = jnp.asarray([[0.0, 0.0, 0.0, 0.0], [1.0, 2.0, 20.0, 3.0], [-3.0, 0.5, 2.0, -1.0]])
@@ -124,3 +132,104 @@ def test_condition_lists_are_parsed_once_and_refused_by_field():
         parse_conditions(" , ")
     with pytest.raises(ConfigError, match="--conditions: pushed"):
         transfer_cli.main(["policy", "--conditions", "pushed"])
+
+
+def test_episode_kick_is_the_fastest_kick_while_alive():
+    """_episode_kick: per episode the kick components at the step of its fastest kick
+    while alive; an episode that ended before any kick has none."""
+    forward = jnp.array([[0.0, 0.0, 0.0], [0.3, 0.0, 0.3], [0.0, 0.0, 0.0], [0.0, -0.4, 0.5]])
+    left = jnp.array([[0.0, 0.0, 0.0], [0.0, 0.2, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    alive = jnp.array([[1.0, 1.0, 1.0], [1.0, 1.0, 0.0], [1.0, 1.0, 0.0], [1.0, 1.0, 0.0]])
+    kick = _episode_kick({"push_forward": forward, "push_left": left, "alive": alive})
+    np.testing.assert_allclose(kick["kick_forward"], [0.3, -0.4, 0.0])
+    np.testing.assert_allclose(kick["kick_left"], [0.0, 0.0, 0.0])
+
+
+def test_kick_table_bins_falls_by_direction_and_speed():
+    """kick_table: kicked episodes only, 90-degree sectors (front, left, back, right) in
+    the heading frame, speed bins of KICK_SPEED_EDGES; NaN where a cell has no episode;
+    kick_markdown prints each pushed condition's cells as falls % (episodes)."""
+    forward = np.array([0.05, 0.25, 0.0, -0.45, 0.0, 0.0, 0.6])
+    left = np.array([0.0, 0.0, 0.15, 0.0, -0.35, 0.0, 0.0])
+    fell = np.array([0, 1, 1, 1, 0, 1, 1], bool)
+    table = kick_table(fell, forward, left)
+    assert table["directions"] == ["front", "left", "back", "right"]
+    assert table["speed_edges_mps"] == list(KICK_SPEED_EDGES)
+    episodes, rate = np.array(table["episodes"]), np.array(table["fall_rate_pct"])
+    assert episodes.sum() == 6  # the unkicked episode (index 5) is left out
+    assert episodes[0, 0] == 1 and rate[0, 0] == 0.0  # front, 0.05 m/s, stood
+    assert episodes[0, 2] == 1 and rate[0, 2] == 100.0  # front, 0.25 m/s, fell
+    assert episodes[1, 1] == 1 and rate[1, 1] == 100.0  # left, 0.15 m/s
+    assert episodes[2, 4] == 1 and rate[2, 4] == 100.0  # back, 0.45 m/s
+    assert episodes[3, 3] == 1 and rate[3, 3] == 0.0  # right, 0.35 m/s
+    assert episodes[0, 5] == 1  # past the last edge: the open bin
+    assert np.isnan(rate[1, 0])
+    assert kick_table(fell, np.zeros(7), np.zeros(7)) is None
+    row = {"push_no_payload": {"by_kick": table}, "no_payload": {}}
+    text = kick_markdown([("filter", row)])
+    assert "Falls after a kick, pushed, w/o payload" in text
+    assert "| filter | front | 0 (1) | - | 100 (1) | - | - | 100 (1) |" in text
+    assert kick_markdown([("filter", {"no_payload": {}})]) == ""
+
+
+def test_committed_kick_study_is_its_readme_table():
+    """experiments/ressafe/push-kicks-cpu-300: every cell of the README's table (falls by
+    the kick's direction and speed, 0.1-0.5 m/s) and its totals are those of results.json,
+    and the kicks of 0.3-0.5 m/s to the front, left or right fell 81-88 % of their episodes
+    for each policy, 26-28 % of all 300: more than half the Baseline's falls; on other
+    episodes (seed777/) 80-84 %, 23.3-26.0 % of all, again more than half."""
+    folder = Path("experiments/ressafe/push-kicks-cpu-300")
+    data = json.loads((folder / "results.json").read_text())
+    rows = {r["label"]: r["push_no_payload"] for r in data["rows"]}
+    names = {"baseline-m0@37 alone": "the Baseline alone",
+             "s0 + baseline-m0@37": "+ Table 1's residual",
+             "calm_pull_weight=0.3-s0 + baseline-m0@37": "+ the full-state calm pull",
+             "single-m0-safety50-s0": "Safety(50)"}
+    readme = (folder.parent / "README.md").read_text()
+    zone = [(d, b) for d in (0, 1, 3) for b in (3, 4)]  # front, left, right x 0.3-0.5 m/s
+    for label, name in names.items():
+        row = rows[label]
+        table = row["by_kick"]
+        rate, episodes = np.array(table["fall_rate_pct"]), np.array(table["episodes"])
+        assert table["directions"] == list(KICK_DIRECTIONS) and episodes.sum() == 300
+        cells = [" / ".join(f"{rate[d, b]:.0f}" for d in range(4)) for b in range(1, 5)]
+        assert f"| {name} | {row['fall_rate_pct']:.1f} | " + " | ".join(cells) + " |" in readme
+        falls = np.nan_to_num(rate) * episodes / 100
+        zone_falls = sum(falls[c] for c in zone)
+        assert 92 <= sum(episodes[c] for c in zone) <= 98
+        assert 0.81 <= zone_falls / sum(episodes[c] for c in zone) <= 0.885
+        assert 26 <= 100 * zone_falls / 300 < 28.5 and zone_falls / 300 > 0.487 / 2
+    # seed777/: other episodes; the same kicks alone again fell more than half the
+    # Baseline's falls, for every policy.
+    other = json.loads((folder / "seed777" / "results.json").read_text())
+    assert other["seed"] == 777 and other["episodes"] == 300
+    rows = {r["label"]: r["push_no_payload"] for r in other["rows"]}
+    baseline = rows["baseline-m0@37 alone"]["fall_rate_pct"]
+    assert baseline == pytest.approx(42.0, abs=0.01)
+    for label in names:
+        table = rows[label]["by_kick"]
+        episodes = np.array(table["episodes"])
+        falls = np.nan_to_num(np.array(table["fall_rate_pct"])) * episodes / 100
+        assert 86 <= sum(episodes[c] for c in zone) <= 93
+        assert 0.80 <= sum(falls[c] for c in zone) / sum(episodes[c] for c in zone) <= 0.845
+        share = 100 * sum(falls[c] for c in zone) / 300
+        assert 23.3 <= share < 26.05 and share > baseline / 2
+
+
+def test_evaluate_by_kick_prints_and_draws_the_kick_tables(monkeypatch, tmp_path, capsys):
+    """evaluate --by-kick: the kick table printed after the main one, and with --out a
+    kicks_<condition>.png for each pushed condition evaluated (the rows stand in for an
+    evaluation: the flag's wiring, not the rollout, is under test)."""
+    kicks = kick_table(np.array([1, 0], bool), np.array([0.35, -0.15]), np.array([0.0, 0.0]))
+    row = {"kind": "g1-reference", "label": "ref", "policy": "ref",
+           "push_no_payload": {"fall_rate_pct": 50.0, "episodes": 2, "e_pos_l_mm_mean": 1.0,
+                               "e_pos_l_mm_std": 0.0, "per_motion": {0: {}}, "by_kick": kicks}}
+    monkeypatch.setattr(evaluate_cli, "evaluate_dirs", lambda *args, **kwargs: [row])
+    out = tmp_path / "eval"
+    evaluate_cli.main(["ref", "--conditions", "push_no_payload", "--by-kick", "--out", str(out)])
+    printed = capsys.readouterr().out
+    assert "Falls after a kick, pushed, w/o payload" in printed
+    assert "| ref | front | - | - | - | 100 (1) | - | - |" in printed
+    assert "| ref | back | - | 0 (1) | - | - | - | - |" in printed
+    assert (out / "kicks_push_no_payload.png").exists()
+    assert "Falls after a kick" in (out / "results.md").read_text()

@@ -432,6 +432,30 @@ def test_disturbed_flags_loaded_episodes_and_the_steps_after_a_push(motions, fir
         PushConfig(disturbed_window=-1.0)
 
 
+def test_push_metrics_are_the_kick_in_the_heading_frame(stack, first):
+    """metrics push_forward / push_left: the step's kick (`R.push_velocity` of the step's
+    push key) turned into the root's heading frame, the same speed; 0 between pushes (the
+    fixture's env pushes every 2 steps at v_max 0.2)."""
+    _, _, step = stack
+    zeros = jnp.zeros((NUM_ENVS, 29))
+    one = step(first, zeros)  # step 1: no push
+    assert np.all(np.asarray(one.metrics["push_forward"]) == 0)
+    assert np.all(np.asarray(one.metrics["push_left"]) == 0)
+    two = step(one, zeros)  # step 2: a push lands
+    keys = jax.vmap(lambda k: jax.random.split(k)[0])(one.info["rng"])
+    world = jax.vmap(lambda k: R.push_velocity(jax.random.uniform(k, (2,)),
+                                               jnp.asarray(0.2)))(keys)
+    yaw = jax.vmap(lambda q: jnp.arctan2(2 * (q[0] * q[3] + q[1] * q[2]),
+                                         1 - 2 * (q[2] ** 2 + q[3] ** 2)))(one.data.qpos[:, 3:7])
+    forward = np.cos(yaw) * world[:, 0] + np.sin(yaw) * world[:, 1]
+    left = -np.sin(yaw) * world[:, 0] + np.cos(yaw) * world[:, 1]
+    ok = np.asarray(two.metrics["nan"]) == 0
+    assert ok.any() and np.abs(np.asarray(yaw)).max() > 0.0
+    np.testing.assert_allclose(np.asarray(two.metrics["push_forward"])[ok], forward[ok], atol=1e-5)
+    np.testing.assert_allclose(np.asarray(two.metrics["push_left"])[ok], left[ok], atol=1e-5)
+    assert 0 < np.hypot(forward, left).max() <= 0.2 + 1e-6
+
+
 def test_push_velocity():
     u = jax.random.uniform(jax.random.PRNGKey(0), (256, 2))
     kicks = jax.vmap(lambda x: R.push_velocity(x, jnp.asarray(0.5)))(u)

@@ -309,6 +309,10 @@ def test_train_g1_exports_the_residual_and_its_results(trained):
     assert alone["push_no_payload"]["e_pos_l_mm_mean"] != pytest.approx(
         alone["no_payload"]["e_pos_l_mm_mean"], rel=1e-3)
     assert "falls pushed, w/o payload (%)" in (run / "results.md").read_text()
+    # The pushed conditions bin the episodes alive at the kick (4 s) by the kick: the
+    # Baseline alone stands to it unloaded; the unpushed conditions have no kick table.
+    kicked = np.array(alone["push_no_payload"]["by_kick"]["episodes"]).sum()
+    assert 1 <= kicked <= 2 and not any("by_kick" in r["no_payload"] for r in rows)
     assert (run / "training.png").exists() and (run / "results.md").exists()
     assert list((run / "train").glob("events.out.tfevents*"))
     # A resume with another config is refused, naming the field.

@@ -10,6 +10,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
 from ressafe_jax import plots
+from ressafe_jax.evaluation.g1 import kick_table
 
 
 @pytest.fixture
@@ -249,3 +250,27 @@ def test_save_figure_writes_a_png_as_a_palette_image_of_the_same_picture(tmp_pat
                   - np.asarray(Image.open(raw).convert("RGB"), np.int16))
     assert diff.mean() < 2.0 and np.percentile(diff, 99) < 40
     assert (tmp_path / "figure.pdf").read_bytes().startswith(b"%PDF")
+
+
+# --- kick_figure ---------------------------------------------------------------------------
+
+def test_kick_figure_draws_each_policys_falls_by_kick_once(figures, tmp_path):
+    """kick_figure: one heatmap per policy name (a reference alone met twice is drawn once),
+    its image the by_kick fall rates, each cell with episodes written as `rate (n)`; no
+    figure when no row holds by_kick under the condition."""
+    forward, left = np.array([0.15, 0.45, 0.0, 0.0]), np.array([0.0, 0.0, 0.35, -0.25])
+    table = lambda fell: kick_table(np.array(fell, bool), forward, left)
+    rows = [("filter", {"push_no_payload": {"by_kick": table([0, 1, 1, 0])}}),
+            ("ref alone", {"push_no_payload": {"by_kick": table([1, 1, 1, 1])}}),
+            ("ref alone", {"push_no_payload": {"by_kick": table([1, 1, 1, 1])}})]
+    assert plots.kick_figure(rows, "push_no_payload", tmp_path / "kicks.png")
+    (fig,) = figures
+    titled = [ax for ax in fig.axes if ax.get_title()]
+    assert [ax.get_title() for ax in titled] == ["filter", "ref alone"]
+    image = np.ma.filled(titled[0].get_images()[0].get_array(), np.nan)
+    np.testing.assert_array_equal(image, np.array(rows[0][1]["push_no_payload"]["by_kick"][
+        "fall_rate_pct"]))
+    assert sorted(t.get_text() for t in titled[0].texts) == ["0\n(1)", "0\n(1)", "100\n(1)",
+                                                            "100\n(1)"]
+    assert not plots.kick_figure([("x", {"no_payload": {}})], "push_no_payload",
+                                 tmp_path / "none.png")

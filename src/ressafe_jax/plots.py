@@ -242,6 +242,38 @@ def _motion_heatmap(ax, rows, values, held, key, title, cond, first_column) -> N
     ax.set_title(f"{title} (overall in brackets{framed})", fontsize=9)
 
 
+def kick_figure(rows: list[tuple[str, dict]], condition: str, path: Path) -> bool:
+    """The falls after a kick (evaluate's `by_kick` of `condition`) as one heatmap per
+    policy: kick direction against speed, each cell's fall rate and episodes written in.
+    `rows`: (name, result row); a name met again (the same reference alone beside two
+    filters) is drawn once. Returns False, writing nothing, when no row holds one."""
+    held = list({name: r[condition]["by_kick"] for name, r in rows  # a name once
+                 if "by_kick" in r.get(condition, {})}.items())
+    if not held:
+        return False
+    cols = min(len(held), 2)
+    fig, axes = plt.subplots(math.ceil(len(held) / cols), cols, squeeze=False,
+                             figsize=(5.2 * cols, 2.6 * math.ceil(len(held) / cols)))
+    for ax, (name, table) in zip(axes.flat, held):
+        rate, episodes = np.array(table["fall_rate_pct"], float), np.array(table["episodes"])
+        ax.imshow(np.ma.masked_invalid(rate), cmap="Reds", vmin=0.0, vmax=100.0,
+                  aspect="auto", interpolation="nearest")
+        for (d, b), n in np.ndenumerate(episodes):
+            if n:
+                ax.text(b, d, f"{rate[d, b]:.0f}\n({n})", ha="center", va="center",
+                        fontsize=6, color="white" if rate[d, b] > 60 else "black")
+        edges = table["speed_edges_mps"]
+        ax.set_xticks(np.arange(len(edges)), [f"{e:g}-" for e in edges], fontsize=7)
+        ax.set_yticks(np.arange(len(table["directions"])), table["directions"], fontsize=7)
+        ax.set_xlabel("kick speed (m/s, bin start)", fontsize=7)
+        ax.set_title(name, fontsize=8)
+    for ax in list(axes.flat)[len(held):]:
+        ax.axis("off")
+    fig.suptitle(f"falls (%) after a kick, {condition} (episodes in brackets)", fontsize=9)
+    save_figure(fig, path, dpi=110)
+    return True
+
+
 def pareto_front(points: np.ndarray) -> np.ndarray:
     """Indices of the non-dominated points of [N, 2] (both coordinates minimised),
     sorted by the first coordinate."""

@@ -14,11 +14,12 @@ episodes (`workflows.evaluate`). The conditions (`--conditions`, all four by
 default) and the metrics are `evaluation.g1`'s: payload, no_payload, and both again
 with pushes of U(0, --push-cap) m/s every 4 s; E_pos-l, the fall rate and, for
 filters, the correction ||a_applied - a_ref|| and the share of steps above
---delta-threshold. The policy's own dynamics randomisation is on (--dynamics
-trained) or off (nominal).
+--delta-threshold; in the pushed conditions also the falls by the kick's direction
+and speed (`by_kick`; printed with --by-kick). The policy's own dynamics
+randomisation is on (--dynamics trained) or off (nominal).
 
-Writes, with --out, results.json, results.md and, for policies evaluated on several
-motions, per_motion.png.
+Writes, with --out, results.json, results.md, for policies evaluated on several
+motions per_motion.png, and with --by-kick kicks_<condition>.png.
 """
 
 from __future__ import annotations
@@ -36,11 +37,13 @@ from ressafe_jax.evaluation.g1 import (
     CONDITIONS,
     DELTA_THRESHOLD,
     PUSH_CAP,
+    kick_markdown,
     markdown_table,
     parse_conditions,
+    pushed_conditions,
     table_name,
 )
-from ressafe_jax.plots import per_motion_figure
+from ressafe_jax.plots import kick_figure, per_motion_figure
 from ressafe_jax.policies import split_specs
 from ressafe_jax.workflows.evaluate import DYNAMICS, FILTER_KINDS, evaluate_dirs
 from ressafe_jax.workflows.generalisation import GENERAL
@@ -76,6 +79,10 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--delta-threshold", type=float,
                         default=DELTA_THRESHOLD, help="||a_applied - a_ref|| above which a "
                         f"step is an intervention (default {DELTA_THRESHOLD:g})")
+    parser.add_argument("--by-kick", action="store_true",
+                        help="also print, per pushed condition, the falls by the kick's "
+                             "direction and speed, and draw them (--out: kicks_<condition>"
+                             ".png); results.json holds them in any case")
     parser.add_argument("--seed", type=int, default=0)
     add_output_arguments(parser, "results.json and results.md")
     return parser
@@ -113,14 +120,18 @@ def main(argv: list[str] | None = None) -> list[dict]:
                          args.payload_max, args.dynamics, references,
                          args.with_reference, args.delta_threshold, args.push_cap, conditions)
     filters = any(r["kind"] in FILTER_KINDS for r in rows)
-    table = markdown_table([(table_name(r), r) for r in rows], filters)
+    named = [(table_name(r), r) for r in rows]
+    table = markdown_table(named, filters) + (
+        "\n" + kick_markdown(named) if args.by_kick else "")
     print(table)
     if args.out is not None:
-        write_results(args.out, rows, table, args, device, conditions)
+        write_results(args.out, named, table, args, device, conditions)
     return rows
 
 
-def write_results(out: Path, rows, table, args, device, conditions) -> None:
+def write_results(out: Path, named, table, args, device, conditions) -> None:
+    """results.json, results.md and the figures of the rows, each (table name, row)."""
+    rows = [r for _, r in named]
     results.write(out / "results.json", rows, device=f"{device.platform}:{device.device_kind}",
                   episodes=args.episodes, seed=args.seed, dynamics=args.dynamics,
                   push_vmax=args.push_vmax, push_cap=args.push_cap,
@@ -133,6 +144,10 @@ def write_results(out: Path, rows, table, args, device, conditions) -> None:
             print(f"[evaluate] wrote {out}/per_motion.png")
     except (ValueError, KeyError, OSError) as err:  # results are written
         print(f"[evaluate] per_motion.png not written: {err}", file=sys.stderr)
+    if args.by_kick:
+        for c in pushed_conditions(conditions):
+            if kick_figure(named, c, out / f"kicks_{c}.png"):
+                print(f"[evaluate] wrote {out}/kicks_{c}.png")
 
 
 def run() -> None:

@@ -21,6 +21,11 @@ policy and condition, overall and per motion (`summarize`):
   delta_norm    filters: per episode the mean over its steps of ||a_applied - a_ref||
   intervention  filters: the share of steps with ||a_applied - a_ref|| > threshold
   steps_mean    mean episode length in control steps (50 Hz)
+  by_kick       conditions with pushes: the fall rate of the episodes that took a kick
+                (alive when it landed), by the kick's direction in the robot's heading
+                frame (front, left, back, right: 90-degree sectors) and speed (bins of
+                KICK_SPEED_EDGES m/s); an episode's kick is its fastest (one, at 4 s,
+                in a 7 s clip)
 
 All conditions, policies (and for filters, reference checkpoints) run as one jitted
 program on the same keys, so every comparison is paired. The program's batch shape
@@ -49,6 +54,14 @@ CONDITIONS = tuple(CONDITION_SPECS)
 PUSH_CAP = PushConfig().vmax_limit  # m/s: the push curriculum's cap, the push conditions' speed
 
 DELTA_THRESHOLD = 0.5  # ||a_applied - a_ref|| above which a step counts as an intervention
+
+KICK_SPEED_EDGES = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)  # m/s; the last bin is open-ended
+KICK_DIRECTIONS = ("front", "left", "back", "right")  # 90-degree sectors, front centred on 0
+
+
+def pushed_conditions(conditions=CONDITIONS) -> list[str]:
+    """Those of `conditions` that push (`CONDITION_SPECS`), in their order."""
+    return [c for c in conditions if CONDITION_SPECS[c][1]]
 
 
 def check_conditions(conditions, field: str = "--conditions") -> tuple[str, ...]:
@@ -97,7 +110,9 @@ def _record(state) -> dict:
     return {"e_pos_l_mm": state.metrics["e_pos_l_mm"],
             "fell": jnp.maximum(state.metrics["fall"], state.metrics["nan"]),
             "payload_mass": state.metrics["payload_mass"],
-            "delta_norm": state.metrics.get("filter/delta_norm", zero)}
+            "delta_norm": state.metrics.get("filter/delta_norm", zero),
+            "push_forward": state.metrics["push_forward"],
+            "push_left": state.metrics["push_left"]}
 
 
 def _statistics(traj: dict, threshold: float) -> dict:
@@ -108,7 +123,35 @@ def _statistics(traj: dict, threshold: float) -> dict:
             "payload_mass": traj["initial"]["payload_mass"],
             "delta_norm": masked_mean(traj["delta_norm"], alive),
             "intervened": masked_mean((traj["delta_norm"] > threshold).astype(jnp.float32),
-                                      alive)}
+                                      alive), **_episode_kick(traj)}
+
+
+def _episode_kick(traj: dict) -> dict:
+    """Each episode's fastest kick while it was alive [*B] (forward and left, m/s; 0
+    where none landed)."""
+    speed = jnp.hypot(traj["push_forward"], traj["push_left"]) * traj["alive"]
+    at = jnp.argmax(speed, axis=0)[None]
+    pick = lambda x: jnp.take_along_axis(x * traj["alive"], at, axis=0)[0]
+    return {"kick_forward": pick(traj["push_forward"]), "kick_left": pick(traj["push_left"])}
+
+
+def kick_table(fell: np.ndarray, forward: np.ndarray, left: np.ndarray) -> dict | None:
+    """The fall rate of kicked episodes by the kick's direction and speed (`by_kick` of
+    the module docstring): {"directions", "speed_edges_mps", "episodes" [4][bins],
+    "fall_rate_pct" [4][bins] (NaN where no episode)}; None when no episode took a kick."""
+    speed = np.hypot(forward, left)
+    kicked = speed > 0
+    if not kicked.any():
+        return None
+    sector = np.round(np.arctan2(left, forward) / (np.pi / 2)).astype(int) % 4
+    speed_bin = np.digitize(speed, KICK_SPEED_EDGES[1:])
+    episodes = np.zeros((4, len(KICK_SPEED_EDGES)), int)
+    falls = np.zeros_like(episodes)
+    np.add.at(episodes, (sector[kicked], speed_bin[kicked]), 1)
+    np.add.at(falls, (sector[kicked], speed_bin[kicked]), np.asarray(fell, int)[kicked])
+    rate = np.where(episodes > 0, 100.0 * falls / np.maximum(episodes, 1), np.nan)
+    return {"directions": list(KICK_DIRECTIONS), "speed_edges_mps": list(KICK_SPEED_EDGES),
+            "episodes": episodes.tolist(), "fall_rate_pct": rate.tolist()}
 
 
 def _vmap_levels(fn, *in_axes):
@@ -274,6 +317,9 @@ def summarize(episodes: dict, motion_ids: np.ndarray, per_episode: bool = False)
     out = stats(np.ones_like(motion_ids, bool))
     out["payload_mass_mean_kg"] = float(np.mean(episodes["payload_mass"]))
     out["per_motion"] = {int(m): stats(motion_ids == m) for m in np.unique(motion_ids)}
+    by_kick = kick_table(episodes["fell"], episodes["kick_forward"], episodes["kick_left"])
+    if by_kick is not None:
+        out["by_kick"] = by_kick
     if per_episode:
         out["episodes_list"] = {"fell": np.asarray(episodes["fell"], bool).tolist(),
                                 "e_pos_l_mm": np.asarray(episodes["e_pos_l_mm"]).tolist(),
@@ -333,6 +379,28 @@ def markdown_table(rows: list[tuple[str, dict]], filters: bool = False) -> str:
         episodes = " + ".join(str(r[c]["episodes"]) for c in present)
         lines.append(f"| {name} | " + " | ".join(cells) + f" | {episodes} |")
     return "\n".join(lines) + "\n"
+
+
+def kick_markdown(rows: list[tuple[str, dict]]) -> str:
+    """Per pushed condition, the rows' `by_kick` tables: the fall rate (%) and the episodes
+    of each kick direction and speed bin."""
+    edges = KICK_SPEED_EDGES
+    bins = [f"{a:g}-{b:g} m/s" for a, b in zip(edges, edges[1:])] + [f"> {edges[-1]:g} m/s"]
+    out = []
+    for c in pushed_conditions():
+        held = [(name, r[c]["by_kick"]) for name, r in rows if "by_kick" in r.get(c, {})]
+        if not held:
+            continue
+        out += [f"Falls after a kick, {CONDITION_TITLES[c]}: % (episodes)\n",
+                "| policy | kick direction | " + " | ".join(bins) + " |",
+                "| --- " * (len(bins) + 2) + "|"]
+        for name, table in held:
+            for d, rates, counts in zip(table["directions"], table["fall_rate_pct"],
+                                        table["episodes"]):
+                cells = [f"{r:.0f} ({n})" if n else "-" for r, n in zip(rates, counts)]
+                out.append(f"| {name} | {d} | " + " | ".join(cells) + " |")
+        out.append("")
+    return "\n".join(out)
 
 
 def table_name(row: dict) -> str:

@@ -14,8 +14,8 @@ import numpy as np
 
 from ressafe_jax import policies, results
 from ressafe_jax.config import ConfigError
-from ressafe_jax.evaluation.g1 import CONDITION_SPECS, PUSH_CAP, markdown_table
 from ressafe_jax.evaluation.g1 import CONDITIONS as ALL_CONDITIONS
+from ressafe_jax.evaluation.g1 import PUSH_CAP, markdown_table, pushed_conditions
 from ressafe_jax.plots import generalisation_figure
 from ressafe_jax.ppo import checkpoint
 from ressafe_jax.results import write_json
@@ -329,7 +329,7 @@ def _checked_evaluation(path: Path, where: str, episodes: int) -> dict:
     if settings != {"dynamics": "trained", "push_vmax": 0.0}:
         raise ConfigError(f"{where} was evaluated with {settings}; the pipeline's evaluation "
                           "is --dynamics trained --push-vmax 0 (the defaults)")
-    pushed = [c for c in data.get("conditions", []) if CONDITION_SPECS[c][1]]
+    pushed = pushed_conditions(data.get("conditions", []))
     if pushed and data.get("push_cap") != PUSH_CAP:
         raise ConfigError(f"{where} pushed at {data.get('push_cap')} m/s in "
                           f"{', '.join(pushed)}; the pipeline's push conditions push at the "

@@ -29,7 +29,8 @@ and reference (the reference once per control step, never per substep).
 Observations: observations.py (dims in its docstring). Reward: the default
 `rewards.tracking_reward`; info["safety_terms"] holds the paper's residual
 reward terms for the filters. Metrics: e_pos_l_mm (E_pos-l), e_pos_g_mm,
-e_joint_rad, fall (and fall_<test>), nan, time_out, payload_mass (kg, total).
+e_joint_rad, fall (and fall_<test>), nan, time_out, payload_mass (kg, total), push_forward
+and push_left (the step's kick in the root's heading frame, m/s; 0 without one).
 
 info (identical structure at reset and step):
   rng, motion, frame, step        env key; motion id; tracked frame; steps since reset
@@ -66,7 +67,7 @@ from ressafe_jax.envs.g1.system import load_system
 from ressafe_jax.motions.dataset import MotionSet
 from ressafe_jax.robot import constants as C
 from ressafe_jax.robot.kinematics import BodyState, body_state, center_of_mass, motion_state
-from ressafe_jax.robot.rotations import quat_to_mat
+from ressafe_jax.robot.rotations import heading_mat, quat_to_mat
 
 FOOT_CONTACT_HEIGHT = 0.005  # m: a sole sphere this close to the floor counts as contact
 MAX_QVEL = 1e4  # |qvel| above this (m/s, rad/s) counts as a blow-up, like NaN
@@ -228,7 +229,7 @@ class G1TrackingEnv(Env):
         base = ref_qpos[7:] if cfg.action_offset == "reference" else self.default_pose
         target = jnp.clip(base + rand["joint_offset"] + self.action_scale * action,
                           self._range[:, 0], self._range[:, 1])
-        data = self._simulate(state.data.replace(ctrl=target), rand, step, k_push)
+        data, kick = self._simulate(state.data.replace(ctrl=target), rand, step, k_push)
 
         # Blow-up guard: a non-finite or absurd state is replaced by the reference
         # frame on the clean template data, so no NaN reaches obs, info or the batch.
@@ -250,7 +251,7 @@ class G1TrackingEnv(Env):
                     "randomization": rand}
         return self._finish(data, new_info, robot, ref, ref_qpos, ref_qvel, action=action,
                             last_action=info["last_action"], proprio=proprio,
-                            proprio_prev=info["proprio_prev"], ok=ok)
+                            proprio_prev=info["proprio_prev"], ok=ok, kick=kick)
 
     def _reference_frame(self, motion, frame, robot_qpos):
         """(ref_qpos [36], ref_qvel [35], ok []): the motion's state at `frame`. A
@@ -262,14 +263,18 @@ class G1TrackingEnv(Env):
         ok = jnp.all(jnp.isfinite(ref_qpos)) & jnp.all(jnp.isfinite(ref_qvel))
         return jnp.where(ok, ref_qpos, robot_qpos), jnp.where(ok, ref_qvel, 0.0), ok
 
-    def _simulate(self, data: mjx.Data, rand: dict, step, key: jax.Array) -> mjx.Data:
+    def _simulate(self, data: mjx.Data, rand: dict, step,
+                  key: jax.Array) -> tuple[mjx.Data, jax.Array]:
         """One control step of physics in this episode's randomised model, after the push
-        that falls due at this step, if any."""
-        if self.config.push.enabled:
-            kick = R.push_velocity(jax.random.uniform(key, (2,)), self.params["push_vmax"])
-            kick = jnp.where(step % self.push_interval == 0, kick, 0.0)
-            data = data.replace(qvel=data.qvel.at[:2].add(kick))
-        return self._physics(data, rand)
+        that falls due at this step, if any; and that push [2] (m/s) in the root's heading
+        frame (forward, left), zero when none lands."""
+        if not self.config.push.enabled:
+            return self._physics(data, rand), jnp.zeros((2,), jnp.float32)
+        kick = R.push_velocity(jax.random.uniform(key, (2,)), self.params["push_vmax"])
+        kick = jnp.where(step % self.push_interval == 0, kick, 0.0)
+        data = data.replace(qvel=data.qvel.at[:2].add(kick))
+        heading = heading_mat(quat_to_mat(data.qpos[3:7]))[:2, :2]
+        return self._physics(data, rand), heading.T @ kick
 
     def _disturbed(self, step: jax.Array, rand: dict) -> jax.Array:
         """1.0 on a step that a disturbance acts on, else 0.0: the episode carries a
@@ -351,10 +356,12 @@ class G1TrackingEnv(Env):
         }
 
     def _finish(self, data, info, robot: BodyState, ref: BodyState, ref_qpos, ref_qvel,
-                action, last_action, proprio, proprio_prev, ok) -> State:
+                action, last_action, proprio, proprio_prev, ok, kick=None) -> State:
         """Errors, falls, reward, obs, metrics and info of the state at `info["frame"]`
         (at reset the history holds the first frame twice). `action` is the one just
-        applied, `last_action` the one before it."""
+        applied, `last_action` the one before it, `kick` the push of this step in the
+        heading frame (`_simulate`; none at reset)."""
+        kick = jnp.zeros((2,), jnp.float32) if kick is None else kick
         cfg, sys_ = self.config, self.system
         motion, frame = info["motion"], info["frame"]
         last = self.motion_length[motion] - 1
@@ -384,7 +391,8 @@ class G1TrackingEnv(Env):
         reward = jnp.where(ok, reward, 0.0)
         metrics = {"e_pos_l_mm": 1e3 * errors["e_pos_l"], "e_pos_g_mm": 1e3 * errors["e_pos_g"],
                    "e_joint_rad": errors["e_joint"], "fall": f32(fall), "nan": f32(nan),
-                   "time_out": f32(time_out), "payload_mass": rand["payload_mass"].sum()}
+                   "time_out": f32(time_out), "payload_mass": rand["payload_mass"].sum(),
+                   "push_forward": kick[0], "push_left": kick[1]}
         metrics.update({f"fall_{k_}": f32(v & ok) for k_, v in tests.items()})
         metrics.update({f"rew_{k_}": f32(v) for k_, v in terms.items()})
         metrics = {k_: jnp.where(ok, v, 0.0) if k_ not in ("nan", "fall") else v

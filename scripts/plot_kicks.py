@@ -1,0 +1,32 @@
+"""Draws an evaluation's falls after a kick (`by_kick`) from its results.json, as
+`evaluate --by-kick --out` does, without evaluating again:
+
+    python scripts/plot_kicks.py experiments/ressafe/push-kicks-cpu-300/results.json \
+        --out experiments/ressafe/push-kicks-cpu-300/kicks_push_no_payload.png
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ressafe_jax import results
+from ressafe_jax.evaluation.g1 import table_name
+from ressafe_jax.plots import kick_figure
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("results", type=Path, help="an evaluate --out folder's results.json")
+    parser.add_argument("--condition", default="push_no_payload")
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args(argv)
+    rows = results.read(args.results)["rows"]
+    if not kick_figure([(table_name(r), r) for r in rows], args.condition, args.out):
+        raise SystemExit(f"{args.results}: no row holds by_kick under {args.condition}")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
