@@ -4,7 +4,9 @@
 # one device call each up to STEPS env steps per member, each link warm-started from
 # the previous one's learners (--init-from <link>/<kind>: the members keep their labels).
 # Evaluation is a separate step (the README of experiments/generalisation has it), so a
-# link never runs past its call.
+# link never runs past its call: give it its own call (both members around the 16
+# checkpoints with each alone, 1000 episodes: 288 s in three conditions on an H200, more
+# than a 600 s call had left after a 6-chunk link of 191 s in four).
 #
 #   KIND=residual TIME=480 bash scripts/fig4_chain.sh --root /tmp/runs --run fig4-r1
 #   KIND=residual INIT=build/fig4-r1 bash scripts/fig4_chain.sh --root /tmp/runs --run fig4-r2

@@ -529,6 +529,73 @@ def test_committed_pulled_fig4_is_the_summary_of_its_rows():
     assert f"| + pulled residual, 8 train checkpoints | {cells} |" in readme
 
 
+_FULL_STATE_CONDITIONS = ("payload", "no_payload", "push_no_payload")
+
+
+def test_committed_full_state_fig4_is_its_printed_evaluation():
+    """fig4-full-state-gpu-51M (the calm pull with the full-state actor): its training
+    config carries the formulation and both members' 50.9 M env steps; every fall rate of
+    fig4.json (both residual members and each checkpoint alone, three conditions) is the
+    one the GPU evaluation printed, the DH's are fig4-gpu-51M's, and the means, targets and
+    the README's row are those of these rates (the rows' results.json is not kept)."""
+    root = Path("experiments/generalisation")
+    run, train_dir = root / "fig4-full-state-gpu-51M", root / "fig4-full-state-gpu-51M-train"
+    training = json.loads((train_dir / "residual" / "config.json").read_text())
+    assert training["task_meta"]["actor_obs"] == "critic"
+    assert training["hparams"]["filter"]["calm_pull_weight"] == 0.3
+    assert training["hparams"]["env"]["payload_prob"] == 0.75
+    summary = json.loads((train_dir / "residual" / "results.json").read_text())["summary"]
+    assert summary["env_steps"] == [50872320.0, 50872320.0]
+    joined = json.loads((run / "residual" / "config.json").read_text())
+    assert joined["rows_from"] == [str(run / "evaluation")]
+    assert joined["reevaluated_from"] == str(train_dir / "residual")
+    assert joined["eval_episodes"] == 1000
+    committed = json.loads((run / "fig4.json").read_text())
+    falls, names = committed["fall_rate_pct"], [Path(c).name for c in committed["checkpoints"]]
+    printed = _printed_falls(run / "evaluation" / "results.md")
+    for name, member in (("residual-single", "single"), ("residual-multi", "multi"),
+                         ("reference", None)):
+        for c in _FULL_STATE_CONDITIONS:
+            got = [round(v, 2) for v in falls[name][c]]
+            assert got == pytest.approx([printed[member, n, c] for n in names]), (name, c)
+    dh = json.loads((root / "fig4-gpu-51M" / "fig4.json").read_text())["fall_rate_pct"]
+    for name in ("dh-single", "dh-multi"):
+        assert {c: falls[name][c] for c in _FULL_STATE_CONDITIONS} == \
+            {c: dh[name][c] for c in _FULL_STATE_CONDITIONS}
+    _, train, test = G.references()
+    for name, table in falls.items():
+        for c in _FULL_STATE_CONDITIONS:
+            assert committed["mean_unseen_test_pct"][name][c] == pytest.approx(
+                np.mean([table[c][i] for i in test]))
+    met = {k for k, v in committed["targets"].items() if v}
+    assert met == {"below_dh_multi_payload", "below_dh_multi_no_payload",
+                   "no_new_falls_no_payload", "half_of_references_no_payload",
+                   "held_out_within_1.5x_train_motions_payload"}
+    multi = falls["residual-multi"]
+    mean = lambda c, idx: f"{np.mean([multi[c][i] for i in idx]):.1f}"
+    cells = " | ".join(f"{mean(c, train)} / **{mean(c, test)}**" for c in _FULL_STATE_CONDITIONS)
+    readme = " ".join((root / "README.md").read_text().split())
+    assert f"| + full-state pulled residual, 8 train checkpoints | {cells} |" in readme
+
+
+def test_committed_full_state_cpu_recheck_is_its_readme_claim():
+    """fig4-full-state-gpu-51M/evaluation-cpu-seed777 (its printed table only): the multi
+    export around each of the 8 unseen checkpoints and each alone, 100 episodes of seed 777;
+    the README's means are those of the printed fall rates."""
+    root = Path("experiments/generalisation")
+    printed = _printed_falls(root / "fig4-full-state-gpu-51M" / "evaluation-cpu-seed777"
+                             / "results.md")
+    specs, _, test = G.references()
+    unseen = {Path(specs[i]).name for i in test}
+    for member in ("multi", None):
+        assert {ref for m, ref, _ in printed if m == member} == unseen
+    mean = lambda member, c: f"{np.mean([printed[member, r, c] for r in unseen]):.1f}"
+    claim = (f"falls in {mean('multi', 'payload')} / {mean('multi', 'no_payload')} % (w. / w/o "
+             f"payload), the checkpoints alone in {mean(None, 'payload')} / "
+             f"{mean(None, 'no_payload')} %")
+    assert claim in " ".join((root / "README.md").read_text().split())
+
+
 @pytest.mark.parametrize("folder, export", [
     ("fig4-gpu-51M", "fig4-gpu-51M-train/residual/policies/multi"),
     ("fig4-pull-gpu-51M", "fig4-pull-r1/residual/policies/multi")])
