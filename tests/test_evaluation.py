@@ -17,6 +17,8 @@ from ressafe_jax.evaluation.g1 import (
     KICK_DIRECTIONS,
     KICK_SPEED_EDGES,
     _episode_kick,
+    _statistics,
+    fall_causes,
     kick_markdown,
     kick_table,
 )
@@ -145,6 +147,48 @@ def test_episode_kick_is_the_fastest_kick_while_alive():
     np.testing.assert_allclose(kick["kick_left"], [0.0, 0.0, 0.0])
 
 
+def test_statistics_keep_each_episodes_fall_tests_and_kick_step():
+    """_statistics: per episode whether each fall test (cause_<test>) fired while it was
+    alive, so at its fall and not after (a test firing on a step past the end is left out),
+    and the step of its fastest kick."""
+    T, B = 4, 3
+    alive = jnp.array([[1.0, 1.0, 1.0], [1.0, 1.0, 1.0], [1.0, 0.0, 1.0], [1.0, 0.0, 1.0]])
+    fell = jnp.zeros((T, B)).at[3, 0].set(1.0).at[1, 1].set(1.0)
+    tilt = jnp.zeros((T, B)).at[3, 0].set(1.0).at[2, 1].set(1.0)  # ep 1: after its end
+    anchor = jnp.zeros((T, B)).at[1, 1].set(1.0).at[3, 0].set(1.0)
+    forward = jnp.zeros((T, B)).at[1, 0].set(0.4).at[0, 1].set(0.2).at[2, 2].set(-0.1)
+    traj = {"alive": alive, "fell": fell, "e_pos_l_mm": jnp.ones((T, B)),
+            "delta_norm": jnp.zeros((T, B)), "initial": {"payload_mass": jnp.zeros(B)},
+            "push_forward": forward, "push_left": jnp.zeros((T, B)),
+            "cause_tilt": tilt, "cause_anchor": anchor}
+    out = jax.device_get(_statistics(traj, 0.5))
+    np.testing.assert_array_equal(out["cause_tilt"], [1.0, 0.0, 0.0])
+    np.testing.assert_array_equal(out["cause_anchor"], [1.0, 1.0, 0.0])
+    np.testing.assert_array_equal(out["kick_step"], [1, 0, 2])
+    np.testing.assert_array_equal(out["steps"], [4, 2, 4])
+
+
+def test_fall_causes_and_the_seconds_from_kick_to_fall():
+    """fall_causes: the share of the fallen episodes at which each test fired (None with no
+    fall); kick_table's seconds_to_fall: quartiles over the kicked episodes that fell only;
+    kick_markdown prints both beside the kick table."""
+    fell = np.array([1, 1, 0, 1, 0], bool)
+    tests = {"tilt": np.array([1, 0, 1, 1, 0]), "contact": np.array([1, 1, 0, 0, 0])}
+    causes = fall_causes(fell, tests)
+    assert causes == pytest.approx({"tilt": 200 / 3, "contact": 200 / 3})
+    assert fall_causes(np.zeros(5, bool), tests) is None
+    forward = np.array([0.3, 0.0, 0.2, 0.4, 0.1])  # episode 1 fell unkicked
+    delay = np.array([0.5, 9.0, 2.0, 1.5, 3.0])
+    table = kick_table(fell, forward, np.zeros(5), delay)
+    assert table["seconds_to_fall"] == pytest.approx({"p25": 0.75, "median": 1.0, "p75": 1.25})
+    assert "seconds_to_fall" not in kick_table(fell, forward, np.zeros(5))
+    assert "seconds_to_fall" not in kick_table(np.zeros(5, bool), forward, np.zeros(5), delay)
+    row = {"push_no_payload": {"by_kick": table, "fall_causes_pct": causes}}
+    text = kick_markdown([("filter", row)])
+    assert "| policy | tilt | contact | kick to fall (s): p25 / median / p75 |" in text
+    assert "| filter | 67 | 67 | 0.75 / 1.00 / 1.25 |" in text
+
+
 def test_kick_table_bins_falls_by_direction_and_speed():
     """kick_table: kicked episodes only, 90-degree sectors (front, left, back, right) in
     the heading frame, speed bins of KICK_SPEED_EDGES; NaN where a cell has no episode;
@@ -233,3 +277,66 @@ def test_evaluate_by_kick_prints_and_draws_the_kick_tables(monkeypatch, tmp_path
     assert "| ref | back | - | 0 (1) | - | - | - | - |" in printed
     assert (out / "kicks_push_no_payload.png").exists()
     assert "Falls after a kick" in (out / "results.md").read_text()
+
+
+def test_fall_tests_choose_what_ends_an_episode(tmp_path):
+    """evaluate --fall-tests: only the named fall tests end an episode, for tracking
+    policies and for a filter's base env alike; results.json records them, and an unknown
+    test or an empty list is refused by the field's name."""
+    from ressafe_jax.policies import load_policy
+    from ressafe_jax.tasks.g1_filter import DEFAULT_REFERENCE, filter_setup
+    from ressafe_jax.workflows.evaluate import env_for
+
+    for bad, what in (("tilt,anchr", "anchr"), (" , ", "none given")):
+        with pytest.raises(ConfigError, match=f"--fall-tests: {what}: expected some of "
+                                              "height, tilt, anchor, contact"):
+            evaluate_cli.main([DEFAULT_REFERENCE, "--fall-tests", bad])
+    meta = load_policy(DEFAULT_REFERENCE)[1]
+    own = env_for(meta, "trained").termination
+    assert own.anchor and own.tilt and own.height and own.contact
+    chosen = env_for(meta, "trained", ("tilt", "height")).termination
+    assert (chosen.tilt, chosen.height, chosen.anchor, chosen.contact) == (True, True, False,
+                                                                           False)
+    base = filter_setup([DEFAULT_REFERENCE], [], fall_tests=("contact",))["env_config"]
+    assert (base.termination.contact, base.termination.anchor, base.termination.tilt) == (
+        True, False, False)
+    rows = evaluate_cli.main([DEFAULT_REFERENCE, "--episodes", "2", "--conditions", "payload",
+                              "--fall-tests", "height", "--out", str(tmp_path)])
+    data = json.loads((tmp_path / "results.json").read_text())
+    assert data["fall_tests"] == ["height"] and rows[0]["fall_tests"] == ["height"]
+    causes = rows[0]["payload"].get("fall_causes_pct", {"height": 100.0})
+    assert set(causes) <= {"height", "nan"}  # the other tests are not even measured
+
+
+def test_committed_fall_test_study_is_its_readme_table():
+    """experiments/ressafe/push-kicks-cpu-300/fall-tests: the README's row of each policy is
+    its two results.json's (falls, the tests that fired, the median seconds from the kick to
+    the fall); all-four/ gives the kick study's totals again; without the anchor test
+    (no-anchor/, recorded as such) at most ten falls of a policy's stand, so that none comes
+    within the push target (half the Baseline's)."""
+    folder = Path("experiments/ressafe/push-kicks-cpu-300")
+    load = lambda name: {r["label"]: r["push_no_payload"] for r in json.loads(
+        (folder / "fall-tests" / name / "results.json").read_text())["rows"]}
+    every, loose = load("all-four"), load("no-anchor")
+    assert json.loads((folder / "fall-tests/no-anchor/results.json").read_text())[
+        "fall_tests"] == ["height", "tilt", "contact"]
+    first = {r["label"]: r["push_no_payload"]["fall_rate_pct"]
+             for r in json.loads((folder / "results.json").read_text())["rows"]}
+    readme = (folder.parent / "README.md").read_text()
+    names = {"baseline-m0@37 alone": "the Baseline alone",
+             "s0 + baseline-m0@37": "+ Table 1's residual",
+             "single-m0-safety50-s0": "Safety(50)"}
+    for label, name in names.items():
+        a, b = every[label], loose[label]
+        assert a["fall_rate_pct"] == pytest.approx(first[label], abs=1e-6)
+        ca, cb = a["fall_causes_pct"], b["fall_causes_pct"]
+        assert ca["contact"] == cb["contact"] == 0.0 and "anchor" not in cb
+        falls = lambda r: round(r["fall_rate_pct"] * r["episodes"] / 100)
+        assert 0 <= falls(a) - falls(b) <= 10
+        assert b["fall_rate_pct"] > loose["baseline-m0@37 alone"]["fall_rate_pct"] / 2
+        row = (f"| {name} | {a['fall_rate_pct']:.1f} % ({falls(a)}) | {ca['anchor']:.0f} / "
+               f"{ca['tilt']:.0f} / {ca['height']:.0f} | "
+               f"{a['by_kick']['seconds_to_fall']['median']:.2f} | "
+               f"{b['fall_rate_pct']:.1f} % ({falls(b)}) | {cb['tilt']:.0f} / {cb['height']:.0f} |")
+        assert row in readme, row
+

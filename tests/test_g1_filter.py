@@ -313,6 +313,14 @@ def test_train_g1_exports_the_residual_and_its_results(trained):
     # Baseline alone stands to it unloaded; the unpushed conditions have no kick table.
     kicked = np.array(alone["push_no_payload"]["by_kick"]["episodes"]).sum()
     assert 1 <= kicked <= 2 and not any("by_kick" in r["no_payload"] for r in rows)
+    # Every condition with falls says which fall tests fired at them, each fall one or more.
+    fallen = [r[c] for r in rows for c in evaluate.CONDITIONS if r[c]["fall_rate_pct"] > 0]
+    assert fallen, [(r["label"], c, r[c]["fall_rate_pct"]) for r in rows for c in r
+                    if c in evaluate.CONDITIONS]
+    for result in fallen:
+        causes = result["fall_causes_pct"]
+        assert {"height", "tilt", "anchor", "contact", "nan"} <= set(causes)
+        assert sum(causes.values()) >= 100.0 - 1e-6
     assert (run / "training.png").exists() and (run / "results.md").exists()
     assert list((run / "train").glob("events.out.tfevents*"))
     # A resume with another config is refused, naming the field.

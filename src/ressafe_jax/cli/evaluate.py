@@ -15,8 +15,10 @@ default) and the metrics are `evaluation.g1`'s: payload, no_payload, and both ag
 with pushes of U(0, --push-cap) m/s every 4 s; E_pos-l, the fall rate and, for
 filters, the correction ||a_applied - a_ref|| and the share of steps above
 --delta-threshold; in the pushed conditions also the falls by the kick's direction
-and speed (`by_kick`; printed with --by-kick). The policy's own dynamics
-randomisation is on (--dynamics trained) or off (nominal).
+and speed and the seconds from the kick to the fall (`by_kick`; printed with
+--by-kick); and which fall tests fired at the falls (`fall_causes_pct`). The policy's
+own dynamics randomisation is on (--dynamics trained) or off (nominal); --fall-tests
+chooses which of the env's fall tests end an episode (for a filter, its constraint).
 
 Writes, with --out, results.json, results.md, for policies evaluated on several
 motions per_motion.png, and with --by-kick kicks_<condition>.png.
@@ -36,10 +38,12 @@ from ressafe_jax.config import ConfigError, parse_float
 from ressafe_jax.evaluation.g1 import (
     CONDITIONS,
     DELTA_THRESHOLD,
+    FALL_TESTS,
     PUSH_CAP,
     kick_markdown,
     markdown_table,
     parse_conditions,
+    parse_fall_tests,
     pushed_conditions,
     table_name,
 )
@@ -79,6 +83,11 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--delta-threshold", type=float,
                         default=DELTA_THRESHOLD, help="||a_applied - a_ref|| above which a "
                         f"step is an intervention (default {DELTA_THRESHOLD:g})")
+    parser.add_argument("--fall-tests", default=None,
+                        help="comma-separated: the fall tests that end an episode, some of "
+                             f"{', '.join(FALL_TESTS)} (envs.g1.config.TerminationConfig; "
+                             "default: each policy's own, all four); the filters' "
+                             "constraint is the same fall")
     parser.add_argument("--by-kick", action="store_true",
                         help="also print, per pushed condition, the falls by the kick's "
                              "direction and speed, and draw them (--out: kicks_<condition>"
@@ -110,15 +119,19 @@ def main(argv: list[str] | None = None) -> list[dict]:
     for flag in ("--push-vmax", "--push-cap", "--payload-max", "--delta-threshold"):
         parse_float(getattr(args, flag[2:].replace("-", "_")), flag, low=0.0)
     conditions = parse_conditions(args.conditions)
+    if args.fall_tests is not None:
+        args.fall_tests = parse_fall_tests(args.fall_tests)
     refuse_existing(None if args.out is None else args.out / "results.json", args.overwrite)
     device = jax.devices()[0]
     print(f"[evaluate] {len(args.policies)} policies x {len(conditions)} conditions x "
           f"{args.episodes} episodes, {args.dynamics} dynamics, on "
-          f"{device.platform}:{device.device_kind}", flush=True)
+          f"{device.platform}:{device.device_kind}"
+          + (f", falls: {', '.join(args.fall_tests)}" if args.fall_tests else ""), flush=True)
     references = reference_specs(args.reference, args.reference_split)
     rows = evaluate_dirs(args.policies, args.episodes, args.seed, args.push_vmax,
                          args.payload_max, args.dynamics, references,
-                         args.with_reference, args.delta_threshold, args.push_cap, conditions)
+                         args.with_reference, args.delta_threshold, args.push_cap, conditions,
+                         fall_tests=args.fall_tests)
     filters = any(r["kind"] in FILTER_KINDS for r in rows)
     named = [(table_name(r), r) for r in rows]
     table = markdown_table(named, filters) + (
@@ -135,7 +148,8 @@ def write_results(out: Path, named, table, args, device, conditions) -> None:
     results.write(out / "results.json", rows, device=f"{device.platform}:{device.device_kind}",
                   episodes=args.episodes, seed=args.seed, dynamics=args.dynamics,
                   push_vmax=args.push_vmax, push_cap=args.push_cap,
-                  conditions=list(conditions), argv=sys.argv[1:])
+                  conditions=list(conditions), argv=sys.argv[1:],
+                  **({"fall_tests": list(args.fall_tests)} if args.fall_tests else {}))
     (out / "results.md").write_text(table)
     print(f"[evaluate] wrote {out}/results.json, results.md")
     try:

@@ -25,7 +25,11 @@ policy and condition, overall and per motion (`summarize`):
                 (alive when it landed), by the kick's direction in the robot's heading
                 frame (front, left, back, right: 90-degree sectors) and speed (bins of
                 KICK_SPEED_EDGES m/s); an episode's kick is its fastest (one, at 4 s,
-                in a 7 s clip)
+                in a 7 s clip); and the quartiles of the seconds from the kick to the
+                fall of those that fell (`seconds_to_fall`)
+  fall_causes_pct  the share of falls at which each of the env's fall tests fired
+                (height, tilt, anchor, contact: `envs.g1.rewards.fall_tests`; nan: a
+                blow-up); several may fire at one fall
 
 All conditions, policies (and for filters, reference checkpoints) run as one jitted
 program on the same keys, so every comparison is paired. The program's batch shape
@@ -44,6 +48,7 @@ from ressafe_jax.envs.g1 import G1EnvConfig, G1TrackingEnv
 from ressafe_jax.envs.g1.config import PushConfig
 from ressafe_jax.evaluation.rollout import masked_mean, rollout_batch
 from ressafe_jax.motions.dataset import MotionSet
+from ressafe_jax.robot.constants import CONTROL_DT
 
 # Each condition: (payloads on, pushes at the cap); the order of results and tables.
 CONDITION_SPECS = {"payload": (True, False), "no_payload": (False, False),
@@ -79,6 +84,25 @@ def parse_conditions(text: str, field: str = "--conditions") -> tuple[str, ...]:
     return check_conditions((c.strip() for c in text.split(",") if c.strip()), field)
 
 
+FALL_TESTS = ("height", "tilt", "anchor", "contact")  # envs.g1.config.TerminationConfig's
+
+
+def parse_fall_tests(text: str, field: str = "--fall-tests") -> tuple[str, ...]:
+    """A comma list of fall tests ("height, tilt"), refusing others by name (in `field`)."""
+    tests = tuple(t.strip() for t in text.split(",") if t.strip())
+    unknown = [t for t in tests if t not in FALL_TESTS]
+    if unknown or not tests:
+        raise ConfigError(f"{field}: {unknown[0] if unknown else 'none given'}: expected "
+                          f"some of {', '.join(FALL_TESTS)}")
+    return tests
+
+
+def fall_test_overrides(tests) -> dict:
+    """The env config overrides under which exactly `tests` end an episode (a fall, the
+    filters' constraint violation); None: none, each policy's own tests."""
+    return {} if tests is None else {f"termination.{t}": t in tests for t in FALL_TESTS}
+
+
 def condition_params(env_params: dict, payload_max: float, push_cap: float = PUSH_CAP,
                      conditions=CONDITIONS) -> dict:
     """The env's traced params of each condition, stacked [K] in the order of
@@ -112,7 +136,15 @@ def _record(state) -> dict:
             "payload_mass": state.metrics["payload_mass"],
             "delta_norm": state.metrics.get("filter/delta_norm", zero),
             "push_forward": state.metrics["push_forward"],
-            "push_left": state.metrics["push_left"]}
+            "push_left": state.metrics["push_left"], **_fall_tests(state.metrics)}
+
+
+def _fall_tests(metrics: dict) -> dict:
+    """The step's fall tests as cause_<test> (the env's fall_<test>, and cause_nan for a
+    physics blow-up)."""
+    return {"cause_nan": metrics["nan"],
+            **{f"cause_{k[len('fall_'):]}": v for k, v in metrics.items()
+               if k.startswith("fall_")}}
 
 
 def _statistics(traj: dict, threshold: float) -> dict:
@@ -123,7 +155,8 @@ def _statistics(traj: dict, threshold: float) -> dict:
             "payload_mass": traj["initial"]["payload_mass"],
             "delta_norm": masked_mean(traj["delta_norm"], alive),
             "intervened": masked_mean((traj["delta_norm"] > threshold).astype(jnp.float32),
-                                      alive), **_episode_kick(traj)}
+                                      alive), **_episode_kick(traj),
+            **{k: (v * alive).max(0) for k, v in traj.items() if k.startswith("cause_")}}
 
 
 def _episode_kick(traj: dict) -> dict:
@@ -132,13 +165,17 @@ def _episode_kick(traj: dict) -> dict:
     speed = jnp.hypot(traj["push_forward"], traj["push_left"]) * traj["alive"]
     at = jnp.argmax(speed, axis=0)[None]
     pick = lambda x: jnp.take_along_axis(x * traj["alive"], at, axis=0)[0]
-    return {"kick_forward": pick(traj["push_forward"]), "kick_left": pick(traj["push_left"])}
+    return {"kick_forward": pick(traj["push_forward"]), "kick_left": pick(traj["push_left"]),
+            "kick_step": at[0]}
 
 
-def kick_table(fell: np.ndarray, forward: np.ndarray, left: np.ndarray) -> dict | None:
+def kick_table(fell: np.ndarray, forward: np.ndarray, left: np.ndarray,
+               seconds_to_fall: np.ndarray | None = None) -> dict | None:
     """The fall rate of kicked episodes by the kick's direction and speed (`by_kick` of
     the module docstring): {"directions", "speed_edges_mps", "episodes" [4][bins],
-    "fall_rate_pct" [4][bins] (NaN where no episode)}; None when no episode took a kick."""
+    "fall_rate_pct" [4][bins] (NaN where no episode)}; with `seconds_to_fall` (per
+    episode, from its kick to its fall), also "seconds_to_fall": the quartiles of the
+    kicked episodes that fell. None when no episode took a kick."""
     speed = np.hypot(forward, left)
     kicked = speed > 0
     if not kicked.any():
@@ -150,8 +187,23 @@ def kick_table(fell: np.ndarray, forward: np.ndarray, left: np.ndarray) -> dict 
     np.add.at(episodes, (sector[kicked], speed_bin[kicked]), 1)
     np.add.at(falls, (sector[kicked], speed_bin[kicked]), np.asarray(fell, int)[kicked])
     rate = np.where(episodes > 0, 100.0 * falls / np.maximum(episodes, 1), np.nan)
-    return {"directions": list(KICK_DIRECTIONS), "speed_edges_mps": list(KICK_SPEED_EDGES),
-            "episodes": episodes.tolist(), "fall_rate_pct": rate.tolist()}
+    table = {"directions": list(KICK_DIRECTIONS), "speed_edges_mps": list(KICK_SPEED_EDGES),
+             "episodes": episodes.tolist(), "fall_rate_pct": rate.tolist()}
+    felled = kicked & np.asarray(fell, bool)
+    if seconds_to_fall is not None and felled.any():
+        quartiles = np.percentile(np.asarray(seconds_to_fall)[felled], [25, 50, 75])
+        table["seconds_to_fall"] = dict(zip(("p25", "median", "p75"), quartiles.tolist()))
+    return table
+
+
+def fall_causes(fell: np.ndarray, tests: dict[str, np.ndarray]) -> dict | None:
+    """The share (%) of the fallen episodes in which each fall test fired at the fall
+    (several may fire at once, so the shares can sum past 100); None when none fell."""
+    fell = np.asarray(fell, bool)
+    if not fell.any():
+        return None
+    return {name: 100.0 * float(np.mean(np.asarray(fired, bool)[fell]))
+            for name, fired in tests.items()}
 
 
 def _vmap_levels(fn, *in_axes):
@@ -317,15 +369,29 @@ def summarize(episodes: dict, motion_ids: np.ndarray, per_episode: bool = False)
     out = stats(np.ones_like(motion_ids, bool))
     out["payload_mass_mean_kg"] = float(np.mean(episodes["payload_mass"]))
     out["per_motion"] = {int(m): stats(motion_ids == m) for m in np.unique(motion_ids)}
-    by_kick = kick_table(episodes["fell"], episodes["kick_forward"], episodes["kick_left"])
-    if by_kick is not None:
-        out["by_kick"] = by_kick
+    out.update(_fall_details(episodes))
     if per_episode:
         out["episodes_list"] = {"fell": np.asarray(episodes["fell"], bool).tolist(),
                                 "e_pos_l_mm": np.asarray(episodes["e_pos_l_mm"]).tolist(),
                                 "delta_norm": np.asarray(episodes["delta_norm"]).tolist(),
                                 "steps": np.asarray(episodes["steps"]).astype(int).tolist()}
     return out
+
+def _fall_details(episodes: dict) -> dict:
+    """summarize's `fall_causes_pct` (the fall tests that fired, `fall_causes`) and
+    `by_kick` (`kick_table`), each where it has something to say."""
+    out = {}
+    causes = fall_causes(episodes["fell"], {k[len("cause_"):]: v for k, v in episodes.items()
+                                            if k.startswith("cause_")})
+    if causes:
+        out["fall_causes_pct"] = causes
+    delay = (np.asarray(episodes["steps"]) - 1 - np.asarray(episodes["kick_step"])) * CONTROL_DT
+    by_kick = kick_table(episodes["fell"], episodes["kick_forward"], episodes["kick_left"],
+                         delay)
+    if by_kick is not None:
+        out["by_kick"] = by_kick
+    return out
+
 
 SPLITS = ("train_motions", "held_out_motions")
 SPLIT_KEYS = {"train_motions": "train", "held_out_motions": "held_out"}
@@ -399,8 +465,26 @@ def kick_markdown(rows: list[tuple[str, dict]]) -> str:
                                         table["episodes"]):
                 cells = [f"{r:.0f} ({n})" if n else "-" for r, n in zip(rates, counts)]
                 out.append(f"| {name} | {d} | " + " | ".join(cells) + " |")
-        out.append("")
+        out += ["", _fall_cause_markdown([(name, r[c]) for name, r in rows if c in r]), ""]
     return "\n".join(out)
+
+
+def _fall_cause_markdown(rows: list[tuple[str, dict]]) -> str:
+    """The fall tests that fired (% of the falls) and the seconds from the kick to the
+    fall (quartiles) of each row's condition result, where it has them."""
+    held = [(name, r) for name, r in rows if "fall_causes_pct" in r]
+    if not held:
+        return ""
+    tests = list(held[0][1]["fall_causes_pct"])
+    lines = ["Fall tests fired, % of the falls; seconds from the kick to the fall\n",
+             "| policy | " + " | ".join(tests) + " | kick to fall (s): p25 / median / p75 |",
+             "| --- " * (len(tests) + 2) + "|"]
+    for name, r in held:
+        delay = r.get("by_kick", {}).get("seconds_to_fall")
+        when = " / ".join(f"{delay[q]:.2f}" for q in ("p25", "median", "p75")) if delay else "-"
+        cells = [f"{r['fall_causes_pct'].get(t, float('nan')):.0f}" for t in tests]
+        lines.append(f"| {name} | " + " | ".join(cells) + f" | {when} |")
+    return "\n".join(lines) + "\n"
 
 
 def table_name(row: dict) -> str:

@@ -28,6 +28,7 @@ from ressafe_jax.evaluation.g1 import (
     evaluate_filters,
     evaluate_policies,
     evaluation_config,
+    fall_test_overrides,
     with_zero_policy,
 )
 from ressafe_jax.policies import (
@@ -64,11 +65,13 @@ def evaluate_dirs(policy_dirs: list, num_episodes: int, seed: int = 0,
                   with_reference: bool = False,
                   threshold: float = DELTA_THRESHOLD, push_cap: float = PUSH_CAP,
                   conditions=CONDITIONS, env_class=G1TrackingEnv,
-                  per_episode: bool = False) -> list[dict]:
+                  per_episode: bool = False, fall_tests=None) -> list[dict]:
     """Evaluates policy folders ("DIR[@STEP]"); tracking policies and filters alike
     (module docstring). Policies that share a program run as one vmapped group.
     env_class: the simulator (`workflows.transfer.native_env`: native MuJoCo);
-    per_episode: keep each episode's outcome (`evaluation.g1.summarize`)."""
+    per_episode: keep each episode's outcome (`evaluation.g1.summarize`); fall_tests:
+    the fall tests that end an episode (`evaluation.g1.FALL_TESTS`; None: each
+    policy's own)."""
     if dynamics not in DYNAMICS:
         raise ConfigError(f"--dynamics: expected one of {', '.join(DYNAMICS)}, got {dynamics!r}")
     conditions = check_conditions(conditions)
@@ -76,7 +79,8 @@ def evaluate_dirs(policy_dirs: list, num_episodes: int, seed: int = 0,
     common = dict(num_episodes=num_episodes, key=jax.random.PRNGKey(seed),
                   env_params={"push_vmax": push_vmax}, payload_max=payload_max,
                   dynamics=dynamics, push_cap=push_cap, conditions=conditions,
-                  env_class=env_class, per_episode=per_episode)
+                  env_class=env_class, per_episode=per_episode,
+                  fall_tests=None if fall_tests is None else tuple(fall_tests))
     rows = []
     for items in _groups(loaded).values():
         if items[0][1]["kind"] in REFERENCE_KINDS:
@@ -102,11 +106,13 @@ def _groups(loaded) -> dict:
     return groups
 
 
-def env_for(meta: dict, dynamics: str) -> G1EnvConfig:
+def env_for(meta: dict, dynamics: str, fall_tests=None) -> G1EnvConfig:
+    """A tracking policy's env config, its dynamics randomisation on or off and, where
+    given, only `fall_tests` ending an episode."""
     cfg = reference_env_config(meta)
     if dynamics == "nominal":
         cfg = override(cfg, {"randomization.dynamics": False})
-    return cfg
+    return override(cfg, fall_test_overrides(fall_tests))
 
 
 def _row(meta, step, folder, seconds, common) -> dict:
@@ -117,8 +123,11 @@ def _row(meta, step, folder, seconds, common) -> dict:
 
 
 def _condition_fields(common) -> dict:
-    return {"push_vmax": common["env_params"]["push_vmax"], "push_cap": common["push_cap"],
-            "payload_max_kg": common["payload_max"], "dynamics": common["dynamics"]}
+    fields = {"push_vmax": common["env_params"]["push_vmax"], "push_cap": common["push_cap"],
+              "payload_max_kg": common["payload_max"], "dynamics": common["dynamics"]}
+    if common["fall_tests"] is not None:
+        fields["fall_tests"] = list(common["fall_tests"])
+    return fields
 
 
 def _evaluate_tracking(items, **common) -> list[dict]:
@@ -127,7 +136,8 @@ def _evaluate_tracking(items, **common) -> list[dict]:
     ids = [reference_motion_id(folder, meta) for _, meta, _, folder in items]
     stacked = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *[it[0] for it in items])
     t0 = time.perf_counter()
-    results = evaluate_policies(motions, env_for(meta0, common["dynamics"]),
+    env_config = env_for(meta0, common["dynamics"], common["fall_tests"])
+    results = evaluate_policies(motions, env_config,
                                 policy_fn(meta0), stacked, ids, common["num_episodes"],
                                 common["key"], common["env_params"], common["payload_max"],
                                 common["push_cap"], common["conditions"], common["env_class"],
@@ -141,7 +151,7 @@ def _evaluate_filter_group(items, references, with_reference, threshold, **commo
     meta0 = items[0][1]
     specs = references or reference_specs(meta0["task_meta"], near=items[0][3])
     setup = filter_setup(specs, meta0["task_meta"]["filter_env_overrides"],
-                         dynamics=common["dynamics"])
+                         dynamics=common["dynamics"], fall_tests=common["fall_tests"])
     kind = meta0["task_meta"]["filter"]  # "residual" or "dh"
     actor_obs = meta0["task_meta"]["actor_obs"]
     act = policy_fn(meta0)
