@@ -340,3 +340,53 @@ def test_committed_fall_test_study_is_its_readme_table():
                f"{b['fall_rate_pct']:.1f} % ({falls(b)}) | {cb['tilt']:.0f} / {cb['height']:.0f} |")
         assert row in readme, row
 
+
+def _capture_point_script():
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("capture_point", "scripts/capture_point.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_capture_point_geometry():
+    """scripts/capture_point.py's kernels: the hull of a square with a point inside is the
+    square, counter-clockwise; the ray from a point inside to the edge; 0 from outside;
+    v_crit = omega * that distance, from the capture point (the CoM moved by its velocity
+    over omega), in the heading frame."""
+    cp = _capture_point_script()
+    square = np.array([[1.0, 1.0], [-1.0, -1.0], [0.2, 0.1], [1.0, -1.0], [-1.0, 1.0]])
+    hull = cp.convex_hull(square)
+    assert len(hull) == 4 and [0.2, 0.1] not in hull.tolist()
+    x, y = hull[:, 0], hull[:, 1]
+    assert 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) == pytest.approx(4.0)  # ccw
+    assert cp.ray_to_edge(hull, np.array([0.5, 0.0]), np.array([1.0, 0.0])) == pytest.approx(0.5)
+    diagonal = np.array([1.0, 1.0]) / np.sqrt(2)
+    assert cp.ray_to_edge(hull, np.zeros(2), diagonal) == pytest.approx(np.sqrt(2))
+    assert cp.ray_to_edge(hull, np.array([1.5, 0.0]), np.array([-1.0, 0.0])) == 0.0
+    z = 9.81 / 4.0  # omega = 2 / s
+    support = {"com": np.array([0.0, 0.0, z]), "com_velocity": np.array([0.4, 0.0, 0.0]),
+               "polygon": hull, "heading": np.array([0.0, 1.0])}  # facing +y
+    out = cp.critical_speeds(support, [0, 90, 270])
+    assert out["omega_per_s"] == pytest.approx(2.0)
+    # the capture point starts at (0.2, 0): a kick to the front (+y) has 1 m, one to the
+    # left (-x) 1.2 m and one to the right (+x) 0.8 m before the edge
+    assert [out["speeds_mps"][a] for a in (0.0, 90.0, 270.0)] == pytest.approx([2.0, 2.4, 1.6])
+    assert cp.share_beyond(support, 1.0) == 0.0
+
+
+def test_committed_capture_point_is_its_readme_table():
+    """The kick study's capture point (experiments/ressafe/README.md) is what the script
+    gives on the Baseline's clip at the push frame (4 s): one foot down (4 sole points),
+    v_crit front / left / back / right as in the table, back the largest and left the
+    smallest, and 72.3 % of the U(0, 0.5) m/s kicks beyond it."""
+    cp = _capture_point_script()
+    report = cp.main(["experiments/reference/baseline-m0/motion.npz"])
+    assert report["frame"] == 200 and report["contacts"] == 4
+    v = [report["capture_point"]["speeds_mps"][a] for a in (0.0, 90.0, 180.0, 270.0)]
+    assert v[2] > v[3] > v[0] > v[1] > 0
+    row = "| v_crit, the capture point (m/s) | " + " | ".join(f"{x:.3f}" for x in v) + " |"
+    readme = Path("experiments/ressafe/README.md").read_text()
+    assert row in readme
+    share = 100 * report["kicks_beyond_capture"]
+    assert f"{share:.1f} % of the kicks of U(0, 0.5) m/s" in readme and 60 < share < 80
