@@ -25,6 +25,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
 from ressafe_jax import results
 from ressafe_jax.envs.g1.config import PushConfig
@@ -37,19 +38,13 @@ PUSH_FRAME = int(round(PushConfig().interval / C.CONTROL_DT))  # the kick's fram
 
 
 def convex_hull(points: np.ndarray) -> np.ndarray:
-    """[K, 2] the convex hull of [N, 2] points, counter-clockwise (Andrew's monotone
-    chain); collinear points dropped."""
-    pts = sorted(map(tuple, np.unique(np.asarray(points, float), axis=0)))
-    if len(pts) < 3:
-        return np.array(pts)
-    cross = lambda o, a, b: (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-    lower, upper = [], []
-    for chain, seq in ((lower, pts), (upper, pts[::-1])):
-        for p in seq:
-            while len(chain) >= 2 and cross(chain[-2], chain[-1], p) <= 0:
-                chain.pop()
-            chain.append(p)
-    return np.array(lower[:-1] + upper[:-1])
+    """[K, 2] the convex hull of [N, 2] points, counter-clockwise (scipy's: in 2-D its
+    vertices come in that order); fewer than three points off one line are refused."""
+    try:
+        return np.asarray(points, float)[ConvexHull(points).vertices]
+    except (QhullError, ValueError):
+        raise SystemExit(f"no support polygon: the sole points down, {np.round(points, 3)}, "
+                         "span no area (the frame is in flight, or on one edge)") from None
 
 
 def ray_to_edge(polygon: np.ndarray, start: np.ndarray, direction: np.ndarray) -> float:

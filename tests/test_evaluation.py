@@ -358,6 +358,8 @@ def test_capture_point_geometry():
     square = np.array([[1.0, 1.0], [-1.0, -1.0], [0.2, 0.1], [1.0, -1.0], [-1.0, 1.0]])
     hull = cp.convex_hull(square)
     assert len(hull) == 4 and [0.2, 0.1] not in hull.tolist()
+    with pytest.raises(SystemExit, match="no support polygon"):  # one edge of a foot down
+        cp.convex_hull(np.array([[0.0, 0.0], [0.1, 0.0], [0.2, 0.0]]))
     x, y = hull[:, 0], hull[:, 1]
     assert 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) == pytest.approx(4.0)  # ccw
     assert cp.ray_to_edge(hull, np.array([0.5, 0.0]), np.array([1.0, 0.0])) == pytest.approx(0.5)
