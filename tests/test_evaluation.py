@@ -279,10 +279,13 @@ def test_evaluate_by_kick_prints_and_draws_the_kick_tables(monkeypatch, tmp_path
     assert "Falls after a kick" in (out / "results.md").read_text()
 
 
-def test_fall_tests_choose_what_ends_an_episode(tmp_path):
-    """evaluate --fall-tests: only the named fall tests end an episode, for tracking
-    policies and for a filter's base env alike; results.json records them, and an unknown
-    test or an empty list is refused by the field's name."""
+def test_fall_tests_and_push_interval_reach_every_evaluated_env(tmp_path):
+    """evaluate --fall-tests: only the named fall tests end an episode; --push-interval:
+    the seconds between the pushed conditions' kicks. Both reach tracking policies' env
+    and a filter's base env alike (`evaluation_overrides`), and results.json records
+    them; an unknown test, an empty list or an interval under a control step is refused
+    by the field's name."""
+    from ressafe_jax.evaluation.g1 import evaluation_overrides
     from ressafe_jax.policies import load_policy
     from ressafe_jax.tasks.g1_filter import DEFAULT_REFERENCE, filter_setup
     from ressafe_jax.workflows.evaluate import env_for
@@ -291,19 +294,26 @@ def test_fall_tests_choose_what_ends_an_episode(tmp_path):
         with pytest.raises(ConfigError, match=f"--fall-tests: {what}: expected some of "
                                               "height, tilt, anchor, contact"):
             evaluate_cli.main([DEFAULT_REFERENCE, "--fall-tests", bad])
+    with pytest.raises(ConfigError, match="--push-interval: must be >= 0.02"):
+        evaluate_cli.main([DEFAULT_REFERENCE, "--push-interval", "0"])
     meta = load_policy(DEFAULT_REFERENCE)[1]
-    own = env_for(meta, "trained").termination
-    assert own.anchor and own.tilt and own.height and own.contact
-    chosen = env_for(meta, "trained", ("tilt", "height")).termination
-    assert (chosen.tilt, chosen.height, chosen.anchor, chosen.contact) == (True, True, False,
-                                                                           False)
-    base = filter_setup([DEFAULT_REFERENCE], [], fall_tests=("contact",))["env_config"]
-    assert (base.termination.contact, base.termination.anchor, base.termination.tilt) == (
-        True, False, False)
+    own = env_for(meta, "trained")
+    assert own.termination.anchor and own.termination.tilt and own.termination.height
+    assert own.termination.contact and own.push.interval == 4.0
+    chosen = env_for(meta, "trained", evaluation_overrides(("tilt", "height"), 6.0))
+    t = chosen.termination
+    assert (t.tilt, t.height, t.anchor, t.contact, chosen.push.interval) == (
+        True, True, False, False, 6.0)
+    base = filter_setup([DEFAULT_REFERENCE], [], evaluation=evaluation_overrides(
+        ("contact",), 5.0))["env_config"]
+    assert (base.termination.contact, base.termination.anchor, base.termination.tilt,
+            base.push.interval) == (True, False, False, 5.0)
     rows = evaluate_cli.main([DEFAULT_REFERENCE, "--episodes", "2", "--conditions", "payload",
-                              "--fall-tests", "height", "--out", str(tmp_path)])
+                              "--fall-tests", "height", "--push-interval", "6",
+                              "--out", str(tmp_path)])
     data = json.loads((tmp_path / "results.json").read_text())
     assert data["fall_tests"] == ["height"] and rows[0]["fall_tests"] == ["height"]
+    assert data["push_interval_s"] == 6.0 and rows[0]["push_interval_s"] == 6.0
     causes = rows[0]["payload"].get("fall_causes_pct", {"height": 100.0})
     assert set(causes) <= {"height", "nan"}  # the other tests are not even measured
 
@@ -392,3 +402,38 @@ def test_committed_capture_point_is_its_readme_table():
     assert row in readme
     share = 100 * report["kicks_beyond_capture"]
     assert f"{share:.1f} % of the kicks of U(0, 0.5) m/s" in readme and 60 < share < 80
+
+
+def test_committed_kick_timing_study_is_its_readme_table():
+    """experiments/ressafe/push-kicks-cpu-300/timing: each README row is its results.json
+    (recorded with its --push-interval) beside the 4 s study's, with the capture point's
+    share of the frame the kick lands on; the residual never reaches half the Baseline's
+    falls, at any kick time."""
+    cp = _capture_point_script()
+    folder = Path("experiments/ressafe/push-kicks-cpu-300")
+    readme = (folder.parent / "README.md").read_text()
+    model = _scene_model()
+    clip = np.load("experiments/reference/baseline-m0/motion.npz")["qpos"][0]
+    runs = {"4.0 s (the pushed conditions)": (folder / "results.json", None),
+            "5.0 s": (folder / "timing/at-5.0s/results.json", 5.0),
+            "5.5 s": (folder / "timing/at-5.5s/results.json", 5.5)}
+    for when, (path, interval) in runs.items():
+        data = json.loads(path.read_text())
+        assert data.get("push_interval_s") == interval and data["episodes"] == 300
+        falls = {r["label"]: r["push_no_payload"]["fall_rate_pct"] for r in data["rows"]}
+        alone, residual = falls["baseline-m0@37 alone"], falls["s0 + baseline-m0@37"]
+        frame = round((interval or 4.0) / 0.02)
+        support = cp.frame_support(model, clip, frame)
+        share = 100 * cp.share_beyond(support, 0.5)
+        row = (f"| {when} | {frame}, {support['contacts']} | {share:.1f} % | {alone:.1f} | "
+               f"{residual:.1f} | {falls['single-m0-safety50-s0']:.1f} | "
+               f"{residual / alone:.2f} |")
+        assert row in readme, row
+        assert residual > alone / 2
+
+
+def _scene_model():
+    import mujoco
+
+    from ressafe_jax.robot import constants as C
+    return mujoco.MjModel.from_xml_path(str(C.SCENE_XML))

@@ -18,7 +18,8 @@ filters, the correction ||a_applied - a_ref|| and the share of steps above
 and speed and the seconds from the kick to the fall (`by_kick`; printed with
 --by-kick); and which fall tests fired at the falls (`fall_causes_pct`). The policy's
 own dynamics randomisation is on (--dynamics trained) or off (nominal); --fall-tests
-chooses which of the env's fall tests end an episode (for a filter, its constraint).
+chooses which of the env's fall tests end an episode (for a filter, its constraint),
+--push-interval when the kicks land (every 4 s by default: at 4 s in a 7 s clip).
 
 Writes, with --out, results.json, results.md, for policies evaluated on several
 motions per_motion.png, and with --by-kick kicks_<condition>.png.
@@ -49,6 +50,7 @@ from ressafe_jax.evaluation.g1 import (
 )
 from ressafe_jax.plots import kick_figure, per_motion_figure
 from ressafe_jax.policies import split_specs
+from ressafe_jax.robot.constants import CONTROL_DT
 from ressafe_jax.workflows.evaluate import DYNAMICS, FILTER_KINDS, evaluate_dirs
 from ressafe_jax.workflows.generalisation import GENERAL
 
@@ -88,6 +90,10 @@ def _parser() -> argparse.ArgumentParser:
                              f"{', '.join(FALL_TESTS)} (envs.g1.config.TerminationConfig; "
                              "default: each policy's own, all four); the filters' "
                              "constraint is the same fall")
+    parser.add_argument("--push-interval", type=float, default=None,
+                        help="seconds between the pushed conditions' kicks, the first one "
+                             "then (default: the env's, 4: one kick a clip, at 4 s; from "
+                             "3.5 a 7 s clip takes one)")
     parser.add_argument("--by-kick", action="store_true",
                         help="also print, per pushed condition, the falls by the kick's "
                              "direction and speed, and draw them (--out: kicks_<condition>"
@@ -121,6 +127,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     conditions = parse_conditions(args.conditions)
     if args.fall_tests is not None:
         args.fall_tests = parse_fall_tests(args.fall_tests)
+    if args.push_interval is not None:
+        parse_float(args.push_interval, "--push-interval", low=CONTROL_DT)
     refuse_existing(None if args.out is None else args.out / "results.json", args.overwrite)
     device = jax.devices()[0]
     print(f"[evaluate] {len(args.policies)} policies x {len(conditions)} conditions x "
@@ -131,7 +139,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     rows = evaluate_dirs(args.policies, args.episodes, args.seed, args.push_vmax,
                          args.payload_max, args.dynamics, references,
                          args.with_reference, args.delta_threshold, args.push_cap, conditions,
-                         fall_tests=args.fall_tests)
+                         fall_tests=args.fall_tests, push_interval=args.push_interval)
     filters = any(r["kind"] in FILTER_KINDS for r in rows)
     named = [(table_name(r), r) for r in rows]
     table = markdown_table(named, filters) + (
@@ -149,7 +157,8 @@ def write_results(out: Path, named, table, args, device, conditions) -> None:
                   episodes=args.episodes, seed=args.seed, dynamics=args.dynamics,
                   push_vmax=args.push_vmax, push_cap=args.push_cap,
                   conditions=list(conditions), argv=sys.argv[1:],
-                  **({"fall_tests": list(args.fall_tests)} if args.fall_tests else {}))
+                  **({"fall_tests": list(args.fall_tests)} if args.fall_tests else {}),
+                  **({"push_interval_s": args.push_interval} if args.push_interval else {}))
     (out / "results.md").write_text(table)
     print(f"[evaluate] wrote {out}/results.json, results.md")
     try:

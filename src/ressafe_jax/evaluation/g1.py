@@ -24,9 +24,10 @@ policy and condition, overall and per motion (`summarize`):
   by_kick       conditions with pushes: the fall rate of the episodes that took a kick
                 (alive when it landed), by the kick's direction in the robot's heading
                 frame (front, left, back, right: 90-degree sectors) and speed (bins of
-                KICK_SPEED_EDGES m/s); an episode's kick is its fastest (one, at 4 s,
-                in a 7 s clip); and the quartiles of the seconds from the kick to the
-                fall of those that fell (`seconds_to_fall`)
+                KICK_SPEED_EDGES m/s); an episode's kick is its fastest (one a 7 s
+                clip, at 4 s, or at evaluate's --push-interval from 3.5 s); and the
+                quartiles of the seconds from the kick to the fall of those that fell
+                (`seconds_to_fall`)
   fall_causes_pct  the share of falls at which each of the env's fall tests fired
                 (height, tilt, anchor, contact: `envs.g1.rewards.fall_tests`; nan: a
                 blow-up); several may fire at one fall
@@ -97,10 +98,15 @@ def parse_fall_tests(text: str, field: str = "--fall-tests") -> tuple[str, ...]:
     return tests
 
 
-def fall_test_overrides(tests) -> dict:
-    """The env config overrides under which exactly `tests` end an episode (a fall, the
-    filters' constraint violation); None: none, each policy's own tests."""
-    return {} if tests is None else {f"termination.{t}": t in tests for t in FALL_TESTS}
+def evaluation_overrides(fall_tests=None, push_interval=None) -> dict:
+    """The env config overrides of an evaluation's own choices: exactly `fall_tests` end an
+    episode (a fall, the filters' constraint violation), and the pushed conditions kick
+    every `push_interval` s (the first kick then; a 7 s clip takes one kick for intervals
+    from 3.5 s); None: the policy's own."""
+    out = {} if fall_tests is None else {f"termination.{t}": t in fall_tests for t in FALL_TESTS}
+    if push_interval is not None:
+        out["push.interval"] = float(push_interval)
+    return out
 
 
 def condition_params(env_params: dict, payload_max: float, push_cap: float = PUSH_CAP,
@@ -449,7 +455,8 @@ def markdown_table(rows: list[tuple[str, dict]], filters: bool = False) -> str:
 
 def kick_markdown(rows: list[tuple[str, dict]]) -> str:
     """Per pushed condition, the rows' `by_kick` tables: the fall rate (%) and the episodes
-    of each kick direction and speed bin."""
+    of each kick direction and speed bin; then the fall tests that fired and the seconds
+    from the kick to the fall (`_fall_cause_markdown`)."""
     edges = KICK_SPEED_EDGES
     bins = [f"{a:g}-{b:g} m/s" for a, b in zip(edges, edges[1:])] + [f"> {edges[-1]:g} m/s"]
     out = []

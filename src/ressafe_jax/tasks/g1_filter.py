@@ -105,7 +105,6 @@ from ressafe_jax.evaluation.g1 import (
     by_split,
     evaluate_filters,
     evaluation_config,
-    fall_test_overrides,
     markdown_table,
     parse_conditions,
     with_zero_policy,
@@ -185,11 +184,11 @@ PRESETS = {
 
 
 def filter_setup(specs: list[str], env_overrides: list[str] | dict,
-                 dynamics: str = "trained", fall_tests=None) -> dict:
+                 dynamics: str = "trained", evaluation: dict | None = None) -> dict:
     """What every filter around the references `specs` shares: {"reference",
     "references" (path, step, env steps per checkpoint), "env_config", "motions",
     "motion_id", "short_names"}. Checks that the references fit one base env.
-    fall_tests: the fall tests that end an episode (evaluation; None: the env's own)."""
+    evaluation: an evaluation's own env overrides (`evaluation.g1.evaluation_overrides`)."""
 
     reference, infos = load_references(specs, REFERENCE_KINDS)
     configs = [to_dict(reference_env_config(i["meta"])) for i in infos]
@@ -206,7 +205,7 @@ def filter_setup(specs: list[str], env_overrides: list[str] | dict,
     env_cfg = override_in("env", env_cfg, env_overrides)
     if dynamics == "nominal":
         env_cfg = override(env_cfg, {"randomization.dynamics": False})
-    env_cfg = override(env_cfg, fall_test_overrides(fall_tests))
+    env_cfg = override(env_cfg, evaluation or {})
     own_clip = (Path(infos[0]["path"]) / "motion.npz").exists()
     setup = {"reference": reference, "env_config": env_cfg, "motions": motions[0],
              "motion_id": 0 if own_clip else None,

@@ -28,7 +28,7 @@ from ressafe_jax.evaluation.g1 import (
     evaluate_filters,
     evaluate_policies,
     evaluation_config,
-    fall_test_overrides,
+    evaluation_overrides,
     with_zero_policy,
 )
 from ressafe_jax.policies import (
@@ -65,13 +65,14 @@ def evaluate_dirs(policy_dirs: list, num_episodes: int, seed: int = 0,
                   with_reference: bool = False,
                   threshold: float = DELTA_THRESHOLD, push_cap: float = PUSH_CAP,
                   conditions=CONDITIONS, env_class=G1TrackingEnv,
-                  per_episode: bool = False, fall_tests=None) -> list[dict]:
+                  per_episode: bool = False, fall_tests=None,
+                  push_interval: float | None = None) -> list[dict]:
     """Evaluates policy folders ("DIR[@STEP]"); tracking policies and filters alike
     (module docstring). Policies that share a program run as one vmapped group.
     env_class: the simulator (`workflows.transfer.native_env`: native MuJoCo);
     per_episode: keep each episode's outcome (`evaluation.g1.summarize`); fall_tests:
-    the fall tests that end an episode (`evaluation.g1.FALL_TESTS`; None: each
-    policy's own)."""
+    the fall tests that end an episode (`evaluation.g1.FALL_TESTS`), push_interval the
+    seconds between kicks in the pushed conditions (None: each policy's own)."""
     if dynamics not in DYNAMICS:
         raise ConfigError(f"--dynamics: expected one of {', '.join(DYNAMICS)}, got {dynamics!r}")
     conditions = check_conditions(conditions)
@@ -80,7 +81,9 @@ def evaluate_dirs(policy_dirs: list, num_episodes: int, seed: int = 0,
                   env_params={"push_vmax": push_vmax}, payload_max=payload_max,
                   dynamics=dynamics, push_cap=push_cap, conditions=conditions,
                   env_class=env_class, per_episode=per_episode,
-                  fall_tests=None if fall_tests is None else tuple(fall_tests))
+                  fall_tests=None if fall_tests is None else tuple(fall_tests),
+                  push_interval=push_interval)
+    common["overrides"] = evaluation_overrides(common["fall_tests"], push_interval)
     rows = []
     for items in _groups(loaded).values():
         if items[0][1]["kind"] in REFERENCE_KINDS:
@@ -106,13 +109,13 @@ def _groups(loaded) -> dict:
     return groups
 
 
-def env_for(meta: dict, dynamics: str, fall_tests=None) -> G1EnvConfig:
-    """A tracking policy's env config, its dynamics randomisation on or off and, where
-    given, only `fall_tests` ending an episode."""
+def env_for(meta: dict, dynamics: str, overrides: dict | None = None) -> G1EnvConfig:
+    """A tracking policy's env config, its dynamics randomisation on or off, and an
+    evaluation's own `overrides` (`evaluation.g1.evaluation_overrides`)."""
     cfg = reference_env_config(meta)
     if dynamics == "nominal":
         cfg = override(cfg, {"randomization.dynamics": False})
-    return override(cfg, fall_test_overrides(fall_tests))
+    return override(cfg, overrides or {})
 
 
 def _row(meta, step, folder, seconds, common) -> dict:
@@ -127,6 +130,8 @@ def _condition_fields(common) -> dict:
               "payload_max_kg": common["payload_max"], "dynamics": common["dynamics"]}
     if common["fall_tests"] is not None:
         fields["fall_tests"] = list(common["fall_tests"])
+    if common["push_interval"] is not None:
+        fields["push_interval_s"] = common["push_interval"]
     return fields
 
 
@@ -136,7 +141,7 @@ def _evaluate_tracking(items, **common) -> list[dict]:
     ids = [reference_motion_id(folder, meta) for _, meta, _, folder in items]
     stacked = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *[it[0] for it in items])
     t0 = time.perf_counter()
-    env_config = env_for(meta0, common["dynamics"], common["fall_tests"])
+    env_config = env_for(meta0, common["dynamics"], common["overrides"])
     results = evaluate_policies(motions, env_config,
                                 policy_fn(meta0), stacked, ids, common["num_episodes"],
                                 common["key"], common["env_params"], common["payload_max"],
@@ -151,7 +156,7 @@ def _evaluate_filter_group(items, references, with_reference, threshold, **commo
     meta0 = items[0][1]
     specs = references or reference_specs(meta0["task_meta"], near=items[0][3])
     setup = filter_setup(specs, meta0["task_meta"]["filter_env_overrides"],
-                         dynamics=common["dynamics"], fall_tests=common["fall_tests"])
+                         dynamics=common["dynamics"], evaluation=common["overrides"])
     kind = meta0["task_meta"]["filter"]  # "residual" or "dh"
     actor_obs = meta0["task_meta"]["actor_obs"]
     act = policy_fn(meta0)

@@ -325,11 +325,12 @@ def _checked_evaluation(path: Path, where: str, episodes: int) -> dict:
     if data.get("seed") != EVAL_SEED or data.get("episodes") != episodes:
         raise ConfigError(f"{where} was evaluated on {data.get('episodes')} episodes with seed "
                           f"{data.get('seed')}; expected {episodes} with seed {EVAL_SEED}")
-    settings = {k: data.get(k) for k in ("dynamics", "push_vmax", "fall_tests")}
-    if settings != {"dynamics": "trained", "push_vmax": 0.0, "fall_tests": None}:
+    own = ("fall_tests", "push_interval_s")  # absent: the env's own
+    settings = {k: data.get(k) for k in ("dynamics", "push_vmax", *own)}
+    if settings != {"dynamics": "trained", "push_vmax": 0.0, **dict.fromkeys(own)}:
         raise ConfigError(f"{where} was evaluated with {settings}; the pipeline's evaluation "
                           "is --dynamics trained --push-vmax 0 and the env's own fall tests "
-                          "(the defaults)")
+                          "and push interval (the defaults)")
     pushed = pushed_conditions(data.get("conditions", []))
     if pushed and data.get("push_cap") != PUSH_CAP:
         raise ConfigError(f"{where} pushed at {data.get('push_cap')} m/s in "
