@@ -134,7 +134,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     print(f"[evaluate] {len(args.policies)} policies x {len(conditions)} conditions x "
           f"{args.episodes} episodes, {args.dynamics} dynamics, on "
           f"{device.platform}:{device.device_kind}"
-          + (f", falls: {', '.join(args.fall_tests)}" if args.fall_tests else ""), flush=True)
+          + (f", falls: {', '.join(args.fall_tests)}" if args.fall_tests else "")
+          + (f", kicks every {args.push_interval:g} s" if args.push_interval else ""), flush=True)
     references = reference_specs(args.reference, args.reference_split)
     rows = evaluate_dirs(args.policies, args.episodes, args.seed, args.push_vmax,
                          args.payload_max, args.dynamics, references,
