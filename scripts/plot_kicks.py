@@ -1,8 +1,9 @@
-"""Draws an evaluation's falls after a kick (`by_kick`) from its results.json, as
-`evaluate --by-kick --out` does, without evaluating again:
+"""Prints an evaluation's tables (falls, and by kick: `evaluate --by-kick`'s) from its
+results.json and draws its falls after a kick, as `evaluate --by-kick --out` does,
+without evaluating again:
 
     python scripts/plot_kicks.py experiments/ressafe/push-kicks-cpu-300/results.json \
-        --out experiments/ressafe/push-kicks-cpu-300/kicks_push_no_payload.png
+        --out /tmp/kicks_push_no_payload.png
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import argparse
 from pathlib import Path
 
 from ressafe_jax import results
-from ressafe_jax.evaluation.g1 import table_name
+from ressafe_jax.evaluation.g1 import kick_markdown, markdown_table, table_name
 from ressafe_jax.plots import kick_figure
 
 
@@ -20,12 +21,16 @@ def main(argv: list[str] | None = None) -> None:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("results", type=Path, help="an evaluate --out folder's results.json")
     parser.add_argument("--condition", default="push_no_payload")
-    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--out", type=Path, help="the figure (default: tables only)")
     args = parser.parse_args(argv)
     rows = results.read(args.results)["rows"]
-    if not kick_figure([(table_name(r), r) for r in rows], args.condition, args.out):
-        raise SystemExit(f"{args.results}: no row holds by_kick under {args.condition}")
-    print(f"wrote {args.out}")
+    named = [(table_name(r), r) for r in rows]
+    print(markdown_table(named, any("delta_norm_mean" in r.get(args.condition, {})
+                                    for r in rows)) + "\n" + kick_markdown(named))
+    if args.out is not None:
+        if not kick_figure(named, args.condition, args.out):
+            raise SystemExit(f"{args.results}: no row holds by_kick under {args.condition}")
+        print(f"wrote {args.out}")
 
 
 if __name__ == "__main__":

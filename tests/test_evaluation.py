@@ -437,3 +437,35 @@ def _scene_model():
 
     from ressafe_jax.robot import constants as C
     return mujoco.MjModel.from_xml_path(str(C.SCENE_XML))
+
+
+def test_committed_kick_timing_holds_on_other_episodes(capsys, tmp_path):
+    """timing/seed777: the README's figures of the kicks at 5 and 5.5 s on other episodes are
+    their results.json's, and there too the residual stays above half the Baseline's falls;
+    scripts/plot_kicks.py prints a results.json's tables again (the kick study's results.md
+    left the tree) and draws its figure."""
+    folder = Path("experiments/ressafe/push-kicks-cpu-300")
+    readme = (folder.parent / "README.md").read_text()
+    figures = {}
+    for t in ("5.0", "5.5"):
+        data = json.loads((folder / f"timing/seed777/at-{t}s/results.json").read_text())
+        assert data["seed"] == 777 and data["push_interval_s"] == float(t)
+        falls = {r["label"]: r["push_no_payload"]["fall_rate_pct"] for r in data["rows"]}
+        alone, residual = falls["baseline-m0@37 alone"], falls["s0 + baseline-m0@37"]
+        assert residual > alone / 2
+        figures[t] = (alone, residual, residual / alone, falls["single-m0-safety50-s0"])
+    text = " ".join(readme.split())
+    a, r, q, s50 = figures["5.0"]
+    assert (f"at 5 s the Baseline {a:.1f} %, the residual {r:.1f} ({q:.2f} x), "
+            f"Safety(50) {s50:.1f}") in text
+    a, r, q, s50 = figures["5.5"]
+    assert f"at 5.5 s {a:.1f}, {r:.1f} ({q:.2f} x) and {s50:.1f} %" in text
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("plot_kicks", "scripts/plot_kicks.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.main([str(folder / "results.json"), "--out", str(tmp_path / "kicks.png")])
+    assert (tmp_path / "kicks.png").stat().st_size > 0
+    printed = capsys.readouterr().out
+    assert "| baseline-m0@37 alone | 48.67 | 300 |" in printed
+    assert "| baseline-m0@37 alone | front | 0 (13) | 56 (18) | 94 (17) |" in printed
