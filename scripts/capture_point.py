@@ -14,8 +14,7 @@ strategy (angular momentum), the foot's slip and the time a fall takes to count,
 is an order of magnitude, not a prediction of falls.
 
     python scripts/capture_point.py experiments/reference/baseline-m0/motion.npz \
-        --results experiments/ressafe/push-kicks-cpu-300/results.json \
-        --out experiments/ressafe/push-kicks-cpu-300/capture-point.json
+        --results experiments/ressafe/push-kicks-cpu-300/results.json --out /tmp/capture.json
 """
 
 from __future__ import annotations
@@ -29,7 +28,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from ressafe_jax import results
 from ressafe_jax.envs.g1.config import PushConfig
-from ressafe_jax.evaluation.g1 import KICK_DIRECTIONS, KICK_SPEED_EDGES, PUSH_CAP, table_name
+from ressafe_jax.evaluation.g1 import KICK_DIRECTIONS, PUSH_CAP, kick_markdown, table_name
 from ressafe_jax.robot import constants as C
 
 GRAVITY = 9.81  # m/s^2
@@ -108,16 +107,8 @@ def share_beyond(support: dict, push_cap: float) -> float:
     return float(np.mean(np.clip(push_cap - v, 0.0, None)) / push_cap)
 
 
-def empirical_falls(path: Path, condition: str) -> dict:
-    """Each row's falls after a kick (`by_kick`) by direction: [speed bins] of fall %."""
-    rows = results.read(path)["rows"]
-    return {table_name(r): dict(zip(r[condition]["by_kick"]["directions"],
-                                    r[condition]["by_kick"]["fall_rate_pct"]))
-            for r in rows if "by_kick" in r.get(condition, {})}
-
-
 def markdown(report: dict) -> str:
-    """The four kick directions' v_crit, and the rows' falls by speed beside them."""
+    """The four kick directions' v_crit and the share of the kicks beyond it."""
     v = report["capture_point"]["speeds_mps"]
     lines = [f"Frame {report['frame']}: {report['contacts']} sole points down, CoM "
              f"{report['capture_point']['com_height_m']:.3f} m high\n",
@@ -125,13 +116,6 @@ def markdown(report: dict) -> str:
     lines += [f"| {d} | {v[a]:.3f} |" for d, a in zip(KICK_DIRECTIONS, (0.0, 90.0, 180.0, 270.0))]
     lines += ["", f"Kicks of U(0, {report['push_cap_mps']:g}) m/s beyond the capture point: "
               f"{100 * report['kicks_beyond_capture']:.1f} %"]
-    edges = KICK_SPEED_EDGES
-    bins = [f"{a:g}-{b:g}" for a, b in zip(edges, edges[1:])] + [f"> {edges[-1]:g}"]
-    for name, table in report.get("falls_pct", {}).items():
-        lines += ["", f"{name}: falls (%) by kick speed (m/s)\n",
-                  "| kick direction | " + " | ".join(bins) + " |", "| --- " * (len(bins) + 1) + "|"]
-        lines += [f"| {d} | " + " | ".join("-" if np.isnan(x) else f"{x:.0f}" for x in table[d])
-                  + " |" for d in KICK_DIRECTIONS]
     return "\n".join(lines) + "\n"
 
 
@@ -140,8 +124,8 @@ def main(argv: list[str] | None = None) -> dict:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("clip", type=Path, help="a policy's motion.npz (its first clip)")
     parser.add_argument("--frame", type=int, default=PUSH_FRAME)
-    parser.add_argument("--results", type=Path, help="an evaluate --by-kick results.json")
-    parser.add_argument("--condition", default="push_no_payload")
+    parser.add_argument("--results", type=Path,
+                        help="an evaluate results.json: its falls after a kick printed beside")
     parser.add_argument("--push-cap", type=float, default=PUSH_CAP,
                         help=f"the kicks' top speed, m/s (default {PUSH_CAP:g})")
     parser.add_argument("--out", type=Path, help="the report as JSON (and .md beside it)")
@@ -155,9 +139,10 @@ def main(argv: list[str] | None = None) -> dict:
               "capture_point": critical_speeds(support, range(0, 360, 15)),
               "push_cap_mps": args.push_cap,
               "kicks_beyond_capture": share_beyond(support, args.push_cap)}
-    if args.results is not None:
-        report["falls_pct"] = empirical_falls(args.results, args.condition)
     print(markdown(report))
+    if args.results is not None:  # evaluate's own table of them
+        rows = results.read(args.results)["rows"]
+        print(kick_markdown([(table_name(r), r) for r in rows]))
     if args.out is not None:
         results.write_json(args.out, report)
         args.out.with_suffix(".md").write_text(markdown(report))

@@ -314,8 +314,11 @@ def test_fall_tests_and_push_interval_reach_every_evaluated_env(tmp_path):
     data = json.loads((tmp_path / "results.json").read_text())
     assert data["fall_tests"] == ["height"] and rows[0]["fall_tests"] == ["height"]
     assert data["push_interval_s"] == 6.0 and rows[0]["push_interval_s"] == 6.0
-    causes = rows[0]["payload"].get("fall_causes_pct", {"height": 100.0})
-    assert set(causes) <= {"height", "nan"}  # the other tests are not even measured
+    result = rows[0]["payload"]
+    if result["fall_rate_pct"] > 0:  # (1 of the 2 episodes falls on this CPU)
+        causes = result["fall_causes_pct"]
+        assert set(causes) <= {"height", "nan"}  # the other tests are not even measured
+        assert causes["height"] + causes["nan"] >= 100.0 - 1e-6  # each fall is one of them
 
 
 def test_committed_fall_test_study_is_its_readme_table():

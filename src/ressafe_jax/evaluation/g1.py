@@ -142,10 +142,10 @@ def _record(state) -> dict:
             "payload_mass": state.metrics["payload_mass"],
             "delta_norm": state.metrics.get("filter/delta_norm", zero),
             "push_forward": state.metrics["push_forward"],
-            "push_left": state.metrics["push_left"], **_fall_tests(state.metrics)}
+            "push_left": state.metrics["push_left"], **_step_fall_causes(state.metrics)}
 
 
-def _fall_tests(metrics: dict) -> dict:
+def _step_fall_causes(metrics: dict) -> dict:
     """The step's fall tests as cause_<test> (the env's fall_<test>, and cause_nan for a
     physics blow-up)."""
     return {"cause_nan": metrics["nan"],
