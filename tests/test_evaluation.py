@@ -435,6 +435,29 @@ def test_committed_kick_timing_study_is_its_readme_table():
         assert residual > alone / 2
 
 
+def test_committed_kick_timing_over_training_seeds():
+    """timing/train-seeds: Table 1's three seeds kicked at 5 and 5.5 s on the timing study's
+    300 episodes (its Baseline's falls, to the digit), each seed above half the Baseline's
+    falls; the README's figures are these results.json's."""
+    folder = Path("experiments/ressafe/push-kicks-cpu-300/timing")
+    text = " ".join((folder.parents[1] / "README.md").read_text().split())
+    seeds = ("s0", "s1", "s2")
+    for t, when in (("5.0", "at 5 s"), ("5.5", "at 5.5 s")):
+        data = json.loads((folder / f"train-seeds/at-{t}s/results.json").read_text())
+        assert data["seed"] == 12345 and data["push_interval_s"] == float(t)
+        assert data["episodes"] == 300
+        falls = {r["label"]: r["push_no_payload"]["fall_rate_pct"] for r in data["rows"]}
+        alone = falls.pop("baseline-m0@37 alone")
+        single = json.loads((folder / f"at-{t}s/results.json").read_text())
+        assert alone == {r["label"]: r["push_no_payload"]["fall_rate_pct"]
+                         for r in single["rows"]}["baseline-m0@37 alone"]
+        residual = [falls[f"{s} + baseline-m0@37"] for s in seeds]
+        assert len(falls) == 3 and all(r > alone / 2 for r in residual)
+        pct = ", ".join(f"{r:.1f}" for r in residual[:2]) + f" and {residual[2]:.1f} %"
+        ratio = ", ".join(f"{r / alone:.2f}" for r in residual[:2])
+        assert f"{when} {pct} ({ratio} and {residual[2] / alone:.2f} x" in text, when
+
+
 def _scene_model():
     import mujoco
 
