@@ -24,7 +24,10 @@
 # calm-pull-gpu-84M one. A link needs the previous one's
 # results.json, config.json and policies/*/learner, as
 # scripts/device_run.sh brings them back; on an H100 TIME=490 reaches about 44 M env steps a
-# member, on an H200 about 51 M.)
+# member, on an H200 about 51 M. A link's learners travel in the next call's carry, which
+# holds 64 MiB with the tree (48.5 MB) and the slimmed wheels (11 MB): a full-state member's
+# learner is 3.9 MB, so a grid of several full-state members chains on one warm machine
+# instead, INIT=/tmp/runs/<link> with LEARNERS=0 bash scripts/device_run.sh ...)
 #
 # Environment: STEPS (per member, default 53,084,160: Table 1's), PULLS (default 0.3,3),
 # PROB (default 0.75), SEEDS (default 0), ENVS (default 12288), PRESET (default gpu), TIME
