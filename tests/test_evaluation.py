@@ -436,14 +436,18 @@ def test_committed_kick_timing_study_is_its_readme_table():
 
 
 def test_committed_kick_timing_over_training_seeds():
-    """timing/train-seeds: Table 1's three seeds kicked at 5 and 5.5 s on the timing study's
-    300 episodes (its Baseline's falls, to the digit), each seed above half the Baseline's
-    falls; the README's figures are these results.json's."""
+    """timing/train-seeds: Table 1's three seeds kicked at 5 and 5.5 s, and Table 2's at 5.5 s,
+    on the timing study's 300 episodes (its Baseline's falls, to the digit), each seed above
+    half the Baseline's falls; the README's figures are these results.json's."""
     folder = Path("experiments/ressafe/push-kicks-cpu-300/timing")
     text = " ".join((folder.parents[1] / "README.md").read_text().split())
     seeds = ("s0", "s1", "s2")
-    for t, when in (("5.0", "at 5 s"), ("5.5", "at 5.5 s")):
-        data = json.loads((folder / f"train-seeds/at-{t}s/results.json").read_text())
+    for run, t, when in (("at-5.0s", "5.0", "at 5 s"), ("at-5.5s", "5.5", "at 5.5 s"),
+                         ("full-state-at-5.5s", "5.5", "at 5.5 s")):
+        data = json.loads((folder / f"train-seeds/{run}/results.json").read_text())
+        suffix = "-full-state" if run.startswith("full") else ""
+        assert [r["policy"] for r in data["rows"]][:3] == [
+            f"experiments/ressafe/residual-gpu-53M{suffix}{s}" for s in ("", "-s1", "-s2")]
         assert data["seed"] == 12345 and data["push_interval_s"] == float(t)
         assert data["episodes"] == 300
         falls = {r["label"]: r["push_no_payload"]["fall_rate_pct"] for r in data["rows"]}
