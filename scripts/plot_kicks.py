@@ -14,6 +14,7 @@ from pathlib import Path
 from ressafe_jax import results
 from ressafe_jax.evaluation.g1 import kick_markdown, markdown_table, table_name
 from ressafe_jax.plots import kick_figure
+from ressafe_jax.workflows.evaluate import FILTER_KINDS
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -25,8 +26,8 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     rows = results.read(args.results)["rows"]
     named = [(table_name(r), r) for r in rows]
-    print(markdown_table(named, any("delta_norm_mean" in r.get(args.condition, {})
-                                    for r in rows)) + "\n" + kick_markdown(named))
+    filters = any(r["kind"] in FILTER_KINDS for r in rows)  # as evaluate's own table
+    print(markdown_table(named, filters) + "\n" + kick_markdown(named))
     if args.out is not None:
         if not kick_figure(named, args.condition, args.out):
             raise SystemExit(f"{args.results}: no row holds by_kick under {args.condition}")

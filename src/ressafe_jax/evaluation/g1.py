@@ -383,6 +383,7 @@ def summarize(episodes: dict, motion_ids: np.ndarray, per_episode: bool = False)
                                 "steps": np.asarray(episodes["steps"]).astype(int).tolist()}
     return out
 
+
 def _fall_details(episodes: dict) -> dict:
     """summarize's `fall_causes_pct` (the fall tests that fired, `fall_causes`) and
     `by_kick` (`kick_table`), each where it has something to say."""
